@@ -1,0 +1,431 @@
+"""The scene-graph type shared by every package: nodes, edges, validation, JSON and networkx."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable, Iterator, Mapping
+from dataclasses import dataclass, field
+from enum import StrEnum
+from typing import Any
+
+import networkx as nx
+
+
+class Layer(StrEnum):
+    """Scene-graph layers, top to bottom."""
+
+    BUILDING = "building"
+    ROOM = "room"
+    PLACE = "place"
+    OBJECT = "object"
+
+
+class Relation(StrEnum):
+    """Edge relations. `contains` runs parent to child; `adjacent` is traversable."""
+
+    CONTAINS = "contains"
+    ADJACENT = "adjacent"
+
+
+# Rank of each layer: a `contains` edge must go from a lower rank to a strictly higher one.
+LAYER_RANK: dict[Layer, int] = {Layer.BUILDING: 0, Layer.ROOM: 1, Layer.PLACE: 2, Layer.OBJECT: 3}
+
+Position = tuple[float, float, float]
+
+
+@dataclass(frozen=True, slots=True)
+class Problem:
+    """One validation problem. `loc` names where it is, e.g. ("nodes", 3, "id") or ("edges", 0)."""
+
+    loc: tuple[str | int, ...]
+    msg: str
+
+    def __str__(self) -> str:
+        return f"{'.'.join(str(p) for p in self.loc)}: {self.msg}"
+
+
+class SceneGraphError(ValueError):
+    """Raised once per validation, listing every problem found."""
+
+    def __init__(self, problems: Iterable[Problem]):
+        self.problems: list[Problem] = list(problems)
+        super().__init__(
+            f"invalid scene graph ({len(self.problems)} problem(s)): "
+            + "; ".join(str(p) for p in self.problems[:20])
+            + (" ..." if len(self.problems) > 20 else "")
+        )
+
+
+@dataclass(frozen=True, slots=True)
+class Node:
+    """A scene-graph node. `label` is the coarse class; `raw_label` the detector's original name."""
+
+    id: str
+    layer: Layer
+    label: str
+    position: Position | None = None
+    raw_label: str | None = None
+    metadata: Mapping[str, Any] = field(default_factory=dict)
+
+
+@dataclass(frozen=True, slots=True)
+class Edge:
+    """A directed edge. For `adjacent` the direction carries no meaning."""
+
+    source: str
+    target: str
+    relation: Relation = Relation.CONTAINS
+
+
+class SceneGraph:
+    """A validated building → room → (place →) object graph.
+
+    Construction validates; use `SceneGraph.from_dict` for JSON input. `warnings` lists
+    non-fatal findings (objects with no room ancestor, which are treated as in the building).
+    """
+
+    __slots__ = ("_by_id", "_children", "_parent", "edges", "metadata", "nodes", "warnings")
+
+    def __init__(
+        self,
+        nodes: Iterable[Node],
+        edges: Iterable[Edge] = (),
+        metadata: Mapping[str, Any] | None = None,
+    ):
+        self.nodes: tuple[Node, ...] = tuple(nodes)
+        self.edges: tuple[Edge, ...] = tuple(edges)
+        self.metadata: dict[str, Any] = dict(metadata or {})
+        self._by_id: dict[str, Node] = {}
+        self._parent: dict[str, str] = {}
+        self._children: dict[str, list[str]] = {}
+        self.warnings: list[str] = []
+        self._validate()
+
+    # ----------------------------------------------------------------- validation
+    def _validate(self) -> None:
+        problems: list[Problem] = []
+        if not self.nodes:
+            problems.append(Problem(("nodes",), "graph is empty: at least one node is required"))
+        for i, node in enumerate(self.nodes):
+            if not isinstance(node.id, str) or not node.id:
+                problems.append(Problem(("nodes", i, "id"), "id must be a non-empty string"))
+                continue
+            if node.id in self._by_id:
+                problems.append(Problem(("nodes", i, "id"), f"duplicate node id {node.id!r}"))
+                continue
+            self._by_id[node.id] = node
+            if node.position is not None:
+                if len(node.position) != 3:
+                    problems.append(
+                        Problem(
+                            ("nodes", node.id, "position"), "position must have 3 values [x, y, z]"
+                        )
+                    )
+                elif not all(math.isfinite(v) for v in node.position):
+                    problems.append(
+                        Problem(
+                            ("nodes", node.id, "position"),
+                            f"position {list(node.position)} has NaN or infinite coordinates",
+                        )
+                    )
+        seen_edges: set[tuple[str, str, Relation]] = set()
+        cyclic = self._cyclic_nodes()
+        for j, e in enumerate(self.edges):
+            loc: tuple[str | int, ...] = ("edges", j)
+            tag = f"edge {e.source!r} -> {e.target!r} ({e.relation.value})"
+            missing = [n for n in (e.source, e.target) if n not in self._by_id]
+            if missing:
+                problems.append(
+                    Problem(loc, f"{tag} refers to unknown node(s) {', '.join(map(repr, missing))}")
+                )
+                continue
+            if e.source == e.target:
+                problems.append(Problem(loc, f"{tag} is a self-loop"))
+                continue
+            key = (e.source, e.target, e.relation)
+            if key in seen_edges:
+                problems.append(Problem(loc, f"{tag} is a duplicate edge"))
+                continue
+            seen_edges.add(key)
+            src, dst = self._by_id[e.source], self._by_id[e.target]
+            if e.relation is Relation.CONTAINS and e.source in cyclic and e.target in cyclic:
+                problems.append(
+                    Problem(
+                        loc,
+                        f"{tag} is part of a containment cycle among "
+                        f"{sorted(cyclic[e.source])}",
+                    )
+                )
+                continue
+            if e.relation is Relation.ADJACENT:
+                if src.layer != dst.layer or src.layer not in (Layer.ROOM, Layer.PLACE):
+                    problems.append(
+                        Problem(
+                            loc,
+                            f"{tag}: adjacent edges must join two rooms or two places, "
+                            f"got {src.layer.value} and {dst.layer.value}",
+                        )
+                    )
+                continue
+            if LAYER_RANK[dst.layer] <= LAYER_RANK[src.layer]:
+                problems.append(
+                    Problem(
+                        loc,
+                        f"{tag}: a {dst.layer.value} cannot be inside a {src.layer.value} "
+                        "(child layer above or equal to its parent)",
+                    )
+                )
+                continue
+            if e.target in self._parent:
+                problems.append(
+                    Problem(
+                        loc,
+                        f"node {e.target!r} has two parents: "
+                        f"{self._parent[e.target]!r} and {e.source!r}",
+                    )
+                )
+                continue
+            self._parent[e.target] = e.source
+            self._children.setdefault(e.source, []).append(e.target)
+        if problems:
+            raise SceneGraphError(problems)
+        for node in self.nodes:
+            if node.layer is Layer.OBJECT and self.room_of(node.id) is None:
+                self.warnings.append(
+                    f"object {node.id!r} has no room ancestor; it is treated as lying in the building"
+                )
+
+    def _cyclic_nodes(self) -> dict[str, list[str]]:
+        """Map each node on a `contains` cycle to the members of its cycle."""
+        g = nx.DiGraph()
+        g.add_edges_from(
+            (e.source, e.target)
+            for e in self.edges
+            if e.relation is Relation.CONTAINS
+            and e.source != e.target
+            and e.source in self._by_id
+            and e.target in self._by_id
+        )
+        out: dict[str, list[str]] = {}
+        for comp in nx.strongly_connected_components(g):
+            if len(comp) > 1:
+                members = sorted(comp)
+                for n in comp:
+                    out[n] = members
+        return out
+
+    # ------------------------------------------------------------------- queries
+    def __len__(self) -> int:
+        return len(self.nodes)
+
+    def __iter__(self) -> Iterator[Node]:
+        return iter(self.nodes)
+
+    def __contains__(self, node_id: object) -> bool:
+        return node_id in self._by_id
+
+    def node(self, node_id: str) -> Node:
+        """The node with this id; KeyError if absent."""
+        return self._by_id[node_id]
+
+    def parent(self, node_id: str) -> str | None:
+        """The `contains` parent of a node, or None."""
+        return self._parent.get(node_id)
+
+    def children(self, node_id: str) -> list[str]:
+        """The `contains` children of a node, in edge order."""
+        return list(self._children.get(node_id, ()))
+
+    def ancestor(self, node_id: str, layer: Layer) -> str | None:
+        """The nearest `contains` ancestor in `layer`, or None."""
+        cur = self._parent.get(node_id)
+        while cur is not None:
+            if self._by_id[cur].layer is layer:
+                return cur
+            cur = self._parent.get(cur)
+        return None
+
+    def room_of(self, node_id: str) -> str | None:
+        """The room an object (or place) lies in, following place → room if needed."""
+        return self.ancestor(node_id, Layer.ROOM)
+
+    def nodes_in(self, layer: Layer) -> list[Node]:
+        """All nodes of one layer, in input order."""
+        return [n for n in self.nodes if n.layer is layer]
+
+    def objects_in_room(self, room_id: str) -> list[str]:
+        """Object ids whose room ancestor is `room_id`, in input order."""
+        return [
+            n.id for n in self.nodes if n.layer is Layer.OBJECT and self.room_of(n.id) == room_id
+        ]
+
+    def objects_by_room(self) -> dict[str | None, list[str]]:
+        """Object ids grouped by room ancestor (None: no room), in input order."""
+        out: dict[str | None, list[str]] = {}
+        for n in self.nodes:
+            if n.layer is Layer.OBJECT:
+                out.setdefault(self.room_of(n.id), []).append(n.id)
+        return out
+
+    def adjacent_edges(self) -> list[Edge]:
+        """All `adjacent` edges."""
+        return [e for e in self.edges if e.relation is Relation.ADJACENT]
+
+    # ------------------------------------------------------------------ JSON form
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> SceneGraph:
+        """Parse the JSON form `{"nodes": [...], "edges": [...]}`, collecting every problem."""
+        problems: list[Problem] = []
+        if not isinstance(data, Mapping):
+            raise SceneGraphError([Problem((), "scene graph must be a JSON object")])
+        raw_nodes = data.get("nodes")
+        raw_edges = data.get("edges", [])
+        if not isinstance(raw_nodes, list):
+            problems.append(Problem(("nodes",), "'nodes' must be a list"))
+            raw_nodes = []
+        if not isinstance(raw_edges, list):
+            problems.append(Problem(("edges",), "'edges' must be a list"))
+            raw_edges = []
+        nodes: list[Node] = []
+        for i, raw in enumerate(raw_nodes):
+            node = _parse_node(i, raw, problems)
+            if node is not None:
+                nodes.append(node)
+        edges: list[Edge] = []
+        for j, raw in enumerate(raw_edges):
+            edge = _parse_edge(j, raw, problems)
+            if edge is not None:
+                edges.append(edge)
+        if problems:
+            raise SceneGraphError(problems)
+        metadata = data.get("metadata")
+        return cls(nodes, edges, metadata if isinstance(metadata, Mapping) else None)
+
+    def to_dict(self) -> dict[str, Any]:
+        """The JSON form; optional fields appear only when set."""
+        nodes: list[dict[str, Any]] = []
+        for n in self.nodes:
+            d: dict[str, Any] = {"id": n.id, "layer": n.layer.value, "label": n.label}
+            if n.position is not None:
+                d["position"] = list(n.position)
+            if n.raw_label is not None:
+                d["raw_label"] = n.raw_label
+            if n.metadata:
+                d["metadata"] = dict(n.metadata)
+            nodes.append(d)
+        edges = [
+            {"source": e.source, "target": e.target, "relation": e.relation.value}
+            for e in self.edges
+        ]
+        out: dict[str, Any] = {"nodes": nodes, "edges": edges}
+        if self.metadata:
+            out["metadata"] = dict(self.metadata)
+        return out
+
+    # ------------------------------------------------------------------ networkx
+    def to_networkx(self) -> nx.DiGraph:
+        """A DiGraph with node attributes layer/label/position/raw_label/metadata, edge `relation`."""
+        g = nx.DiGraph(**self.metadata)
+        for n in self.nodes:
+            g.add_node(
+                n.id,
+                layer=n.layer.value,
+                label=n.label,
+                position=list(n.position) if n.position is not None else None,
+                raw_label=n.raw_label,
+                metadata=dict(n.metadata),
+            )
+        for e in self.edges:
+            g.add_edge(e.source, e.target, relation=e.relation.value)
+        return g
+
+    @classmethod
+    def from_networkx(cls, g: nx.DiGraph) -> SceneGraph:
+        """Inverse of `to_networkx`. Node ids are converted to strings."""
+        nodes = []
+        for nid, attrs in g.nodes(data=True):
+            d = {"id": str(nid), **{k: v for k, v in attrs.items() if v is not None}}
+            nodes.append(d)
+        edges = [
+            {"source": str(u), "target": str(v), "relation": a.get("relation", "contains")}
+            for u, v, a in g.edges(data=True)
+        ]
+        return cls.from_dict({"nodes": nodes, "edges": edges, "metadata": dict(g.graph)})
+
+
+def _parse_node(i: int, raw: Any, problems: list[Problem]) -> Node | None:
+    if not isinstance(raw, Mapping):
+        problems.append(Problem(("nodes", i), "node must be an object"))
+        return None
+    nid = raw.get("id")
+    where: str | int = nid if isinstance(nid, str) and nid else i
+    ok = True
+    if not isinstance(nid, str) or not nid:
+        problems.append(Problem(("nodes", i, "id"), "id must be a non-empty string"))
+        ok = False
+    layer_raw = raw.get("layer")
+    layer: Layer | None = None
+    try:
+        layer = Layer(layer_raw)
+    except ValueError:
+        problems.append(
+            Problem(
+                ("nodes", where, "layer"),
+                f"unknown layer {layer_raw!r}; expected one of {[v.value for v in Layer]}",
+            )
+        )
+        ok = False
+    label = raw.get("label")
+    if not isinstance(label, str) or not label.strip():
+        problems.append(Problem(("nodes", where, "label"), "label must be a non-empty string"))
+        ok = False
+    position = raw.get("position")
+    pos: Position | None = None
+    if position is not None:
+        if (
+            not isinstance(position, list | tuple)
+            or len(position) != 3
+            or not all(isinstance(v, int | float) and not isinstance(v, bool) for v in position)
+        ):
+            problems.append(
+                Problem(("nodes", where, "position"), "position must be 3 numbers [x, y, z]")
+            )
+            ok = False
+        else:
+            pos = (float(position[0]), float(position[1]), float(position[2]))
+    raw_label = raw.get("raw_label")
+    if raw_label is not None and not isinstance(raw_label, str):
+        problems.append(Problem(("nodes", where, "raw_label"), "raw_label must be a string"))
+        ok = False
+    metadata = raw.get("metadata", {})
+    if not isinstance(metadata, Mapping):
+        problems.append(Problem(("nodes", where, "metadata"), "metadata must be an object"))
+        ok = False
+    if not ok or layer is None:
+        return None
+    return Node(str(nid), layer, str(label), pos, raw_label, dict(metadata))
+
+
+def _parse_edge(j: int, raw: Any, problems: list[Problem]) -> Edge | None:
+    if not isinstance(raw, Mapping):
+        problems.append(Problem(("edges", j), "edge must be an object"))
+        return None
+    ok = True
+    for key in ("source", "target"):
+        if not isinstance(raw.get(key), str) or not raw.get(key):
+            problems.append(Problem(("edges", j, key), f"{key} must be a non-empty string"))
+            ok = False
+    rel_raw = raw.get("relation", "contains")
+    try:
+        relation = Relation(rel_raw)
+    except ValueError:
+        problems.append(
+            Problem(
+                ("edges", j, "relation"),
+                f"unknown relation {rel_raw!r}; expected one of {[v.value for v in Relation]}",
+            )
+        )
+        return None
+    if not ok:
+        return None
+    return Edge(raw["source"], raw["target"], relation)

@@ -1,0 +1,1 @@
+"""Sub-commands of the `ceci` CLI, one module per job."""
