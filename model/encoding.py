@@ -28,6 +28,9 @@ class EncodedGraph:
     target: np.ndarray | None = None  # float32 [N, A]: ground truth; zero rows where none
     has_target: np.ndarray | None = None  # bool [N]
     warnings: list[str] = field(default_factory=list)
+    scene_id: str = ""
+    # [N] HM3D room-type vote per room row ("" elsewhere); evaluation metadata, never model input
+    room_type: list[str] | None = None
 
     @property
     def num_nodes(self) -> int:
