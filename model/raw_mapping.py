@@ -145,7 +145,9 @@ def parse_raw_mapping(text: str, taxonomy: Taxonomy, source: str = "<memory>") -
     return RawMapping(entries, taxonomy)
 
 
-def load_raw_mapping(path: Path | str | None = None, taxonomy: Taxonomy | None = None) -> RawMapping:
+def load_raw_mapping(
+    path: Path | str | None = None, taxonomy: Taxonomy | None = None
+) -> RawMapping:
     """Read the raw mapping (default: the packaged one) against a taxonomy (default: packaged)."""
     p = Path(path) if path is not None else DEFAULT_RAW_MAPPING_PATH
     tax = taxonomy or load_taxonomy()

@@ -152,8 +152,7 @@ class SceneGraph:
                 problems.append(
                     Problem(
                         loc,
-                        f"{tag} is part of a containment cycle among "
-                        f"{sorted(cyclic[e.source])}",
+                        f"{tag} is part of a containment cycle among {sorted(cyclic[e.source])}",
                     )
                 )
                 continue
@@ -366,6 +365,8 @@ def _parse_node(i: int, raw: Any, problems: list[Problem]) -> Node | None:
     layer_raw = raw.get("layer")
     layer: Layer | None = None
     try:
+        if not isinstance(layer_raw, str):
+            raise ValueError(layer_raw)
         layer = Layer(layer_raw)
     except ValueError:
         problems.append(
