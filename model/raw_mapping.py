@@ -69,7 +69,7 @@ class RawMapping:
             key = label_key(e.raw_name)
             if key in self.entries:
                 prev = self.entries[key]
-                if (prev.cls, prev.affordances) != (e.cls, e.affordances):
+                if (prev.cls, set(prev.affordances)) != (e.cls, set(e.affordances)):
                     raise RawMappingError(
                         f"line {e.line}: {e.raw_name!r} conflicts with line {prev.line} "
                         f"({prev.raw_name!r}) after normalization"
@@ -142,7 +142,10 @@ def parse_raw_mapping(text: str, taxonomy: Taxonomy, source: str = "<memory>") -
         entries.append(RawEntry(raw, cls, aff_names, note, lineno))
     if problems:
         raise RawMappingError(f"{source}: " + "; ".join(problems))
-    return RawMapping(entries, taxonomy)
+    try:
+        return RawMapping(entries, taxonomy)
+    except RawMappingError as exc:
+        raise RawMappingError(f"{source}: {exc}") from None
 
 
 def load_raw_mapping(

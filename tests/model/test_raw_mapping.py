@@ -208,7 +208,7 @@ def test_every_entry_has_a_known_class_or_drop(mapping: RawMapping, taxonomy: Ta
         (HEADER + "\tchair\t\t\n", "line 2: empty raw_name"),
         (
             HEADER + "office chair\tchair\tdragged\t\nOffice-Chairs\tchair\tcarried\t\n",
-            "line 3: 'Office-Chairs' conflicts with line 2 ('office chair')",
+            "test.tsv: line 3: 'Office-Chairs' conflicts with line 2 ('office chair')",
         ),
     ],
     ids=[
@@ -247,3 +247,9 @@ def test_missing_file_names_the_path(tmp_path: Path) -> None:
     missing = tmp_path / "nope.tsv"
     with pytest.raises(RawMappingError, match=r"nope\.tsv"):
         load_raw_mapping(missing)
+
+
+def test_duplicates_with_affordances_in_another_order_are_the_same(taxonomy: Taxonomy) -> None:
+    text = HEADER + "stool\tchair\tcarried,stepped\t\nStools\tchair\tstepped,carried\t\n"
+    mapping = parse_raw_mapping(text, taxonomy, source="test.tsv")
+    assert mapping.resolve("stools").affordance == (0.0, 0.5, 0.5)
