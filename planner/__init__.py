@@ -1,1 +1,50 @@
 """Task parsing, travel cost, target ranking and room visit order (no torch, no FastAPI)."""
+
+from planner.errors import (
+    AffordanceError,
+    FieldProblem,
+    OptionsError,
+    PlannerError,
+    StartError,
+    TaskParseError,
+)
+from planner.plan import Plan, PlanOptions, RoomVisit, Unreachable, make_plan
+from planner.ranking import DEFAULT_COST_WEIGHT, Target, score
+from planner.task import Task, parse_task, supported_tasks
+from planner.travel_cost import CostMode, StartNode, StartPosition, TravelCosts
+from planner.visit_order import (
+    SolveMethod,
+    VisitProblem,
+    expected_cost,
+    solve_exact,
+    solve_heuristic,
+)
+
+__all__ = [
+    "DEFAULT_COST_WEIGHT",
+    "AffordanceError",
+    "CostMode",
+    "FieldProblem",
+    "OptionsError",
+    "Plan",
+    "PlanOptions",
+    "PlannerError",
+    "RoomVisit",
+    "SolveMethod",
+    "StartError",
+    "StartNode",
+    "StartPosition",
+    "Target",
+    "Task",
+    "TaskParseError",
+    "TravelCosts",
+    "Unreachable",
+    "VisitProblem",
+    "expected_cost",
+    "make_plan",
+    "parse_task",
+    "score",
+    "solve_exact",
+    "solve_heuristic",
+    "supported_tasks",
+]

@@ -1,0 +1,343 @@
+"""Planner benchmark: solver times, heuristic gap, and the saving of the optimal visit order.
+
+Run: `.venv/bin/python -m bench.planner_bench [--house PATH]`. Prints a table; `run()` returns
+the figures as a dict. Everything is seeded, so the costs (not the times) are reproducible.
+
+- Times: exact Held–Karp at 12 rooms, the heuristic at 100 and 1,000 rooms (medians).
+- Gap: heuristic vs exact expected cost on 200 random instances of 9–12 rooms, with typical
+  room probabilities (1–3 objects, p ~ Beta(0.7, 2)) and with low ones (P ~ U(0, 0.1), where
+  the problem is close to a shortest Hamiltonian path and hardest for the local search).
+- Saving: expected cost of the optimal order vs nearest-room-first and most-probable-first,
+  (E_naive - E_opt) / E_naive, on seeded synthetic buildings (a jittered 4 × 4 grid of rooms,
+  a comb of doors plus random side doors, Poisson(0.9) chairs per room, stand-in p) planned end to end with `make_plan`.
+- Matterport3D: if the house file exists (default ../shared/data/mp3d/example_mp3d_scene.house)
+  and spark_dsg is installed, its regions become rooms at their bounding-box centres, joined by
+  `adjacent` edges where their boxes touch (within 0.3 m, same level), with its objects. The
+  model is not used: each object of a category gets a deterministic stand-in distribution,
+  p_a ∝ 0.2 + u(id, a) with u from SHA-256 of "<id>:<a>" in [0, 1). Every task with ≥ 2
+  candidate rooms is planned from every room.
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import statistics
+import time
+from collections.abc import Callable
+from functools import partial
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from model.encoding import resolve_object_class
+from model.raw_mapping import load_raw_mapping
+from model.scene_graph import SceneGraph
+from model.taxonomy import Taxonomy, load_taxonomy
+from planner import PlanOptions, StartError, StartNode, Task, TravelCosts, make_plan
+from planner.visit_order import (
+    VisitProblem,
+    expected_cost,
+    most_probable_first,
+    nearest_first,
+    solve_exact,
+    solve_heuristic,
+)
+
+DEFAULT_HOUSE = (
+    Path(__file__).resolve().parents[1] / ".." / "shared/data/mp3d/example_mp3d_scene.house"
+)
+
+
+# --------------------------------------------------------------------------- instances
+def random_problem(n: int, rng: np.random.Generator) -> VisitProblem:
+    """n rooms at random points (side grows with √n, 5 m per room), 1–3 objects each."""
+    side = 5.0 * np.sqrt(n)
+    pts = rng.uniform(0.0, side, (n, 2))  # [n, 2]
+    start = rng.uniform(0.0, side, 2)
+    dist = np.linalg.norm(pts[:, None] - pts[None], axis=-1)  # [n, n]
+    k = rng.integers(1, 4, n)
+    p = rng.beta(0.7, 2.0, (n, 3)) * (np.arange(3)[None] < k[:, None])  # [n, 3]
+    return VisitProblem(1.0 - np.prod(1.0 - p, axis=1), np.linalg.norm(pts - start, axis=1), dist)
+
+
+def low_probability_problem(n: int, rng: np.random.Generator, p_max: float) -> VisitProblem:
+    """Like `random_problem` but every room has P ~ U(0, p_max): close to a shortest-path tour."""
+    base = random_problem(n, rng)
+    return VisitProblem(rng.uniform(0.0, p_max, n), base.start_cost, base.dist)
+
+
+def _gaps(make: Callable[[np.random.Generator], VisitProblem], count: int, seed: int) -> dict:
+    """Heuristic vs exact on `count` seeded instances of 9–12 rooms."""
+    gaps = []
+    for s in range(count):
+        prob = make(np.random.default_rng(seed + s))
+        exact = expected_cost(solve_exact(prob), prob)
+        gaps.append(expected_cost(solve_heuristic(prob), prob) / exact - 1.0)
+    return {
+        "instances": len(gaps),
+        "max": max(gaps),
+        "mean": statistics.mean(gaps),
+        "over_2pct": sum(g > 0.02 for g in gaps),
+        "equal": sum(g <= 1e-9 for g in gaps),
+    }
+
+
+def _median_time(fn: Callable[[], object], repeats: int) -> float:
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return statistics.median(times)
+
+
+def synthetic_building(rng: np.random.Generator, rows: int = 4, cols: int = 4) -> SceneGraph:
+    """A jittered grid of rooms: a corridor row, every column off it, 40% side doors; chairs."""
+    nodes: list[dict[str, Any]] = [{"id": "b", "layer": "building", "label": "building"}]
+    edges: list[dict[str, str]] = []
+    pos = {}
+    for r in range(rows):
+        for c in range(cols):
+            rid = f"r{r}_{c}"
+            pos[rid] = (c * 6.0 + rng.uniform(-1, 1), r * 6.0 + rng.uniform(-1, 1), 0.0)
+            nodes.append({"id": rid, "layer": "room", "label": "room", "position": list(pos[rid])})
+            edges.append({"source": "b", "target": rid})
+            for j in range(int(rng.poisson(0.9))):
+                oid = f"{rid}_chair{j}"
+                p = (pos[rid][0] + rng.uniform(-2, 2), pos[rid][1] + rng.uniform(-2, 2), 0.5)
+                nodes.append({"id": oid, "layer": "object", "label": "chair", "position": list(p)})
+                edges.append({"source": rid, "target": oid})
+    doors = set()
+    for c in range(1, cols):  # a corridor along the first row keeps it connected...
+        doors.add((f"r0_{c - 1}", f"r0_{c}"))
+    for r in range(1, rows):  # ...with every column reached from it
+        for c in range(cols):
+            doors.add((f"r{r - 1}_{c}", f"r{r}_{c}"))
+            if c > 0 and rng.uniform() < 0.4:
+                doors.add((f"r{r}_{c - 1}", f"r{r}_{c}"))
+    edges += [{"source": a, "target": b, "relation": "adjacent"} for a, b in sorted(doors)]
+    return SceneGraph.from_dict({"nodes": nodes, "edges": edges})
+
+
+def stand_in_affordances(graph: SceneGraph, taxonomy: Taxonomy) -> dict[str, dict[str, float]]:
+    """Deterministic stand-in for the model: p_a ∝ 0.2 + u(id, a) over the object's category."""
+    mapping = load_raw_mapping(taxonomy=taxonomy)
+    out: dict[str, dict[str, float]] = {}
+    for node in graph.nodes:
+        cls, _ = resolve_object_class(node.label, node.raw_label, mapping)
+        cat = taxonomy.category_of(cls) if cls is not None else None
+        if cat is None:
+            continue
+        w = {
+            a: 0.2 + int(hashlib.sha256(f"{node.id}:{a}".encode()).hexdigest()[:8], 16) / 2**32
+            for a in cat.affordances
+        }
+        total = sum(w.values())
+        out[node.id] = {a: v / total for a, v in w.items()}
+    return out
+
+
+def _savings(graph: SceneGraph, aff: dict, task: Task, start: str, tax: Taxonomy) -> dict | None:
+    """Optimal (make_plan) vs naive orders over the same rooms, from one start."""
+    try:
+        plan = make_plan(graph, aff, task, StartNode(start), tax, PlanOptions())
+    except StartError:  # no candidate reachable from this start
+        return None
+    if len(plan.room_order) < 2:
+        return None
+    travel = TravelCosts(graph)
+    costs, _ = travel.from_start(StartNode(start))
+    rooms = [v.room for v in plan.room_order]
+    problem = VisitProblem(
+        np.array([v.probability for v in plan.room_order]),
+        np.array([costs[r] for r in rooms]),
+        travel.between_rooms(rooms),
+    )
+    opt = plan.expected_cost
+    near = expected_cost(nearest_first(problem), problem)
+    prob = expected_cost(most_probable_first(problem), problem)
+    return {
+        "rooms": len(rooms),
+        "method": plan.method.value,
+        "vs_nearest": (near - opt) / near if near > 0 else 0.0,
+        "vs_most_probable": (prob - opt) / prob if prob > 0 else 0.0,
+    }
+
+
+def _summarize(rows: list[dict]) -> dict[str, float]:
+    return {
+        "instances": len(rows),
+        "mean_rooms": statistics.mean(r["rooms"] for r in rows),
+        "saving_vs_nearest_mean": statistics.mean(r["vs_nearest"] for r in rows),
+        "saving_vs_nearest_max": max(r["vs_nearest"] for r in rows),
+        "saving_vs_most_probable_mean": statistics.mean(r["vs_most_probable"] for r in rows),
+        "saving_vs_most_probable_max": max(r["vs_most_probable"] for r in rows),
+        "heuristic_plans": sum(r["method"] == "heuristic" for r in rows),
+    }
+
+
+# --------------------------------------------------------------------------- Matterport3D
+def mp3d_scene_graph(path: Path, touch: float = 0.3) -> SceneGraph:
+    """Regions as rooms (bbox centres, adjacent where boxes touch) with their objects."""
+    from spark_dsg.mp3d import load_mp3d_info  # optional dependency, imported lazily
+
+    info = load_mp3d_info(str(path))
+    cats = {c["category_index"]: c for c in info["C"]}
+    nodes: list[dict[str, Any]] = [{"id": "b", "layer": "building", "label": "building"}]
+    edges: list[dict[str, str]] = []
+    regions = info["R"]
+    for reg in regions:
+        centre = (np.asarray(reg["bbox_min"]) + np.asarray(reg["bbox_max"])) / 2.0
+        rid = f"region{reg['region_index']}"
+        nodes.append({"id": rid, "layer": "room", "label": "room", "position": centre.tolist()})
+        edges.append({"source": "b", "target": rid})
+    for a in regions:
+        for b in regions:
+            if a["region_index"] >= b["region_index"] or a["level_index"] != b["level_index"]:
+                continue
+            gap = np.maximum(
+                np.asarray(a["bbox_min"][:2]) - np.asarray(b["bbox_max"][:2]),
+                np.asarray(b["bbox_min"][:2]) - np.asarray(a["bbox_max"][:2]),
+            )
+            if np.all(gap <= touch):
+                edges.append(
+                    {
+                        "source": f"region{a['region_index']}",
+                        "target": f"region{b['region_index']}",
+                        "relation": "adjacent",
+                    }
+                )
+    known = {r["region_index"] for r in regions}
+    for obj in info["O"]:
+        cat = cats.get(obj["category_index"])
+        if cat is None or obj["region_index"] not in known:
+            continue
+        oid = f"object{obj['object_index']}"
+        nodes.append(
+            {
+                "id": oid,
+                "layer": "object",
+                "label": cat["category_mapping_name"].replace("#", " "),
+                "raw_label": cat["mpcat40_name"],
+                "position": np.asarray(obj["pos"]).tolist(),
+            }
+        )
+        edges.append({"source": f"region{obj['region_index']}", "target": oid})
+    return SceneGraph.from_dict({"nodes": nodes, "edges": edges})
+
+
+def _mp3d(path: Path, tax: Taxonomy) -> dict[str, Any] | None:
+    try:
+        graph = mp3d_scene_graph(path)
+    except ImportError:
+        return None
+    aff = stand_in_affordances(graph, tax)
+    rows: list[dict] = []
+    tasks = []
+    rooms = [n.id for n in graph.nodes if n.layer.value == "room"]
+    for cat in tax.categories.values():
+        for a in cat.affordances:
+            task = Task(cat.name, a)
+            per_task = [r for s in rooms if (r := _savings(graph, aff, task, s, tax)) is not None]
+            if per_task:
+                tasks.append(f"{cat.name}/{a}")
+                rows += per_task
+    if not rows:
+        return {"rooms": len(rooms), "tasks": []}
+    return {"rooms": len(rooms), "tasks": tasks, **_summarize(rows)}
+
+
+# --------------------------------------------------------------------------- run
+def run(house: Path | None = DEFAULT_HOUSE, seed: int = 0) -> dict[str, Any]:
+    """Compute every figure; see the module docstring."""
+    tax = load_taxonomy()
+    rng = np.random.default_rng(seed)
+    out: dict[str, Any] = {}
+
+    p12 = random_problem(12, rng)
+    out["exact_12_rooms_s"] = _median_time(partial(solve_exact, p12), 11)
+    for n, reps in ((100, 7), (1000, 3)):
+        pn = random_problem(n, rng)
+        out[f"heuristic_{n}_rooms_s"] = _median_time(partial(solve_heuristic, pn), reps)
+        h = expected_cost(solve_heuristic(pn), pn)
+        out[f"heuristic_{n}_saving_vs_nearest"] = 1 - h / expected_cost(nearest_first(pn), pn)
+        out[f"heuristic_{n}_saving_vs_most_probable"] = 1 - h / expected_cost(
+            most_probable_first(pn), pn
+        )
+
+    out["gap_typical"] = _gaps(lambda r: random_problem(int(r.integers(9, 13)), r), 200, 1000)
+    out["gap_low_p"] = _gaps(
+        lambda r: low_probability_problem(int(r.integers(9, 13)), r, 0.1), 200, 5000
+    )
+    low = low_probability_problem(1000, np.random.default_rng(seed + 1), 0.01)
+    out["heuristic_1000_rooms_low_p_s"] = _median_time(partial(solve_heuristic, low), 1)
+
+    rows = []
+    task = Task("chair", "dragged")
+    for b in range(50):
+        r = np.random.default_rng(2000 + b)
+        graph = synthetic_building(r)
+        aff = stand_in_affordances(graph, tax)
+        rooms = [n.id for n in graph.nodes if n.layer.value == "room"]
+        start = rooms[int(r.integers(len(rooms)))]
+        row = _savings(graph, aff, task, start, tax)
+        if row is not None:
+            rows.append(row)
+    out["synthetic"] = _summarize(rows)
+    if house is not None and Path(house).exists():
+        out["mp3d"] = _mp3d(Path(house), tax)
+    return out
+
+
+def _print(res: dict[str, Any]) -> None:
+    def pct(x: float) -> str:
+        return f"{100 * x:.2f}%"
+
+    print("planner bench")
+    print(f"  exact solver, 12 rooms (median)      {1e3 * res['exact_12_rooms_s']:9.1f} ms")
+    for n in (100, 1000):
+        print(
+            f"  heuristic, {n:>4} rooms (median)       {1e3 * res[f'heuristic_{n}_rooms_s']:9.1f} ms"
+            f"   saving vs nearest {pct(res[f'heuristic_{n}_saving_vs_nearest'])},"
+            f" vs most-probable {pct(res[f'heuristic_{n}_saving_vs_most_probable'])}"
+        )
+    print(
+        f"  heuristic, 1000 rooms, P ~ U(0, 0.01) (1 run) "
+        f"{1e3 * res['heuristic_1000_rooms_low_p_s']:9.1f} ms"
+    )
+    for key, label in (("gap_typical", "typical P"), ("gap_low_p", "P ~ U(0, 0.1)")):
+        g = res[key]
+        print(
+            f"  heuristic gap vs exact, {g['instances']} instances of 9-12 rooms, {label}: "
+            f"max {pct(g['max'])}, mean {100 * g['mean']:.4f}%, "
+            f"> 2% in {g['over_2pct']}, equal in {g['equal']}"
+        )
+    for name in ("synthetic", "mp3d"):
+        s = res.get(name)
+        if not s or "instances" not in s:
+            print(f"  {name}: skipped" if s is None else f"  {name}: no task with ≥ 2 rooms")
+            continue
+        print(
+            f"  {name}: {s['instances']} plans, {s['mean_rooms']:.1f} candidate rooms on average;"
+            f" optimal order saves vs nearest-first {pct(s['saving_vs_nearest_mean'])} mean"
+            f" ({pct(s['saving_vs_nearest_max'])} max), vs most-probable-first"
+            f" {pct(s['saving_vs_most_probable_mean'])} mean"
+            f" ({pct(s['saving_vs_most_probable_max'])} max)"
+        )
+    if res.get("mp3d") and res["mp3d"].get("tasks"):
+        print(f"  mp3d: {res['mp3d']['rooms']} rooms; tasks {', '.join(res['mp3d']['tasks'])}")
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--house", type=Path, default=DEFAULT_HOUSE, help="Matterport3D .house")
+    parser.add_argument("--seed", type=int, default=0)
+    args = parser.parse_args(argv)
+    _print(run(args.house, args.seed))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,304 @@
+"""make_plan: targets and the expected-cost-optimal room visit order for one task.
+
+1. Candidates are the objects of the task's category (`planner.candidates`), less those that are
+   excluded (the object, or its place or room, is in `options.excluded`), lie in a visited room
+   (`options.visited`: searched without success), or have p < `options.min_probability`.
+2. Each remaining candidate's travel cost c from the start (`planner.travel_cost`); one whose
+   room cannot be reached, or that lies in no room, is listed in `Plan.unreachable`, never
+   silently dropped, and takes no part in what follows.
+3. Targets: the reachable candidates ranked by score = p / (1 + cost_weight·c)
+   (`planner.ranking`), the best `max_targets`.
+4. Room order over the rooms holding reachable candidates. Room success probability
+   P_r = 1 - Π_{i in r}(1 - p_i), assuming the candidates succeed independently of one
+   another (and rooms of one another). Rooms with P_r = 0 are left out: visiting them cannot
+   help. The order minimizing the expected cost Σ_k d(π_{k-1}, π_k)·Π_{j<k}(1 - P_{π_j}) is
+   found exactly (Held–Karp) for up to `exact_max_rooms` rooms, heuristically beyond
+   (`planner.visit_order`). `success_probability` = 1 - Π_r(1 - P_r).
+
+Replanning: after searching room r without success, plan again from `StartNode(r)` with r added
+to `visited`. Under the independence assumption the other rooms' P_r are unchanged by that
+failure, so the new plan is the correct conditional one.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from model.raw_mapping import RawMapping, load_raw_mapping
+from model.scene_graph import Layer, SceneGraph
+from model.taxonomy import Taxonomy
+from planner.candidates import Candidate, find_candidates
+from planner.errors import FieldProblem, OptionsError, StartError
+from planner.ranking import DEFAULT_COST_WEIGHT, Target, rank_targets
+from planner.task import Task, parse_task
+from planner.travel_cost import CostMode, StartNode, StartPosition, TravelCosts
+from planner.visit_order import (
+    SolveMethod,
+    VisitProblem,
+    arrival_costs,
+    expected_cost,
+    solve_exact,
+    solve_heuristic,
+)
+
+# Largest room count the exact solver accepts (2^16 · 16 states).
+MAX_EXACT_ROOMS = 16
+
+
+def _as_id_set(value: object, name: str, problems: list[FieldProblem]) -> frozenset[str]:
+    if isinstance(value, str) or not isinstance(value, Iterable):
+        problems.append(FieldProblem(("options", name), "must be a set of node ids"))
+        return frozenset()
+    items = list(value)
+    bad = [v for v in items if not isinstance(v, str)]
+    if bad:
+        problems.append(FieldProblem(("options", name), f"node ids must be strings, got {bad!r}"))
+    return frozenset(v for v in items if isinstance(v, str))
+
+
+def _is_number(v: object) -> bool:
+    return isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)
+
+
+@dataclass(frozen=True, slots=True)
+class PlanOptions:
+    """Planning options; ranges are checked on construction (`OptionsError`)."""
+
+    max_targets: int = 5  # targets to return, ≥ 1
+    min_probability: float = 0.0  # candidates with p below this are ignored, in [0, 1]
+    cost_weight: float = DEFAULT_COST_WEIGHT  # w in score = p / (1 + w·c), ≥ 0, per cost unit
+    visited: frozenset[str] = frozenset()  # room ids searched without success
+    excluded: frozenset[str] = frozenset()  # object, place or room ids not to target
+    exact_max_rooms: int = 12  # exact solver up to this many rooms, heuristic beyond; 0..16
+
+    def __post_init__(self) -> None:
+        problems: list[FieldProblem] = []
+        if not isinstance(self.max_targets, int) or isinstance(self.max_targets, bool):
+            problems.append(FieldProblem(("options", "max_targets"), "must be an integer ≥ 1"))
+        elif self.max_targets < 1:
+            problems.append(
+                FieldProblem(("options", "max_targets"), f"{self.max_targets} is not ≥ 1")
+            )
+        if not _is_number(self.min_probability) or not 0.0 <= self.min_probability <= 1.0:
+            problems.append(
+                FieldProblem(
+                    ("options", "min_probability"), f"{self.min_probability!r} is not in [0, 1]"
+                )
+            )
+        if not _is_number(self.cost_weight) or self.cost_weight < 0:
+            problems.append(
+                FieldProblem(
+                    ("options", "cost_weight"), f"{self.cost_weight!r} is not a finite number ≥ 0"
+                )
+            )
+        if (
+            not isinstance(self.exact_max_rooms, int)
+            or isinstance(self.exact_max_rooms, bool)
+            or not 0 <= self.exact_max_rooms <= MAX_EXACT_ROOMS
+        ):
+            problems.append(
+                FieldProblem(
+                    ("options", "exact_max_rooms"),
+                    f"{self.exact_max_rooms!r} is not an integer in [0, {MAX_EXACT_ROOMS}]",
+                )
+            )
+        object.__setattr__(self, "visited", _as_id_set(self.visited, "visited", problems))
+        object.__setattr__(self, "excluded", _as_id_set(self.excluded, "excluded", problems))
+        if problems:
+            raise OptionsError(problems)
+
+    def check_against(self, graph: SceneGraph) -> None:
+        """Raise `OptionsError` if visited/excluded name unknown nodes or visited non-rooms."""
+        problems: list[FieldProblem] = []
+        for name, ids in (("visited", self.visited), ("excluded", self.excluded)):
+            for i in sorted(ids):
+                if i not in graph:
+                    problems.append(FieldProblem(("options", name, i), "node is not in the graph"))
+                elif name == "visited" and graph.node(i).layer is not Layer.ROOM:
+                    problems.append(
+                        FieldProblem(
+                            ("options", name, i),
+                            f"is in the {graph.node(i).layer.value} layer; visited must list room ids",
+                        )
+                    )
+        if problems:
+            raise OptionsError(problems)
+
+
+@dataclass(frozen=True, slots=True)
+class RoomVisit:
+    """One room of the visit order: its success probability and the cost on arriving there."""
+
+    room: str
+    probability: float
+    arrival_cost: float
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "room": self.room,
+            "probability": self.probability,
+            "arrival_cost": self.arrival_cost,
+        }
+
+
+@dataclass(frozen=True, slots=True)
+class Unreachable:
+    """A candidate that cannot be reached from the start, and why."""
+
+    id: str
+    room: str | None
+    reason: str
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"id": self.id, "room": self.room, "reason": self.reason}
+
+
+@dataclass(frozen=True, slots=True)
+class Plan:
+    """The planner's answer. `to_dict()` is the JSON form the service returns."""
+
+    task: Task
+    targets: tuple[Target, ...]
+    room_order: tuple[RoomVisit, ...]
+    expected_cost: float
+    success_probability: float
+    method: SolveMethod
+    warnings: tuple[str, ...] = ()
+    unreachable: tuple[Unreachable, ...] = ()
+    cost_mode: CostMode = CostMode.STRAIGHT_LINE
+    start_node: str | None = field(default=None)  # the node the start attached to, if any
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "task": self.task.to_dict(),
+            "targets": [t.to_dict() for t in self.targets],
+            "room_order": [r.to_dict() for r in self.room_order],
+            "expected_cost": self.expected_cost,
+            "success_probability": self.success_probability,
+            "method": self.method.value,
+            "warnings": list(self.warnings),
+            "unreachable": [u.to_dict() for u in self.unreachable],
+        }
+
+
+def _is_excluded(graph: SceneGraph, node_id: str, excluded: frozenset[str]) -> bool:
+    cur: str | None = node_id
+    while cur is not None:
+        if cur in excluded:
+            return True
+        cur = graph.parent(cur)
+    return False
+
+
+def make_plan(
+    graph: SceneGraph,
+    affordances: Mapping[str, Mapping[str, float]],
+    task: Task,
+    start: StartPosition | StartNode,
+    taxonomy: Taxonomy,
+    options: PlanOptions | None = None,
+    mapping: RawMapping | None = None,
+) -> Plan:
+    """Plan one task (see the module docstring). Raises PlannerError subclasses on bad input."""
+    opts = options if options is not None else PlanOptions()
+    opts.check_against(graph)
+    parse_task({"category": task.category, "affordance": task.affordance}, taxonomy)  # validates
+    raw_mapping = mapping if mapping is not None else load_raw_mapping(taxonomy=taxonomy)
+    candidates = find_candidates(graph, affordances, task, taxonomy, raw_mapping)
+    travel = TravelCosts(graph)
+    start_costs, start_node = travel.from_start(start)
+    warnings = list(travel.warnings)
+
+    eligible: list[Candidate] = [
+        c
+        for c in candidates
+        if not _is_excluded(graph, c.id, opts.excluded)
+        and c.room not in opts.visited
+        and c.probability >= opts.min_probability
+    ]
+    if not candidates:
+        warnings.append(f"the graph has no object of category {task.category!r}")
+    elif not eligible:
+        warnings.append(
+            f"none of the {len(candidates)} {task.category} object(s) remains after "
+            "visited, excluded and min_probability"
+        )
+
+    reachable: list[tuple[str, str, float, float]] = []
+    unreachable: list[Unreachable] = []
+    unmeasured: list[str] = []
+    for c in eligible:
+        access, leg, measured = travel.object_access(c.id)
+        if c.room is None or access is None:
+            unreachable.append(Unreachable(c.id, None, "the object lies in no room"))
+            continue
+        cost = start_costs.get(access, math.inf) + leg
+        if not math.isfinite(cost) or c.room not in start_costs:
+            where = f"start node {start_node!r}" if start_node is not None else "the start"
+            unreachable.append(
+                Unreachable(c.id, c.room, f"no path from {where} to room {c.room!r}")
+            )
+            continue
+        if not measured:
+            unmeasured.append(c.id)
+        reachable.append((c.id, c.room, c.probability, cost))
+    if unreachable:
+        warnings.append(
+            f"{len(unreachable)} candidate(s) cannot be reached: "
+            + ", ".join(repr(u.id) for u in unreachable[:8])
+            + (" ..." if len(unreachable) > 8 else "")
+        )
+    if unmeasured:
+        warnings.append(
+            f"{len(unmeasured)} candidate(s) have no position; their travel cost is that of "
+            "their room or place: " + ", ".join(repr(i) for i in unmeasured[:8])
+        )
+    if eligible and not reachable and any(u.room is not None for u in unreachable):
+        name = start_node if start_node is not None else "the start position"
+        raise StartError(
+            f"no candidate room is reachable from {name!r}: "
+            + "; ".join(f"{u.id}: {u.reason}" for u in unreachable[:8]),
+            start_node,
+        )
+
+    targets = rank_targets(reachable, opts.cost_weight, opts.max_targets, opts.min_probability)
+
+    room_p: dict[str, float] = {}  # P_r = 1 - Π(1 - p_i), accumulated as P + p·(1 - P)
+    for _, room, p, _ in reachable:
+        prev = room_p.get(room, 0.0)
+        room_p[room] = prev + p * (1.0 - prev)
+    rooms = [r for r, pr in room_p.items() if pr > 0.0]
+    problem = VisitProblem(
+        success=np.asarray([room_p[r] for r in rooms], dtype=np.float64),
+        start_cost=np.asarray([start_costs[r] for r in rooms], dtype=np.float64),
+        dist=travel.between_rooms(rooms),
+    )
+    if len(rooms) <= opts.exact_max_rooms:
+        method, order = SolveMethod.EXACT, solve_exact(problem)
+    else:
+        method, order = SolveMethod.HEURISTIC, solve_heuristic(problem)
+    arrivals = arrival_costs(order, problem)
+    room_order = tuple(
+        RoomVisit(rooms[i], float(problem.success[i]), a)
+        for i, a in zip(order, arrivals, strict=True)
+    )
+    success = 0.0
+    for r in rooms:
+        success += room_p[r] * (1.0 - success)
+    return Plan(
+        task=task,
+        targets=tuple(targets),
+        room_order=room_order,
+        expected_cost=expected_cost(order, problem),
+        success_probability=success,
+        method=method,
+        warnings=tuple(warnings),
+        unreachable=tuple(unreachable),
+        cost_mode=travel.mode,
+        start_node=start_node,
+    )
