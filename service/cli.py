@@ -8,7 +8,16 @@ import sys
 from collections.abc import Sequence
 
 # Each module exports `register(subparsers)`, which adds its parser and sets `func(args) -> int`.
-COMMAND_MODULES: tuple[str, ...] = ()
+COMMAND_MODULES: tuple[str, ...] = (
+    "dataset",
+    "train",
+    "evaluate",
+    "serve",
+    "affordance",
+    "plan",
+    "import_graph",
+    "taxonomy",
+)
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -1,0 +1,108 @@
+"""`create_app(settings)`: the FastAPI sidecar. The model loads once, in the lifespan."""
+
+from __future__ import annotations
+
+from collections.abc import AsyncIterator
+from contextlib import asynccontextmanager
+from importlib import metadata
+
+from fastapi import FastAPI
+from starlette.concurrency import run_in_threadpool
+
+from model.checkpoint import CheckpointError
+from model.predictor import Predictor
+from service import errors
+from service.body_limit import BodyLimitMiddleware
+from service.config import Settings
+from service.request_log import RequestLogMiddleware, configure_logging
+from service.routes import affordance, meta, plan
+
+DESCRIPTION = (
+    "Commonsense affordance estimation (CECI) and task planning on 3D scene graphs. "
+    "POST a building → room → object graph to get per-object affordance distributions "
+    "(`/affordance`) or a ranked list of target objects and a room visit order for a task "
+    '(`/plan`). Errors are `{"detail": [{"loc", "msg", "type"}]}`.'
+)
+TAGS = [
+    {"name": "estimation", "description": "Affordance distributions from the CECI model."},
+    {"name": "planning", "description": "Targets and room order for a task."},
+    {"name": "meta", "description": "Liveness, readiness and the supported taxonomy."},
+]
+
+
+class StartupError(RuntimeError):
+    """The service cannot start: the message says what to fix."""
+
+
+def _version() -> str:
+    try:
+        return metadata.version("ceci-planner")
+    except metadata.PackageNotFoundError:
+        return "0.0.0"
+
+
+def load_predictor(settings: Settings) -> Predictor:
+    """Load the checkpoint named by the settings. Raises StartupError naming the path."""
+    if settings.torch_threads is not None:
+        import torch
+
+        torch.set_num_threads(settings.torch_threads)
+    hint = (
+        "Set CECI_MODEL_PATH (or `ceci serve --model-path`) to a checkpoint written by "
+        "`ceci train`."
+    )
+    try:
+        return Predictor.from_checkpoint(settings.model_path)
+    except CheckpointError as exc:
+        raise StartupError(f"cannot load the model: {exc}. {hint}") from exc
+    except Exception as exc:  # a loader bug or an unreadable file: still say which file
+        raise StartupError(
+            f"cannot load the model: checkpoint {str(settings.model_path)!r} could not be read "
+            f"({type(exc).__name__}: {exc}). {hint}"
+        ) from exc
+
+
+def create_app(settings: Settings | None = None) -> FastAPI:
+    """Build the app. Nothing heavy happens until the lifespan starts."""
+    cfg = settings if settings is not None else Settings()
+    logger = configure_logging(cfg.log_level)
+
+    @asynccontextmanager
+    async def lifespan(app: FastAPI) -> AsyncIterator[None]:
+        try:
+            app.state.predictor = await run_in_threadpool(load_predictor, cfg)
+        except StartupError as exc:
+            logger.error("startup failed", extra={"fields": {"error": str(exc)}})
+            raise
+        info = app.state.predictor.info
+        logger.info(
+            "model loaded",
+            extra={
+                "fields": {
+                    "model": info.name,
+                    "version": info.version,
+                    "sha256": info.sha256,
+                    "path": str(cfg.model_path),
+                }
+            },
+        )
+        yield
+        app.state.predictor = None
+
+    app = FastAPI(
+        title="ceci-planner",
+        version=_version(),
+        description=DESCRIPTION,
+        openapi_tags=TAGS,
+        lifespan=lifespan,
+    )
+    app.state.settings = cfg
+    app.state.predictor = None
+    errors.install(app)
+    app.include_router(affordance.router)
+    app.include_router(plan.router)
+    app.include_router(meta.router)
+    # Added last = outermost: the request log sees (and ids) the body limiter's 413s too.
+    app.add_middleware(BodyLimitMiddleware, max_body_bytes=cfg.max_body_bytes)
+    app.add_middleware(RequestLogMiddleware)
+    return app

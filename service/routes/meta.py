@@ -1,0 +1,58 @@
+"""GET /healthz, /readyz and /taxonomy."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from fastapi import APIRouter
+
+from service.deps import PredictorDep
+from service.pipeline import model_info
+from service.schemas import ErrorResponse, HealthResponse, ReadyResponse, TaxonomyResponse
+
+router = APIRouter(tags=["meta"])
+NOT_READY: dict[int | str, dict[str, Any]] = {
+    503: {"model": ErrorResponse, "description": "The model is not loaded yet."}
+}
+
+
+@router.get(
+    "/healthz", operation_id="getHealthz", summary="Liveness", response_model=HealthResponse
+)
+async def healthz() -> dict[str, str]:
+    """The process is alive (it answers even while the model loads)."""
+    return {"status": "ok"}
+
+
+@router.get(
+    "/readyz",
+    operation_id="getReadyz",
+    summary="Readiness: the model is loaded",
+    response_model=ReadyResponse,
+    responses=NOT_READY,
+)
+async def readyz(predictor: PredictorDep) -> dict[str, Any]:
+    """The model is loaded and serving; 503 before that."""
+    return {"status": "ready", "model": model_info(predictor.info)}
+
+
+@router.get(
+    "/taxonomy",
+    operation_id="getTaxonomy",
+    summary="Supported classes, categories, affordances and task phrases",
+    response_model=TaxonomyResponse,
+    responses=NOT_READY,
+)
+async def taxonomy(predictor: PredictorDep) -> dict[str, Any]:
+    """The object classes and, per affordance category, its affordances and example phrases."""
+    tax = predictor.taxonomy
+    return {
+        "classes": list(tax.classes),
+        "categories": {
+            name: {
+                "affordances": list(cat.affordances),
+                "phrases": {aff: list(cat.phrases.get(aff, ())) for aff in cat.affordances},
+            }
+            for name, cat in tax.categories.items()
+        },
+    }

@@ -1,0 +1,58 @@
+"""Fixtures for the service tests: the example graph, settings and a client with the lifespan run.
+
+The tests use the real predictor with the shipped checkpoint and the real planner.
+"""
+
+from __future__ import annotations
+
+import copy
+import json
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import pytest
+from fastapi.testclient import TestClient
+
+from model.predictor import DEFAULT_CHECKPOINT
+from service.app import create_app
+from service.config import Settings
+
+REPO_ROOT = Path(__file__).resolve().parents[2]
+EXAMPLE_GRAPH = REPO_ROOT / "examples" / "office_floor.json"
+CHECKPOINT = DEFAULT_CHECKPOINT
+
+
+def make_settings(**overrides: Any) -> Settings:
+    """Settings with every field given, so the caller's CECI_* environment cannot leak in."""
+    values: dict[str, Any] = {
+        "host": "127.0.0.1",
+        "port": 8000,
+        "model_path": CHECKPOINT,
+        "max_body_bytes": 1_000_000,
+        "max_nodes": 1_000,
+        "log_level": "info",
+        "torch_threads": None,
+    }
+    values.update(overrides)
+    return Settings(**values)
+
+
+@pytest.fixture(scope="session")
+def example_graph_data() -> dict[str, Any]:
+    with open(EXAMPLE_GRAPH, encoding="utf-8") as f:
+        data: dict[str, Any] = json.load(f)
+    return data
+
+
+@pytest.fixture
+def graph(example_graph_data: dict[str, Any]) -> dict[str, Any]:
+    """A fresh deep copy of the example graph, safe to edit."""
+    return copy.deepcopy(example_graph_data)
+
+
+@pytest.fixture(scope="session")
+def client() -> Iterator[TestClient]:
+    """One app with default test settings, lifespan started (model loaded)."""
+    with TestClient(create_app(make_settings())) as c:
+        yield c
