@@ -7,6 +7,8 @@ from pathlib import Path
 
 ENV_VAR = "CECI_DATA_DIR"
 REPO_ROOT = Path(__file__).resolve().parent.parent
+# The shipped checkpoint (package data).
+DEFAULT_CHECKPOINT = Path(__file__).parent / "weights" / "ceci_default.pt"
 
 
 def data_dir(explicit: str | Path | None = None) -> Path | None:

@@ -11,11 +11,10 @@ import torch
 from model.checkpoint import CheckpointError, file_sha256, load_checkpoint
 from model.encoding import EncodedGraph, encode_graph
 from model.network import CECINet, category_mask, graph_data, predict
+from model.paths import DEFAULT_CHECKPOINT
 from model.raw_mapping import RawMapping, load_raw_mapping
 from model.scene_graph import Layer, SceneGraph
 from model.taxonomy import Taxonomy, load_taxonomy
-
-DEFAULT_CHECKPOINT = Path(__file__).parent / "weights" / "ceci_default.pt"
 
 __all__ = ["DEFAULT_CHECKPOINT", "CheckpointError", "ModelInfo", "Prediction", "Predictor"]
 

@@ -9,10 +9,8 @@ from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
-from model.checkpoint import CheckpointError, load_checkpoint
 from model.dataset import DatasetError
-from model.evaluate import evaluate_all, write_report
-from model.predictor import DEFAULT_CHECKPOINT, Predictor
+from model.paths import DEFAULT_CHECKPOINT
 from model.taxonomy import load_taxonomy
 from service.commands.train import add_data_arguments, load_data
 
@@ -55,6 +53,11 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
 
 
 def run(args: argparse.Namespace) -> int:
+    # torch-heavy imports stay here so `ceci --help` and other commands start fast
+    from model.checkpoint import CheckpointError, load_checkpoint
+    from model.evaluate import evaluate_all, write_report
+    from model.predictor import Predictor
+
     try:
         taxonomy = load_taxonomy()
         predictor = Predictor.from_checkpoint(args.checkpoint, taxonomy=taxonomy)

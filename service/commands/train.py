@@ -8,12 +8,10 @@ import sys
 from dataclasses import asdict
 from pathlib import Path
 
-from model.checkpoint import save_checkpoint
 from model.config import ModelConfig, TrainConfig
 from model.dataset import DatasetConfig, DatasetError, HM3DDataset, build_dataset, load_dataset
 from model.paths import data_dir
 from model.taxonomy import load_taxonomy
-from model.train import TrainingError, sweep, train
 
 EXAMPLE = "Example: ceci train --data ../shared/data --out model/weights/ceci_default.pt"
 SWEEP_EXAMPLE = (
@@ -118,6 +116,10 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
 
 
 def run(args: argparse.Namespace) -> int:
+    # torch-heavy imports stay here so `ceci --help` and other commands start fast
+    from model.checkpoint import save_checkpoint
+    from model.train import TrainingError, sweep, train
+
     try:
         taxonomy = load_taxonomy()
         model_config = ModelConfig(
