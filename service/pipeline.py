@@ -1,17 +1,27 @@
 """The jobs behind the HTTP routes and the CLI: parse a graph, estimate affordances, plan.
 
 Everything here raises typed domain errors; the routes and commands turn them into HTTP errors or
-exit codes. `parse_graph` is the one place a request's graph JSON becomes a `SceneGraph`, so other
-input formats (e.g. a `graph_format` field) can be dispatched from here.
+exit codes. `parse_graph` is the one place a request's graph JSON becomes a `SceneGraph`: our own
+shape (`"scene_graph"`) or a saved Spark-DSG (Hydra) document (`"spark_dsg"`), chosen by
+`graph_format` or detected by the document's `SPARK_DSG_header` key.
 """
 
 from __future__ import annotations
 
+import os
 from collections.abc import Mapping
-from typing import Any
+from dataclasses import dataclass
+from typing import Any, Literal
 
+from model.convert_spark_dsg import (
+    ConvertedGraph,
+    SparkDsgError,
+    from_spark_dsg,
+    is_spark_dsg_document,
+    read_spark_dsg,
+)
 from model.predictor import ModelInfo, Prediction, Predictor
-from model.scene_graph import SceneGraph
+from model.scene_graph import Problem, SceneGraph, SceneGraphError
 from planner import (
     Plan,
     PlanOptions,
@@ -34,12 +44,72 @@ class GraphTooLargeError(ValueError):
         )
 
 
-def parse_graph(data: Mapping[str, Any], max_nodes: int | None = None) -> SceneGraph:
-    """Validate graph JSON. Raises GraphTooLargeError (checked first) or SceneGraphError."""
+GraphFormat = Literal["scene_graph", "spark_dsg"]
+GRAPH_FORMATS: tuple[GraphFormat, ...] = ("scene_graph", "spark_dsg")
+SPARK_DSG_WARNING_PREFIX = "Spark-DSG import: "
+# What a malformed document can make spark_dsg's loader or the converter raise besides
+# SparkDsgError (e.g. TypeError for a graph `metadata` that is not an object).
+_UNREADABLE = (RuntimeError, TypeError, ValueError, KeyError, AttributeError, OverflowError)
+
+
+def detect_format(data: Any) -> GraphFormat:
+    """`"spark_dsg"` for a document with a `SPARK_DSG_header` key (or the older Spark-DSG shape)."""
+    return "spark_dsg" if is_spark_dsg_document(data) else "scene_graph"
+
+
+@dataclass(frozen=True, slots=True)
+class SparkDsgInput:
+    """A Spark-DSG graph as read (`dsg`, a `spark_dsg.DynamicSceneGraph`) and converted to ours.
+
+    `converted.graph.warnings` also carries the conversion warnings, so that predictions and plans
+    report them.
+    """
+
+    dsg: Any
+    converted: ConvertedGraph
+
+
+def parse_graph(
+    data: Mapping[str, Any], max_nodes: int | None = None, graph_format: GraphFormat | None = None
+) -> SceneGraph:
+    """Validate graph JSON in `graph_format` (default: `detect_format`).
+
+    Raises GraphTooLargeError (checked first, on the document's `nodes` list), SceneGraphError
+    (for a Spark-DSG document: one problem naming what is unreadable, at the graph root) or, for
+    Spark-DSG without the `ceci-planner[hydra]` extra, MissingExtraError.
+    """
     nodes = data.get("nodes") if isinstance(data, Mapping) else None
     if max_nodes is not None and isinstance(nodes, list) and len(nodes) > max_nodes:
         raise GraphTooLargeError(len(nodes), max_nodes)
+    fmt = graph_format if graph_format is not None else detect_format(data)
+    if fmt == "spark_dsg":
+        return read_spark_dsg_input(data, max_nodes).converted.graph
     return SceneGraph.from_dict(data)
+
+
+def read_spark_dsg_input(
+    source: Mapping[str, Any] | str | os.PathLike[str], max_nodes: int | None = None
+) -> SparkDsgInput:
+    """Read a Spark-DSG document (parsed JSON, or a `.json`/`.sparkdsg` file) and convert it.
+
+    Raises SceneGraphError naming what is unreadable, GraphTooLargeError (on the converted graph)
+    or MissingExtraError.
+    """
+    try:
+        dsg = read_spark_dsg(source)
+        converted = from_spark_dsg(dsg)
+    except SceneGraphError:
+        raise
+    except SparkDsgError as exc:
+        raise SceneGraphError(Problem((), p) for p in exc.problems) from exc
+    except _UNREADABLE as exc:
+        msg = f"not a readable Spark-DSG graph ({type(exc).__name__}: {exc})"
+        raise SceneGraphError([Problem((), msg)]) from exc
+    graph = converted.graph
+    if max_nodes is not None and len(graph.nodes) > max_nodes:
+        raise GraphTooLargeError(len(graph.nodes), max_nodes)
+    graph.warnings.extend(SPARK_DSG_WARNING_PREFIX + w for w in converted.warnings)
+    return SparkDsgInput(dsg, converted)
 
 
 def merge_warnings(*groups: list[str]) -> list[str]:

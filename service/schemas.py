@@ -1,7 +1,10 @@
 """Request and response bodies of the HTTP API (pydantic), with their OpenAPI examples.
 
-The `graph` field is a plain JSON object here: `model.scene_graph.SceneGraph.from_dict` validates
-it, so that errors name node ids and edges. Its documented schema is `SCENE_GRAPH_SCHEMA`.
+The `graph` field is a plain JSON object here: `service.pipeline.parse_graph` validates it, so that
+errors name node ids and edges. It is our own shape (`SCENE_GRAPH_SCHEMA`) or a saved Spark-DSG
+document (`SPARK_DSG_SCHEMA`), chosen by the optional `graph_format` field or detected; the request
+models check here that the two agree, so that the routes' `parse_graph(body.graph)` detects the
+same format.
 """
 
 from __future__ import annotations
@@ -17,34 +20,63 @@ from pydantic import (
     Discriminator,
     Field,
     Tag,
+    ValidationInfo,
     WithJsonSchema,
+    field_validator,
     model_validator,
 )
+from pydantic_core import PydanticCustomError
 
+from model.convert_spark_dsg import (
+    HYDRA_EXTRA,
+    SPARK_DSG_HEADER,
+    MissingExtraError,
+    import_spark_dsg,
+)
 from model.scene_graph import Layer, Relation
 from planner import PlanOptions
+from service.pipeline import GRAPH_FORMATS, GraphFormat, detect_format
 
-EXAMPLE_GRAPH_PATH = Path(__file__).resolve().parent.parent / "examples" / "office_floor.json"
+EXAMPLES_DIR = Path(__file__).resolve().parent.parent / "examples"
+EXAMPLE_GRAPH_PATH = EXAMPLES_DIR / "office_floor.json"
+EXAMPLE_SPARK_DSG_PATH = EXAMPLES_DIR / "hydra_office_floor.json"
+# Top-level keys that make `detect_format` say "spark_dsg"; `SceneGraph.from_dict` ignores them.
+_SPARK_DSG_MARKERS = (SPARK_DSG_HEADER, "layer_ids")
 
 
-@lru_cache(maxsize=1)
-def example_graph() -> dict[str, Any] | None:
-    """The README's example graph, when the source tree is present (not in an installed wheel)."""
+def _read_example(path: Path) -> dict[str, Any] | None:
     try:
-        with open(EXAMPLE_GRAPH_PATH, encoding="utf-8") as f:
+        with open(path, encoding="utf-8") as f:
             data: dict[str, Any] = json.load(f)
     except OSError:
         return None
     return data
 
 
+@lru_cache(maxsize=1)
+def example_graph() -> dict[str, Any] | None:
+    """The README's example graph, when the source tree is present (not in an installed wheel)."""
+    return _read_example(EXAMPLE_GRAPH_PATH)
+
+
+@lru_cache(maxsize=1)
+def example_spark_dsg() -> dict[str, Any] | None:
+    """A Hydra-style graph saved by `DynamicSceneGraph.save`, when the source tree is present."""
+    return _read_example(EXAMPLE_SPARK_DSG_PATH)
+
+
 def _with_graph_examples(*bodies: dict[str, Any]) -> Any:
-    """A `json_schema_extra` hook that adds `bodies`, each with the example graph, as examples."""
+    """A `json_schema_extra` hook that adds `bodies`, each with the example graph, as examples,
+    and the Spark-DSG example document to the `graph` field's Spark-DSG alternative."""
 
     def extra(schema: dict[str, Any]) -> None:
         graph = example_graph()
         if graph is not None:
             schema["examples"] = [{"graph": graph, **body} for body in bodies]
+        dsg = example_spark_dsg()
+        for alternative in schema.get("properties", {}).get("graph", {}).get("anyOf", []):
+            if dsg is not None and alternative.get("title") == SPARK_DSG_SCHEMA["title"]:
+                alternative["examples"] = [dsg]
 
     return extra
 
@@ -108,7 +140,64 @@ SCENE_GRAPH_SCHEMA: dict[str, Any] = {
     },
 }
 
-GraphJson = Annotated[dict[str, Any], WithJsonSchema(SCENE_GRAPH_SCHEMA)]
+SPARK_DSG_SCHEMA: dict[str, Any] = {
+    "title": "SparkDsgGraph",
+    "type": "object",
+    "description": (
+        "A Spark-DSG (Hydra) scene graph exactly as `spark_dsg.DynamicSceneGraph.save(path)` writes "
+        f"a `.json` file. Recognised by its `{SPARK_DSG_HEADER}` key, or forced with "
+        '`"graph_format": "spark_dsg"`. Layers OBJECTS, PLACES, ROOMS and BUILDINGS (partition 0) '
+        "become object, place, room and building nodes; other layers (agents, mesh places, ...) "
+        "are skipped with a warning, and a building is added when there is none. Node ids in the "
+        'response are NodeSymbol strings such as `"O(12)"`. A node\'s label is its `name`, else '
+        "its `semantic_label` through the layer's labelspace, mapped to a class like a detector's "
+        "raw label. Parent links become `contains` edges (object → place → room, or room → "
+        "object); edges within the room or place layer become `adjacent`. Conversion warnings "
+        "appear in the response `warnings`. A document Spark-DSG cannot read is 422 at "
+        "`body.graph`. Needs the server's optional extra "
+        f"`{HYDRA_EXTRA}`; without it the request is 422 with type `missing_extra`."
+    ),
+    "required": [SPARK_DSG_HEADER, "nodes", "edges"],
+    "properties": {
+        SPARK_DSG_HEADER: {
+            "type": "object",
+            "description": "Spark-DSG's file header: `project_name` and `version`.",
+        },
+        "nodes": {
+            "type": "array",
+            "items": {
+                "type": "object",
+                "required": ["id", "layer", "attributes"],
+                "properties": {
+                    "id": {"type": "integer", "description": "The NodeSymbol as an integer."},
+                    "layer": {
+                        "type": "integer",
+                        "description": "2 objects, 3 places, 4 rooms, 5 buildings.",
+                    },
+                    "partition": {"type": "integer"},
+                    "attributes": {
+                        "type": "object",
+                        "description": "Spark-DSG node attributes; read here: `type`, `name`, "
+                        "`semantic_label`, `position`, `metadata`, `is_active`, `is_predicted`.",
+                    },
+                },
+            },
+        },
+        "edges": {"type": "array", "items": {"type": "object"}},
+        "layer_names": {"type": "object"},
+        "metadata": {"type": "object", "description": "Holds the labelspaces."},
+    },
+}
+GRAPH_SCHEMA: dict[str, Any] = {
+    "description": (
+        "The scene graph: our own JSON shape, or a saved Spark-DSG (Hydra) document. "
+        "`graph_format` says which; by default a document with a "
+        f"`{SPARK_DSG_HEADER}` key is read as Spark-DSG."
+    ),
+    "anyOf": [SCENE_GRAPH_SCHEMA, SPARK_DSG_SCHEMA],
+}
+
+GraphJson = Annotated[dict[str, Any], WithJsonSchema(GRAPH_SCHEMA)]
 FiniteFloat = Annotated[float, Field(allow_inf_nan=False)]
 NodeId = Annotated[str, Field(min_length=1, max_length=256)]
 
@@ -122,12 +211,52 @@ class Strict(BaseModel):
 
 
 # --------------------------------------------------------------------------- requests
-class AffordanceRequest(Strict):
+class GraphRequest(Strict):
+    """A body with a `graph`, in our shape or Spark-DSG's (`graph_format`, default: detect).
+
+    After validation `detect_format(graph)` equals the effective format: a graph forced to
+    `"scene_graph"` loses its top-level Spark-DSG markers (which our parser ignores anyway).
+    """
+
+    # Declared before `graph` so that the `graph` validator sees it.
+    graph_format: GraphFormat | None = Field(
+        default=None,
+        description=(
+            "How to read `graph`: `scene_graph` (our shape) or `spark_dsg` (a saved Spark-DSG "
+            f"document). Omitted: `spark_dsg` when the graph has a `{SPARK_DSG_HEADER}` key."
+        ),
+        examples=list(GRAPH_FORMATS),
+    )
+    graph: GraphJson
+
+    @field_validator("graph")
+    @classmethod
+    def _graph_matches_format(cls, graph: dict[str, Any], info: ValidationInfo) -> dict[str, Any]:
+        if "graph_format" not in info.data:  # graph_format itself was invalid
+            return graph
+        forced: GraphFormat | None = info.data["graph_format"]
+        detected = detect_format(graph)
+        if forced == "scene_graph" and detected == "spark_dsg":
+            return {k: v for k, v in graph.items() if k not in _SPARK_DSG_MARKERS}
+        if forced == "spark_dsg" and detected != "spark_dsg":
+            raise PydanticCustomError(
+                "graph_format_mismatch",
+                "graph_format is 'spark_dsg' but the graph is not a saved Spark-DSG document: "
+                f"expected an object with a '{SPARK_DSG_HEADER}' key and a 'nodes' list, as "
+                "DynamicSceneGraph.save writes; omit graph_format for our own graph shape",
+            )
+        if detected == "spark_dsg":
+            try:
+                import_spark_dsg("Spark-DSG graphs (graph_format 'spark_dsg')")
+            except MissingExtraError as exc:
+                raise PydanticCustomError("missing_extra", str(exc)) from exc
+        return graph
+
+
+class AffordanceRequest(GraphRequest):
     """Body of POST /affordance."""
 
     model_config = ConfigDict(json_schema_extra=_with_graph_examples({}))
-
-    graph: GraphJson
 
 
 class TaskSpec(Strict):
@@ -216,7 +345,7 @@ class PlanOptionsIn(Strict):
     )
 
 
-class PlanRequest(Strict):
+class PlanRequest(GraphRequest):
     """Body of POST /plan."""
 
     model_config = ConfigDict(
@@ -230,7 +359,6 @@ class PlanRequest(Strict):
         )
     )
 
-    graph: GraphJson
     task: TaskIn
     start: StartIn
     options: PlanOptionsIn = Field(default_factory=PlanOptionsIn)

@@ -1,9 +1,11 @@
-"""`ceci affordance GRAPH.json`: per-object affordance distributions, as a table or JSON."""
+"""`ceci affordance GRAPH.json`: per-object affordance distributions, as a table or JSON, or written
+into an annotated copy of a Spark-DSG graph (`--format spark-dsg ... --out FILE`)."""
 
 from __future__ import annotations
 
 import argparse
 import json
+import sys
 from typing import Any
 
 from service.commands.common import (
@@ -12,13 +14,21 @@ from service.commands.common import (
     fail,
     load_predictor,
     print_warnings,
-    read_graph,
+)
+from service.commands.graph_input import (
+    add_format_args,
+    check_out,
+    read_graph_input,
+    write_annotated,
 )
 
 EPILOG = """\
 Example:
   ceci affordance examples/office_floor.json
   ceci affordance examples/office_floor.json --json > affordances.json
+  ceci affordance --format spark-dsg examples/hydra_office_floor.json --out annotated.json
+
+With --out, each object node of the Spark-DSG copy gets metadata["affordance"] = {name: p}.
 """
 
 
@@ -31,8 +41,9 @@ def register(subparsers: Any) -> None:
         epilog=EPILOG,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    p.add_argument("graph", metavar="GRAPH.json", help="scene graph JSON file")
+    p.add_argument("graph", metavar="GRAPH.json", help="scene graph JSON file (see --format)")
     p.add_argument("--json", action="store_true", help="print the POST /affordance JSON body")
+    add_format_args(p)
     add_model_path(p)
     p.set_defaults(func=run)
 
@@ -71,11 +82,17 @@ def run(args: argparse.Namespace) -> int:
     from service.pipeline import affordance_body
 
     try:
-        graph = read_graph(args.graph)
+        source = read_graph_input(args.graph, args.format)
+        check_out(source, args.out)
         predictor = load_predictor(args.model_path)
+        graph = source.graph
+        body = affordance_body(graph, predictor)
+        if args.out is not None:
+            written = write_annotated(source, args.out, body["nodes"])
     except CliError as exc:
         return fail("affordance", exc)
-    body = affordance_body(graph, predictor)
+    if args.out is not None:
+        print(f"wrote {written}: affordances of {len(body['nodes'])} object(s)", file=sys.stderr)
     if args.json:
         print(json.dumps(body, indent=2))
     else:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import sys
 from collections.abc import Sequence
 from typing import Any
 
@@ -14,7 +15,12 @@ from service.commands.common import (
     fail,
     load_predictor,
     print_warnings,
-    read_graph,
+)
+from service.commands.graph_input import (
+    add_format_args,
+    check_out,
+    read_graph_input,
+    write_annotated,
 )
 
 EPILOG = """\
@@ -22,8 +28,12 @@ Examples:
   ceci plan examples/office_floor.json "fetch a chair to drag" --start corridor
   ceci plan examples/office_floor.json "a cup for hot tea" --start 0,0,0 --png plan.png
   ceci plan examples/office_floor.json chair:stepped --start office --json
+  ceci plan --format spark-dsg examples/hydra_office_floor.json "a cup for hot tea" \
+      --start "R(0)" --out annotated.json
 
 TASK is free text (see `ceci taxonomy` or GET /taxonomy for the phrases) or CATEGORY:AFFORDANCE.
+With --out, the Spark-DSG copy gets metadata["affordance"] on the task category's objects and the
+plan (the --json body without `affordances`) under the graph metadata key "plan".
 """
 
 
@@ -36,7 +46,7 @@ def register(subparsers: Any) -> None:
         epilog=EPILOG,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    p.add_argument("graph", metavar="GRAPH.json", help="scene graph JSON file")
+    p.add_argument("graph", metavar="GRAPH.json", help="scene graph JSON file (see --format)")
     p.add_argument("task", metavar="TASK", help='e.g. "fetch a chair to drag" or chair:dragged')
     p.add_argument(
         "--start",
@@ -51,6 +61,7 @@ def register(subparsers: Any) -> None:
     p.add_argument("--excluded", nargs="*", default=[], metavar="OBJECT_ID", help="objects tried")
     p.add_argument("--json", action="store_true", help="print the POST /plan JSON body")
     p.add_argument("--png", metavar="FILE", default=None, help="also draw the plan to FILE")
+    add_format_args(p)
     add_model_path(p)
     p.set_defaults(func=run)
 
@@ -135,7 +146,9 @@ def run(args: argparse.Namespace) -> int:
 
     try:
         start_arg = parse_start(args.start)
-        graph = read_graph(args.graph)
+        source = read_graph_input(args.graph, args.format)
+        check_out(source, args.out)
+        graph = source.graph
         predictor = load_predictor(args.model_path)
         start = (
             StartNode(node_id=start_arg)
@@ -160,6 +173,12 @@ def run(args: argparse.Namespace) -> int:
                 draw_plan(graph, body, start_arg, args.png)
             except (PlotError, OSError) as exc:
                 raise CliError(f"--png {args.png!r}: {exc}") from exc
+        if args.out is not None:
+            plan = {k: v for k, v in body.items() if k != "affordances"}
+            written = write_annotated(source, args.out, body["affordances"], plan)
+            print(
+                f"wrote {written}: plan and {len(body['affordances'])} object(s)", file=sys.stderr
+            )
     except (CliError, PlannerError) as exc:
         return fail("plan", exc)
     if args.json:

@@ -114,7 +114,7 @@ def test_every_graph_problem_is_reported_at_once(client: TestClient, graph: dict
     [
         ({}, ["body", "graph"], "required"),
         ({"graph": [1, 2]}, ["body", "graph"], "dictionary"),
-        ({"graph": {"nodes": []}, "graph_format": "spark_dsg"}, ["body", "graph_format"], "Extra"),
+        ({"graph": {"nodes": []}, "format": "spark_dsg"}, ["body", "format"], "Extra"),
         ({"graph": {"nodes": []}}, ["body", "graph", "nodes"], "empty"),
         ({"graph": {"nodes": "b"}}, ["body", "graph", "nodes"], "must be a list"),
     ],
