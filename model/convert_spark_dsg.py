@@ -333,7 +333,7 @@ def _json_metadata(attrs: Any) -> dict[str, Any]:
     """A node's (or graph's) metadata as a fresh dict."""
     try:
         return dict(attrs.metadata.get())
-    except (AttributeError, TypeError, ValueError):  # metadata that is not an object
+    except (AttributeError, ValueError):
         return {}
 
 
