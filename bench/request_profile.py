@@ -1,0 +1,92 @@
+"""Where a POST /affordance request's time goes, in-process, section by section (medians).
+
+Sections follow the request path: JSON parsing (stdlib `json` as FastAPI does, and `orjson`),
+body validation (`AffordanceRequest`), graph building (`SceneGraph.from_dict`), encoding
+(`encode_graph`), the model (reference `predict` and `FastCECI.probs`, same weights), the
+prediction dict (`Predictor.predict` minus encoding and model) and response encoding (response
+model validation + serialization + `json.dumps`, and `orjson.dumps` for comparison). Transport
+(uvicorn, HTTP parsing, middleware) is the end-to-end p50 minus these.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from typing import Any
+
+import orjson
+import torch
+
+from bench.common import bench_network, building_json, time_median
+from model.encoding import encode_graph
+from model.fast_inference import FastCECI
+from model.network import category_mask, graph_data, predict
+from model.predictor import ModelInfo, Predictor
+from model.raw_mapping import load_raw_mapping
+from model.scene_graph import SceneGraph
+from model.taxonomy import load_taxonomy
+
+
+def profile(nodes: int, repeats: int = 30, budget_s: float = 3.0) -> dict[str, Any]:
+    """Median wall and CPU milliseconds per section of one /affordance request (`nodes` nodes).
+
+    CPU time (`time.process_time`, all threads of this process) is the steadier figure when
+    other processes share the machine.
+    """
+    from pydantic import TypeAdapter
+
+    from service.pipeline import affordance_body, parse_graph
+    from service.schemas import AffordanceRequest, AffordanceResponse
+
+    tax = load_taxonomy()
+    mapping = load_raw_mapping(taxonomy=tax)
+    net, _ = bench_network(tax)
+    predictor = Predictor(net, tax, mapping, ModelInfo("bench", "0", "0" * 64))
+    fast = FastCECI.from_network(net)
+    mask = category_mask(list(tax.output_slices.values()), tax.num_outputs)
+    raw = json.dumps({"graph": building_json(nodes, seed=1)}).encode()
+    data: dict[str, Any] = json.loads(raw)
+    graph = SceneGraph.from_dict(data["graph"])
+    enc = encode_graph(graph, tax, mapping)
+    body = affordance_body(graph, predictor)
+    out_adapter = TypeAdapter(AffordanceResponse)
+
+    def encode_response() -> bytes:
+        content = out_adapter.dump_python(out_adapter.validate_python(body), mode="json")
+        return json.dumps(content, ensure_ascii=False, separators=(",", ":")).encode()
+
+    sections = {
+        "json_loads": lambda: json.loads(raw),
+        "orjson_loads": lambda: orjson.loads(raw),
+        "validate_request": lambda: AffordanceRequest.model_validate(data),
+        "scene_graph_from_dict": lambda: parse_graph(data["graph"], None),
+        "encode_graph": lambda: encode_graph(graph, tax, mapping),
+        "model_reference": lambda: predict(net, graph_data(enc), mask),
+        "model_fast": lambda: fast.probs(enc, mask),
+        "predictor_predict_reference": lambda: predictor.predict(graph),
+        "affordance_body_reference": lambda: affordance_body(graph, predictor),
+        "encode_response": encode_response,
+        "orjson_dumps_response": lambda: orjson.dumps(body),
+    }
+    warm = 2 if nodes <= 1_000 else 1
+    out: dict[str, Any] = {"nodes": len(graph.nodes), "body_bytes": len(raw)}
+    out["torch_threads"] = torch.get_num_threads()
+    for label, clock in (("wall_ms", time.perf_counter), ("cpu_ms", time.process_time)):
+        ms = {n: time_median(fn, repeats, warm, budget_s, clock).ms for n, fn in sections.items()}
+        ms["prediction_dicts"] = max(
+            0.0, ms["predictor_predict_reference"] - ms["encode_graph"] - ms["model_reference"]
+        )
+        out[label] = ms
+    return out
+
+
+def run(sizes: tuple[int, ...] = (200, 10_000)) -> dict[str, dict[str, Any]]:
+    """The section profile at each size."""
+    return {str(n): profile(n, repeats=30 if n <= 1_000 else 4) for n in sizes}
+
+
+if __name__ == "__main__":
+    for size, prof in run().items():
+        print(f"--- {size} nodes ({prof['torch_threads']} torch threads): wall ms, cpu ms")
+        for name, wall in prof["wall_ms"].items():
+            print(f"  {name:30s} {wall:10.3f} {prof['cpu_ms'][name]:10.3f}")

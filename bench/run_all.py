@@ -1,0 +1,262 @@
+"""`make bench`: run every benchmark, print one table (what, goal, measured, met?) and save JSON.
+
+`python -m bench.run_all [--only model,http,planner,training,profile] [--threads N]
+[--out bench/results.json]`. Rows come from `bench.model_forward`, `bench.http_latency`,
+`bench.planner_bench` and the training epoch below; `bench.request_profile`'s section timings
+go to the JSON only. A part that fails becomes rows marked "skipped: <reason>", so the table
+always has every row. `--threads` sets torch's threads here and CECI_TORCH_THREADS for the
+server (default: $CECI_TORCH_THREADS, else 1; see DEFAULT_THREADS).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import subprocess
+import sys
+import time
+import traceback
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import torch
+
+from bench.common import REPO_ROOT, RESULTS_PATH, Row, skipped
+
+PARTS = ("model", "http", "planner", "training", "profile")
+# One intra-op thread: on a 2-core machine shared by the server, the load client and whatever
+# else runs, a second OpenMP thread stalls at every barrier and makes timings swing by 10x.
+DEFAULT_THREADS = 1
+
+MODEL_ROWS = [
+    ("model forward, 200 nodes (fast vs torch_geometric)", ">= 3x faster"),
+    ("model forward, 2,000 nodes (fast vs torch_geometric)", ">= 3x faster"),
+    ("model forward, 10,000 nodes (fast vs torch_geometric)", ">= 3x faster"),
+    ("arithmetic efficiency, 10,000 nodes (vs torch.mm, same shapes)", ">= 60% of matmul rate"),
+]
+PLANNER_ROWS = [
+    # (results key, what, goal in ms)
+    ("exact_12_rooms_s", "planner: exact DP, 12 rooms", 50.0),
+    ("heuristic_100_rooms_s", "planner: heuristic, 100 rooms", 20.0),
+    ("heuristic_1000_rooms_s", "planner: heuristic, 1,000 rooms", 300.0),
+]
+TRAINING_WHAT = "training: one epoch of the HM3D train set"
+
+
+def model_rows(threads: int | None) -> list[Row]:
+    from bench import model_forward
+
+    return model_forward.run()
+
+
+def http_rows(threads: int | None) -> list[Row]:
+    from bench import http_latency
+
+    env = {"CECI_TORCH_THREADS": str(threads)} if threads is not None else None
+    return http_latency.run(env=env)
+
+
+PLANNER_TIMEOUT_S = 150.0
+PLANNER_SNIPPET = "import json; from bench import planner_bench as b; print(json.dumps(b.run()))"
+
+
+def planner_rows(threads: int | None) -> list[Row]:
+    """`bench.planner_bench.run()` in a subprocess, bounded by PLANNER_TIMEOUT_S."""
+    try:
+        out = subprocess.run(
+            [sys.executable, "-c", PLANNER_SNIPPET],
+            capture_output=True,
+            timeout=PLANNER_TIMEOUT_S,
+            check=True,
+            cwd=REPO_ROOT,
+        )
+    except subprocess.TimeoutExpired:
+        why = f"planner_bench.run() took over {PLANNER_TIMEOUT_S:.0f} s"
+        return [skipped(what, f"<= {ms:g} ms", why) for _, what, ms in PLANNER_ROWS]
+    except subprocess.CalledProcessError as exc:
+        raise RuntimeError(f"planner_bench failed: {exc.stderr.decode()[-500:]}") from exc
+    res: dict[str, Any] = json.loads(out.stdout.decode().strip().splitlines()[-1])
+    rows = []
+    for key, what, goal_ms in PLANNER_ROWS:
+        if key not in res:
+            rows.append(skipped(what, f"<= {goal_ms:g} ms", f"planner_bench gave no {key!r}"))
+            continue
+        ms = float(res[key]) * 1e3
+        rows.append(
+            Row(what, f"<= {goal_ms:g} ms", f"{ms:.2f} ms", ms <= goal_ms, {"median_ms": ms})
+        )
+    extra = {k: v for k, v in res.items() if isinstance(v, int | float | str | bool)}
+    rows[-1].details["planner_bench"] = extra
+    return rows
+
+
+def training_rows(threads: int | None) -> list[Row]:
+    from model.config import ModelConfig, TrainConfig
+    from model.dataset import DatasetConfig, build_dataset, load_dataset
+    from model.paths import data_dir
+    from model.taxonomy import load_taxonomy
+    from model.train import train
+
+    tax = load_taxonomy()
+    cache = Path("artifacts") / "hm3d_dataset.npz"
+    t0 = time.perf_counter()
+    if cache.is_file():
+        ds, source = load_dataset(cache, tax), str(cache)
+    else:
+        root = data_dir(None)
+        if root is None or not (root / "hm3dsem").exists():
+            return [skipped(TRAINING_WHAT, "report", "no data")]
+        ds, source = build_dataset(root, DatasetConfig(), taxonomy=tax), f"built from {root}"
+    load_s = time.perf_counter() - t0
+    cfg = ModelConfig(num_labels=len(tax.input_labels), num_outputs=tax.num_outputs)
+    tcfg = TrainConfig(epochs=1, patience=1, threads=threads or TrainConfig().threads)
+    before = torch.get_num_threads()
+    t0 = time.perf_counter()
+    try:
+        result = train(ds.train, ds.val, tax, cfg, tcfg)  # sets torch's thread count
+    finally:
+        wall = time.perf_counter() - t0
+        torch.set_num_threads(before)
+    rate = len(ds.train) / wall
+    return [
+        Row(
+            TRAINING_WHAT,
+            "report",
+            f"{rate:.0f} graphs/s ({len(ds.train)} graphs in {wall:.1f} s)",
+            None,
+            {
+                "graphs_per_s": rate,
+                "train_graphs": len(ds.train),
+                "val_graphs": len(ds.val),
+                "epoch_wall_s": wall,
+                "train_reported_wall_s": result.wall_s,
+                "includes": "graph conversion, one training epoch, one validation pass",
+                "dataset": source,
+                "dataset_load_s": load_s,
+                "torch_threads": tcfg.threads,
+            },
+        )
+    ]
+
+
+def _expected(part: str) -> list[tuple[str, str]]:
+    """The rows a part produces, for marking them skipped when it fails."""
+    if part == "model":
+        return MODEL_ROWS
+    if part == "http":
+        from bench.http_latency import GOALS, WHAT
+
+        return [(WHAT[k], GOALS[k]) for k in GOALS]
+    if part == "planner":
+        return [(what, f"<= {ms:g} ms") for _, what, ms in PLANNER_ROWS]
+    if part == "training":
+        return [(TRAINING_WHAT, "report")]
+    return []
+
+
+def _guarded(part: str, fn: Callable[[int | None], list[Row]], threads: int | None) -> list[Row]:
+    try:
+        return fn(threads)
+    except Exception as exc:  # a failing part must not hide the other rows
+        why = f"error: {type(exc).__name__}: {str(exc).splitlines()[0][:160] if str(exc) else ''}"
+        rows = [skipped(what, goal, why) for what, goal in _expected(part)]
+        if rows:
+            rows[0].details["traceback"] = traceback.format_exc()[-4000:]
+        return rows
+
+
+def format_table(rows: list[Row]) -> str:
+    """The rows as a fixed-width text table."""
+    header = ("what", "goal", "measured", "met?")
+    cells = [header] + [
+        (r.what, r.goal, r.measured, "-" if r.met is None else "yes" if r.met else "NO")
+        for r in rows
+    ]
+    widths = [max(len(c[i]) for c in cells) for i in range(4)]
+    lines = [" | ".join(c[i].ljust(widths[i]) for i in range(4)).rstrip() for c in cells]
+    lines.insert(1, "-+-".join("-" * w for w in widths))
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description="Run every ceci-planner benchmark.")
+    p.add_argument("--only", default=",".join(PARTS), help=f"comma list of {', '.join(PARTS)}")
+    env_threads = os.environ.get("CECI_TORCH_THREADS")
+    p.add_argument(
+        "--threads",
+        type=int,
+        default=int(env_threads) if env_threads and env_threads.isdigit() else DEFAULT_THREADS,
+        help="torch intra-op threads, here and in the server (default: $CECI_TORCH_THREADS, "
+        f"else {DEFAULT_THREADS})",
+    )
+    p.add_argument("--out", type=Path, default=RESULTS_PATH)
+    args = p.parse_args(argv)
+    parts = [s.strip() for s in args.only.split(",") if s.strip()]
+    unknown = sorted(set(parts) - set(PARTS))
+    if unknown:
+        p.error(f"unknown part(s) {unknown}; choose from {list(PARTS)}")
+    if args.threads is not None:
+        if args.threads < 1:
+            p.error("--threads must be >= 1")
+        torch.set_num_threads(args.threads)
+    started = time.perf_counter()
+    threads = torch.get_num_threads()
+    runners: dict[str, Callable[[int | None], list[Row]]] = {
+        "model": model_rows,
+        "http": http_rows,
+        "planner": planner_rows,
+        "training": training_rows,
+    }
+    rows: list[Row] = []
+    timings: dict[str, float] = {}
+    for part in PARTS:
+        if part not in parts or part not in runners:
+            continue
+        t0 = time.perf_counter()
+        rows += _guarded(part, runners[part], args.threads)
+        timings[part] = time.perf_counter() - t0
+    profile: dict[str, Any] = {}
+    if "profile" in parts:
+        t0 = time.perf_counter()
+        try:
+            from bench import request_profile
+
+            profile = request_profile.run()
+        except Exception as exc:
+            profile = {"error": f"{type(exc).__name__}: {exc}"}
+        timings["profile"] = time.perf_counter() - t0
+    total = time.perf_counter() - started
+    print(format_table(rows))
+    met = [r.met for r in rows if r.met is not None]
+    print(
+        f"\n{sum(met)}/{len(met)} goals met; {total:.0f} s in total; torch "
+        f"{torch.__version__}, {threads} thread(s)"
+    )
+    out = {
+        "rows": [r.to_dict() for r in rows],
+        "request_profile_ms": profile,
+        "seconds": {**timings, "total": total},
+        "machine": {
+            "python": platform.python_version(),
+            "torch": torch.__version__,
+            "torch_threads": threads,
+            "cpu_count": _cpu_count(),
+            "platform": platform.platform(),
+        },
+        "when": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+    }
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(json.dumps(out, indent=2) + "\n", encoding="utf-8")
+    print(f"results written to {args.out}")
+    return 0
+
+
+def _cpu_count() -> int | None:
+    return os.cpu_count()
+
+
+if __name__ == "__main__":
+    sys.exit(main())
