@@ -12,16 +12,22 @@ from starlette.concurrency import run_in_threadpool
 from model.checkpoint import CheckpointError
 from model.predictor import Predictor
 from service import errors
+from service.auth import BearerAuthMiddleware
 from service.body_limit import BodyLimitMiddleware
+from service.concurrency_limit import ConcurrencyLimitMiddleware
 from service.config import Settings
+from service.faults import FaultInjectingPredictor, parse_faults
+from service.internal_errors import InternalErrorMiddleware
 from service.request_log import RequestLogMiddleware, configure_logging
 from service.routes import affordance, meta, plan
+from service.timeouts import RequestTimeoutMiddleware
 
 DESCRIPTION = (
     "Commonsense affordance estimation (CECI) and task planning on 3D scene graphs. "
     "POST a building → room → object graph to get per-object affordance distributions "
     "(`/affordance`) or a ranked list of target objects and a room visit order for a task "
-    '(`/plan`). Errors are `{"detail": [{"loc", "msg", "type"}]}`.'
+    '(`/plan`). Errors are `{"detail": [{"loc", "msg", "type"}]}`. When the service runs with '
+    "`CECI_API_TOKEN`, every route but `/healthz` needs `Authorization: Bearer <token>`."
 )
 TAGS = [
     {"name": "estimation", "description": "Affordance distributions from the CECI model."},
@@ -74,6 +80,13 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         except StartupError as exc:
             logger.error("startup failed", extra={"fields": {"error": str(exc)}})
             raise
+        if cfg.fault_injection is not None:  # test-only, see service/faults.py
+            faults = parse_faults(cfg.fault_injection)
+            app.state.predictor = FaultInjectingPredictor(app.state.predictor, faults)
+            logger.warning(
+                "fault injection is on (test only)",
+                extra={"fields": {"delay_s": faults.delay_s, "error": faults.error}},
+            )
         info = app.state.predictor.info
         logger.info(
             "model loaded",
@@ -95,6 +108,9 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         description=DESCRIPTION,
         openapi_tags=TAGS,
         lifespan=lifespan,
+        docs_url="/docs" if cfg.docs else None,
+        redoc_url="/redoc" if cfg.docs else None,
+        openapi_url="/openapi.json" if cfg.docs else None,
     )
     app.state.settings = cfg
     app.state.predictor = None
@@ -102,7 +118,18 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.include_router(affordance.router)
     app.include_router(plan.router)
     app.include_router(meta.router)
-    # Added last = outermost: the request log sees (and ids) the body limiter's 413s too.
+    # Added last = outermost. Outside in: request log (id, one line each, sees every status) →
+    # 500 with the id → 401 → 503 shedding (before the body is read) → 504 limit → 413 body limit.
     app.add_middleware(BodyLimitMiddleware, max_body_bytes=cfg.max_body_bytes)
+    app.add_middleware(RequestTimeoutMiddleware, timeout_s=cfg.request_timeout_s)
+    app.add_middleware(
+        ConcurrencyLimitMiddleware,
+        max_concurrency=cfg.max_concurrency,
+        max_queue=cfg.max_queue,
+        queue_timeout_s=cfg.request_timeout_s,
+    )
+    if cfg.api_token is not None:
+        app.add_middleware(BearerAuthMiddleware, token=cfg.api_token.get_secret_value())
+    app.add_middleware(InternalErrorMiddleware)
     app.add_middleware(RequestLogMiddleware)
     return app

@@ -10,6 +10,7 @@ from __future__ import annotations
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
 from service import errors
+from service.asgi_reply import header, send_json
 
 
 class BodyLimitMiddleware:
@@ -23,13 +24,13 @@ class BodyLimitMiddleware:
         if scope["type"] != "http":
             await self.app(scope, receive, send)
             return
-        declared = _header(scope, b"content-length")
+        declared = header(scope, b"content-length")
         if declared is not None:
             if not declared.isdigit():
-                await _reply(send, 400, errors.bad_content_length(declared))
+                await send_json(send, 400, errors.bad_content_length(declared))
                 return
             if int(declared) > self.max_body_bytes:
-                await _reply(send, 413, errors.body_too_large(self.max_body_bytes))
+                await send_json(send, 413, errors.body_too_large(self.max_body_bytes))
                 return
         chunks: list[bytes] = []
         size = 0
@@ -41,20 +42,13 @@ class BodyLimitMiddleware:
             chunk = message.get("body", b"")
             size += len(chunk)
             if size > self.max_body_bytes:
-                await _reply(send, 413, errors.body_too_large(self.max_body_bytes))
+                await send_json(send, 413, errors.body_too_large(self.max_body_bytes))
                 return
             chunks.append(chunk)
             if not message.get("more_body", False):
                 break
         body: Message = {"type": "http.request", "body": b"".join(chunks), "more_body": False}
         await self.app(scope, _replay(body, receive), send)
-
-
-def _header(scope: Scope, name: bytes) -> str | None:
-    for key, value in scope.get("headers", ()):
-        if key.lower() == name:
-            return bytes(value).decode("latin-1").strip()
-    return None
 
 
 def _replay(first: Message, receive: Receive) -> Receive:
@@ -67,18 +61,3 @@ def _replay(first: Message, receive: Receive) -> Receive:
         return await receive()
 
     return replay
-
-
-async def _reply(send: Send, status: int, body: bytes) -> None:
-    await send(
-        {
-            "type": "http.response.start",
-            "status": status,
-            "headers": [
-                (b"content-type", b"application/json"),
-                (b"content-length", str(len(body)).encode()),
-                (b"connection", b"close"),
-            ],
-        }
-    )
-    await send({"type": "http.response.body", "body": body})

@@ -103,6 +103,40 @@ def bad_content_length(value: str) -> bytes:
     return orjson.dumps({"detail": [error_item(("header", "content-length"), msg, "bad_header")]})
 
 
+def _dump(items: list[dict[str, Any]], **extra: Any) -> bytes:
+    return orjson.dumps({"detail": items, **extra})
+
+
+def unauthorized(reason: str) -> bytes:
+    """The 401 body for a missing or wrong bearer token (CECI_API_TOKEN)."""
+    return _dump([error_item(("header", "authorization"), reason, "unauthorized")])
+
+
+def overloaded(msg: str) -> bytes:
+    """The 503 body for a request shed by the concurrency limit."""
+    return _dump([error_item((), msg, "overloaded")])
+
+
+def timed_out(limit_s: float) -> bytes:
+    """The 504 body for a request that ran past CECI_REQUEST_TIMEOUT_S."""
+    msg = f"the request took longer than {limit_s:g} s (CECI_REQUEST_TIMEOUT_S) and was abandoned"
+    return _dump([error_item((), msg, "timeout")])
+
+
+def internal_error(request_id: str | None) -> bytes:
+    """The 500 body for an unexpected server fault; the request id finds its logged traceback."""
+    msg = (
+        f"internal server error (request id {request_id}); the traceback is in the service log "
+        "under this id"
+    )
+    return _dump([error_item((), msg, "internal_error")], request_id=request_id)
+
+
+def invalid_body(items: list[dict[str, Any]]) -> ApiError:
+    """422 for body values the JSON decoder or the input limits refuse (items name the field)."""
+    return ApiError(422, items)
+
+
 def _validation_item(err: dict[str, Any]) -> dict[str, Any]:
     """FastAPI's error minus the echoed `input` (which may be a whole graph)."""
     loc = list(err.get("loc", ()))

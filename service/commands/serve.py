@@ -1,9 +1,16 @@
-"""`ceci serve`: run the HTTP sidecar with uvicorn (one worker, so one copy of the model)."""
+"""`ceci serve`: run the HTTP sidecar with uvicorn (one worker, so one copy of the model).
+
+SIGTERM (or Ctrl-C) stops accepting connections, lets the requests in flight finish (for up to
+CECI_SHUTDOWN_GRACE_S), runs the app's shutdown and exits 0.
+"""
 
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
+import threading
+from types import FrameType
 from typing import Any
 
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
@@ -15,6 +22,7 @@ Example:
   ceci serve                        # 127.0.0.1:8000, the shipped model
   ceci serve --host 0.0.0.0 --port 9000
   CECI_MODEL_PATH=runs/ceci.pt CECI_MAX_NODES=5000 ceci serve
+  CECI_API_TOKEN=$(cat token.txt) CECI_DOCS=false ceci serve   # bearer token, no /docs
 
 Flags override the CECI_* environment variables (see the README's configuration table).
 """
@@ -81,8 +89,10 @@ def run(args: argparse.Namespace) -> int:
         lifespan="on",
         log_level=settings.log_level,
         access_log=False,  # the app logs one JSON line per request itself
+        timeout_graceful_shutdown=max(1, round(settings.shutdown_grace_s)),
     )
     server = uvicorn.Server(config)
+    _absorb_reraised_signals()
     try:
         server.run()
     except SystemExit as exc:  # uvicorn exits 3 when start-up (lifespan or bind) fails
@@ -91,6 +101,22 @@ def run(args: argparse.Namespace) -> int:
         print("ceci serve: start-up failed (see the error above)", file=sys.stderr)
         return 2
     return 0
+
+
+def _absorb_reraised_signals() -> None:
+    """Make the SIGTERM/SIGINT that uvicorn re-raises after its graceful shutdown a no-op.
+
+    uvicorn handles the signal (drains, shuts down), then restores the previous handlers and
+    raises the signal again, which under the default handlers would kill the process with
+    -SIGTERM or a KeyboardInterrupt traceback instead of the exit code 0 of a clean stop.
+    """
+
+    def drained(signum: int, frame: FrameType | None) -> None:
+        return None
+
+    if threading.current_thread() is threading.main_thread():  # signals are main-thread only
+        for sig in (signal.SIGTERM, signal.SIGINT):
+            signal.signal(sig, drained)
 
 
 def _without_startup_traceback(app: ASGIApp) -> ASGIApp:

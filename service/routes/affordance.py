@@ -9,23 +9,20 @@ from starlette.concurrency import run_in_threadpool
 
 from model.scene_graph import SceneGraphError
 from service import errors
+from service.config import Settings
 from service.deps import PredictorDep, SettingsDep
+from service.input_limits import InputLimits, graph_problems
+from service.json_body import StrictJsonRoute
 from service.pipeline import GraphTooLargeError, affordance_body, parse_graph
-from service.schemas import AffordanceRequest, AffordanceResponse, ErrorResponse
+from service.routes.responses import GRAPH_ERRORS
+from service.schemas import AffordanceRequest, AffordanceResponse
 
-router = APIRouter(tags=["estimation"])
+router = APIRouter(tags=["estimation"], route_class=StrictJsonRoute)
 
-GRAPH_ERRORS: dict[int | str, dict[str, Any]] = {
-    413: {
-        "model": ErrorResponse,
-        "description": "Body over CECI_MAX_BODY_BYTES or graph over CECI_MAX_NODES.",
-    },
-    422: {
-        "model": ErrorResponse,
-        "description": "Invalid request: each item names the field, node id or edge.",
-    },
-    503: {"model": ErrorResponse, "description": "The model is not loaded yet."},
-}
+
+def input_limits(settings: Settings) -> InputLimits:
+    """The value limits the settings configure."""
+    return InputLimits(settings.max_name_chars, settings.max_coordinate_m)
 
 
 @router.post(
@@ -39,9 +36,13 @@ async def post_affordance(
     body: AffordanceRequest, predictor: PredictorDep, settings: SettingsDep
 ) -> dict[str, Any]:
     """Affordance distributions of every object whose class has a category, in input order."""
+    limits = input_limits(settings)
 
     def job() -> dict[str, Any]:
         graph = parse_graph(body.graph, settings.max_nodes)
+        problems = graph_problems(graph, limits)
+        if problems:
+            raise errors.invalid_body(problems)
         return affordance_body(graph, predictor)
 
     try:

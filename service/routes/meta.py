@@ -7,20 +7,20 @@ from typing import Any
 from fastapi import APIRouter
 
 from service.deps import PredictorDep
+from service.json_body import StrictJsonRoute
 from service.pipeline import model_info
-from service.schemas import ErrorResponse, HealthResponse, ReadyResponse, TaxonomyResponse
+from service.routes.responses import META_ERRORS
+from service.schemas import HealthResponse, ReadyResponse, TaxonomyResponse
 
-router = APIRouter(tags=["meta"])
-NOT_READY: dict[int | str, dict[str, Any]] = {
-    503: {"model": ErrorResponse, "description": "The model is not loaded yet."}
-}
+router = APIRouter(tags=["meta"], route_class=StrictJsonRoute)
 
 
 @router.get(
     "/healthz", operation_id="getHealthz", summary="Liveness", response_model=HealthResponse
 )
 async def healthz() -> dict[str, str]:
-    """The process is alive (it answers even while the model loads)."""
+    """The process is alive (it answers even while the model loads, under load, and without the
+    bearer token)."""
     return {"status": "ok"}
 
 
@@ -29,7 +29,7 @@ async def healthz() -> dict[str, str]:
     operation_id="getReadyz",
     summary="Readiness: the model is loaded",
     response_model=ReadyResponse,
-    responses=NOT_READY,
+    responses=META_ERRORS,
 )
 async def readyz(predictor: PredictorDep) -> dict[str, Any]:
     """The model is loaded and serving; 503 before that."""
@@ -41,7 +41,7 @@ async def readyz(predictor: PredictorDep) -> dict[str, Any]:
     operation_id="getTaxonomy",
     summary="Supported classes, categories, affordances and task phrases",
     response_model=TaxonomyResponse,
-    responses=NOT_READY,
+    responses=META_ERRORS,
 )
 async def taxonomy(predictor: PredictorDep) -> dict[str, Any]:
     """The object classes and, per affordance category, its affordances and example phrases."""

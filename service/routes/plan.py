@@ -20,11 +20,14 @@ from planner import (
 )
 from service import errors
 from service.deps import PredictorDep, SettingsDep
+from service.input_limits import graph_problems, start_problems
+from service.json_body import StrictJsonRoute
 from service.pipeline import GraphTooLargeError, parse_graph, plan_body
-from service.routes.affordance import GRAPH_ERRORS
+from service.routes.affordance import input_limits
+from service.routes.responses import GRAPH_ERRORS
 from service.schemas import PlanRequest, PlanResponse, TaskErrorResponse
 
-router = APIRouter(tags=["planning"])
+router = APIRouter(tags=["planning"], route_class=StrictJsonRoute)
 
 PLAN_ERRORS: dict[int | str, dict[str, Any]] = {
     **GRAPH_ERRORS,
@@ -34,7 +37,9 @@ PLAN_ERRORS: dict[int | str, dict[str, Any]] = {
             "Invalid request. Items name the field, node id or edge. An unknown start node is "
             "422 at `body.start.node` (it is a field of the body, not a missing resource). A "
             "task that cannot be parsed is 422 at `body.task` and the body also carries "
-            "`understood` and `supported`."
+            "`understood` and `supported`. Values over the input limits (NaN or Infinity, "
+            "over-long or control-character ids and labels, coordinates beyond "
+            "±CECI_MAX_COORDINATE_M, also at `body.start.position`) are 422 at their field."
         ),
     },
 }
@@ -60,6 +65,8 @@ async def post_plan(
     else:
         start, start_field = StartNode(node_id=str(body.start.node)), "node"
     opts = body.options
+    limits = input_limits(settings)
+    start_limit_problems = start_problems(body.start.position, limits)
 
     def job() -> dict[str, Any]:
         options = PlanOptions(
@@ -70,6 +77,9 @@ async def post_plan(
             excluded=frozenset(opts.excluded),
         )
         graph = parse_graph(body.graph, settings.max_nodes)
+        problems = [*graph_problems(graph, limits), *start_limit_problems]
+        if problems:
+            raise errors.invalid_body(problems)
         return plan_body(graph, predictor, task, start, options)
 
     try:

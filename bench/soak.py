@@ -1,0 +1,295 @@
+"""Soak test: `ceci serve` under 8–32 concurrent clients for a fixed time, on loopback only.
+
+    python -m bench.soak [--seconds 60] [--clients 16] [--warmup-seconds 10]
+
+Starts the service as a subprocess on a free 127.0.0.1 port (bench/live_server.py), then each
+client thread sends a seeded random mix over keep-alive connections: POST /affordance (the
+example graph and a 210-node building), POST /plan (text and {category, affordance} tasks) and
+bad requests that must get their 4xx (malformed JSON, NaN, 1e308 coordinates, an extra field,
+an unknown start node, an unsupported task). It stops by itself after the warm-up plus
+`--seconds`, or after `--max-requests`, then sends SIGTERM and waits for exit code 0.
+
+Reported (and written to bench/soak_results.json): requests, errors of valid requests (any
+status but 200, or a transport error; must be 0), bad requests that got another status than
+expected, 503s shed, p50/p99 latency of valid requests, and the server's RSS (VmRSS from
+/proc/<pid>/status) at the end of the warm-up and at the end. Exit status 1 when a valid request
+failed, a bad request got an unexpected status, or RSS grew by 10% or more.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import random
+import sys
+import threading
+import time
+from collections import Counter
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import httpx
+
+from bench.live_server import REPO_ROOT, LiveServer
+
+RESULTS = REPO_ROOT / "bench" / "soak_results.json"
+EXAMPLE = REPO_ROOT / "examples" / "office_floor.json"
+MAX_RSS_GROWTH = 0.10
+CLIENTS_RANGE = (8, 32)
+
+
+@dataclass(frozen=True)
+class Request:
+    """One kind of request in the mix: what to send and the status it must get."""
+
+    name: str
+    path: str
+    content: bytes
+    expect: int
+    weight: int
+
+    @property
+    def valid(self) -> bool:
+        return self.expect == 200
+
+
+def _building(rooms: int, per_room: int) -> dict[str, Any]:
+    classes = ["chair", "sofa", "bed", "mug", "bottle", "table", "towel", "lamp", "book", "box"]
+    nodes: list[dict[str, Any]] = [{"id": "b", "layer": "building", "label": "building"}]
+    edges: list[dict[str, str]] = []
+    for r in range(rooms):
+        rid = f"room_{r}"
+        nodes.append({"id": rid, "layer": "room", "label": "room", "position": [4.0 * r, 0, 0]})
+        edges.append({"source": "b", "target": rid})
+        if r:
+            edges.append({"source": f"room_{r - 1}", "target": rid, "relation": "adjacent"})
+        for k in range(per_room):
+            oid = f"obj_{r}_{k}"
+            label = classes[(r * per_room + k) % len(classes)]
+            nodes.append(
+                {
+                    "id": oid,
+                    "layer": "object",
+                    "label": label,
+                    "position": [4.0 * r + 0.1 * k, 1, 0],
+                }
+            )
+            edges.append({"source": rid, "target": oid})
+    return {"nodes": nodes, "edges": edges}
+
+
+def request_mix() -> list[Request]:
+    """The requests the clients draw from (weights: ~75% valid, ~25% bad)."""
+    office = json.loads(EXAMPLE.read_text(encoding="utf-8"))
+    big = _building(10, 20)
+    plan = {"task": "fetch a chair to drag", "start": {"node": "corridor"}}
+    huge = json.loads(json.dumps(office))
+    huge["nodes"][1]["position"] = [1e308, 0.0, 0.0]
+
+    def dump(value: Any) -> bytes:
+        return json.dumps(value).encode()
+
+    return [
+        Request("affordance_office", "/affordance", dump({"graph": office}), 200, 6),
+        Request("affordance_210_nodes", "/affordance", dump({"graph": big}), 200, 3),
+        Request("plan_text_task", "/plan", dump({"graph": office, **plan}), 200, 6),
+        Request(
+            "plan_spec_task_210_nodes",
+            "/plan",
+            dump(
+                {
+                    "graph": big,
+                    "task": {"category": "container_liquids", "affordance": "hot_liquids"},
+                    "start": {"node": "room_0"},
+                }
+            ),
+            200,
+            3,
+        ),
+        Request("bad_malformed_json", "/affordance", b'{"graph": {"nodes": [}', 422, 1),
+        Request(
+            "bad_nan",
+            "/affordance",
+            b'{"graph": {"nodes": [{"id": "r", "layer": "room", "label": "r", '
+            b'"position": [NaN, 0, 0]}]}}',
+            422,
+            1,
+        ),
+        Request("bad_1e308", "/affordance", dump({"graph": huge}), 422, 1),
+        Request("bad_extra_field", "/affordance", dump({"graph": office, "x": 1}), 422, 1),
+        Request(
+            "bad_start",
+            "/plan",
+            dump({"graph": office, **plan, "start": {"node": "attic"}}),
+            422,
+            1,
+        ),
+        Request("bad_task", "/plan", dump({"graph": office, **plan, "task": "juggle"}), 422, 1),
+    ]
+
+
+@dataclass
+class Tally:
+    """What the clients saw in the measured phase (guarded by `lock`)."""
+
+    lock: threading.Lock = field(default_factory=threading.Lock)
+    sent: Counter[str] = field(default_factory=Counter)
+    statuses: Counter[str] = field(default_factory=Counter)
+    valid_errors: list[str] = field(default_factory=list)
+    unexpected: list[str] = field(default_factory=list)
+    latencies_ms: dict[str, list[float]] = field(default_factory=dict)
+    total: int = 0
+
+
+def _client(
+    base_url: str,
+    mix: Sequence[Request],
+    seed: int,
+    measure_from: float,
+    stop_at: float,
+    max_requests: int,
+    tally: Tally,
+) -> None:
+    rng = random.Random(seed)
+    weights = [r.weight for r in mix]
+    headers = {"content-type": "application/json"}
+    with httpx.Client(base_url=base_url, timeout=60.0) as http:
+        while time.monotonic() < stop_at:
+            req = rng.choices(mix, weights)[0]
+            started = time.perf_counter()
+            try:
+                resp = http.post(req.path, content=req.content, headers=headers)
+                status: int | str = resp.status_code
+            except httpx.HTTPError as exc:
+                status = type(exc).__name__
+            elapsed_ms = (time.perf_counter() - started) * 1000.0
+            if time.monotonic() < measure_from:
+                continue  # warm-up
+            with tally.lock:
+                if tally.total >= max_requests:
+                    return
+                tally.total += 1
+                tally.sent[req.name] += 1
+                tally.statuses[f"{req.name}:{status}"] += 1
+                if status != req.expect:
+                    (tally.valid_errors if req.valid else tally.unexpected).append(
+                        f"{req.name}: {status}"
+                    )
+                elif req.valid:
+                    tally.latencies_ms.setdefault(req.name, []).append(elapsed_ms)
+
+
+def percentile(values: Sequence[float], q: float) -> float:
+    """Nearest-rank percentile (q in 0..100) of a non-empty sequence."""
+    ordered = sorted(values)
+    rank = max(1, min(len(ordered), round(q / 100.0 * len(ordered) + 0.5)))
+    return ordered[rank - 1]
+
+
+def run(seconds: float, clients: int, warmup_s: float, max_requests: int) -> dict[str, Any]:
+    """Run the soak and return the results (see the module docstring)."""
+    mix = request_mix()
+    tally = Tally()
+    rss_samples: list[tuple[float, int]] = []
+    with LiveServer(env={"CECI_LOG_LEVEL": "warning"}) as server:
+        t0 = time.monotonic()
+        measure_from, stop_at = t0 + warmup_s, t0 + warmup_s + seconds
+        threads = [
+            threading.Thread(
+                target=_client,
+                args=(server.base_url, mix, 1000 + i, measure_from, stop_at, max_requests, tally),
+                daemon=True,
+            )
+            for i in range(clients)
+        ]
+        for t in threads:
+            t.start()
+        time.sleep(max(0.0, measure_from - time.monotonic()))
+        rss_start = server.rss_kb()
+        while time.monotonic() < stop_at and any(t.is_alive() for t in threads):
+            time.sleep(min(5.0, max(0.0, stop_at - time.monotonic())))
+            rss_samples.append((round(time.monotonic() - measure_from, 1), server.rss_kb()))
+        rss_end = server.rss_kb()
+        for t in threads:
+            t.join(timeout=120)
+        server.terminate()
+        exit_code = server.wait(timeout_s=60)
+    all_ms = [x for v in tally.latencies_ms.values() for x in v]
+    growth = (rss_end - rss_start) / rss_start
+    return {
+        "config": {
+            "seconds": seconds,
+            "warmup_seconds": warmup_s,
+            "clients": clients,
+            "max_requests": max_requests,
+            "server": "ceci serve, 127.0.0.1, one uvicorn worker, default settings",
+        },
+        "requests": tally.total,
+        "throughput_rps": round(tally.total / seconds, 1),
+        "valid_requests": sum(len(v) for v in tally.latencies_ms.values())
+        + len(tally.valid_errors),
+        "valid_errors": len(tally.valid_errors),
+        "valid_error_samples": tally.valid_errors[:20],
+        "bad_requests": sum(n for k, n in tally.sent.items() if k.startswith("bad_")),
+        "bad_unexpected_status": len(tally.unexpected),
+        "bad_unexpected_samples": tally.unexpected[:20],
+        "shed_503": sum(n for k, n in tally.statuses.items() if k.endswith(":503")),
+        "statuses": dict(sorted(tally.statuses.items())),
+        "latency_ms": {
+            "all_valid": _summary(all_ms),
+            **{name: _summary(v) for name, v in sorted(tally.latencies_ms.items())},
+        },
+        "rss_kib": {"start": rss_start, "end": rss_end, "samples": rss_samples},
+        "rss_growth": round(growth, 4),
+        "server_exit_code": exit_code,
+        "ok": not tally.valid_errors and not tally.unexpected and growth < MAX_RSS_GROWTH,
+    }
+
+
+def _summary(values: Sequence[float]) -> dict[str, float | int]:
+    if not values:
+        return {"n": 0}
+    return {
+        "n": len(values),
+        "p50": round(percentile(values, 50), 2),
+        "p99": round(percentile(values, 99), 2),
+        "max": round(max(values), 2),
+    }
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(
+        prog="python -m bench.soak",
+        description="Soak `ceci serve` on loopback with concurrent clients.",
+        epilog="Example: python -m bench.soak --seconds 60 --clients 16",
+    )
+    parser.add_argument("--seconds", type=float, default=60.0, help="measured duration (<= 600)")
+    parser.add_argument("--clients", type=int, default=16, help="concurrent clients (8..32)")
+    parser.add_argument("--warmup-seconds", type=float, default=10.0, help="unmeasured warm-up")
+    parser.add_argument("--max-requests", type=int, default=1_000_000, help="stop after this many")
+    parser.add_argument("--out", type=Path, default=RESULTS, help="results JSON")
+    args = parser.parse_args(argv)
+    if not CLIENTS_RANGE[0] <= args.clients <= CLIENTS_RANGE[1]:
+        parser.error(f"--clients must be {CLIENTS_RANGE[0]}..{CLIENTS_RANGE[1]}")
+    if not 0 < args.seconds <= 600 or not 0 <= args.warmup_seconds <= 120:
+        parser.error("--seconds must be in (0, 600] and --warmup-seconds in [0, 120]")
+    results = run(args.seconds, args.clients, args.warmup_seconds, args.max_requests)
+    args.out.write_text(json.dumps(results, indent=2) + "\n", encoding="utf-8")
+    lat = results["latency_ms"]["all_valid"]
+    rss = results["rss_kib"]
+    print(
+        f"soak: {results['requests']} requests in {args.seconds:g} s with {args.clients} clients "
+        f"({results['throughput_rps']} req/s); valid errors {results['valid_errors']}, "
+        f"bad with unexpected status {results['bad_unexpected_status']}, "
+        f"shed {results['shed_503']}; p50 {lat.get('p50')} ms, p99 {lat.get('p99')} ms; "
+        f"RSS {rss['start'] / 1024:.1f} → {rss['end'] / 1024:.1f} MiB "
+        f"({100 * results['rss_growth']:+.1f}%); server exit {results['server_exit_code']}"
+    )
+    print(f"wrote {args.out}")
+    return 0 if results["ok"] else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

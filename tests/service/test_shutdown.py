@@ -1,0 +1,45 @@
+"""SIGTERM on `ceci serve`: the request in flight completes with 200, then the process exits 0.
+
+The server runs as a subprocess with the test-only `CECI_FAULT_INJECTION=delay=2`, which makes
+each prediction log "injected delay starts" and sleep 2 s: the signal is sent once that line
+shows the request is inside inference.
+"""
+
+from __future__ import annotations
+
+import threading
+from typing import Any
+
+import httpx
+
+from bench.live_server import LiveServer
+
+
+def test_sigterm_drains_the_request_in_flight_then_exits_0(
+    example_graph_data: dict[str, Any],
+) -> None:
+    result: dict[str, Any] = {}
+    env = {"CECI_FAULT_INJECTION": "delay=2", "CECI_LOG_LEVEL": "info"}
+    with LiveServer(env=env) as server:
+
+        def call() -> None:
+            try:
+                result["resp"] = httpx.post(
+                    f"{server.base_url}/affordance", json={"graph": example_graph_data}, timeout=60
+                )
+            except httpx.HTTPError as exc:  # reported by the assertion below
+                result["error"] = exc
+
+        client = threading.Thread(target=call)
+        client.start()
+        server.wait_for("injected delay starts", timeout_s=60)
+        server.terminate()
+        client.join(timeout=60)
+        code = server.wait(timeout_s=60)
+        log = "\n".join(server.lines)
+    assert "error" not in result, result.get("error")
+    resp = result["resp"]
+    assert resp.status_code == 200, resp.text
+    assert {n["id"] for n in resp.json()["nodes"]} >= {"chair_1", "chair_2"}
+    assert code == 0, log[-2000:]
+    assert "Shutting down" in log
