@@ -35,8 +35,10 @@ class Settings(BaseSettings):
     max_coordinate_m: float = Field(default=1.0e6, gt=0.0, allow_inf_nan=False)
     # Level of the JSON log lines (and of uvicorn's own messages).
     log_level: LogLevel = "info"
-    # torch intra-op threads for inference; None keeps torch's default (one per core).
-    torch_threads: int | None = Field(default=None, ge=1)
+    # torch intra-op threads for inference. 1 by default: with 2 threads on a loaded 2-core
+    # machine OpenMP stalls cost far more than they gain (bench/model_forward.py); None keeps
+    # torch's default (one per core).
+    torch_threads: int | None = Field(default=1, ge=1)
     # Requests handled at once; /healthz is never limited.
     max_concurrency: int = Field(default=8, ge=1)
     # Requests that may wait for a free slot; any beyond get 503 with Retry-After at once.

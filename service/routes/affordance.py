@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from fastapi import APIRouter
+from fastapi import APIRouter, Response
 from starlette.concurrency import run_in_threadpool
 
 from model.scene_graph import SceneGraphError
@@ -13,6 +13,7 @@ from service.config import Settings
 from service.deps import PredictorDep, SettingsDep
 from service.input_limits import InputLimits, graph_problems
 from service.json_body import StrictJsonRoute
+from service.json_response import json_response
 from service.pipeline import GraphTooLargeError, affordance_body, parse_graph
 from service.routes.responses import GRAPH_ERRORS
 from service.schemas import AffordanceRequest, AffordanceResponse
@@ -34,7 +35,7 @@ def input_limits(settings: Settings) -> InputLimits:
 )
 async def post_affordance(
     body: AffordanceRequest, predictor: PredictorDep, settings: SettingsDep
-) -> dict[str, Any]:
+) -> Response:
     """Affordance distributions of every object whose class has a category, in input order."""
     limits = input_limits(settings)
 
@@ -46,7 +47,7 @@ async def post_affordance(
         return affordance_body(graph, predictor)
 
     try:
-        return await run_in_threadpool(job)
+        return json_response(await run_in_threadpool(job))
     except GraphTooLargeError as exc:
         raise errors.graph_too_large(exc) from exc
     except SceneGraphError as exc:

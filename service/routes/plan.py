@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from fastapi import APIRouter
+from fastapi import APIRouter, Response
 from starlette.concurrency import run_in_threadpool
 
 from model.scene_graph import SceneGraphError
@@ -22,6 +22,7 @@ from service import errors
 from service.deps import PredictorDep, SettingsDep
 from service.input_limits import graph_problems, start_problems
 from service.json_body import StrictJsonRoute
+from service.json_response import json_response
 from service.pipeline import GraphTooLargeError, parse_graph, plan_body
 from service.routes.affordance import input_limits
 from service.routes.responses import GRAPH_ERRORS
@@ -53,9 +54,7 @@ PLAN_ERRORS: dict[int | str, dict[str, Any]] = {
     response_model_exclude_unset=True,  # `task.text` is absent for a {category, affordance} task
     responses=PLAN_ERRORS,
 )
-async def post_plan(
-    body: PlanRequest, predictor: PredictorDep, settings: SettingsDep
-) -> dict[str, Any]:
+async def post_plan(body: PlanRequest, predictor: PredictorDep, settings: SettingsDep) -> Response:
     """Rank the objects likely to afford the task and order the rooms to visit from the start."""
     task = body.task if isinstance(body.task, str) else body.task.model_dump()
     start: StartPosition | StartNode
@@ -83,7 +82,7 @@ async def post_plan(
         return plan_body(graph, predictor, task, start, options)
 
     try:
-        return await run_in_threadpool(job)
+        return json_response(await run_in_threadpool(job))
     except GraphTooLargeError as exc:
         raise errors.graph_too_large(exc) from exc
     except SceneGraphError as exc:

@@ -1,0 +1,18 @@
+"""Route results encoded once with orjson.
+
+The routes keep `response_model` for the OpenAPI schema but return this response, so the body is
+not validated and re-encoded field by field (about 40 ms at 10,000 nodes). The dicts the routes
+build are already in the documented shape; the schema tests and the fuzzing check that.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import orjson
+from fastapi import Response
+
+
+def json_response(content: Any) -> Response:
+    """A JSON response; identical content gives identical bytes."""
+    return Response(content=orjson.dumps(content), media_type="application/json")
