@@ -25,15 +25,8 @@ CHECKPOINT = DEFAULT_CHECKPOINT
 
 def make_settings(**overrides: Any) -> Settings:
     """Settings with every field given, so the caller's CECI_* environment cannot leak in."""
-    values: dict[str, Any] = {
-        "host": "127.0.0.1",
-        "port": 8000,
-        "model_path": CHECKPOINT,
-        "max_body_bytes": 1_000_000,
-        "max_nodes": 1_000,
-        "log_level": "info",
-        "torch_threads": None,
-    }
+    values: dict[str, Any] = {name: f.default for name, f in Settings.model_fields.items()}
+    values.update({"model_path": CHECKPOINT, "max_body_bytes": 1_000_000, "max_nodes": 1_000})
     values.update(overrides)
     return Settings(**values)
 
