@@ -3,7 +3,8 @@
 Run: `.venv/bin/python -m bench.planner_bench [--house PATH]`. Prints a table; `run()` returns
 the figures as a dict. Everything is seeded, so the costs (not the times) are reproducible.
 
-- Times: exact Held–Karp at 12 rooms, the heuristic at 100 and 1,000 rooms (medians).
+- Times: exact Held–Karp at 12 rooms, the heuristic at 100 and 1,000 rooms (medians), with
+  typical room probabilities and with low ones (P ~ U(0, 0.01): the whole order matters).
 - Gap: heuristic vs exact expected cost on 200 random instances of 9–12 rooms, with typical
   room probabilities (1–3 objects, p ~ Beta(0.7, 2)) and with low ones (P ~ U(0, 0.1), where
   the problem is close to a shortest Hamiltonian path and hardest for the local search).
@@ -271,8 +272,13 @@ def run(house: Path | None = DEFAULT_HOUSE, seed: int = 0) -> dict[str, Any]:
     out["gap_low_p"] = _gaps(
         lambda r: low_probability_problem(int(r.integers(9, 13)), r, 0.1), 200, 5000
     )
-    low = low_probability_problem(1000, np.random.default_rng(seed + 1), 0.01)
-    out["heuristic_1000_rooms_low_p_s"] = _median_time(partial(solve_heuristic, low), 1)
+    for n, reps in ((100, 7), (1000, 3)):
+        low = low_probability_problem(n, np.random.default_rng(seed + 1), 0.01)
+        out[f"heuristic_{n}_rooms_low_p_s"] = _median_time(partial(solve_heuristic, low), reps)
+        h = expected_cost(solve_heuristic(low), low)
+        out[f"heuristic_{n}_low_p_saving_vs_nearest"] = 1 - h / expected_cost(
+            nearest_first(low), low
+        )
 
     rows = []
     task = Task("chair", "dragged")
@@ -303,10 +309,11 @@ def _print(res: dict[str, Any]) -> None:
             f"   saving vs nearest {pct(res[f'heuristic_{n}_saving_vs_nearest'])},"
             f" vs most-probable {pct(res[f'heuristic_{n}_saving_vs_most_probable'])}"
         )
-    print(
-        f"  heuristic, 1000 rooms, P ~ U(0, 0.01) (1 run) "
-        f"{1e3 * res['heuristic_1000_rooms_low_p_s']:9.1f} ms"
-    )
+    for n in (100, 1000):
+        print(
+            f"  heuristic, {n:>4} rooms, P ~ U(0, 0.01) {1e3 * res[f'heuristic_{n}_rooms_low_p_s']:9.1f} ms"
+            f"   saving vs nearest {pct(res[f'heuristic_{n}_low_p_saving_vs_nearest'])}"
+        )
     for key, label in (("gap_typical", "typical P"), ("gap_low_p", "P ~ U(0, 0.1)")):
         g = res[key]
         print(

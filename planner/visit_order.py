@@ -10,19 +10,29 @@ the k-th leg being paid only if every earlier room failed.
 - `solve_exact`: Held–Karp dynamic programming over subsets. With Q(S) = Π_{j∈S}(1 - P_j),
   which depends only on the set S, f(S ∪ {j}, j) = min_{i∈S} f(S, i) + D[i, j]·Q(S) and
   f({j}, j) = d0_j. O(2^n n^2) time, vectorized per subset size with numpy.
-- `solve_heuristic`: constructions (greedy on P/d, nearest first, most probable first; the best
-  is kept) then local search on the true objective: or-opt (move a run of 1–6 rooms, 1–3 on
-  large instances, either way round, anywhere) and 2-opt (reverse a run); when neither
-  improves, an exact Held–Karp re-ordering of each run of 8 consecutive rooms (entry and exit
-  fixed); repeated until nothing improves (optionally followed by seeded double-bridge kicks).
-  Moves only consider the head of the order where Π(1-P) ≥ 1e-12 (plus a margin); the tail's
-  weight is below that.
+- `solve_heuristic`: constructions (greedy on P/d, nearest first, most probable first; on
+  ≤ 24 rooms also a few seeded random orders), each improved by local search on the true
+  objective, the best kept. Moves: or-opt (move a run of rooms, either way round, to another
+  gap) and 2-opt (reverse a run). Their cost changes are O(1) each from prefix arrays of the
+  order, W_k = Π_{j<k}(1 - P_{π_j}), C_k = Σ_{j<k} d_j W_j and U_k = Σ_{j<k} d_j / W_j: moving
+  a run of survival f back multiplies the weights of the legs it jumps by f, moving it forward
+  divides them by f, reversing a..b weights the leg into k by W_a W_{b+1} / W_k. A sweep prices
+  every candidate at once with numpy, then applies the improving ones best first, each found
+  again in the changed order and re-priced exactly. Up to 24 movable rooms every move is tried
+  (runs of any length); beyond, only moves that make a room adjacent to one of its 8 nearest
+  (runs of 1–3), with an exact Held–Karp re-ordering of every window of 8 rooms while ≤ 40
+  are movable, and the search stops once a sweep gains < 0.1%. Optional seeded double-bridge
+  kicks. Moves only touch the head of the order where Π(1-P) ≥ 1e-12 (plus a margin); the
+  tail's weight is below that.
 """
 
 from __future__ import annotations
 
+import itertools
+from collections.abc import Callable
 from dataclasses import dataclass
 from enum import StrEnum
+from functools import lru_cache
 
 import numpy as np
 
@@ -32,15 +42,10 @@ _MIN_SURVIVAL = 1e-12
 # Head of the order the local search works on: positions whose prior survival ≥ this.
 _HEAD_SURVIVAL = 1e-12
 _HEAD_MARGIN = 8
-# Window search: re-order runs of this many rooms exactly; every start position up to this
-# many movable rooms, every WINDOW/2-th beyond.
-_WINDOW = 8
-_WINDOW_FULL_STRIDE_UP_TO = 100
-# or-opt moves runs of up to _LONG_RUN rooms while at most _LONG_RUN_UP_TO are movable, else 3.
-_LONG_RUN = 6
-_LONG_RUN_UP_TO = 50
 # A move must improve the objective by more than this fraction of it.
-_REL_TOL = 1e-12
+_REL_TOL = 1e-10
+# Forward moves of a run whose survival is below this are skipped (their delta divides by it).
+_MIN_FORWARD_SURVIVAL = 1e-3
 
 
 class SolveMethod(StrEnum):
@@ -95,41 +100,60 @@ def solve_exact(problem: VisitProblem, end_cost: np.ndarray | None = None) -> li
     n = problem.size
     if n == 0:
         return []
+    end = np.zeros((1, n)) if end_cost is None else np.asarray(end_cost, dtype=np.float64)[None]
+    orders = _held_karp(
+        problem.success[None], problem.start_cost[None], problem.dist[None], end
+    )  # [1, n]
+    return [int(i) for i in orders[0]]
+
+
+def _held_karp(
+    success: np.ndarray, start: np.ndarray, dist: np.ndarray, end: np.ndarray
+) -> np.ndarray:
+    """Optimal orders of B problems of n rooms at once: success, start, end [B, n], dist
+    [B, n, n]. With Q(S) = Π_{j∈S}(1 - P_j): f(S ∪ {j}, j) = min_{i∈S} f(S, i) + D[i, j]·Q(S),
+    f({j}, j) = start_j; the answer is min_j f(all, j) + Q(all)·end_j. Returns [B, n]."""
+    b, n = success.shape
     full = (1 << n) - 1
+    members, layers = _subsets(n)
+    # [B, 2^n]: Q(S) per problem
+    survival = np.prod(np.where(members[None], 1.0 - success[:, None, :], 1.0), axis=2)
+    f = np.full((b, 1 << n, n), np.inf)  # [B, 2^n, n]: f(S, last)
+    parent = np.full((b, 1 << n, n), -1, dtype=np.int64)  # [B, 2^n, n]
+    f[:, 1 << np.arange(n), np.arange(n)] = start
+    for subsets, grow, room in layers:
+        # cand[p, s, i, j] = f(S_s, i) + D[i, j] · Q(S_s)   [B, m, n, n]
+        cand = f[:, subsets, :, None] + dist[:, None] * survival[:, subsets, None, None]
+        arg = cand.argmin(axis=2)  # [B, m, n]
+        best = np.take_along_axis(cand, arg[:, :, None, :], axis=2)[:, :, 0, :]  # [B, m, n]
+        nxt = subsets[grow] | (1 << room)  # every (S, j ∉ S) pair
+        f[:, nxt, room] = best[:, grow, room]
+        parent[:, nxt, room] = arg[:, grow, room]
+    last = np.argmin(f[:, full] + survival[:, full, None] * end, axis=1)  # [B]
+    orders = np.empty((b, n), dtype=np.int64)  # [B, n]
+    rows = np.arange(b)
+    state = np.full(b, full, dtype=np.int64)
+    for k in range(n - 1, -1, -1):
+        orders[:, k] = last
+        prev = parent[rows, state, last]
+        state ^= 1 << last
+        last = prev
+    return orders
+
+
+@lru_cache(maxsize=17)
+def _subsets(n: int) -> tuple[np.ndarray, list[tuple[np.ndarray, np.ndarray, np.ndarray]]]:
+    """Membership [2^n, n] and, per subset size 1..n-1: the subsets [m] and their (index into
+    them, room not in it) pairs, for the DP."""
     masks = np.arange(1 << n, dtype=np.int64)  # [2^n]
-    survival = np.ones(1 << n)  # [2^n]: Q(S)
     members = ((masks[:, None] >> np.arange(n)) & 1).astype(bool)  # [2^n, n]
-    for i in range(n):
-        survival[members[:, i]] *= 1.0 - problem.success[i]
-    f = np.full((1 << n, n), np.inf)  # [2^n, n]: f(S, last)
-    parent = np.full((1 << n, n), -1, dtype=np.int64)  # [2^n, n]
-    singles = 1 << np.arange(n)
-    f[singles, np.arange(n)] = problem.start_cost
     popcount = members.sum(axis=1)  # [2^n]
+    layers = []
     for k in range(1, n):
         subsets = masks[popcount == k]  # [m]
-        # cand[s, i, j] = f(S_s, i) + D[i, j] · Q(S_s)
-        cand = f[subsets][:, :, None] + problem.dist[None, :, :] * survival[subsets][:, None, None]
-        best = cand.min(axis=1)  # [m, n]
-        arg = cand.argmin(axis=1)  # [m, n]
-        for j in range(n):
-            open_ = ~members[subsets, j]
-            nxt = subsets[open_] | (1 << j)
-            f[nxt, j] = best[open_, j]
-            parent[nxt, j] = arg[open_, j]
-    final = f[full] if end_cost is None else f[full] + survival[full] * end_cost
-    last = int(np.argmin(final))
-    order = [last]
-    s = full
-    while True:
-        prev = int(parent[s, last])
-        if prev < 0:
-            break
-        s ^= 1 << last
-        last = prev
-        order.append(last)
-    order.reverse()
-    return order
+        grow, room = np.nonzero(~members[subsets])
+        layers.append((subsets, grow, room))
+    return members, layers
 
 
 # ----------------------------------------------------------------------- naive orders
@@ -155,182 +179,495 @@ def ratio_first(problem: VisitProblem) -> list[int]:
     return _greedy(problem, key)
 
 
-def _greedy(problem: VisitProblem, key: object) -> list[int]:
+def _greedy(
+    problem: VisitProblem, key: Callable[[np.ndarray, np.ndarray], np.ndarray]
+) -> list[int]:
+    """Always go to the unvisited room of highest key(P [n], cost from here [n, n])."""
     n = problem.size
-    left = np.ones(n, dtype=bool)
+    if n == 0:
+        return []
+    # [n+1, n]: row i = the key of each room from room i, row n = from the start
+    scores = key(problem.success[None, :], np.vstack((problem.dist, problem.start_cost[None])))
+    visited = np.zeros(n)  # [n]: -inf once visited
     order: list[int] = []
-    d = problem.start_cost.copy()
+    here = n
     for _ in range(n):
-        score = np.where(left, key(problem.success, d), -np.inf)  # type: ignore[operator]
-        j = int(np.argmax(score))
+        j = int(np.argmax(scores[here] + visited))
         order.append(j)
-        left[j] = False
-        d = problem.dist[j]
+        visited[j] = -np.inf
+        here = j
     return order
 
 
 # ----------------------------------------------------------------------- heuristic
-def solve_heuristic(problem: VisitProblem, max_rounds: int = 100, kicks: int = 0) -> list[int]:
-    """Best construction, then local search with kicks on the expected cost (see module doc).
+@dataclass(frozen=True, slots=True)
+class HeuristicSettings:
+    """Tuning of `solve_heuristic` (the defaults meet its speed and gap targets)."""
 
-    `kicks` (default 0) double-bridge perturbations of the best order found, each followed by
-    local search and kept if better; seeded, so deterministic. Slower; rarely needed.
+    neighbours: int = 8  # near rooms tried per room beyond `full_up_to` movable rooms
+    full_up_to: int = 24  # up to this many movable rooms every move is tried (runs of any length)
+    run_length: int = 3  # longest run that or-opt moves on larger instances
+    window: int = 8  # width of the exact Held–Karp window re-ordering...
+    window_up_to: int = 40  # ...used while at most this many rooms are movable
+    small_up_to: int = 24  # up to this many rooms: `restarts` extra random starts
+    restarts: int = 4
+    tries: int = 1024  # improving candidates re-checked and applied per sweep, at most
+    min_gain: float = 1e-3  # beyond `full_up_to` movable: stop once a sweep gains less
+
+
+_DEFAULT_SETTINGS = HeuristicSettings()
+
+
+def solve_heuristic(
+    problem: VisitProblem,
+    max_rounds: int = 100,
+    kicks: int = 0,
+    settings: HeuristicSettings = _DEFAULT_SETTINGS,
+) -> list[int]:
+    """Best of several constructions after local search, then seeded kicks (see module doc).
+
+    `max_rounds` caps the sweeps of each local search. `kicks` (default 0): seeded
+    double-bridge perturbations of the best order, each followed by local search and kept if
+    better; slower, helps most on 30–200 rooms with low P. Deterministic.
     """
     n = problem.size
     if n <= 1:
         return list(range(n))
+    search = _Search(problem, settings)
     starts = [ratio_first(problem), nearest_first(problem), most_probable_first(problem)]
-    if n > 50:  # keep only the best construction on large instances
+    rng = np.random.default_rng(n)
+    if n <= settings.small_up_to:  # small: local search is cheap, so start from more places
+        starts += [rng.permutation(n).tolist() for _ in range(settings.restarts)]
+    elif n > 50:  # keep only the best construction on large instances
         starts = [min(starts, key=lambda o: expected_cost(o, problem))]
-    best: list[int] = []
+    best = np.asarray(starts[0], dtype=np.int64)
     best_cost = np.inf
     for order in starts:
-        order = _local_search(order, problem, max_rounds)
-        cost = expected_cost(order, problem)
+        seq, cost = search.descend(np.asarray(order, dtype=np.int64), max_rounds)
         if cost < best_cost:
-            best, best_cost = order, cost
-    rng = np.random.default_rng(n)
+            best, best_cost = seq, cost
     for _ in range(kicks if n >= 4 else 0):
-        i, j, k = sorted(rng.choice(np.arange(1, n), size=3, replace=False).tolist())
-        kicked = best[:i] + best[j:k] + best[i:j] + best[k:]  # double bridge: A C B D
-        order = _local_search(kicked, problem, max_rounds)
-        cost = expected_cost(order, problem)
+        head = search.movable(best)
+        if head < 4:
+            break
+        i, j, k = sorted(rng.choice(np.arange(1, head), size=3, replace=False).tolist())
+        kicked = np.concatenate((best[:i], best[j:k], best[i:j], best[k:]))  # A C B D
+        seq, cost = search.descend(kicked, max_rounds)
         if cost < best_cost - _REL_TOL * abs(best_cost):
-            best, best_cost = order, cost
-    return best
+            best, best_cost = seq, cost
+    return [int(i) for i in best]
+
+
+class _Prefix:
+    """Prefix arrays of an order for O(1) move deltas. Position k holds room seq[k]."""
+
+    def __init__(self, seq: np.ndarray, q: np.ndarray, dxz: np.ndarray):
+        n = dxz.shape[0] - 1  # index n: the start (as a predecessor) / nothing (as a successor)
+        m = len(seq)
+        self.seq = seq.copy()  # [m]
+        self.ext = np.concatenate(([n], seq))  # [m+1]: ext[k] = room before position k
+        self.pad = np.concatenate((seq, [n]))  # [m+1]: pad[k] = room at k, n past the end
+        w = np.empty(m + 1)  # [m+1]: W[k] = Π_{j<k} q(seq[j]), the weight of leg k
+        w[0] = 1.0
+        np.cumprod(q[seq], out=w[1:])
+        self.w = w
+        e = np.zeros(m + 1)  # [m+1]: leg into position k, 0 past the end
+        e[:m] = dxz[self.ext[:-1], seq]
+        self.e = e
+        c = np.zeros(m + 1)  # [m+1]: C[k] = Σ_{j<k} e_j W_j
+        np.cumsum(e[:m] * w[:m], out=c[1:])
+        self.c = c
+        u = np.zeros(m + 1)  # [m+1]: U[k] = Σ_{1≤j<k} e_j / W_j (for reversals)
+        np.cumsum(e[1:m] / w[1:m], out=u[2:])
+        self.u = u
+        self.cost = float(c[m])
+        pos = np.full(n + 1, 2 * m + 4, dtype=np.int64)  # [n+1]: position of each room, or far
+        pos[seq] = np.arange(m)
+        self.pos = pos
+
+    def rewrite(self, lo: int, hi: int, region: np.ndarray, q: np.ndarray, dxz: np.ndarray) -> None:
+        """Put `region` (a permutation of seq[lo:hi]) at lo..hi-1: recompute the arrays there
+        and shift C and U after it (their later terms do not change)."""
+        m = len(self.seq)
+        seq, w, e, c, u = self.seq, self.w, self.e, self.c, self.u
+        seq[lo:hi] = region
+        self.ext[lo + 1 : hi + 1] = region
+        self.pad[lo:hi] = region
+        self.pos[region] = np.arange(lo, hi)
+        w[lo + 1 : hi + 1] = w[lo] * np.cumprod(q[region])
+        top = min(hi + 1, m)  # legs into lo..top-1 change
+        e[lo:top] = dxz[self.ext[lo:top], seq[lo:top]]
+        before = c[top]
+        c[lo + 1 : top + 1] = c[lo] + np.cumsum(e[lo:top] * w[lo:top])
+        c[top + 1 :] += c[top] - before
+        s0 = max(lo, 1)
+        before = u[top]
+        if top > s0:
+            u[s0 + 1 : top + 1] = u[s0] + np.cumsum(e[s0:top] / w[s0:top])
+        u[top + 1 :] += u[top] - before
+        self.cost = float(c[m])
 
 
 class _Search:
-    """Local search state on (a prefix of) an order, ending in an optional fixed sink."""
+    """Or-opt and 2-opt on the expected cost with prefix-sum deltas, plus window DP.
 
-    def __init__(self, problem: VisitProblem, q: np.ndarray):
+    A candidate move is (kind, a, L, rev, g): kind 0 moves the run seq[a : a+L] (reversed if
+    rev) to the gap before position g; kind 1 reverses seq[a..g]. Its changed positions are
+    [lo, hi): g..a+L or a..g for a run moved back or forward, a..g+1 for a reversal.
+    """
+
+    def __init__(self, problem: VisitProblem, settings: HeuristicSettings):
+        n = problem.size
         self.p = problem
-        self.q = q  # [n] clamped survival factors
+        self.s = settings
+        self.q = np.maximum(1.0 - problem.success, _MIN_SURVIVAL)  # [n] clamped survival
+        dxz = np.zeros((n + 1, n + 1))  # [n+1, n+1]: row n = from the start, column n = to nothing
+        dxz[:n, :n] = problem.dist
+        dxz[n, :n] = problem.start_cost
+        self.dxz = dxz
+        k = min(settings.neighbours, n - 1)
+        self.near: np.ndarray | None = None  # [n+1, k]: nearest rooms to each room, the start
+        if 0 < k < n - 1:
+            masked = problem.dist + np.diag(np.full(n, np.inf))  # [n, n]
+            near = np.argpartition(masked, k - 1, axis=1)[:, :k]
+            self.near = np.vstack((near, np.argsort(problem.start_cost)[:k][None]))
+        self._full_moves: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+
+    def movable(self, seq: np.ndarray) -> int:
+        """How many leading rooms the search may move: prior survival ≥ threshold, + margin."""
+        prior = np.cumprod(self.q[seq])  # [n]: survival after each position
+        head = 1 + int(np.searchsorted(-prior, -_HEAD_SURVIVAL, side="right"))
+        return min(len(seq), head + _HEAD_MARGIN)
 
     def cost(self, seq: np.ndarray) -> float:
-        if len(seq) == 0:
-            return 0.0
-        lg = np.empty(len(seq))
-        lg[0] = self.p.start_cost[seq[0]]
-        lg[1:] = self.p.dist[seq[:-1], seq[1:]]
-        pre = np.concatenate(([1.0], np.cumprod(self.q[seq])[:-1]))
-        return float(np.dot(lg, pre))
+        return _Prefix(seq, self.q, self.dxz).cost
 
-    def or_opt(self, seq: np.ndarray, movable: int, cur: float) -> tuple[np.ndarray, float, bool]:
-        """Move runs of 1–3 rooms (within the first `movable`) to their best place."""
-        improved = False
-        dist, d0, q = self.p.dist, self.p.start_cost, self.q
-        for length in range(1, (_LONG_RUN if movable <= _LONG_RUN_UP_TO else 3) + 1):
-            a = 0
-            while a + length <= movable:
-                seg = seq[a : a + length]
-                rest = np.concatenate((seq[:a], seq[a + length :]))  # [m]
-                m = len(rest)
-                if m == 0:  # the run is the whole order: nowhere else to put it
-                    break
-                last_ok = m if movable == len(seq) else m - (len(seq) - movable)
-                pre = np.concatenate(([1.0], np.cumprod(q[rest])))  # [m+1]
-                lg = np.empty(m)
-                lg[0] = d0[rest[0]]
-                lg[1:] = dist[rest[:-1], rest[1:]]
-                w = lg * pre[:m]  # [m]: each leg's weighted cost
-                base = float(w.sum())
-                after = np.concatenate((np.cumsum(w[::-1])[::-1][1:], [0.0]))  # [m]: Σ_{k>b} w_k
-                best_val, best_b, best_seg = np.inf, -1, seg
-                for s in (seg, seg[::-1]) if length > 1 else (seg,):
-                    f = float(np.prod(q[s]))
-                    inner = 0.0
-                    run = 1.0
-                    for t in range(length - 1):
-                        run *= q[s[t]]
-                        inner += dist[s[t], s[t + 1]] * run
-                    b = np.arange(last_ok + 1)  # insert before rest[b]
-                    enter = np.where(b == 0, d0[s[0]], dist[rest[np.maximum(b - 1, 0)], s[0]])
-                    val = base + pre[b] * (enter + inner)
-                    inside = b < m
-                    bi = b[inside]
-                    val[inside] += (
-                        -w[bi] + pre[bi] * f * dist[s[-1], rest[bi]] + (f - 1.0) * after[bi]
-                    )
-                    j = int(np.argmin(val))
-                    if val[j] < best_val:
-                        best_val, best_b, best_seg = float(val[j]), j, s
-                if best_val < cur - _REL_TOL * abs(cur):
-                    seq = np.concatenate((rest[:best_b], best_seg, rest[best_b:]))
-                    cur = best_val
-                    improved = True
-                a += 1
-        return seq, cur, improved
+    def descend(self, full: np.ndarray, max_rounds: int) -> tuple[np.ndarray, float]:
+        """Local search to a local optimum of the moves and (small heads) the windows."""
+        n = len(full)
+        use_windows = True
+        for _ in range(max_rounds):
+            movable = self.movable(full)
+            m = min(n, movable + 1)  # one fixed sink after the movable part, if any
+            seq, tail = full[:m], full[m:]
+            before = self.cost(seq)
+            seq, improved = self.sweep(seq, movable)
+            large = movable > self.s.full_up_to and self.near is not None
+            if improved and large and self.cost(seq) > before * (1.0 - self.s.min_gain):
+                full = np.concatenate((seq, tail))  # diminishing returns: stop here
+                break
+            if improved:
+                use_windows = True
+            elif use_windows and self.s.full_up_to < movable <= self.s.window_up_to:
+                seq, improved = self.windows(seq, movable)
+                use_windows = False  # until the next move
+            full = np.concatenate((seq, tail))
+            if not improved:
+                break
+        return full, expected_cost([int(i) for i in full], self.p)
 
-    def two_opt(self, seq: np.ndarray, movable: int, cur: float) -> tuple[np.ndarray, float, bool]:
-        """Reverse runs seq[a..b] (b < movable) where that lowers the cost."""
-        improved = False
-        dist, d0, q = self.p.dist, self.p.start_cost, self.q
-        n = len(seq)
-        for a in range(movable - 1):
-            qa = np.cumprod(q[seq])  # [n]: survival after position k
-            qpre_a = 1.0 if a == 0 else qa[a - 1]
-            e = dist[seq[:-1], seq[1:]]  # [n-1]: edge k → k+1
-            b = np.arange(a + 1, movable)  # [r]
-            left_cost = d0 if a == 0 else dist[seq[a - 1]]
-            delta = qpre_a * (left_cost[seq[b]] - left_cost[seq[a]])
-            has_next = b + 1 < n
-            bn = b[has_next]
-            delta[has_next] += qa[bn] * (dist[seq[a], seq[bn + 1]] - dist[seq[bn], seq[bn + 1]])
-            ek = e[a : movable - 1]  # edges a..movable-2
-            qk = qa[a : movable - 1]
-            rev = np.cumsum(ek / qk)  # Σ_{k=a}^{b-1} e_k / Q_k, for b = a+1..
-            fwd = np.cumsum(ek * qk)
-            delta += qpre_a * qa[b] * rev - fwd
-            j = int(np.argmin(delta))
-            if delta[j] < -_REL_TOL * abs(cur):
-                bj = int(b[j])
-                seq = np.concatenate((seq[:a], seq[a : bj + 1][::-1], seq[bj + 1 :]))
-                cur = self.cost(seq)
-                improved = True
-        return seq, cur, improved
-
-    def windows(
-        self, seq: np.ndarray, movable: int, cur: float, width: int, stride: int
-    ) -> tuple[np.ndarray, float, bool]:
-        """Re-order each run of `width` rooms (within the first `movable`) exactly."""
-        improved = False
-        dist, d0, q = self.p.dist, self.p.start_cost, self.q
-        for i in range(0, max(movable - width, 0) + 1, stride):
-            win = seq[i : i + width]
-            entry = d0 if i == 0 else dist[seq[i - 1]]
-            nxt = seq[i + width] if i + width < len(seq) else None
-            sub = VisitProblem(1.0 - q[win], entry[win], dist[np.ix_(win, win)])
-            end = dist[win, nxt] if nxt is not None else None
-            new = win[solve_exact(sub, end)]
-            if np.array_equal(new, win):
+    # ------------------------------------------------------------------ moves
+    def sweep(self, seq: np.ndarray, movable: int) -> tuple[np.ndarray, bool]:
+        """Evaluate the candidates at once; apply the improving ones best first, each one found
+        again and re-priced (exactly) after the moves before it."""
+        st = _Prefix(seq, self.q, self.dxz)
+        full = movable <= self.s.full_up_to or self.near is None
+        runs, revs = self._full(movable) if full else self._near(st, movable)
+        max_len = movable - 1 if full else self.s.run_length
+        delta = np.concatenate((self._run_deltas(st, runs, max_len), self._rev_deltas(st, revs)))
+        tol = _REL_TOL * abs(st.cost)
+        good = np.flatnonzero(delta < -tol)
+        if len(good) == 0:
+            return seq, False
+        good = good[np.argsort(delta[good], kind="stable")]
+        good = good[: 2 * movable if full else self.s.tries]
+        n_runs = runs.shape[1]
+        # each move by rooms: its first room, and the room it goes before (-1: the end)
+        moves = np.concatenate((runs, np.vstack((revs[0], revs[1] * 0, revs[1] * 0, revs[1]))), 1)
+        moves[3, n_runs:] += 1  # a reversal of a..b as (its first room, the room after b)
+        picked = moves[:, good]
+        first = seq[picked[0]]
+        gap = np.where(picked[3] < movable, st.pad[np.minimum(picked[3], len(seq))], -1)
+        is_rev = good >= n_runs
+        start = st.cost
+        for i in range(len(good)):
+            mv = self._relocate(
+                st,
+                movable,
+                bool(is_rev[i]),
+                int(first[i]),
+                int(picked[1, i]),
+                int(picked[2, i]),
+                int(gap[i]),
+            )
+            if mv is None:
                 continue
-            cand = np.concatenate((seq[:i], new, seq[i + width :]))
-            cost = self.cost(cand)
-            if cost < cur - _REL_TOL * abs(cur):
-                seq, cur, improved = cand, cost, True
-        return seq, cur, improved
+            d, lo, hi = self._delta_one(st, mv)
+            if d < -_REL_TOL * st.cost:
+                st.rewrite(lo, hi, self._region(st.seq, mv), self.q, self.dxz)
+        if self.cost(st.seq) < start - tol:
+            return st.seq, True
+        return seq, False
 
+    @staticmethod
+    def _relocate(
+        st: _Prefix, movable: int, is_rev: bool, first: int, length: int, rev: int, gap: int
+    ) -> tuple[bool, int, int, int, int] | None:
+        """A move in positions (is_rev, a, L, rev, g) now, or None where it no longer fits."""
+        a = int(st.pos[first])
+        g = movable if gap < 0 else int(st.pos[gap])
+        if is_rev:
+            a, b = min(a, g - 1), max(a, g - 1)
+            return (True, a, 0, 0, b) if 0 <= a < b < movable else None
+        if a + length > movable or g > movable or a <= g <= a + length:
+            return None
+        return (False, a, length, rev, g)
 
-def _local_search(order: list[int], problem: VisitProblem, max_rounds: int) -> list[int]:
-    q = np.maximum(1.0 - problem.success, _MIN_SURVIVAL)
-    search = _Search(problem, q)
-    full = np.asarray(order, dtype=np.int64)
-    n = len(full)
-    for _ in range(max_rounds):
-        prior = np.concatenate(([1.0], np.cumprod(q[full])[:-1]))  # [n]
-        head = int(np.searchsorted(-prior, -_HEAD_SURVIVAL, side="right"))
-        movable = min(n, max(head, 1) + _HEAD_MARGIN)
-        seq_len = min(n, movable + 1)  # one fixed sink after the movable part, if any
-        seq, tail = full[:seq_len], full[seq_len:]
-        cur = search.cost(seq)
-        seq, cur, a = search.or_opt(seq, movable, cur)
-        seq, cur, b = search.two_opt(seq, movable, cur)
-        c = False
-        if not (a or b):  # exact re-ordering of short runs, once the cheap moves are stuck
-            stride = 1 if movable <= _WINDOW_FULL_STRIDE_UP_TO else _WINDOW // 2
-            seq, cur, c = search.windows(seq, movable, cur, min(_WINDOW, movable), stride)
-        full = np.concatenate((seq, tail))
-        if not (a or b or c):
-            break
-    return [int(i) for i in full]
+    def _delta_one(
+        self, st: _Prefix, mv: tuple[bool, int, int, int, int]
+    ) -> tuple[float, int, int]:
+        """The cost change of one move and the positions [lo, hi) it rewrites (plain Python,
+        the same formulas as `_run_deltas` / `_rev_deltas`)."""
+        is_rev, a, length, rev, g = mv
+        seq, w, c, e, dxz, q = st.seq, st.w, st.c, st.e, self.dxz, self.q
+        if is_rev:
+            pa, xb, sa, sb = st.ext[a], st.pad[g + 1], seq[a], seq[g]
+            d = (
+                w[a] * (dxz[pa, sb] - e[a])
+                + w[g + 1] * (dxz[sa, xb] - e[g + 1])
+                + w[a] * w[g + 1] * (st.u[g + 1] - st.u[a + 1])
+                - (c[g + 1] - c[a + 1])
+            )
+            return float(d), a, g + 1
+        run = seq[a : a + length].tolist()
+        f, in_f, in_r = float(q[run[0]]), 0.0, 0.0
+        for prev_, nxt in itertools.pairwise(run):
+            in_f += dxz[prev_, nxt] * f
+            in_r = q[nxt] * (dxz[nxt, prev_] + in_r)
+            f *= q[nxt]
+        h, t, inner = (run[-1], run[0], in_r) if rev else (run[0], run[-1], in_f)
+        end = a + length
+        pa, xa = st.ext[a], st.pad[end]
+        old = w[end] * dxz[run[-1], xa] + w[a] * (e[a] + in_f)
+        pg, zg, wg = st.ext[g], st.pad[g], w[g]
+        enter = dxz[pg, h] + inner
+        if g < a:
+            d = (
+                w[end] * dxz[pa, xa]
+                + (f - 1.0) * (c[a] - c[g + 1])
+                + wg * (enter + f * dxz[t, zg] - e[g])
+            )
+            return float(d - old), g, end
+        if f < _MIN_FORWARD_SURVIVAL:
+            return np.inf, a, g
+        d = (
+            w[a] * dxz[pa, xa]
+            + (1.0 / f - 1.0) * (c[g] - c[end + 1])
+            + wg / f * enter
+            + wg * (dxz[t, zg] - e[g])
+        )
+        return float(d - old), a, g
+
+    @staticmethod
+    def _region(seq: np.ndarray, mv: tuple[bool, int, int, int, int]) -> np.ndarray:
+        """What the move puts at the positions [lo, hi) it rewrites."""
+        is_rev, a, length, rev, g = mv
+        if is_rev:  # reverse seq[a..g]
+            return seq[a : g + 1][::-1].copy()
+        seg = seq[a : a + length]
+        seg = seg[::-1] if rev else seg
+        return np.concatenate((seg, seq[g:a]) if g < a else (seq[a + length : g], seg))
+
+    def _full(self, movable: int) -> tuple[np.ndarray, np.ndarray]:
+        """Every run move [4, count] and reversal [2, count] within the first `movable`
+        positions (cached by size)."""
+        cached = self._full_moves.get(movable)
+        if cached is not None:
+            return cached
+        cols = []
+        for length in range(1, movable):
+            grid_a, grid_g = np.meshgrid(np.arange(movable - length + 1), np.arange(movable + 1))
+            a, g = grid_a.ravel(), grid_g.ravel()
+            ok = (g < a) | (g > a + length)
+            a, g = a[ok], g[ok]
+            for rev in (0, 1) if length > 1 else (0,):
+                cols.append(np.vstack((a, np.full_like(a, length), np.full_like(a, rev), g)))
+        out = (np.concatenate(cols, axis=1), np.vstack(np.triu_indices(movable, 1)))
+        self._full_moves[movable] = out
+        return out
+
+    def _near(self, st: _Prefix, movable: int) -> tuple[np.ndarray, np.ndarray]:
+        """Run moves [4, count] that put a run next to a near room of its new head or tail, or
+        at either end; reversals [2, count] that make a near pair adjacent."""
+        assert self.near is not None
+        k = self.near.shape[1]
+        seq = st.seq
+        cols = []
+        for length in range(1, min(self.s.run_length, movable - 1) + 1):
+            na = movable - length + 1
+            a = np.arange(na)
+            for rev in (0, 1) if length > 1 else (0,):
+                h = seq[a + length - 1] if rev else seq[a]
+                t = seq[a] if rev else seq[a + length - 1]
+                g = np.concatenate(
+                    (
+                        st.pos[self.near[h]] + 1,  # after a near room of the run's new head
+                        st.pos[self.near[t]],  # before a near room of its new tail
+                        np.zeros((na, 1), dtype=np.int64),
+                        np.full((na, 1), movable, dtype=np.int64),
+                    ),
+                    axis=1,
+                ).ravel()  # [na * (2k + 2)]
+                ai = np.repeat(a, 2 * k + 2)
+                ok = (g <= movable) & ((g < ai) | (g > ai + length))
+                ai, g = ai[ok], g[ok]
+                cols.append(np.vstack((ai, np.full_like(ai, length), np.full_like(ai, rev), g)))
+        a1, b2 = np.arange(movable - 1), np.arange(1, movable)
+        b1 = st.pos[self.near[st.ext[a1]]].ravel()  # new leg ext[a] – seq[b]
+        a2 = st.pos[self.near[st.pad[b2 + 1]]].ravel()  # new leg seq[a] – pad[b+1]
+        a1, b2 = np.repeat(a1, k), np.repeat(b2, k)
+        aa, bb = np.concatenate((a1, a2)), np.concatenate((b1, b2))
+        ok = (aa < bb) & (bb < movable)
+        return np.concatenate(cols, axis=1), np.vstack((aa[ok], bb[ok]))
+
+    def _rev_deltas(self, st: _Prefix, revs: np.ndarray) -> np.ndarray:
+        """Cost change of reversing seq[a..b] for each column (a, b) of revs [2, count].
+
+        The leg into position k (a < k ≤ b) is weighted W[a]·W[b+1]/W[k] once reversed."""
+        a, b = revs
+        w, c, e, dxz = st.w, st.c, st.e, self.dxz
+        pa, xb = st.ext[a], st.pad[b + 1]
+        sa, sb = st.seq[a], st.seq[b]
+        return (
+            w[a] * (dxz[pa, sb] - e[a])
+            + w[b + 1] * (dxz[sa, xb] - e[b + 1])
+            + w[a] * w[b + 1] * (st.u[b + 1] - st.u[a + 1])
+            - (c[b + 1] - c[a + 1])
+        )
+
+    def _run_deltas(self, st: _Prefix, runs: np.ndarray, max_len: int) -> np.ndarray:
+        """Cost change of moving run seq[a : a+L] (reversed if rev) to the gap before
+        position g, for each column (a, L, rev, g) of runs [4, count].
+
+        Moved back (g < a), the rooms at g..a-1 are then reached only if the run failed too:
+        their legs are weighted by its survival f. Moved forward, the rooms at a+L..g-1 no
+        longer wait on it: their legs' weights are divided by f."""
+        w, c, e = st.w, st.c, st.e
+        flat_d, stride = self.dxz.ravel(), self.dxz.shape[1]  # flat gathers are faster
+        m = len(st.seq)
+        f_tab, ends, inner_tab, out_tab = self._run_tables(st, max_len)
+        delta = np.empty(runs.shape[1])
+        back = runs[3] < runs[0]
+        for moved_back in (True, False):
+            i = np.flatnonzero(back if moved_back else ~back)
+            a, length, rev, g = (row[i] for row in runs)
+            flat = length * m + a  # [count]: index into the per-(L, a) tables
+            oriented = flat + rev * ((max_len + 1) * m)  # ... and per-(rev, L, a)
+            f = f_tab[flat]
+            h, t = ends[0][oriented], ends[1][oriented]
+            pg, zg, wg = st.ext[g], st.pad[g], w[g]
+            # the leg into the run and the legs inside it; the leg out, less the leg it cuts
+            enter = flat_d[pg * stride + h] + inner_tab[oriented]
+            leave = flat_d[t * stride + zg] - e[g]
+            if moved_back:
+                delta[i] = (
+                    out_tab[0][flat]
+                    + (f - 1.0) * (c[a] - c[g + 1])
+                    + wg * (enter + f * leave + (f - 1.0) * e[g])
+                )
+                continue
+            with np.errstate(divide="ignore"):
+                inv = 1.0 / f
+            d = (
+                out_tab[1][flat]
+                + (inv - 1.0) * (c[g] - c[np.minimum(a + length + 1, m)])
+                + wg * (inv * enter + leave)
+            )
+            # forward moves divide by f: skip near-certain runs, whose delta would be rounding
+            d[f < _MIN_FORWARD_SURVIVAL] = np.inf
+            delta[i] = d
+        return delta
+
+    def _run_tables(
+        self, st: _Prefix, max_len: int
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """For every run seq[a : a+L], flattened as L·m + a (+ rev·(max_len+1)·m where its
+        orientation matters): survival [(max_len+1)·m]; first and last room as placed
+        [2, 2·(max_len+1)·m]; inner cost as placed [2·(max_len+1)·m]; the cost change of
+        taking it out when it moves back / forward [2, (max_len+1)·m]."""
+        seq, w, dxz, q = st.seq, st.w, self.dxz, self.q
+        m = len(seq)
+        pos = np.arange(m)
+        f_tab = np.zeros((max_len + 1, m))  # row L: runs of length L
+        ends = np.zeros((2, 2, max_len + 1, m), dtype=np.int64)  # [first/last, rev, L, a]
+        inner = np.zeros((2, max_len + 1, m))  # [rev, L, a]
+        out = np.zeros((2, max_len + 1, m))  # [back/forward, L, a]
+        f = q[seq].copy()  # [m]
+        in_f, in_r = np.zeros(m), np.zeros(m)
+        last = seq.copy()
+        for length in range(1, max_len + 1):
+            if length > 1:
+                nxt = seq[np.minimum(pos + length - 1, m - 1)]
+                in_f = in_f + dxz[last, nxt] * f
+                in_r = q[nxt] * (dxz[nxt, last] + in_r)  # the new room goes in front
+                f = f * q[nxt]
+                last = nxt
+            end = np.minimum(pos + length, m)
+            xa = st.pad[end]
+            old = w[end] * dxz[last, xa] + w[:m] * (st.e[:m] + in_f)  # legs into a..a+L
+            bridge = dxz[st.ext[:m], xa]  # the leg that closes the gap
+            f_tab[length] = f
+            ends[:, 0, length] = (seq, last)
+            ends[:, 1, length] = (last, seq)
+            inner[:, length] = (in_f, in_r)
+            out[:, length] = (w[end] * bridge - old, w[:m] * bridge - old)
+        return f_tab.ravel(), ends.reshape(2, -1), inner.ravel(), out.reshape(2, -1)
+
+    # ------------------------------------------------------------------ windows
+    def windows(self, seq: np.ndarray, movable: int) -> tuple[np.ndarray, bool]:
+        """Re-order runs of `window` rooms (within the first `movable`) exactly: every run's
+        optimum at once, then the improving runs best first where they do not overlap (each
+        keeps its entry, exit and room set, so their gains add up)."""
+        width = min(self.s.window, movable)
+        if width < 3:
+            return seq, False
+        st = _Prefix(seq, self.q, self.dxz)
+        m = len(seq)
+        starts = np.arange(movable - width + 1)  # [B]
+        win = seq[starts[:, None] + np.arange(width)]  # [B, width]
+        entry = self.dxz[st.ext[starts][:, None], win]  # [B, width]
+        after = st.pad[np.minimum(starts + width, m)]  # [B]: next room, or n for none
+        end = self.dxz[win, after[:, None]]  # [B, width]
+        dist = self.dxz[win[:, :, None], win[:, None, :]]  # [B, width, width]
+        new = np.take_along_axis(
+            win, _held_karp(1.0 - self.q[win], entry, dist, end), axis=1
+        )  # [B, width]
+        # the windows' cost before and after, both weighted from W[start]
+        gain = np.array(
+            [
+                self._window_cost(st, r, win[i]) - self._window_cost(st, r, new[i])
+                for i, r in enumerate(starts.tolist())
+            ]
+        )
+        tol = _REL_TOL * abs(st.cost)
+        busy = np.zeros(m + 1, dtype=bool)
+        out = seq.copy()
+        improved = False
+        for i in np.argsort(-gain, kind="stable").tolist():
+            r = int(starts[i])
+            if gain[i] <= tol:
+                break
+            if busy[r : r + width + 1].any():
+                continue
+            busy[r : r + width + 1] = True
+            out[r : r + width] = new[i]
+            improved = True
+        if improved and self.cost(out) < st.cost - tol:
+            return out, True
+        return seq, False
+
+    def _window_cost(self, st: _Prefix, r: int, rooms: np.ndarray) -> float:
+        """Cost of the legs into positions r..r+len(rooms) with rooms placed at r.."""
+        path = np.concatenate(([st.ext[r]], rooms, [st.pad[min(r + len(rooms), len(st.seq))]]))
+        q = np.concatenate(([1.0], np.cumprod(self.q[rooms])))  # [width + 1]
+        return float(st.w[r] * np.dot(self.dxz[path[:-1], path[1:]], q))

@@ -1,4 +1,4 @@
-"""Visit-order solvers: DP vs brute force, heuristic gap, the objective itself."""
+"""Visit-order solvers: DP vs brute force, heuristic gap and moves, the objective itself."""
 
 from __future__ import annotations
 
@@ -8,11 +8,15 @@ import numpy as np
 import pytest
 
 from planner.visit_order import (
+    HeuristicSettings,
     VisitProblem,
+    _Prefix,
+    _Search,
     arrival_costs,
     expected_cost,
     most_probable_first,
     nearest_first,
+    ratio_first,
     solve_exact,
     solve_heuristic,
 )
@@ -71,17 +75,131 @@ def test_exact_with_certain_room_and_zero_cost_start() -> None:
     assert expected_cost(solve_exact(problem), problem) == pytest.approx(brute_force(problem))
 
 
-def test_heuristic_within_two_percent_of_exact() -> None:
+def low_probability_problem(n: int, rng: np.random.Generator, p_max: float) -> VisitProblem:
+    """Like `random_problem` but every room has P ~ U(0, p_max): close to a shortest path."""
+    base = random_problem(n, rng)
+    return VisitProblem(rng.uniform(0.0, p_max, n), base.start_cost, base.dist)
+
+
+def brute_force_with_end(problem: VisitProblem, end_cost: np.ndarray) -> float:
+    """Minimum of E(π) + Q(all)·end_cost[π_last] over every permutation."""
+    best = np.inf
+    for perm in itertools.permutations(range(problem.size)):
+        order = list(perm)
+        q_all = float(np.prod(1.0 - problem.success))
+        best = min(best, expected_cost(order, problem) + q_all * end_cost[order[-1]])
+    return best
+
+
+@pytest.mark.parametrize("n", [1, 3, 6])
+def test_exact_with_end_cost_matches_brute_force(n: int) -> None:
+    rng = np.random.default_rng(40 + n)
+    for _ in range(4):
+        problem = random_problem(n, rng)
+        end_cost = rng.uniform(0.0, 20.0, n)
+        order = solve_exact(problem, end_cost)
+        q_all = float(np.prod(1.0 - problem.success))
+        got = expected_cost(order, problem) + q_all * end_cost[order[-1]]
+        assert got == pytest.approx(brute_force_with_end(problem, end_cost), abs=1e-9)
+
+
+@pytest.mark.parametrize("regime", ["typical", "low"])
+def test_heuristic_within_two_percent_of_exact(regime: str) -> None:
     gaps = []
-    for seed in range(100):
+    for seed in range(150):
         rng = np.random.default_rng(seed)
-        problem = random_problem(int(rng.integers(9, 13)), rng)
+        n = int(rng.integers(9, 12))
+        problem = (
+            random_problem(n, rng)
+            if regime == "typical"
+            else (low_probability_problem(n, rng, 0.1))
+        )
         exact = expected_cost(solve_exact(problem), problem)
         heur_order = solve_heuristic(problem)
         assert sorted(heur_order) == list(range(problem.size))
         gaps.append(expected_cost(heur_order, problem) / exact - 1.0)
     assert min(gaps) >= -1e-9  # the exact solver is never beaten
     assert max(gaps) <= 0.02
+
+
+def as_moves(runs: np.ndarray, revs: np.ndarray) -> list[tuple[bool, int, int, int, int]]:
+    """Candidate columns as (is_reversal, a, L, rev, g | b) tuples, runs first."""
+    moves = [(False, int(a), int(n), int(r), int(g)) for a, n, r, g in runs.T]
+    return moves + [(True, int(a), 0, 0, int(b)) for a, b in revs.T]
+
+
+@pytest.mark.parametrize(("n", "full"), [(12, True), (30, False), (60, False)])
+def test_move_deltas_match_recomputed_costs(n: int, full: bool) -> None:
+    rng = np.random.default_rng(n)
+    problem = random_problem(n, rng) if n != 30 else low_probability_problem(n, rng, 0.1)
+    search = _Search(problem, HeuristicSettings())
+    seq = rng.permutation(n)
+    movable = search.movable(seq)
+    head = seq[: min(n, movable + 1)]
+    state = _Prefix(head, search.q, search.dxz)
+    runs, revs = search._full(movable) if full else search._near(state, movable)
+    max_len = movable - 1 if full else 3
+    deltas = np.concatenate(
+        (search._run_deltas(state, runs, max_len), search._rev_deltas(state, revs))
+    )
+    moves = as_moves(runs, revs)
+    assert len(moves) == len(deltas) > 0
+    for i in range(0, len(moves), max(1, len(moves) // 200)):
+        one, lo, hi = search._delta_one(state, moves[i])
+        if not np.isfinite(deltas[i]):
+            assert not np.isfinite(one)
+            continue
+        moved = head.copy()
+        moved[lo:hi] = search._region(head, moves[i])
+        assert sorted(moved.tolist()) == sorted(head.tolist())
+        change = search.cost(moved) - state.cost
+        assert deltas[i] == pytest.approx(change, abs=1e-9 * state.cost)
+        assert one == pytest.approx(change, abs=1e-9 * state.cost)
+
+
+def test_prefix_rewrite_matches_rebuild() -> None:
+    rng = np.random.default_rng(11)
+    problem = low_probability_problem(40, rng, 0.2)
+    search = _Search(problem, HeuristicSettings())
+    state = _Prefix(rng.permutation(40), search.q, search.dxz)
+    for _ in range(25):
+        runs, revs = search._near(state, 40)
+        moves = as_moves(runs, revs)
+        move = moves[int(rng.integers(len(moves)))]
+        delta, lo, hi = search._delta_one(state, move)
+        if not np.isfinite(delta):
+            continue
+        before = state.cost
+        state.rewrite(lo, hi, search._region(state.seq, move), search.q, search.dxz)
+        fresh = _Prefix(state.seq, search.q, search.dxz)
+        assert state.cost == pytest.approx(before + delta, rel=1e-9)
+        for name in ("w", "e", "c", "ext", "pad", "pos"):
+            np.testing.assert_allclose(getattr(state, name), getattr(fresh, name), rtol=1e-9)
+
+
+@pytest.mark.parametrize("regime", ["typical", "low"])
+def test_heuristic_on_large_instances_is_a_permutation_better_than_nearest(regime: str) -> None:
+    rng = np.random.default_rng(5)
+    problem = (
+        random_problem(300, rng)
+        if regime == "typical"
+        else (low_probability_problem(300, rng, 0.01))
+    )
+    order = solve_heuristic(problem)
+    assert sorted(order) == list(range(300))
+    assert expected_cost(order, problem) < expected_cost(nearest_first(problem), problem)
+    assert solve_heuristic(problem) == order  # deterministic
+
+
+def test_heuristic_with_certain_rooms() -> None:
+    rng = np.random.default_rng(9)
+    base = random_problem(40, rng)
+    success = base.success.copy()
+    success[[3, 17]] = 1.0
+    problem = VisitProblem(success, base.start_cost, base.dist)
+    order = solve_heuristic(problem)
+    assert sorted(order) == list(range(40))
+    assert expected_cost(order, problem) <= expected_cost(ratio_first(problem), problem) + 1e-12
 
 
 def test_heuristic_improves_on_naive_orders() -> None:
