@@ -49,6 +49,52 @@ def resolve_object_class(
     return res.cls, res.source
 
 
+def _encode_object(
+    label: str,
+    raw_label: str | None,
+    taxonomy: Taxonomy,
+    mapping: RawMapping,
+    index: dict[str, int],
+    cat_index: dict[str, int],
+    with_targets: bool,
+) -> tuple[int, int, str | None, tuple[float, ...] | None]:
+    """An object's (input label index, category index or -1, why it is unknown or None,
+    ground-truth distribution or None); the truth only with `with_targets`."""
+    cls, source = resolve_object_class(label, raw_label, mapping)
+    if cls is None:
+        why = "maps to no object class" if source is LabelSource.DROPPED else "is unknown"
+        return index[UNKNOWN_LABEL], -1, why, None
+    c = taxonomy.category_of(cls)
+    if c is None:
+        return index[cls], -1, None, None
+    truth = None
+    if with_targets and raw_label:
+        gt = mapping.resolve(raw_label)
+        if gt.cls == cls and gt.affordance is not None:
+            truth = gt.affordance
+    return index[cls], cat_index[c.name], None, truth
+
+
+def _building_of(graph: SceneGraph, node_id: str, memo: dict[str, str | None]) -> str | None:
+    """`graph.ancestor(node_id, Layer.BUILDING)`, memoized along the walked path in `memo`."""
+    path: list[str] = []
+    cur: str | None = node_id
+    found: str | None = None
+    while cur is not None:
+        if cur in memo:
+            found = memo[cur]
+            break
+        path.append(cur)
+        up = graph.parent(cur)
+        if up is not None and graph.node(up).layer is Layer.BUILDING:
+            found = up
+            break
+        cur = up
+    for n in path:
+        memo[n] = found
+    return found
+
+
 def encode_graph(
     graph: SceneGraph,
     taxonomy: Taxonomy,
@@ -59,65 +105,74 @@ def encode_graph(
     index = taxonomy.label_index()
     cat_index = {name: i for i, name in enumerate(taxonomy.categories)}
     slices = list(taxonomy.output_slices.values())
+    building_label, room_label = index["building"], index["room"]
     node_ids: list[str] = []
     row: dict[str, int] = {}
     labels: list[int] = []
     category: list[int] = []
     warnings: list[str] = []
     targets: list[tuple[int, tuple[float, ...]]] = []
+    # (label, raw_label) → (input label index, category index or -1, why it is unknown or None,
+    # ground truth or None): objects sharing labels resolve once per call.
+    resolved: dict[tuple[str, str | None], tuple[int, int, str | None, tuple[float, ...] | None]]
+    resolved = {}
     for node in graph.nodes:
-        if node.layer is Layer.PLACE:
+        layer = node.layer
+        if layer is Layer.PLACE:
             continue
         row[node.id] = len(node_ids)
         node_ids.append(node.id)
-        cat = -1
-        if node.layer is Layer.BUILDING:
-            labels.append(index["building"])
-        elif node.layer is Layer.ROOM:
-            labels.append(index["room"])
-        else:
-            cls, source = resolve_object_class(node.label, node.raw_label, mapping)
-            if cls is None:
-                labels.append(index[UNKNOWN_LABEL])
-                why = "maps to no object class" if source is LabelSource.DROPPED else "is unknown"
-                warnings.append(
-                    f"node {node.id!r}: label {node.label!r} {why}; "
-                    "it is used as an 'unknown' input node"
-                )
-            else:
-                labels.append(index[cls])
-                c = taxonomy.category_of(cls)
-                if c is not None:
-                    cat = cat_index[c.name]
-                    if with_targets and node.raw_label:
-                        gt = mapping.resolve(node.raw_label)
-                        if gt.cls == cls and gt.affordance is not None:
-                            targets.append((len(node_ids) - 1, gt.affordance))
+        if layer is Layer.BUILDING:
+            labels.append(building_label)
+            category.append(-1)
+            continue
+        if layer is Layer.ROOM:
+            labels.append(room_label)
+            category.append(-1)
+            continue
+        key = (node.label, node.raw_label)
+        hit = resolved.get(key)
+        if hit is None:
+            hit = _encode_object(
+                node.label, node.raw_label, taxonomy, mapping, index, cat_index, with_targets
+            )
+            resolved[key] = hit
+        label_i, cat, why, truth = hit
+        labels.append(label_i)
         category.append(cat)
+        if why is not None:
+            warnings.append(
+                f"node {node.id!r}: label {node.label!r} {why}; "
+                "it is used as an 'unknown' input node"
+            )
+        if truth is not None:
+            targets.append((len(node_ids) - 1, truth))
     n = len(node_ids)
-    room = np.full(n, -1, dtype=np.int64)
+    room = [-1] * n
     src: list[int] = []
     dst: list[int] = []
+    building_memo: dict[str, str | None] = {}
     for node in graph.nodes:
-        if node.id not in row or node.layer is Layer.BUILDING:
+        r = row.get(node.id)
+        if r is None or node.layer is Layer.BUILDING:
             continue
         if node.layer is Layer.ROOM:
-            parent = graph.ancestor(node.id, Layer.BUILDING)
+            parent = _building_of(graph, node.id, building_memo)
         else:
             parent = graph.room_of(node.id)
             if parent is not None:
-                room[row[node.id]] = row[parent]
+                room[r] = row[parent]
             else:
-                parent = graph.ancestor(node.id, Layer.BUILDING)
+                parent = _building_of(graph, node.id, building_memo)
         if parent is not None:
             src.append(row[parent])
-            dst.append(row[node.id])
+            dst.append(r)
     enc = EncodedGraph(
         node_ids=node_ids,
         labels=np.asarray(labels, dtype=np.int64),
         edge_index=np.asarray([src, dst], dtype=np.int64).reshape(2, -1),
         category=np.asarray(category, dtype=np.int64),
-        room=room,
+        room=np.asarray(room, dtype=np.int64).reshape(-1),
         warnings=warnings,
     )
     if with_targets:

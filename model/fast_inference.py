@@ -11,6 +11,8 @@ torch_geometric: `FastCECI.from_state_dict` folds a checkpoint's weights without
 
 from __future__ import annotations
 
+import threading
+import warnings
 import weakref
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -91,13 +93,29 @@ def adjacency(edge_index: np.ndarray, num_nodes: int) -> Tensor:
     index_dtype = np.int32 if max(n, rows.size) < np.iinfo(np.int32).max else np.int64
     crow = np.zeros(n + 1, dtype=index_dtype)  # [N + 1]
     np.cumsum(counts, out=crow[1:])
-    return torch.sparse_csr_tensor(
+    return _csr_tensor(
         torch.from_numpy(crow),
         torch.from_numpy(cols.astype(index_dtype)),
         torch.from_numpy(np.ascontiguousarray(values)),
-        size=(n, n),
-        check_invariants=False,
+        n,
     )
+
+
+_CSR_LOCK = threading.Lock()
+_csr_warning_spent = False  # torch warns "Sparse CSR tensor support is in beta" once a process
+
+
+def _csr_tensor(crow: Tensor, col: Tensor, values: Tensor, n: int) -> Tensor:
+    """`torch.sparse_csr_tensor` [n, n]; its one-time beta warning (which would otherwise reach
+    a CLI's stderr) is silenced on the first call only, so later calls touch no warning state."""
+    global _csr_warning_spent
+    if not _csr_warning_spent:
+        with _CSR_LOCK, warnings.catch_warnings():
+            warnings.filterwarnings("ignore", message="Sparse CSR tensor support is in beta")
+            out = torch.sparse_csr_tensor(crow, col, values, size=(n, n), check_invariants=False)
+            _csr_warning_spent = True
+        return out
+    return torch.sparse_csr_tensor(crow, col, values, size=(n, n), check_invariants=False)
 
 
 @dataclass(frozen=True, slots=True)
@@ -218,11 +236,16 @@ class FastCECI:
 
     @classmethod
     def from_state_dict(
-        cls, state: Mapping[str, Tensor], config: ModelConfig, eps: float = BN_EPS
+        cls,
+        state: Mapping[str, Tensor],
+        config: ModelConfig,
+        eps: float = BN_EPS,
+        strict: bool = False,
     ) -> FastCECI:
         """Fold a CECINet `state_dict()` (as a checkpoint stores it) built for `config`.
 
-        Every missing key or wrongly shaped tensor is reported at once.
+        Every missing key or wrongly shaped tensor is reported at once; with `strict`, so is
+        every key CECINet would not have (as `load_state_dict(strict=True)` refuses them).
         """
         widths = [config.num_labels] + [config.hidden] * (config.layers - 1)
         widths.append(config.num_outputs)
@@ -240,6 +263,11 @@ class FastCECI:
                 problems.append(f"{key}: missing")
             elif tuple(t.shape) != shape:
                 problems.append(f"{key}: shape {tuple(t.shape)}, expected {shape}")
+        if strict:
+            allowed = expected.keys() | {
+                f"norms.{i}.num_batches_tracked" for i in range(config.layers - 1)
+            }
+            problems += [f"{key!s}: unexpected key" for key in state if key not in allowed]
         if problems:
             raise FastInferenceError(
                 f"state dict does not fit {config}: " + "; ".join(problems[:20])

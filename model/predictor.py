@@ -1,20 +1,28 @@
-"""Inference on scene graphs with a trained CECI checkpoint: `Predictor.predict(graph)`."""
+"""Inference on scene graphs with a trained CECI checkpoint: `Predictor.predict(graph)`.
+
+Serving runs the folded fast path (`model.fast_inference.FastCECI`) built straight from the
+checkpoint's state dict, so neither `model.network` nor torch_geometric is imported here.
+"""
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import torch
 
-from model.checkpoint import CheckpointError, file_sha256, load_checkpoint
+from model.checkpoint import CheckpointError, file_sha256, load_checkpoint_state
 from model.encoding import EncodedGraph, encode_graph
-from model.network import CECINet, category_mask, graph_data, predict
+from model.fast_inference import FastCECI, FastInferenceError, set_torch_threads
 from model.paths import DEFAULT_CHECKPOINT
 from model.raw_mapping import RawMapping, load_raw_mapping
-from model.scene_graph import Layer, SceneGraph
+from model.scene_graph import SceneGraph
 from model.taxonomy import Taxonomy, load_taxonomy
+
+if TYPE_CHECKING:  # the reference network imports torch_geometric; serving never needs it
+    from model.network import CECINet
 
 __all__ = ["DEFAULT_CHECKPOINT", "CheckpointError", "ModelInfo", "Prediction", "Predictor"]
 
@@ -39,23 +47,36 @@ class Prediction:
 
 
 class Predictor:
-    """A loaded checkpoint plus the taxonomy and raw mapping used to encode graphs."""
+    """A loaded checkpoint plus the taxonomy and raw mapping used to encode graphs.
+
+    `model` is a `FastCECI`, or an eval-mode reference `CECINet`, which is folded into one
+    here (later changes to that network's weights are not seen).
+    """
 
     def __init__(
         self,
-        model: CECINet,
+        model: FastCECI | CECINet,
         taxonomy: Taxonomy,
         mapping: RawMapping,
         info: ModelInfo,
         threads: int | None = None,
     ):
-        self.model = model.eval()
+        self.model: FastCECI = (
+            model if isinstance(model, FastCECI) else FastCECI.from_network(model.eval())
+        )
         self.taxonomy = taxonomy
         self.mapping = mapping
         self.info = info
         self.threads = threads
-        self._cat_mask = category_mask(list(taxonomy.output_slices.values()), taxonomy.num_outputs)
-        self._cat_names = list(taxonomy.categories)
+        slices = list(taxonomy.output_slices.values())
+        self._cat_mask = torch.zeros(len(slices), taxonomy.num_outputs, dtype=torch.bool)  # [C, A]
+        for c, s in enumerate(slices):
+            self._cat_mask[c, s] = True
+        # Per category index: (name, first output, end output, affordance names).
+        self._cat_rows = [
+            (name, s.start, s.stop, cat.affordances)
+            for (name, cat), s in zip(taxonomy.categories.items(), slices, strict=True)
+        ]
 
     @classmethod
     def from_checkpoint(
@@ -66,41 +87,51 @@ class Predictor:
     ) -> Predictor:
         """Load a checkpoint (default: the shipped one). Raises CheckpointError."""
         tax = taxonomy or load_taxonomy()
-        ckpt = load_checkpoint(path, tax)
+        ckpt = load_checkpoint_state(path, tax)
+        try:
+            fast = FastCECI.from_state_dict(ckpt.state, ckpt.config, strict=True)
+        except FastInferenceError as exc:
+            raise CheckpointError(
+                f"checkpoint {str(Path(path))!r}: weights do not fit its config: {exc}"
+            ) from exc
         info = ModelInfo(name=ckpt.name, version=ckpt.version, sha256=file_sha256(path))
-        return cls(ckpt.model, tax, mapping or load_raw_mapping(taxonomy=tax), info)
+        return cls(fast, tax, mapping or load_raw_mapping(taxonomy=tax), info)
+
+    def _probs(self, enc: EncodedGraph) -> torch.Tensor:
+        """float32 [N, A] per-category distributions (0 outside each node's category)."""
+        if self.threads is not None and torch.get_num_threads() != self.threads:
+            set_torch_threads(self.threads)
+        return self.model.probs(enc, self._cat_mask)  # [N, A]
 
     def forward_probs(self, enc: EncodedGraph) -> np.ndarray:
-        """The whole forward pass: encoded graph → float64 [N, A] per-category distributions.
-
-        This is the one place that runs the network, so a faster inference path can replace it.
-        """
-        if self.threads is not None:
-            torch.set_num_threads(self.threads)
-        probs = predict(self.model, graph_data(enc), self._cat_mask)  # [N, A]
-        return probs.to(torch.float64).numpy()
+        """The whole forward pass: encoded graph → float64 [N, A] per-category distributions."""
+        return self._probs(enc).to(torch.float64).numpy()  # [N, A]
 
     def predict(self, graph: SceneGraph) -> Prediction:
         """Affordance distributions for every node whose class has an affordance category."""
         enc = encode_graph(graph, self.taxonomy, self.mapping, with_targets=False)
         warnings = [*graph.warnings, *enc.warnings]
-        classes: dict[str, str] = {}
-        n_classes = len(self.taxonomy.classes)
-        for nid, label in zip(enc.node_ids, enc.labels.tolist(), strict=True):
-            if label < n_classes and graph.node(nid).layer is Layer.OBJECT:
-                classes[nid] = self.taxonomy.classes[label]
+        node_ids = enc.node_ids
+        class_names = self.taxonomy.classes
+        n_classes = len(class_names)
+        # Input labels are the classes, then the structural labels: rows below n_classes are
+        # exactly the object nodes that resolved to a class (buildings and rooms never do).
+        class_rows = np.flatnonzero(enc.labels < n_classes)  # [M]
+        classes = {
+            node_ids[i]: class_names[label]
+            for i, label in zip(class_rows.tolist(), enc.labels[class_rows].tolist(), strict=True)
+        }
         affordances: dict[str, dict[str, float]] = {}
         categories: dict[str, str] = {}
-        if enc.num_nodes and bool((enc.category >= 0).any()):
-            probs = self.forward_probs(enc)  # [N, A]
-            slices = list(self.taxonomy.output_slices.values())
-            for i, nid in enumerate(enc.node_ids):
-                c = int(enc.category[i])
-                if c < 0:
-                    continue
-                name = self._cat_names[c]
-                affs = self.taxonomy.categories[name].affordances
-                row = probs[i, slices[c]]
-                affordances[nid] = {a: float(p) for a, p in zip(affs, row, strict=True)}
+        rows = np.flatnonzero(enc.category >= 0)  # [K] rows with a category, in input order
+        if rows.size:
+            probs = self._probs(enc).numpy()  # [N, A] float32
+            cat_rows = self._cat_rows
+            # One conversion to Python floats for all K rows (float32 → float exactly).
+            values = probs[rows].tolist()  # K lists of A floats
+            for i, c, row in zip(rows.tolist(), enc.category[rows].tolist(), values, strict=True):
+                name, start, stop, affs = cat_rows[c]
+                nid = node_ids[i]
+                affordances[nid] = dict(zip(affs, row[start:stop], strict=True))
                 categories[nid] = name
         return Prediction(affordances, categories, classes, warnings)

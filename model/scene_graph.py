@@ -2,13 +2,14 @@
 
 from __future__ import annotations
 
-import math
 from collections.abc import Iterable, Iterator, Mapping
 from dataclasses import dataclass, field
 from enum import StrEnum
-from typing import Any
+from math import isfinite
+from typing import TYPE_CHECKING, Any, cast
 
-import networkx as nx
+if TYPE_CHECKING:  # imported where used: parsing and validation never need networkx
+    import networkx as nx
 
 
 class Layer(StrEnum):
@@ -29,6 +30,9 @@ class Relation(StrEnum):
 
 # Rank of each layer: a `contains` edge must go from a lower rank to a strictly higher one.
 LAYER_RANK: dict[Layer, int] = {Layer.BUILDING: 0, Layer.ROOM: 1, Layer.PLACE: 2, Layer.OBJECT: 3}
+_LAYER_OF: dict[str, Layer] = {v.value: v for v in Layer}  # JSON value → Layer, for the fast path
+_RELATION_OF: dict[str, Relation] = {v.value: v for v in Relation}
+_EMPTY: dict[str, Any] = {}  # default node metadata (never mutated: nodes get a copy)
 
 Position = tuple[float, float, float]
 
@@ -84,7 +88,16 @@ class SceneGraph:
     non-fatal findings (objects with no room ancestor, which are treated as in the building).
     """
 
-    __slots__ = ("_by_id", "_children", "_parent", "edges", "metadata", "nodes", "warnings")
+    __slots__ = (
+        "_by_id",
+        "_children",
+        "_parent",
+        "_room",
+        "edges",
+        "metadata",
+        "nodes",
+        "warnings",
+    )
 
     def __init__(
         self,
@@ -98,94 +111,49 @@ class SceneGraph:
         self._by_id: dict[str, Node] = {}
         self._parent: dict[str, str] = {}
         self._children: dict[str, list[str]] = {}
+        self._room: dict[str, str | None] = {}  # room_of memo, filled lazily (graph is immutable)
         self.warnings: list[str] = []
         self._validate()
 
     # ----------------------------------------------------------------- validation
     def _validate(self) -> None:
         problems: list[Problem] = []
+        by_id = self._by_id
         if not self.nodes:
             problems.append(Problem(("nodes",), "graph is empty: at least one node is required"))
         for i, node in enumerate(self.nodes):
-            if not isinstance(node.id, str) or not node.id:
+            nid = node.id
+            if not isinstance(nid, str) or not nid:
                 problems.append(Problem(("nodes", i, "id"), "id must be a non-empty string"))
                 continue
-            if node.id in self._by_id:
-                problems.append(Problem(("nodes", i, "id"), f"duplicate node id {node.id!r}"))
+            if nid in by_id:
+                problems.append(Problem(("nodes", i, "id"), f"duplicate node id {nid!r}"))
                 continue
-            self._by_id[node.id] = node
-            if node.position is not None:
-                if len(node.position) != 3:
+            by_id[nid] = node
+            pos = node.position
+            if pos is not None:
+                if len(pos) != 3:
+                    problems.append(
+                        Problem(("nodes", nid, "position"), "position must have 3 values [x, y, z]")
+                    )
+                elif not (isfinite(pos[0]) and isfinite(pos[1]) and isfinite(pos[2])):
                     problems.append(
                         Problem(
-                            ("nodes", node.id, "position"), "position must have 3 values [x, y, z]"
+                            ("nodes", nid, "position"),
+                            f"position {list(pos)} has NaN or infinite coordinates",
                         )
                     )
-                elif not all(math.isfinite(v) for v in node.position):
-                    problems.append(
-                        Problem(
-                            ("nodes", node.id, "position"),
-                            f"position {list(node.position)} has NaN or infinite coordinates",
-                        )
-                    )
-        seen_edges: set[tuple[str, str, Relation]] = set()
-        cyclic = self._cyclic_nodes()
-        for j, e in enumerate(self.edges):
-            loc: tuple[str | int, ...] = ("edges", j)
-            tag = f"edge {e.source!r} -> {e.target!r} ({e.relation.value})"
-            missing = [n for n in (e.source, e.target) if n not in self._by_id]
-            if missing:
-                problems.append(
-                    Problem(loc, f"{tag} refers to unknown node(s) {', '.join(map(repr, missing))}")
-                )
-                continue
-            if e.source == e.target:
-                problems.append(Problem(loc, f"{tag} is a self-loop"))
-                continue
-            key = (e.source, e.target, e.relation)
-            if key in seen_edges:
-                problems.append(Problem(loc, f"{tag} is a duplicate edge"))
-                continue
-            seen_edges.add(key)
-            src, dst = self._by_id[e.source], self._by_id[e.target]
-            if e.relation is Relation.CONTAINS and e.source in cyclic and e.target in cyclic:
-                problems.append(
-                    Problem(
-                        loc,
-                        f"{tag} is part of a containment cycle among {sorted(cyclic[e.source])}",
-                    )
-                )
-                continue
-            if e.relation is Relation.ADJACENT:
-                if src.layer != dst.layer or src.layer not in (Layer.ROOM, Layer.PLACE):
-                    problems.append(
-                        Problem(
-                            loc,
-                            f"{tag}: adjacent edges must join two rooms or two places, "
-                            f"got {src.layer.value} and {dst.layer.value}",
-                        )
-                    )
-                continue
-            if LAYER_RANK[dst.layer] <= LAYER_RANK[src.layer]:
-                problems.append(
-                    Problem(
-                        loc,
-                        f"{tag}: a {dst.layer.value} cannot be inside a {src.layer.value} "
-                        "(child layer above or equal to its parent)",
-                    )
-                )
-                continue
-            if e.target in self._parent:
-                problems.append(
-                    Problem(
-                        loc,
-                        f"node {e.target!r} has two parents: "
-                        f"{self._parent[e.target]!r} and {e.source!r}",
-                    )
-                )
-                continue
-            self._parent[e.target] = e.source
-            self._children.setdefault(e.source, []).append(e.target)
+        first_edge_problem = len(problems)
+        # Optimistic pass without cycle detection: a containment cycle needs an edge that does
+        # not go down the layers, which this pass reports as a layer problem. Only then are the
+        # cycles searched for and, if there are any, the edges checked again with them.
+        if self._check_edges(problems, {}):
+            cyclic = self._cyclic_nodes()
+            if cyclic:
+                del problems[first_edge_problem:]
+                self._parent.clear()
+                self._children.clear()
+                self._check_edges(problems, cyclic)
         if problems:
             raise SceneGraphError(problems)
         for node in self.nodes:
@@ -194,19 +162,98 @@ class SceneGraph:
                     f"object {node.id!r} has no room ancestor; it is treated as lying in the building"
                 )
 
+    def _check_edges(self, problems: list[Problem], cyclic: Mapping[str, list[str]]) -> bool:
+        """Validate every edge in order, filling `_parent`/`_children` from the good ones.
+
+        `cyclic` is `_cyclic_nodes()` (or empty). Returns whether a `contains` edge failed the
+        layer-order check (the precondition for a cycle).
+        """
+        by_id, parent, children = self._by_id, self._parent, self._children
+        seen_edges: set[tuple[str, str, Relation]] = set()
+        climbed = False
+        contains, adjacent = Relation.CONTAINS, Relation.ADJACENT
+        for j, e in enumerate(self.edges):
+            source, target, relation = e.source, e.target, e.relation
+            src, dst = by_id.get(source), by_id.get(target)
+            if src is None or dst is None:
+                missing = [n for n in (source, target) if n not in by_id]
+                problems.append(
+                    Problem(
+                        ("edges", j),
+                        f"{_tag(e)} refers to unknown node(s) {', '.join(map(repr, missing))}",
+                    )
+                )
+                continue
+            if source == target:
+                problems.append(Problem(("edges", j), f"{_tag(e)} is a self-loop"))
+                continue
+            key = (source, target, relation)
+            if key in seen_edges:
+                problems.append(Problem(("edges", j), f"{_tag(e)} is a duplicate edge"))
+                continue
+            seen_edges.add(key)
+            if relation is contains and cyclic and source in cyclic and target in cyclic:
+                problems.append(
+                    Problem(
+                        ("edges", j),
+                        f"{_tag(e)} is part of a containment cycle among {sorted(cyclic[source])}",
+                    )
+                )
+                continue
+            if relation is adjacent:
+                if src.layer != dst.layer or src.layer not in (Layer.ROOM, Layer.PLACE):
+                    problems.append(
+                        Problem(
+                            ("edges", j),
+                            f"{_tag(e)}: adjacent edges must join two rooms or two places, "
+                            f"got {src.layer.value} and {dst.layer.value}",
+                        )
+                    )
+                continue
+            if LAYER_RANK[dst.layer] <= LAYER_RANK[src.layer]:
+                climbed = True
+                problems.append(
+                    Problem(
+                        ("edges", j),
+                        f"{_tag(e)}: a {dst.layer.value} cannot be inside a {src.layer.value} "
+                        "(child layer above or equal to its parent)",
+                    )
+                )
+                continue
+            if target in parent:
+                problems.append(
+                    Problem(
+                        ("edges", j),
+                        f"node {target!r} has two parents: {parent[target]!r} and {source!r}",
+                    )
+                )
+                continue
+            parent[target] = source
+            kids = children.get(source)
+            if kids is None:
+                children[source] = [target]
+            else:
+                kids.append(target)
+        return climbed
+
     def _cyclic_nodes(self) -> dict[str, list[str]]:
-        """Map each node on a `contains` cycle to the members of its cycle."""
-        g = nx.DiGraph()
-        g.add_edges_from(
-            (e.source, e.target)
-            for e in self.edges
-            if e.relation is Relation.CONTAINS
-            and e.source != e.target
-            and e.source in self._by_id
-            and e.target in self._by_id
-        )
+        """Map each node on a `contains` cycle to the (sorted) members of its cycle.
+
+        A cycle's members are the nodes of a strongly connected component of more than one
+        node in the graph of `contains` edges between known, distinct nodes.
+        """
+        by_id = self._by_id
+        succ: dict[str, list[str]] = {}
+        for e in self.edges:
+            if (
+                e.relation is Relation.CONTAINS
+                and e.source != e.target
+                and e.source in by_id
+                and e.target in by_id
+            ):
+                succ.setdefault(e.source, []).append(e.target)
         out: dict[str, list[str]] = {}
-        for comp in nx.strongly_connected_components(g):
+        for comp in _strongly_connected(succ):
             if len(comp) > 1:
                 members = sorted(comp)
                 for n in comp:
@@ -245,8 +292,32 @@ class SceneGraph:
         return None
 
     def room_of(self, node_id: str) -> str | None:
-        """The room an object (or place) lies in, following place → room if needed."""
-        return self.ancestor(node_id, Layer.ROOM)
+        """The room an object (or place) lies in, following place → room if needed.
+
+        Equal to `ancestor(node_id, Layer.ROOM)`; answers are memoized along the walked path.
+        """
+        memo = self._room
+        if node_id in memo:
+            return memo[node_id]
+        if node_id not in self._by_id:
+            return None
+        by_id, parent = self._by_id, self._parent
+        path: list[str] = []
+        cur: str | None = node_id
+        room: str | None = None
+        while cur is not None:
+            if cur in memo:
+                room = memo[cur]
+                break
+            path.append(cur)
+            up = parent.get(cur)
+            if up is not None and by_id[up].layer is Layer.ROOM:
+                room = up
+                break
+            cur = up
+        for n in path:  # every node on the path lies below `room` (or none) by the same walk
+            memo[n] = room
+        return room
 
     def nodes_in(self, layer: Layer) -> list[Node]:
         """All nodes of one layer, in input order."""
@@ -285,20 +356,17 @@ class SceneGraph:
         if not isinstance(raw_edges, list):
             problems.append(Problem(("edges",), "'edges' must be a list"))
             raw_edges = []
-        nodes: list[Node] = []
-        for i, raw in enumerate(raw_nodes):
-            node = _parse_node(i, raw, problems)
-            if node is not None:
-                nodes.append(node)
-        edges: list[Edge] = []
-        for j, raw in enumerate(raw_edges):
-            edge = _parse_edge(j, raw, problems)
-            if edge is not None:
-                edges.append(edge)
+        # A parse returns None only after recording a problem, so on success no entry is None.
+        nodes = [_parse_node(i, raw, problems) for i, raw in enumerate(raw_nodes)]
+        edges = [_parse_edge(j, raw, problems) for j, raw in enumerate(raw_edges)]
         if problems:
             raise SceneGraphError(problems)
         metadata = data.get("metadata")
-        return cls(nodes, edges, metadata if isinstance(metadata, Mapping) else None)
+        return cls(
+            cast("list[Node]", nodes),
+            cast("list[Edge]", edges),
+            metadata if isinstance(metadata, Mapping) else None,
+        )
 
     def to_dict(self) -> dict[str, Any]:
         """The JSON form; optional fields appear only when set."""
@@ -324,6 +392,8 @@ class SceneGraph:
     # ------------------------------------------------------------------ networkx
     def to_networkx(self) -> nx.DiGraph:
         """A DiGraph with node attributes layer/label/position/raw_label/metadata, edge `relation`."""
+        import networkx as nx
+
         g = nx.DiGraph(**self.metadata)
         for n in self.nodes:
             g.add_node(
@@ -352,7 +422,100 @@ class SceneGraph:
         return cls.from_dict({"nodes": nodes, "edges": edges, "metadata": dict(g.graph)})
 
 
+def _tag(e: Edge) -> str:
+    """How validation messages name an edge."""
+    return f"edge {e.source!r} -> {e.target!r} ({e.relation.value})"
+
+
+def _strongly_connected(succ: Mapping[str, list[str]]) -> Iterator[list[str]]:
+    """Strongly connected components of a digraph given as successor lists (iterative Tarjan)."""
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
+    on_stack: set[str] = set()
+    stack: list[str] = []
+    for root in succ:
+        if root in index:
+            continue
+        index[root] = low[root] = len(index)
+        stack.append(root)
+        on_stack.add(root)
+        work: list[tuple[str, Iterator[str]]] = [(root, iter(succ.get(root, ())))]
+        while work:
+            v, it = work[-1]
+            for w in it:
+                if w not in index:
+                    index[w] = low[w] = len(index)
+                    stack.append(w)
+                    on_stack.add(w)
+                    work.append((w, iter(succ.get(w, ()))))
+                    break
+                if w in on_stack and index[w] < low[v]:
+                    low[v] = index[w]
+            else:
+                work.pop()
+                if work and low[v] < low[work[-1][0]]:
+                    low[work[-1][0]] = low[v]
+                if low[v] == index[v]:
+                    comp: list[str] = []
+                    while True:
+                        w = stack.pop()
+                        on_stack.discard(w)
+                        comp.append(w)
+                        if w == v:
+                            break
+                    yield comp
+
+
+def _number(v: Any) -> bool:
+    """A JSON number (bool excluded: `type(True)` is bool)."""
+    return type(v) is float or type(v) is int
+
+
 def _parse_node(i: int, raw: Any, problems: list[Problem]) -> Node | None:
+    """Parse one node. Well-formed JSON nodes take a fast path; anything else is checked in full."""
+    if type(raw) is dict:
+        nid, layer_raw, label = raw.get("id"), raw.get("layer"), raw.get("label")
+        position, raw_label = raw.get("position"), raw.get("raw_label")
+        metadata = raw.get("metadata", _EMPTY)
+        layer = _LAYER_OF.get(layer_raw) if type(layer_raw) is str else None
+        if (
+            layer is not None
+            and type(nid) is str
+            and nid
+            and type(label) is str
+            and label.strip()
+            and (raw_label is None or type(raw_label) is str)
+            and type(metadata) is dict
+        ):
+            if position is None:
+                return Node(nid, layer, label, None, raw_label, dict(metadata))
+            if type(position) is list and len(position) == 3:
+                x, y, z = position
+                if _number(x) and _number(y) and _number(z):
+                    pos = (float(x), float(y), float(z))
+                    return Node(nid, layer, label, pos, raw_label, dict(metadata))
+    return _parse_node_checked(i, raw, problems)
+
+
+def _parse_edge(j: int, raw: Any, problems: list[Problem]) -> Edge | None:
+    """Parse one edge. Well-formed JSON edges take a fast path; anything else is checked in full."""
+    if type(raw) is dict:
+        source, target = raw.get("source"), raw.get("target")
+        rel_raw = raw.get("relation", "contains")
+        relation = _RELATION_OF.get(rel_raw) if type(rel_raw) is str else None
+        if (
+            relation is not None
+            and type(source) is str
+            and source
+            and type(target) is str
+            and target
+        ):
+            return Edge(source, target, relation)
+    return _parse_edge_checked(j, raw, problems)
+
+
+def _parse_node_checked(i: int, raw: Any, problems: list[Problem]) -> Node | None:
+    """Parse one node, appending a Problem for every field that is wrong."""
     if not isinstance(raw, Mapping):
         problems.append(Problem(("nodes", i), "node must be an object"))
         return None
@@ -407,7 +570,8 @@ def _parse_node(i: int, raw: Any, problems: list[Problem]) -> Node | None:
     return Node(str(nid), layer, str(label), pos, raw_label, dict(metadata))
 
 
-def _parse_edge(j: int, raw: Any, problems: list[Problem]) -> Edge | None:
+def _parse_edge_checked(j: int, raw: Any, problems: list[Problem]) -> Edge | None:
+    """Parse one edge, appending a Problem for every field that is wrong."""
     if not isinstance(raw, Mapping):
         problems.append(Problem(("edges", j), "edge must be an object"))
         return None

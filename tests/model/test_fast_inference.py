@@ -278,3 +278,20 @@ def test_fast_inference_imports_no_torch_geometric() -> None:
         [sys.executable, "-c", code], capture_output=True, text=True, check=True, timeout=120
     )
     assert out.stdout.strip() == "False"
+
+
+def test_adjacency_prints_no_torch_beta_warning() -> None:
+    code = (
+        "import numpy as np\n"
+        "from model.fast_inference import adjacency\n"
+        "for _ in range(2):\n"
+        "    adjacency(np.array([[0], [1]]), 2)\n"
+    )
+    out = subprocess.run(
+        [sys.executable, "-W", "always", "-c", code],
+        capture_output=True,
+        text=True,
+        check=True,
+        timeout=120,
+    )
+    assert out.stderr == ""
