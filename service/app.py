@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import gc
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
 from importlib import metadata
@@ -87,6 +88,10 @@ def create_app(settings: Settings | None = None) -> FastAPI:
                 "fault injection is on (test only)",
                 extra={"fields": {"delay_s": faults.delay_s, "error": faults.error}},
             )
+        # Move the long-lived start-up heap (torch, the model) out of the GC's reach: full
+        # collections over it otherwise cost ~60 ms per 10,000-node request.
+        gc.collect()
+        gc.freeze()
         info = app.state.predictor.info
         logger.info(
             "model loaded",
