@@ -1,4 +1,8 @@
-"""FastAPI dependencies: the settings and the loaded predictor, as `Annotated` aliases."""
+"""FastAPI dependencies: the settings and the loaded predictor, as `Annotated` aliases.
+
+They are `async def` so that FastAPI calls them on the event loop: a plain `def` dependency
+costs a worker-thread round trip per request.
+"""
 
 from __future__ import annotations
 
@@ -11,13 +15,13 @@ from service.config import Settings
 from service.errors import not_ready
 
 
-def get_settings(request: Request) -> Settings:
+async def get_settings(request: Request) -> Settings:
     """The settings the app was built with."""
     settings: Settings = request.app.state.settings
     return settings
 
 
-def get_predictor(request: Request) -> Predictor:
+async def get_predictor(request: Request) -> Predictor:
     """The predictor loaded in the lifespan; 503 before it is loaded."""
     predictor: Predictor | None = getattr(request.app.state, "predictor", None)
     if predictor is None:

@@ -53,8 +53,33 @@ def _position_problem(position: Sequence[float], limits: InputLimits) -> str | N
     return None
 
 
+def _within_limits(graph: SceneGraph, limits: InputLimits) -> bool:
+    """True when no node value is over a limit, in a few whole-graph passes (no items built).
+
+    False may also mean "not sure" (a NaN first coordinate): `graph_problems` then checks node
+    by node.
+    """
+    nodes = graph.nodes
+    names = [n.id for n in nodes]
+    names += [n.label for n in nodes]
+    names += [n.raw_label for n in nodes if n.raw_label is not None]
+    if max(map(len, names), default=0) > limits.max_name_chars:
+        return False
+    joined = "".join(names)  # joining cannot make a control character
+    # For ASCII text, "printable" is exactly "no U+0000-U+001F or U+007F", and much faster.
+    if not joined.isprintable() if joined.isascii() else _CONTROL.search(joined) is not None:
+        return False
+    coords = [v for n in nodes if n.position is not None for v in n.position]
+    if not coords:
+        return True
+    cap = limits.max_coordinate_m
+    return bool(max(coords) <= cap and min(coords) >= -cap)
+
+
 def graph_problems(graph: SceneGraph, limits: InputLimits) -> list[dict[str, Any]]:
     """Items at `body.graph.nodes.<i or id>.<field>` for every node value over a limit."""
+    if _within_limits(graph, limits):
+        return []
     items: list[dict[str, Any]] = []
     for i, node in enumerate(graph.nodes):
         id_msg = _name_problem("id", node.id, limits)
