@@ -7,7 +7,9 @@ from __future__ import annotations
 
 import copy
 import json
+import logging
 from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -17,6 +19,7 @@ from fastapi.testclient import TestClient
 from model.predictor import DEFAULT_CHECKPOINT
 from service.app import create_app
 from service.config import Settings
+from service.request_log import JsonFormatter
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
 EXAMPLE_GRAPH = REPO_ROOT / "examples" / "office_floor.json"
@@ -49,3 +52,27 @@ def client() -> Iterator[TestClient]:
     """One app with default test settings, lifespan started (model loaded)."""
     with TestClient(create_app(make_settings())) as c:
         yield c
+
+
+class _JsonLines(logging.Handler):
+    """Collects the JSON log lines a logger emits, decoded."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.lines: list[dict[str, Any]] = []
+        self.setFormatter(JsonFormatter())
+
+    def emit(self, record: logging.LogRecord) -> None:
+        self.lines.append(json.loads(self.format(record)))
+
+
+@contextmanager
+def captured_json_log(logger_name: str) -> Iterator[list[dict[str, Any]]]:
+    """The decoded JSON lines logged to `logger_name` while the block runs."""
+    handler = _JsonLines()
+    logger = logging.getLogger(logger_name)
+    logger.addHandler(handler)
+    try:
+        yield handler.lines
+    finally:
+        logger.removeHandler(handler)

@@ -7,8 +7,6 @@ block on events rather than on timing where the test needs an ordering.
 
 from __future__ import annotations
 
-import json
-import logging
 import subprocess
 import sys
 import threading
@@ -26,29 +24,13 @@ from model.scene_graph import SceneGraph
 from service.app import StartupError, create_app
 from service.deps import get_predictor
 from service.internal_errors import LOGGER_NAME as ERROR_LOGGER
-from service.request_log import JsonFormatter
-from tests.service.conftest import CHECKPOINT, REPO_ROOT, make_settings
-
-
-class _Lines(logging.Handler):
-    def __init__(self) -> None:
-        super().__init__()
-        self.lines: list[dict[str, Any]] = []
-        self.setFormatter(JsonFormatter())
-
-    def emit(self, record: logging.LogRecord) -> None:
-        self.lines.append(json.loads(self.format(record)))
+from tests.service.conftest import CHECKPOINT, REPO_ROOT, captured_json_log, make_settings
 
 
 @pytest.fixture
 def error_log() -> Iterator[list[dict[str, Any]]]:
-    handler = _Lines()
-    logger = logging.getLogger(ERROR_LOGGER)
-    logger.addHandler(handler)
-    try:
-        yield handler.lines
-    finally:
-        logger.removeHandler(handler)
+    with captured_json_log(ERROR_LOGGER) as lines:
+        yield lines
 
 
 class StubPredictor:

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import asyncio
 import json
-import logging
 from collections.abc import Iterator
 from typing import Any
 
@@ -14,29 +13,14 @@ from starlette.types import Message, Receive, Scope, Send
 
 from service.app import create_app
 from service.body_limit import BodyLimitMiddleware
-from service.request_log import REQUEST_LOGGER_NAME, JsonFormatter
-from tests.service.conftest import make_settings
-
-
-class _Lines(logging.Handler):
-    def __init__(self) -> None:
-        super().__init__()
-        self.lines: list[dict[str, Any]] = []
-        self.setFormatter(JsonFormatter())
-
-    def emit(self, record: logging.LogRecord) -> None:
-        self.lines.append(json.loads(self.format(record)))
+from service.request_log import REQUEST_LOGGER_NAME
+from tests.service.conftest import captured_json_log, make_settings
 
 
 @pytest.fixture
 def log_lines() -> Iterator[list[dict[str, Any]]]:
-    handler = _Lines()
-    logger = logging.getLogger(REQUEST_LOGGER_NAME)
-    logger.addHandler(handler)
-    try:
-        yield handler.lines
-    finally:
-        logger.removeHandler(handler)
+    with captured_json_log(REQUEST_LOGGER_NAME) as lines:
+        yield lines
 
 
 def test_request_id_is_echoed(client: TestClient) -> None:
