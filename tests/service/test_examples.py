@@ -91,6 +91,4 @@ def test_dockerfile_copies_only_what_dockerignore_keeps() -> None:
     assert copied, "no COPY lines found"
     for src in copied:
         assert src not in ignored, f"{src} is copied but .dockerignore drops it"
-        # README.md (pyproject's `readme`) is written under the README issue; until then only
-        # the code paths are required to exist.
-        assert (REPO_ROOT / src).exists() or src == "README.md", f"{src} is missing"
+        assert (REPO_ROOT / src).exists(), f"{src} is missing"
