@@ -25,6 +25,7 @@ from model.taxonomy import DATA_DIR, Taxonomy, label_key, load_taxonomy
 
 DEFAULT_RAW_MAPPING_PATH = DATA_DIR / "raw_mapping.tsv"
 DROP = "drop"
+_RESOLVE_CACHE_MAX = 65_536
 
 
 class RawMappingError(ValueError):
@@ -65,6 +66,8 @@ class RawMapping:
     def __init__(self, entries: list[RawEntry], taxonomy: Taxonomy):
         self.taxonomy = taxonomy
         self.entries: dict[str, RawEntry] = {}
+        # label → resolution; the mapping never changes after construction
+        self._resolved: dict[str, Resolution] = {}
         for e in entries:
             key = label_key(e.raw_name)
             if key in self.entries:
@@ -82,6 +85,14 @@ class RawMapping:
 
     def resolve(self, label: str) -> Resolution:
         """Resolve a node label or raw name: class names first, then the raw mapping."""
+        hit = self._resolved.get(label)
+        if hit is None:
+            if len(self._resolved) >= _RESOLVE_CACHE_MAX:  # unique labels from clients: bounded
+                self._resolved.clear()
+            hit = self._resolved[label] = self._resolve(label)
+        return hit
+
+    def _resolve(self, label: str) -> Resolution:
         cls = self.taxonomy.class_for(label)
         entry = self.entries.get(label_key(label))
         if entry is not None and entry.cls != DROP:

@@ -81,6 +81,46 @@ class Edge:
     relation: Relation = Relation.CONTAINS
 
 
+# The parse fast path builds Node/Edge through their slot descriptors, skipping the frozen
+# dataclass __init__ (one object.__setattr__ call per field). Same instances, about half the cost.
+_new = object.__new__
+_NODE_SET = tuple(
+    Node.__dict__[f].__set__ for f in ("id", "layer", "label", "position", "raw_label", "metadata")
+)
+_EDGE_SET = tuple(Edge.__dict__[f].__set__ for f in ("source", "target", "relation"))
+
+
+def _make_node(
+    nid: str,
+    layer: Layer,
+    label: str,
+    position: Position | None,
+    raw_label: str | None,
+    metadata: dict[str, Any],
+    _s: tuple[Any, ...] = _NODE_SET,
+) -> Node:
+    """`Node(nid, layer, label, position, raw_label, metadata)` for already-checked fields."""
+    node: Node = _new(Node)
+    _s[0](node, nid)
+    _s[1](node, layer)
+    _s[2](node, label)
+    _s[3](node, position)
+    _s[4](node, raw_label)
+    _s[5](node, metadata)
+    return node
+
+
+def _make_edge(
+    source: str, target: str, relation: Relation, _s: tuple[Any, ...] = _EDGE_SET
+) -> Edge:
+    """`Edge(source, target, relation)` for already-checked fields."""
+    edge: Edge = _new(Edge)
+    _s[0](edge, source)
+    _s[1](edge, target)
+    _s[2](edge, relation)
+    return edge
+
+
 class SceneGraph:
     """A validated building → room → (place →) object graph.
 
@@ -156,10 +196,17 @@ class SceneGraph:
                 self._check_edges(problems, cyclic)
         if problems:
             raise SceneGraphError(problems)
+        memo, parent, room_layer, object_layer = self._room, self._parent, Layer.ROOM, Layer.OBJECT
         for node in self.nodes:
-            if node.layer is Layer.OBJECT and self.room_of(node.id) is None:
+            if node.layer is not object_layer:
+                continue
+            nid = node.id
+            up = parent.get(nid)
+            if up is not None and by_id[up].layer is room_layer:  # the common case, inlined
+                memo[nid] = up
+            elif self.room_of(nid) is None:
                 self.warnings.append(
-                    f"object {node.id!r} has no room ancestor; it is treated as lying in the building"
+                    f"object {nid!r} has no room ancestor; it is treated as lying in the building"
                 )
 
     def _check_edges(self, problems: list[Problem], cyclic: Mapping[str, list[str]]) -> bool:
@@ -488,12 +535,14 @@ def _parse_node(i: int, raw: Any, problems: list[Problem]) -> Node | None:
             and type(metadata) is dict
         ):
             if position is None:
-                return Node(nid, layer, label, None, raw_label, dict(metadata))
+                return _make_node(nid, layer, label, None, raw_label, dict(metadata))
             if type(position) is list and len(position) == 3:
                 x, y, z = position
+                if type(x) is float and type(y) is float and type(z) is float:  # usual JSON
+                    return _make_node(nid, layer, label, (x, y, z), raw_label, dict(metadata))
                 if _number(x) and _number(y) and _number(z):
                     pos = (float(x), float(y), float(z))
-                    return Node(nid, layer, label, pos, raw_label, dict(metadata))
+                    return _make_node(nid, layer, label, pos, raw_label, dict(metadata))
     return _parse_node_checked(i, raw, problems)
 
 
@@ -510,7 +559,7 @@ def _parse_edge(j: int, raw: Any, problems: list[Problem]) -> Edge | None:
             and type(target) is str
             and target
         ):
-            return Edge(source, target, relation)
+            return _make_edge(source, target, relation)
     return _parse_edge_checked(j, raw, problems)
 
 

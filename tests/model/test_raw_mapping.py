@@ -253,3 +253,16 @@ def test_duplicates_with_affordances_in_another_order_are_the_same(taxonomy: Tax
     text = HEADER + "stool\tchair\tcarried,stepped\t\nStools\tchair\tstepped,carried\t\n"
     mapping = parse_raw_mapping(text, taxonomy, source="test.tsv")
     assert mapping.resolve("stools").affordance == (0.0, 0.5, 0.5)
+
+
+def test_resolve_cache_returns_the_same_answers_and_stays_bounded(taxonomy: Taxonomy) -> None:
+    import model.raw_mapping as rm
+
+    mapping = parse_raw_mapping(HEADER + "office chair\tchair\tdragged\t\n", taxonomy)
+    first = mapping.resolve("Office-Chairs")
+    assert mapping.resolve("Office-Chairs") is first
+    assert first.affordance == (1.0, 0.0, 0.0)
+    for i in range(rm._RESOLVE_CACHE_MAX + 10):
+        mapping.resolve(f"thing {i}")
+    assert len(mapping._resolved) <= rm._RESOLVE_CACHE_MAX
+    assert mapping.resolve("office chair").cls == "chair"

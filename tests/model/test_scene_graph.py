@@ -193,3 +193,41 @@ def test_constructor_accepts_typed_nodes_and_edges() -> None:
     )
     assert g.parent("r") == "b"
     assert "r" in g and "zz" not in g
+
+
+@pytest.mark.parametrize(
+    "raw",
+    [
+        {"id": "n", "layer": "object", "label": "chair"},
+        {"id": "n", "layer": "room", "label": "room", "position": [1.5, 2.0, -3.25]},
+        {"id": "n", "layer": "object", "label": "cup", "position": [1, 2, 3], "raw_label": "mug"},
+        {"id": "n", "layer": "place", "label": "place", "metadata": {"k": [1]}},
+    ],
+)
+def test_parsed_node_matches_constructed_node(raw: dict[str, Any]) -> None:
+    parsed = SceneGraph.from_dict({"nodes": [raw]}).nodes[0]
+    pos = raw.get("position")
+    built = Node(
+        raw["id"],
+        Layer(raw["layer"]),
+        raw["label"],
+        tuple(float(v) for v in pos) if pos is not None else None,  # type: ignore[arg-type]
+        raw.get("raw_label"),
+        dict(raw.get("metadata", {})),
+    )
+    assert parsed == built and repr(parsed) == repr(built)
+    assert parsed.position is None or all(type(v) is float for v in parsed.position)
+    with pytest.raises(AttributeError):
+        parsed.label = "other"  # type: ignore[misc]
+
+
+def test_parsed_edges_match_constructed_edges_and_stay_frozen() -> None:
+    graph = SceneGraph.from_dict(small_graph())
+    built = {
+        Edge(e["source"], e["target"], Relation(e.get("relation", "contains")))
+        for e in small_graph()["edges"]
+    }
+    assert set(graph.edges) == built
+    assert {hash(e) for e in graph.edges} == {hash(e) for e in built}
+    with pytest.raises(AttributeError):
+        graph.edges[0].source = "x"  # type: ignore[misc]
