@@ -407,6 +407,7 @@ class SceneGraph:
         nodes = [_parse_node(i, raw, problems) for i, raw in enumerate(raw_nodes)]
         edges = [_parse_edge(j, raw, problems) for j, raw in enumerate(raw_edges)]
         if problems:
+            problems.extend(_structural_problems(raw_nodes, nodes, edges))
             raise SceneGraphError(problems)
         metadata = data.get("metadata")
         return cls(
@@ -516,6 +517,43 @@ def _strongly_connected(succ: Mapping[str, list[str]]) -> Iterator[list[str]]:
 def _number(v: Any) -> bool:
     """A JSON number (bool excluded: `type(True)` is bool)."""
     return type(v) is float or type(v) is int
+
+
+def _structural_problems(
+    raw_nodes: list[Any], nodes: list[Node | None], edges: list[Edge | None]
+) -> list[Problem]:
+    """Graph-level problems among the nodes and edges that did parse, in input positions.
+
+    Lets one error list both a malformed field and, say, an edge to an unknown node. Edges that
+    touch a node which failed to parse are left out: their node is already reported.
+    """
+    failed_ids = {
+        raw.get("id")
+        for raw, node in zip(raw_nodes, nodes, strict=True)
+        if node is None and isinstance(raw, Mapping) and isinstance(raw.get("id"), str)
+    }
+    node_pos = [i for i, n in enumerate(nodes) if n is not None]
+    edge_pos = [
+        j
+        for j, e in enumerate(edges)
+        if e is not None and e.source not in failed_ids and e.target not in failed_ids
+    ]
+    if not node_pos:
+        return []
+    try:
+        SceneGraph(
+            [cast(Node, nodes[i]) for i in node_pos], [cast(Edge, edges[j]) for j in edge_pos]
+        )
+    except SceneGraphError as exc:
+        out = []
+        for p in exc.problems:
+            loc = p.loc
+            if len(loc) >= 2 and isinstance(loc[1], int):
+                pos = node_pos if loc[0] == "nodes" else edge_pos
+                loc = (loc[0], pos[loc[1]], *loc[2:])
+            out.append(Problem(loc, p.msg))
+        return out
+    return []
 
 
 def _parse_node(i: int, raw: Any, problems: list[Problem]) -> Node | None:

@@ -231,3 +231,21 @@ def test_parsed_edges_match_constructed_edges_and_stay_frozen() -> None:
     assert {hash(e) for e in graph.edges} == {hash(e) for e in built}
     with pytest.raises(AttributeError):
         graph.edges[0].source = "x"  # type: ignore[misc]
+
+
+def test_field_and_graph_problems_are_reported_together() -> None:
+    data = _with(
+        nodes=[
+            {"id": "bad", "layer": "object", "label": "lamp", "position": [0, 1]},
+            {"id": ["not", "a", "string"], "layer": "object", "label": "lamp"},
+            {"id": "d1", "layer": "object", "label": "lamp"},
+        ],
+        edges=[{"source": "r1", "target": "ghost"}, {"source": "r1", "target": "bad"}],
+    )
+    found = problems_of(data)
+    assert found[0].startswith("nodes.bad.position")
+    assert found[1].startswith("nodes.8.id")
+    # graph-level problems keep their input positions; the edge to 'bad' is not re-reported
+    assert any(p.startswith("nodes.9.id: duplicate node id 'd1'") for p in found), found
+    assert any(p.startswith("edges.7:") and "'ghost'" in p for p in found), found
+    assert not any("edges.8" in p for p in found), found
