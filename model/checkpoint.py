@@ -67,21 +67,6 @@ class CheckpointError(Exception):
 
 
 @dataclass(slots=True)
-class Checkpoint:
-    """A loaded checkpoint. `model` is the rebuilt network in eval mode."""
-
-    model: CECINet
-    config: ModelConfig
-    train_config: TrainConfig | None
-    labels: list[str]
-    taxonomy_sha256: str
-    name: str
-    version: str
-    data_summary: dict[str, Any] = field(default_factory=dict)
-    val_metrics: dict[str, Any] = field(default_factory=dict)
-
-
-@dataclass(slots=True)
 class CheckpointState:
     """A checked checkpoint with its weights as a state dict (no network built)."""
 
@@ -94,6 +79,13 @@ class CheckpointState:
     version: str
     data_summary: dict[str, Any] = field(default_factory=dict)
     val_metrics: dict[str, Any] = field(default_factory=dict)
+
+
+@dataclass(slots=True, kw_only=True)
+class Checkpoint(CheckpointState):
+    """A loaded checkpoint with its network rebuilt, in eval mode (training and evaluation)."""
+
+    model: CECINet
 
 
 def save_checkpoint(
@@ -243,14 +235,4 @@ def load_checkpoint(path: str | Path, taxonomy: Taxonomy) -> Checkpoint:
             f"checkpoint {str(Path(path))!r}: weights do not fit its config: {exc}"
         ) from exc
     model.eval()
-    return Checkpoint(
-        model=model,
-        config=ckpt.config,
-        train_config=ckpt.train_config,
-        labels=ckpt.labels,
-        taxonomy_sha256=ckpt.taxonomy_sha256,
-        name=ckpt.name,
-        version=ckpt.version,
-        data_summary=ckpt.data_summary,
-        val_metrics=ckpt.val_metrics,
-    )
+    return Checkpoint(model=model, **{f.name: getattr(ckpt, f.name) for f in fields(ckpt)})
