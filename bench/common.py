@@ -7,7 +7,6 @@ per round, so drift on a shared machine hits the fast path and its reference ali
 
 from __future__ import annotations
 
-import socket
 import statistics
 import time
 from collections.abc import Callable, Mapping
@@ -21,6 +20,7 @@ import torch
 from model.config import ModelConfig
 from model.encoding import EncodedGraph, encode_graph
 from model.network import CECINet
+from model.paths import DEFAULT_CHECKPOINT
 from model.raw_mapping import RawMapping, load_raw_mapping
 from model.scene_graph import SceneGraph
 from model.synthetic import SyntheticConfig, generate_building
@@ -28,7 +28,6 @@ from model.taxonomy import Taxonomy, load_taxonomy
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
 RESULTS_PATH = REPO_ROOT / "bench" / "results.json"
-DEFAULT_CHECKPOINT = REPO_ROOT / "model" / "weights" / "ceci_default.pt"
 
 
 @dataclass
@@ -162,11 +161,3 @@ def bench_network(taxonomy: Taxonomy) -> tuple[CECINet, str]:
             pass
     cfg = ModelConfig(num_labels=len(taxonomy.input_labels), num_outputs=taxonomy.num_outputs)
     return random_network(cfg), "random"
-
-
-def free_port() -> int:
-    """An unused TCP port on 127.0.0.1."""
-    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
-        s.bind(("127.0.0.1", 0))
-        port: int = s.getsockname()[1]
-        return port

@@ -28,11 +28,11 @@ from bench.common import (
     REPO_ROOT,
     Row,
     building_json,
-    free_port,
     percentile,
     random_network,
     skipped,
 )
+from bench.live_server import free_port, proc_status_kb
 
 READY_TIMEOUT_S = 60.0
 SERVICE_CLI = ("-m", "service.cli")
@@ -56,24 +56,16 @@ class Server:
 
     def vm_hwm_mb(self) -> float:
         """Peak resident set size of the server process (VmHWM), in MB (10^6 bytes)."""
-        return _status_kb(self.proc.pid, "VmHWM") * 1024 / 1e6
+        return proc_status_kb(self.proc.pid, "VmHWM") * 1024 / 1e6
 
     def vm_rss_mb(self) -> float:
-        return _status_kb(self.proc.pid, "VmRSS") * 1024 / 1e6
+        return proc_status_kb(self.proc.pid, "VmRSS") * 1024 / 1e6
 
     def cpu_s(self) -> float:
         """User + system CPU seconds the server process has used (all its threads)."""
         with open(f"/proc/{self.proc.pid}/stat", encoding="ascii") as f:
             fields = f.read().rsplit(")", 1)[1].split()
         return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
-
-
-def _status_kb(pid: int, key: str) -> int:
-    with open(f"/proc/{pid}/status", encoding="ascii") as f:
-        for line in f:
-            if line.startswith(key + ":"):
-                return int(line.split()[1])
-    raise BenchServerError(f"/proc/{pid}/status has no {key}")
 
 
 def _get_status(port: int, path: str, timeout: float = 2.0) -> int:

@@ -34,6 +34,15 @@ def free_port() -> int:
         return port
 
 
+def proc_status_kb(pid: int, key: str) -> int:
+    """A `kB` field of /proc/<pid>/status (e.g. VmRSS, VmHWM)."""
+    with open(f"/proc/{pid}/status", encoding="ascii") as f:
+        for line in f:
+            if line.startswith(key + ":"):
+                return int(line.split()[1])
+    raise LookupError(f"/proc/{pid}/status has no {key}")
+
+
 class LiveServerError(RuntimeError):
     """The server did not start, or did not log what was awaited; the message has its log tail."""
 
@@ -134,11 +143,7 @@ class LiveServer:
 
     def rss_kb(self) -> int:
         """The server's resident set size now (VmRSS from /proc/<pid>/status), in KiB."""
-        with open(f"/proc/{self.pid}/status", encoding="ascii") as f:
-            for line in f:
-                if line.startswith("VmRSS:"):
-                    return int(line.split()[1])
-        raise LiveServerError(f"no VmRSS in /proc/{self.pid}/status")
+        return proc_status_kb(self.pid, "VmRSS")
 
     def __enter__(self) -> LiveServer:
         return self.start()

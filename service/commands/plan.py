@@ -31,7 +31,7 @@ Examples:
   ceci plan --format spark-dsg examples/hydra_office_floor.json "a cup for hot tea" \
       --start "R(0)" --out annotated.json
 
-TASK is free text (see `ceci taxonomy` or GET /taxonomy for the phrases) or CATEGORY:AFFORDANCE.
+TASK is free text (GET /taxonomy lists the phrases) or CATEGORY:AFFORDANCE.
 With --out, the Spark-DSG copy gets metadata["affordance"] on the task category's objects and the
 plan (the --json body without `affordances`) under the graph metadata key "plan".
 """
