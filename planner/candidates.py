@@ -16,7 +16,7 @@ from dataclasses import dataclass
 from model.encoding import resolve_object_class
 from model.raw_mapping import RawMapping
 from model.scene_graph import Layer, SceneGraph
-from model.taxonomy import Category, Taxonomy
+from model.taxonomy import Taxonomy
 from planner.errors import AffordanceError, FieldProblem
 from planner.task import Task
 
@@ -47,15 +47,9 @@ def find_candidates(
         if node_id not in graph:
             problems.append(FieldProblem(("affordances", str(node_id)), "node is not in the graph"))
     out: list[Candidate] = []
-    # Resolution depends on (label, raw_label) alone, and a graph repeats few of them.
-    resolved: dict[tuple[str, str | None], tuple[str | None, Category | None]] = {}
     for node in graph.nodes_in(Layer.OBJECT):
-        key = (node.label, node.raw_label)
-        hit = resolved.get(key)
-        if hit is None:
-            cls, _ = resolve_object_class(node.label, node.raw_label, mapping)
-            hit = resolved[key] = (cls, taxonomy.category_of(cls) if cls is not None else None)
-        cls, cat = hit
+        cls, _ = resolve_object_class(node.label, node.raw_label, mapping)  # cached in the mapping
+        cat = taxonomy.category_of(cls) if cls is not None else None
         if cat is None or cat.name != task.category:
             continue
         loc = ("affordances", node.id)
