@@ -21,7 +21,7 @@ COPY service ./service
 # A regular (non-editable) install: the code, the taxonomy/mapping data and the shipped weights
 # (package data) all land in site-packages. torch==2.13.0 in the constraints matches 2.13.0+cpu.
 RUN pip install -c constraints.txt . \
- && python -c "from model.predictor import DEFAULT_CHECKPOINT as p; assert p.is_file(), p"
+ && python -c "from model.nn.predictor import DEFAULT_CHECKPOINT as p; assert p.is_file(), p"
 
 # ---- runtime: the venv only ----
 FROM python:3.11-slim

@@ -29,7 +29,7 @@ bench: $(STAMP)
 	$(PY) -m bench.run_all
 
 openapi: $(STAMP)
-	$(PY) -m service.openapi_export openapi/openapi.json
+	$(PY) -m service.api.openapi_export openapi/openapi.json
 
 train: $(STAMP)
 	$(VENV)/bin/ceci train

@@ -17,14 +17,14 @@ from typing import Any
 import numpy as np
 import torch
 
-from model.config import ModelConfig
-from model.encoding import EncodedGraph, encode_graph
-from model.network import CECINet
+from model.data.encoding import EncodedGraph, encode_graph
+from model.data.synthetic import SyntheticConfig, generate_building
+from model.graph.scene_graph import SceneGraph
+from model.nn.config import ModelConfig
+from model.nn.network import CECINet
 from model.paths import DEFAULT_CHECKPOINT
-from model.raw_mapping import RawMapping, load_raw_mapping
-from model.scene_graph import SceneGraph
-from model.synthetic import SyntheticConfig, generate_building
-from model.taxonomy import Taxonomy, load_taxonomy
+from model.taxonomy.raw_mapping import RawMapping, load_raw_mapping
+from model.taxonomy.taxonomy import Taxonomy, load_taxonomy
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
 RESULTS_PATH = REPO_ROOT / "bench" / "results.json"
@@ -153,7 +153,7 @@ def random_network(config: ModelConfig, seed: int = 0) -> CECINet:
 def bench_network(taxonomy: Taxonomy) -> tuple[CECINet, str]:
     """The shipped checkpoint's network when it loads, else a random one; and which it is."""
     if DEFAULT_CHECKPOINT.is_file():
-        from model.checkpoint import CheckpointError, load_checkpoint
+        from model.nn.checkpoint import CheckpointError, load_checkpoint
 
         try:
             return load_checkpoint(DEFAULT_CHECKPOINT, taxonomy).model.eval(), "checkpoint"

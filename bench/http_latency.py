@@ -1,6 +1,6 @@
 """End-to-end HTTP benchmarks: `ceci serve` (uvicorn, one worker) on 127.0.0.1, a client process.
 
-The server runs as `python -m service.cli serve --port <free port>` with the shipped checkpoint
+The server runs as `python -m service.cli.main serve --port <free port>` with the shipped checkpoint
 (or, when it is absent, a random-weight checkpoint written to a temporary folder, marked in the
 results). The load comes from `bench.http_client` in a separate process, over keep-alive
 connections. Rows: /affordance latency at 200 and 10,000 nodes, /plan latency at 200 nodes
@@ -35,7 +35,7 @@ from bench.common import (
 from bench.live_server import free_port, proc_status_kb
 
 READY_TIMEOUT_S = 60.0
-SERVICE_CLI = ("-m", "service.cli")
+SERVICE_CLI = ("-m", "service.cli.main")
 PLAN_ROOMS = 8
 PLAN_CATEGORY = ("chair", "dragged")
 FILLER_CLASS = "table"  # a class with no affordance category
@@ -95,8 +95,8 @@ def serve(
 ) -> Iterator[Server]:
     """Start `ceci serve` on a free loopback port; yield once /readyz is 200; stop it after.
 
-    `launcher` is what runs the CLI after the interpreter (default `-m service.cli`), e.g. a
-    script that patches the service before calling `service.cli.main`.
+    `launcher` is what runs the CLI after the interpreter (default `-m service.cli.main`), e.g. a
+    script that patches the service before calling `service.cli.main.main`.
     """
     port = free_port()
     log_path = workdir / f"serve-{port}.log"
@@ -242,9 +242,9 @@ def _model_path(workdir: Path) -> tuple[Path, str]:
     """The shipped checkpoint, or a random-weight one written under `workdir`."""
     if DEFAULT_CHECKPOINT.is_file():
         return DEFAULT_CHECKPOINT, "checkpoint"
-    from model.checkpoint import save_checkpoint
-    from model.config import ModelConfig
-    from model.taxonomy import load_taxonomy
+    from model.nn.checkpoint import save_checkpoint
+    from model.nn.config import ModelConfig
+    from model.taxonomy.taxonomy import load_taxonomy
 
     tax = load_taxonomy()
     cfg = ModelConfig(num_labels=len(tax.input_labels), num_outputs=tax.num_outputs)
@@ -453,7 +453,7 @@ def main(argv: list[str] | None = None) -> int:
         "--launcher",
         default=None,
         metavar="SCRIPT",
-        help="run this script instead of `-m service.cli` (it must call service.cli.main)",
+        help="run this script instead of `-m service.cli.main` (it must call service.cli.main.main)",
     )
     args = p.parse_args(argv)
     env = {"CECI_TORCH_THREADS": str(args.threads)} if args.threads else None

@@ -65,7 +65,7 @@ class LiveServer:
         cmd = [
             sys.executable,
             "-m",
-            "service.cli",
+            "service.cli.main",
             "serve",
             "--host",
             "127.0.0.1",

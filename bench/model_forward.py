@@ -18,9 +18,9 @@ from bench.common import (
     time_interleaved,
     vocabulary,
 )
-from model.encoding import EncodedGraph
-from model.fast_inference import FastCECI, adjacency
-from model.network import CECINet, category_mask, graph_data, predict
+from model.data.encoding import EncodedGraph
+from model.nn.fast_inference import FastCECI, adjacency
+from model.nn.network import CECINet, category_mask, graph_data, predict
 
 SIZES = (200, 2_000, 10_000)
 SPEEDUP_GOAL = 3.0

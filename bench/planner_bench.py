@@ -32,10 +32,9 @@ from typing import Any
 
 import numpy as np
 
-from model.encoding import resolve_object_class
-from model.raw_mapping import load_raw_mapping
-from model.scene_graph import SceneGraph
-from model.taxonomy import Taxonomy, load_taxonomy
+from model.graph.scene_graph import SceneGraph
+from model.taxonomy.raw_mapping import load_raw_mapping
+from model.taxonomy.taxonomy import Taxonomy, load_taxonomy
 from planner import PlanOptions, StartError, StartNode, Task, TravelCosts, make_plan
 from planner.visit_order import (
     VisitProblem,
@@ -127,7 +126,7 @@ def stand_in_affordances(graph: SceneGraph, taxonomy: Taxonomy) -> dict[str, dic
     mapping = load_raw_mapping(taxonomy=taxonomy)
     out: dict[str, dict[str, float]] = {}
     for node in graph.nodes:
-        cls, _ = resolve_object_class(node.label, node.raw_label, mapping)
+        cls, _ = mapping.resolve_object(node.label, node.raw_label)
         cat = taxonomy.category_of(cls) if cls is not None else None
         if cat is None:
             continue

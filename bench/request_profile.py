@@ -18,13 +18,13 @@ import orjson
 import torch
 
 from bench.common import bench_network, building_json, time_median
-from model.encoding import encode_graph
-from model.fast_inference import FastCECI
-from model.network import category_mask, graph_data, predict
-from model.predictor import ModelInfo, Predictor
-from model.raw_mapping import load_raw_mapping
-from model.scene_graph import SceneGraph
-from model.taxonomy import load_taxonomy
+from model.data.encoding import encode_graph
+from model.graph.scene_graph import SceneGraph
+from model.nn.fast_inference import FastCECI
+from model.nn.network import category_mask, graph_data, predict
+from model.nn.predictor import ModelInfo, Predictor
+from model.taxonomy.raw_mapping import load_raw_mapping
+from model.taxonomy.taxonomy import load_taxonomy
 
 
 def profile(nodes: int, repeats: int = 30, budget_s: float = 3.0) -> dict[str, Any]:
@@ -35,8 +35,8 @@ def profile(nodes: int, repeats: int = 30, budget_s: float = 3.0) -> dict[str, A
     """
     from pydantic import TypeAdapter
 
+    from service.api.schemas import AffordanceRequest, AffordanceResponse
     from service.pipeline import affordance_body, parse_graph
-    from service.schemas import AffordanceRequest, AffordanceResponse
 
     tax = load_taxonomy()
     mapping = load_raw_mapping(taxonomy=tax)

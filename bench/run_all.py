@@ -94,11 +94,11 @@ def planner_rows(threads: int | None) -> list[Row]:
 
 
 def training_rows(threads: int | None) -> list[Row]:
-    from model.config import ModelConfig, TrainConfig
-    from model.dataset import DatasetConfig, build_dataset, load_dataset
+    from model.data.dataset import DatasetConfig, build_dataset, load_dataset
+    from model.nn.config import ModelConfig, TrainConfig
     from model.paths import data_dir
-    from model.taxonomy import load_taxonomy
-    from model.train import train
+    from model.taxonomy.taxonomy import load_taxonomy
+    from model.training.train import train
 
     tax = load_taxonomy()
     cache = Path("artifacts") / "hm3d_dataset.npz"

@@ -1,6 +1,6 @@
 """Candidate objects for a task: objects of the task's category, with their affordance probability.
 
-An object's class is resolved as the model resolves it (`model.encoding.resolve_object_class`):
+An object's class is resolved as the model resolves it (`RawMapping.resolve_object`):
 its label through the taxonomy and raw mapping, else its raw label. It is a candidate when that
 class belongs to the task's category. The model outputs a distribution for every such object, so
 a candidate missing from the affordance mapping (or an entry for a node the graph lacks) means
@@ -13,10 +13,9 @@ import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 
-from model.encoding import resolve_object_class
-from model.raw_mapping import RawMapping
-from model.scene_graph import Layer, SceneGraph
-from model.taxonomy import Taxonomy
+from model.graph.scene_graph import Layer, SceneGraph
+from model.taxonomy.raw_mapping import RawMapping
+from model.taxonomy.taxonomy import Taxonomy
 from planner.errors import AffordanceError, FieldProblem
 from planner.task import Task
 
@@ -48,7 +47,7 @@ def find_candidates(
             problems.append(FieldProblem(("affordances", str(node_id)), "node is not in the graph"))
     out: list[Candidate] = []
     for node in graph.nodes_in(Layer.OBJECT):
-        cls, _ = resolve_object_class(node.label, node.raw_label, mapping)  # cached in the mapping
+        cls, _ = mapping.resolve_object(node.label, node.raw_label)  # cached in the mapping
         cat = taxonomy.category_of(cls) if cls is not None else None
         if cat is None or cat.name != task.category:
             continue

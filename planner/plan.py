@@ -29,9 +29,9 @@ from typing import Any
 
 import numpy as np
 
-from model.raw_mapping import RawMapping, load_raw_mapping
-from model.scene_graph import Layer, SceneGraph
-from model.taxonomy import Taxonomy
+from model.graph.scene_graph import Layer, SceneGraph
+from model.taxonomy.raw_mapping import RawMapping, load_raw_mapping
+from model.taxonomy.taxonomy import Taxonomy
 from planner.candidates import Candidate, find_candidates
 from planner.errors import FieldProblem, OptionsError, StartError
 from planner.ranking import DEFAULT_COST_WEIGHT, Target, rank_targets

@@ -25,7 +25,7 @@ from dataclasses import dataclass
 from functools import lru_cache
 from typing import Any
 
-from model.taxonomy import Taxonomy
+from model.taxonomy.taxonomy import Taxonomy
 from planner.errors import TaskParseError
 
 _TOKEN = re.compile(r"[a-z0-9]+")

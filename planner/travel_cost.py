@@ -28,7 +28,7 @@ from enum import StrEnum
 import networkx as nx
 import numpy as np
 
-from model.scene_graph import Layer, Position, Relation, SceneGraph
+from model.graph.scene_graph import Layer, Position, Relation, SceneGraph
 from planner.errors import StartError
 
 

@@ -13,15 +13,15 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any, Literal
 
-from model.convert_spark_dsg import (
+from model.graph.scene_graph import Problem, SceneGraph, SceneGraphError
+from model.interop.spark_dsg import (
     ConvertedGraph,
     SparkDsgError,
     from_spark_dsg,
     is_spark_dsg_document,
     read_spark_dsg,
 )
-from model.predictor import ModelInfo, Prediction, Predictor
-from model.scene_graph import Problem, SceneGraph, SceneGraphError
+from model.nn.predictor import ModelInfo, Prediction, Predictor
 from planner import (
     Plan,
     PlanOptions,

@@ -5,9 +5,9 @@ from __future__ import annotations
 from collections.abc import Iterable, Sequence
 from typing import Any
 
-from model.raw_mapping import RawMapping, parse_raw_mapping
-from model.scene_graph import SceneGraph
-from model.taxonomy import load_taxonomy
+from model.graph.scene_graph import SceneGraph
+from model.taxonomy.raw_mapping import RawMapping, parse_raw_mapping
+from model.taxonomy.taxonomy import load_taxonomy
 
 Pos = Sequence[float] | None
 

@@ -7,7 +7,7 @@ import math
 
 import pytest
 
-from model.taxonomy import load_taxonomy
+from model.taxonomy.taxonomy import load_taxonomy
 from planner import (
     AffordanceError,
     OptionsError,

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from model.taxonomy import load_taxonomy, parse_taxonomy
+from model.taxonomy.taxonomy import load_taxonomy, parse_taxonomy
 from planner import Task, TaskParseError, parse_task
 from planner.task import inflections, tokenize
 

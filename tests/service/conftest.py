@@ -16,10 +16,10 @@ from typing import Any
 import pytest
 from fastapi.testclient import TestClient
 
-from model.predictor import DEFAULT_CHECKPOINT
-from service.app import create_app
-from service.config import Settings
-from service.request_log import JsonFormatter
+from model.nn.predictor import DEFAULT_CHECKPOINT
+from service.api.app import create_app
+from service.api.config import Settings
+from service.api.middleware.request_log import JsonFormatter
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
 EXAMPLE_GRAPH = REPO_ROOT / "examples" / "office_floor.json"

@@ -1,0 +1,1 @@
+"""HM3D-Semantics reading, dataset build, augmentation, encoding and synthetic buildings."""

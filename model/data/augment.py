@@ -1,0 +1,102 @@
+"""Paper-style augmentation: incomplete copies of an encoded graph with random objects deleted.
+
+For each ground-truth graph the paper adds incomplete graphs made "by deleting object nodes at
+random, until the number of deleted nodes is equal to 20% of the original number of nodes".
+Here the count is `round_half_up(fraction · N)` over all N nodes (building, rooms and objects),
+only object rows are ever deleted, and when a graph has fewer objects than that, every object
+is deleted (building and rooms stay). The work is done on `EncodedGraph` arrays: rows are
+dropped and `edge_index`, `room`, `target` and `has_target` are re-indexed.
+
+Ground truth stays on the target side: an augmented graph's input is still only `labels` and
+`edge_index`, and its `target`/`has_target` rows are those of the kept nodes.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+
+import numpy as np
+
+from model.data.encoding import EncodedGraph
+from model.taxonomy.taxonomy import Taxonomy
+
+
+class AugmentError(ValueError):
+    """An augmentation argument is out of range; the message names it and the accepted range."""
+
+
+def deletion_count(num_nodes: int, num_objects: int, fraction: float) -> int:
+    """Objects to delete: `round_half_up(fraction · num_nodes)`, capped at `num_objects`."""
+    if not 0.0 <= fraction <= 1.0:
+        raise AugmentError(f"drop fraction {fraction!r} must be within [0, 1]")
+    if num_objects < 0 or num_nodes < num_objects:
+        raise AugmentError(f"num_objects={num_objects} must be within [0, num_nodes={num_nodes}]")
+    return min(num_objects, math.floor(fraction * num_nodes + 0.5))
+
+
+def object_rows(graph: EncodedGraph, taxonomy: Taxonomy) -> np.ndarray:
+    """Rows whose label is not a structural label (`building`, `room`): the object rows."""
+    index = taxonomy.label_index()
+    structural = np.asarray([index[s] for s in taxonomy.structural_labels], dtype=np.int64)
+    return np.flatnonzero(~np.isin(graph.labels, structural)).astype(np.int64)  # [num_objects]
+
+
+def drop_rows(graph: EncodedGraph, rows: np.ndarray) -> EncodedGraph:
+    """A copy of `graph` without `rows`; edges touching them go, the rest are re-indexed."""
+    n = graph.num_nodes
+    drop = np.asarray(rows, dtype=np.int64)
+    if drop.size and (drop.min() < 0 or drop.max() >= n):
+        raise AugmentError(f"rows to drop must be within [0, {n}), got {drop.tolist()}")
+    keep = np.ones(n, dtype=bool)  # [N]
+    keep[drop] = False
+    new_index = np.full(n, -1, dtype=np.int64)  # [N]: old row → new row, -1 if dropped
+    new_index[keep] = np.arange(int(keep.sum()), dtype=np.int64)
+    src, dst = graph.edge_index  # [E] each
+    edge_kept = keep[src] & keep[dst]  # [E]
+    edge_index = new_index[graph.edge_index[:, edge_kept]]  # [2, E']
+    room = graph.room[keep]  # [N']: old room rows, -1 for none
+    room = np.where(room >= 0, new_index[np.maximum(room, 0)], -1)  # [N']: new room rows
+    kept_rows = np.flatnonzero(keep)
+    return EncodedGraph(
+        node_ids=[graph.node_ids[i] for i in kept_rows],
+        labels=graph.labels[keep],
+        edge_index=edge_index.reshape(2, -1),
+        category=graph.category[keep],
+        room=room.astype(np.int64),
+        target=None if graph.target is None else graph.target[keep],  # [N', A]
+        has_target=None if graph.has_target is None else graph.has_target[keep],  # [N']
+        warnings=list(graph.warnings),
+        scene_id=graph.scene_id,
+        room_type=None if graph.room_type is None else [graph.room_type[i] for i in kept_rows],
+    )
+
+
+def augmentation_rng(seed: int, scene_id: str, k: int) -> np.random.Generator:
+    """The generator for augmentation `k` of a scene: seeded from (seed, scene, k), stably."""
+    if seed < 0 or k < 0:
+        raise AugmentError(f"seed={seed} and k={k} must be non-negative integers")
+    scene_key = int.from_bytes(hashlib.sha256(scene_id.encode()).digest()[:8], "little")
+    return np.random.default_rng(np.random.SeedSequence([seed, scene_key, k]))
+
+
+def delete_random_objects(
+    graph: EncodedGraph, taxonomy: Taxonomy, fraction: float, rng: np.random.Generator
+) -> EncodedGraph:
+    """One incomplete copy: `deletion_count(N, objects, fraction)` random object rows deleted."""
+    objects = object_rows(graph, taxonomy)
+    count = deletion_count(graph.num_nodes, objects.size, fraction)
+    chosen = rng.choice(objects, size=count, replace=False) if count else objects[:0]
+    return drop_rows(graph, np.sort(chosen))
+
+
+def augment_graph(
+    graph: EncodedGraph, taxonomy: Taxonomy, count: int, fraction: float, seed: int
+) -> list[EncodedGraph]:
+    """`count` incomplete copies of a ground-truth graph, copy k seeded from (seed, scene, k)."""
+    if count < 0:
+        raise AugmentError(f"augmentation count {count} must be >= 0")
+    return [
+        delete_random_objects(graph, taxonomy, fraction, augmentation_rng(seed, graph.scene_id, k))
+        for k in range(count)
+    ]

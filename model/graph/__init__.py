@@ -1,0 +1,1 @@
+"""The scene-graph core: nodes, edges, validation, JSON and networkx forms (no torch)."""

@@ -1,0 +1,1 @@
+"""The CECI network, its fast inference path, checkpoints and the predictor."""

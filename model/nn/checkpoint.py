@@ -1,0 +1,238 @@
+"""Saving and loading CECI checkpoints: weights plus everything needed to rebuild and trust them.
+
+A checkpoint is a plain dict written with `torch.save` and read back with
+`torch.load(weights_only=True)`, so loading never runs pickled code. `load_checkpoint_state`
+checks a checkpoint and returns its weights as a state dict without importing the network
+(nor torch_geometric), for serving; `load_checkpoint` also rebuilds the reference `CECINet`,
+for training and evaluation.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import pickle
+import struct
+import zipfile
+from dataclasses import asdict, dataclass, field, fields
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import torch
+from torch import Tensor
+
+from model.nn.config import ModelConfig, TrainConfig
+from model.taxonomy.taxonomy import Taxonomy
+
+if TYPE_CHECKING:  # the network imports torch_geometric; only `load_checkpoint` needs it
+    from model.nn.network import CECINet
+
+FORMAT_VERSION = 1
+REQUIRED_KEYS = (
+    "format_version",
+    "model",
+    "config",
+    "train_config",
+    "labels",
+    "taxonomy_sha256",
+    "data_summary",
+    "val_metrics",
+    "name",
+    "version",
+)
+
+
+# What `torch.load(weights_only=True)` raises on a damaged or foreign file: its restricted
+# unpickler fails with UnpicklingError, but truncated or corrupted bytes also surface as the
+# errors of the zip reader, `struct`, UTF-8 decoding, and the unpickler's own stack and memo
+# (IndexError, KeyError, AssertionError...). Found by fuzzing saved checkpoints.
+_LOAD_ERRORS: tuple[type[BaseException], ...] = (
+    OSError,
+    EOFError,
+    RuntimeError,  # includes RecursionError and the zip reader's "PytorchStreamReader failed"
+    ValueError,  # includes UnicodeDecodeError
+    TypeError,
+    LookupError,  # IndexError, KeyError
+    AttributeError,
+    AssertionError,
+    ArithmeticError,  # OverflowError
+    MemoryError,  # a corrupted size field
+    struct.error,
+    pickle.UnpicklingError,
+    zipfile.BadZipFile,
+)
+
+
+class CheckpointError(Exception):
+    """A checkpoint is missing, unreadable, malformed or made for another taxonomy."""
+
+
+@dataclass(slots=True)
+class CheckpointState:
+    """A checked checkpoint with its weights as a state dict (no network built)."""
+
+    state: dict[str, Tensor]  # CECINet.state_dict(): parameter/buffer name → tensor
+    config: ModelConfig
+    train_config: TrainConfig | None
+    labels: list[str]
+    taxonomy_sha256: str
+    name: str
+    version: str
+    data_summary: dict[str, Any] = field(default_factory=dict)
+    val_metrics: dict[str, Any] = field(default_factory=dict)
+
+
+@dataclass(slots=True, kw_only=True)
+class Checkpoint(CheckpointState):
+    """A loaded checkpoint with its network rebuilt, in eval mode (training and evaluation)."""
+
+    model: CECINet
+
+
+def save_checkpoint(
+    path: str | Path,
+    model: CECINet,
+    taxonomy: Taxonomy,
+    train_config: TrainConfig | None = None,
+    data_summary: dict[str, Any] | None = None,
+    val_metrics: dict[str, Any] | None = None,
+    name: str = "ceci",
+    version: str = "0",
+) -> Path:
+    """Write a checkpoint (parent folders are created). Returns the path."""
+    p = Path(path)
+    p.parent.mkdir(parents=True, exist_ok=True)
+    payload: dict[str, Any] = {
+        "format_version": FORMAT_VERSION,
+        "model": {k: v.detach().cpu().clone() for k, v in model.state_dict().items()},
+        "config": asdict(model.config),
+        "train_config": asdict(train_config) if train_config is not None else None,
+        "labels": list(taxonomy.input_labels),
+        "taxonomy_sha256": taxonomy.sha256,
+        "data_summary": dict(data_summary or {}),
+        "val_metrics": dict(val_metrics or {}),
+        "name": name,
+        "version": version,
+    }
+    torch.save(payload, p)
+    return p
+
+
+def file_sha256(path: str | Path) -> str:
+    """SHA-256 of a file's bytes."""
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for chunk in iter(lambda: f.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()
+
+
+def _dataclass_from(cls: type, raw: Any, where: str) -> Any:
+    if not isinstance(raw, dict):
+        raise CheckpointError(f"{where}: expected a dict, got {type(raw).__name__}")
+    known = {f.name for f in fields(cls)}
+    unknown = sorted(set(raw) - known)
+    if unknown:
+        raise CheckpointError(f"{where}: unknown field(s) {unknown}; accepted: {sorted(known)}")
+    try:
+        return cls(**raw)
+    except (TypeError, ValueError) as exc:
+        raise CheckpointError(f"{where}: {exc}") from exc
+
+
+def _metadata_dict(raw: Any, where: str) -> dict[str, Any]:
+    if raw is None:
+        return {}
+    if not isinstance(raw, dict):
+        raise CheckpointError(f"{where}: expected a dict, got {type(raw).__name__}")
+    return dict(raw)
+
+
+def load_checkpoint_state(path: str | Path, taxonomy: Taxonomy) -> CheckpointState:
+    """Read and check a checkpoint, returning its weights as a state dict; builds no network.
+
+    Raises CheckpointError when the file is missing or corrupt, keys are missing, the
+    taxonomy hash or label vocabulary differs, or the config or weights are malformed. (That
+    the weights fit the config is checked by whoever builds a network from them.)
+    """
+    p = Path(path)
+    where = f"checkpoint {str(p)!r}"
+    if not p.is_file():
+        raise CheckpointError(f"{where} not found (expected a .pt file)")
+    try:
+        raw = torch.load(p, map_location="cpu", weights_only=True)
+    except _LOAD_ERRORS as exc:
+        raise CheckpointError(
+            f"{where} is corrupt or not a checkpoint: {type(exc).__name__}: {exc}"
+        ) from exc
+    if not isinstance(raw, dict):
+        raise CheckpointError(f"{where}: expected a dict, got {type(raw).__name__}")
+    missing = [k for k in REQUIRED_KEYS if k not in raw]
+    if missing:
+        raise CheckpointError(f"{where}: missing key(s) {missing}")
+    if raw["format_version"] != FORMAT_VERSION:
+        raise CheckpointError(
+            f"{where}: format_version {raw['format_version']!r}; this code reads {FORMAT_VERSION}"
+        )
+    if raw["taxonomy_sha256"] != taxonomy.sha256:
+        raise CheckpointError(
+            f"{where} was trained for taxonomy {str(raw['taxonomy_sha256'])[:12]}…, "
+            f"but the loaded taxonomy ({taxonomy.source}) is {taxonomy.sha256[:12]}…; "
+            "retrain with `ceci train` or load the matching taxonomy"
+        )
+    labels = raw["labels"]
+    if not isinstance(labels, list | tuple) or list(labels) != list(taxonomy.input_labels):
+        raise CheckpointError(f"{where}: label vocabulary differs from the taxonomy")
+    config = _dataclass_from(ModelConfig, raw["config"], f"{where} config")
+    if (
+        config.num_labels != len(taxonomy.input_labels)
+        or config.num_outputs != taxonomy.num_outputs
+    ):
+        raise CheckpointError(
+            f"{where}: config has {config.num_labels} inputs / "
+            f"{config.num_outputs} outputs; the taxonomy needs {len(taxonomy.input_labels)} / "
+            f"{taxonomy.num_outputs}"
+        )
+    train_config = (
+        _dataclass_from(TrainConfig, raw["train_config"], f"{where} train_config")
+        if raw["train_config"] is not None
+        else None
+    )
+    state = raw["model"]
+    if not isinstance(state, dict) or not all(
+        isinstance(k, str) and isinstance(v, Tensor) for k, v in state.items()
+    ):
+        raise CheckpointError(
+            f"{where}: weights do not fit its config: 'model' must map parameter names to "
+            f"tensors, got {type(state).__name__}"
+        )
+    return CheckpointState(
+        state=state,  # as loaded (an OrderedDict keeps its `_metadata` for load_state_dict)
+        config=config,
+        train_config=train_config,
+        labels=list(labels),
+        taxonomy_sha256=str(raw["taxonomy_sha256"]),
+        name=str(raw["name"]),
+        version=str(raw["version"]),
+        data_summary=_metadata_dict(raw["data_summary"], f"{where} data_summary"),
+        val_metrics=_metadata_dict(raw["val_metrics"], f"{where} val_metrics"),
+    )
+
+
+def load_checkpoint(path: str | Path, taxonomy: Taxonomy) -> Checkpoint:
+    """Read a checkpoint and rebuild its network, checking it against `taxonomy`.
+
+    Raises CheckpointError when the file is missing or corrupt, keys are missing, the
+    taxonomy hash or label vocabulary differs, or the weights do not fit the config.
+    """
+    from model.nn.network import CECINet  # imports torch_geometric: training and evaluation only
+
+    ckpt = load_checkpoint_state(path, taxonomy)
+    model = CECINet(ckpt.config)
+    try:
+        model.load_state_dict(ckpt.state)
+    except (RuntimeError, TypeError, AttributeError) as exc:
+        raise CheckpointError(
+            f"checkpoint {str(Path(path))!r}: weights do not fit its config: {exc}"
+        ) from exc
+    model.eval()
+    return Checkpoint(model=model, **{f.name: getattr(ckpt, f.name) for f in fields(ckpt)})

@@ -1,0 +1,1 @@
+"""The class taxonomy, its affordance categories and the raw-label mapping (reviewed data files)."""

@@ -1,0 +1,1 @@
+"""Training, baselines, evaluation metrics and the report."""

@@ -1,0 +1,207 @@
+"""Reference estimators the CECI network is measured against, fitted on training graphs only.
+
+Every estimator maps an `EncodedGraph` to float64 [N, A] per-category distributions (rows of
+nodes without a category are 0), the same form `Predictor.forward_probs` returns.
+
+- `ClassPrior`: the mean ground-truth vector of each class.
+- `RoomContext`: per category, a multinomial softmax regression on log(1 + count) of each of
+  the 45 classes in the node's room, trained on soft targets (cross-entropy, L2). No graph network.
+- `RoomTypeReference`: the mean ground truth per (class, HM3D room-type vote of the node's room),
+  falling back to the class prior. It uses room types, which the model never sees.
+"""
+
+from __future__ import annotations
+
+from collections import defaultdict
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+import torch
+
+from model.data.encoding import EncodedGraph
+from model.taxonomy.taxonomy import Taxonomy
+
+
+class Estimator(Protocol):
+    """Anything that turns an encoded graph into per-category distributions [N, A]."""
+
+    def predict_graph(self, enc: EncodedGraph) -> np.ndarray: ...
+
+
+def _labelled(enc: EncodedGraph) -> np.ndarray:
+    """Row indices of nodes with ground truth and a category."""
+    if enc.has_target is None:
+        return np.zeros(0, dtype=np.int64)
+    return np.flatnonzero(enc.has_target & (enc.category >= 0))
+
+
+def uniform_rows(enc: EncodedGraph, taxonomy: Taxonomy) -> np.ndarray:
+    """float64 [N, A]: the uniform distribution over each node's category slice."""
+    slices = list(taxonomy.output_slices.values())
+    out = np.zeros((enc.num_nodes, taxonomy.num_outputs))
+    for i, c in enumerate(enc.category.tolist()):
+        if c >= 0:
+            s = slices[c]
+            out[i, s] = 1.0 / (s.stop - s.start)
+    return out
+
+
+def room_class_counts(enc: EncodedGraph, num_classes: int) -> np.ndarray:
+    """float64 [N, num_classes]: per node, how many objects of each class share its room."""
+    per_room = np.zeros((enc.num_nodes, num_classes))  # [N rooms-as-rows, classes]
+    is_obj = (enc.room >= 0) & (enc.labels < num_classes)
+    np.add.at(per_room, (enc.room[is_obj], enc.labels[is_obj]), 1.0)
+    out = np.zeros((enc.num_nodes, num_classes))
+    has_room = enc.room >= 0
+    out[has_room] = per_room[enc.room[has_room]]
+    return out
+
+
+def room_types_of(enc: EncodedGraph) -> list[str]:
+    """Per node, the HM3D room-type vote of its room ("" if none or unknown)."""
+    if enc.room_type is None:
+        return [""] * enc.num_nodes
+    return [enc.room_type[r] if r >= 0 else "" for r in enc.room.tolist()]
+
+
+class ClassPrior:
+    """The mean ground-truth vector of each input label over the training nodes."""
+
+    def __init__(self, taxonomy: Taxonomy, means: dict[int, np.ndarray]):
+        self.taxonomy = taxonomy
+        self.means = means  # label index → float64 [A]
+
+    @classmethod
+    def fit(cls, graphs: Sequence[EncodedGraph], taxonomy: Taxonomy) -> ClassPrior:
+        sums: dict[int, np.ndarray] = {}
+        counts: dict[int, int] = defaultdict(int)
+        for g in graphs:
+            assert g.target is not None
+            for i in _labelled(g).tolist():
+                lab = int(g.labels[i])
+                sums[lab] = sums.get(lab, np.zeros(taxonomy.num_outputs)) + g.target[i]
+                counts[lab] += 1
+        return cls(taxonomy, {lab: s / counts[lab] for lab, s in sums.items()})
+
+    def predict_graph(self, enc: EncodedGraph) -> np.ndarray:
+        out = uniform_rows(enc, self.taxonomy)  # fallback for classes never labelled in training
+        for i, lab in enumerate(enc.labels.tolist()):
+            if enc.category[i] >= 0 and lab in self.means:
+                out[i] = self.means[lab]
+        return out
+
+
+@dataclass
+class _SoftmaxRegression:
+    weight: np.ndarray  # float64 [num_classes + 1, k]: last row is the bias
+
+
+class RoomContext:
+    """Per-category softmax regression on log(1 + room class counts)."""
+
+    def __init__(self, taxonomy: Taxonomy, models: dict[int, _SoftmaxRegression]):
+        self.taxonomy = taxonomy
+        self.models = models  # category index → regression
+
+    @staticmethod
+    def features(enc: EncodedGraph, num_classes: int) -> np.ndarray:
+        """float64 [N, num_classes + 1]: log1p room counts and a constant 1."""
+        counts = np.log1p(room_class_counts(enc, num_classes))  # [N, classes]
+        return np.hstack([counts, np.ones((enc.num_nodes, 1))])
+
+    @classmethod
+    def fit(
+        cls,
+        graphs: Sequence[EncodedGraph],
+        taxonomy: Taxonomy,
+        l2: float = 1e-3,
+        steps: int = 300,
+        seed: int = 0,
+    ) -> RoomContext:
+        num_classes = len(taxonomy.classes)
+        slices = list(taxonomy.output_slices.values())
+        feats: dict[int, list[np.ndarray]] = defaultdict(list)
+        targets: dict[int, list[np.ndarray]] = defaultdict(list)
+        for g in graphs:
+            assert g.target is not None
+            rows = _labelled(g)
+            if rows.size == 0:
+                continue
+            f = cls.features(g, num_classes)[rows]  # [M, classes + 1]
+            for c in np.unique(g.category[rows]).tolist():
+                sel = g.category[rows] == c
+                feats[c].append(f[sel])
+                targets[c].append(g.target[rows[sel]][:, slices[c]])
+        gen = torch.Generator().manual_seed(seed)
+        models: dict[int, _SoftmaxRegression] = {}
+        for c in feats:
+            x = torch.as_tensor(np.vstack(feats[c]), dtype=torch.float64)  # [M, classes + 1]
+            y = torch.as_tensor(np.vstack(targets[c]), dtype=torch.float64)  # [M, k]
+            w = 0.01 * torch.randn(x.shape[1], y.shape[1], generator=gen, dtype=torch.float64)
+            w.requires_grad_(True)
+            opt = torch.optim.LBFGS([w], lr=1.0, max_iter=steps, line_search_fn="strong_wolfe")
+
+            def closure(
+                x: torch.Tensor = x,
+                y: torch.Tensor = y,
+                w: torch.Tensor = w,
+                opt: torch.optim.Optimizer = opt,
+            ) -> torch.Tensor:
+                opt.zero_grad()
+                logp = torch.log_softmax(x @ w, dim=1)  # [M, k]
+                loss = -(y * logp).sum(1).mean() + l2 * (w[:-1] ** 2).sum()
+                loss.backward()
+                return loss
+
+            opt.step(closure)
+            models[c] = _SoftmaxRegression(w.detach().numpy().copy())
+        return cls(taxonomy, models)
+
+    def predict_graph(self, enc: EncodedGraph) -> np.ndarray:
+        out = uniform_rows(enc, self.taxonomy)
+        slices = list(self.taxonomy.output_slices.values())
+        f = self.features(enc, len(self.taxonomy.classes))  # [N, classes + 1]
+        for c, m in self.models.items():
+            rows = np.flatnonzero(enc.category == c)
+            if rows.size:
+                z = f[rows] @ m.weight  # [R, k]
+                z -= z.max(axis=1, keepdims=True)
+                p = np.exp(z)
+                out[rows, slices[c]] = p / p.sum(axis=1, keepdims=True)
+        return out
+
+
+class RoomTypeReference:
+    """Mean ground truth per (label, room-type vote); the class prior where a pair is unseen."""
+
+    def __init__(
+        self, prior: ClassPrior, means: dict[tuple[int, str], np.ndarray], min_count: int = 1
+    ):
+        self.prior = prior
+        self.means = means  # (label index, room type) → float64 [A]
+        self.min_count = min_count
+
+    @classmethod
+    def fit(cls, graphs: Sequence[EncodedGraph], taxonomy: Taxonomy) -> RoomTypeReference:
+        sums: dict[tuple[int, str], np.ndarray] = {}
+        counts: dict[tuple[int, str], int] = defaultdict(int)
+        for g in graphs:
+            assert g.target is not None
+            types = room_types_of(g)
+            for i in _labelled(g).tolist():
+                key = (int(g.labels[i]), types[i])
+                sums[key] = sums.get(key, np.zeros(taxonomy.num_outputs)) + g.target[i]
+                counts[key] += 1
+        means = {k: s / counts[k] for k, s in sums.items() if k[1]}
+        return cls(ClassPrior.fit(graphs, taxonomy), means)
+
+    def predict_graph(self, enc: EncodedGraph) -> np.ndarray:
+        out = self.prior.predict_graph(enc)
+        types = room_types_of(enc)
+        for i, lab in enumerate(enc.labels.tolist()):
+            key = (lab, types[i])
+            if enc.category[i] >= 0 and key in self.means:
+                out[i] = self.means[key]
+        return out

@@ -1,0 +1,1 @@
+"""The HTTP API: app factory, settings, dependencies, routes, schemas, errors and middleware."""

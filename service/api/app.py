@@ -1,0 +1,140 @@
+"""`create_app(settings)`: the FastAPI sidecar. The model loads once, in the lifespan."""
+
+from __future__ import annotations
+
+import gc
+from collections.abc import AsyncIterator
+from contextlib import asynccontextmanager
+from importlib import metadata
+
+from fastapi import FastAPI
+from starlette.concurrency import run_in_threadpool
+
+from model.nn.checkpoint import CheckpointError
+from model.nn.predictor import Predictor
+from service.api import errors
+from service.api.config import Settings
+from service.api.faults import FaultInjectingPredictor, parse_faults
+from service.api.middleware.auth import BearerAuthMiddleware
+from service.api.middleware.body_limit import BodyLimitMiddleware
+from service.api.middleware.concurrency_limit import ConcurrencyLimitMiddleware
+from service.api.middleware.internal_errors import InternalErrorMiddleware
+from service.api.middleware.request_log import RequestLogMiddleware, configure_logging
+from service.api.middleware.timeouts import RequestTimeoutMiddleware
+from service.api.routes import affordance, meta, plan
+
+DESCRIPTION = (
+    "Commonsense affordance estimation (CECI) and task planning on 3D scene graphs. "
+    "POST a building → room → object graph to get per-object affordance distributions "
+    "(`/affordance`) or a ranked list of target objects and a room visit order for a task "
+    '(`/plan`). Errors are `{"detail": [{"loc", "msg", "type"}]}`. When the service runs with '
+    "`CECI_API_TOKEN`, every route but `/healthz` needs `Authorization: Bearer <token>`."
+)
+TAGS = [
+    {"name": "estimation", "description": "Affordance distributions from the CECI model."},
+    {"name": "planning", "description": "Targets and room order for a task."},
+    {"name": "meta", "description": "Liveness, readiness and the supported taxonomy."},
+]
+
+
+class StartupError(RuntimeError):
+    """The service cannot start: the message says what to fix."""
+
+
+def _version() -> str:
+    try:
+        return metadata.version("ceci-planner")
+    except metadata.PackageNotFoundError:
+        return "0.0.0"
+
+
+def load_predictor(settings: Settings) -> Predictor:
+    """Load the checkpoint named by the settings. Raises StartupError naming the path."""
+    if settings.torch_threads is not None:
+        import torch
+
+        torch.set_num_threads(settings.torch_threads)
+    hint = (
+        "Set CECI_MODEL_PATH (or `ceci serve --model-path`) to a checkpoint written by "
+        "`ceci train`."
+    )
+    try:
+        return Predictor.from_checkpoint(settings.model_path)
+    except CheckpointError as exc:
+        raise StartupError(f"cannot load the model: {exc}. {hint}") from exc
+    except Exception as exc:  # a loader bug or an unreadable file: still say which file
+        raise StartupError(
+            f"cannot load the model: checkpoint {str(settings.model_path)!r} could not be read "
+            f"({type(exc).__name__}: {exc}). {hint}"
+        ) from exc
+
+
+def create_app(settings: Settings | None = None) -> FastAPI:
+    """Build the app. Nothing heavy happens until the lifespan starts."""
+    cfg = settings if settings is not None else Settings()
+    logger = configure_logging(cfg.log_level)
+
+    @asynccontextmanager
+    async def lifespan(app: FastAPI) -> AsyncIterator[None]:
+        try:
+            app.state.predictor = await run_in_threadpool(load_predictor, cfg)
+        except StartupError as exc:
+            logger.error("startup failed", extra={"fields": {"error": str(exc)}})
+            raise
+        if cfg.fault_injection is not None:  # test-only, see service/faults.py
+            faults = parse_faults(cfg.fault_injection)
+            app.state.predictor = FaultInjectingPredictor(app.state.predictor, faults)
+            logger.warning(
+                "fault injection is on (test only)",
+                extra={"fields": {"delay_s": faults.delay_s, "error": faults.error}},
+            )
+        # Move the long-lived start-up heap (torch, the model) out of the GC's reach: full
+        # collections over it otherwise cost ~60 ms per 10,000-node request.
+        gc.collect()
+        gc.freeze()
+        info = app.state.predictor.info
+        logger.info(
+            "model loaded",
+            extra={
+                "fields": {
+                    "model": info.name,
+                    "version": info.version,
+                    "sha256": info.sha256,
+                    "path": str(cfg.model_path),
+                }
+            },
+        )
+        yield
+        app.state.predictor = None
+
+    app = FastAPI(
+        title="ceci-planner",
+        version=_version(),
+        description=DESCRIPTION,
+        openapi_tags=TAGS,
+        lifespan=lifespan,
+        docs_url="/docs" if cfg.docs else None,
+        redoc_url="/redoc" if cfg.docs else None,
+        openapi_url="/openapi.json" if cfg.docs else None,
+    )
+    app.state.settings = cfg
+    app.state.predictor = None
+    errors.install(app)
+    app.include_router(affordance.router)
+    app.include_router(plan.router)
+    app.include_router(meta.router)
+    # Added last = outermost. Outside in: request log (id, one line each, sees every status) →
+    # 500 with the id → 401 → 503 shedding (before the body is read) → 504 limit → 413 body limit.
+    app.add_middleware(BodyLimitMiddleware, max_body_bytes=cfg.max_body_bytes)
+    app.add_middleware(RequestTimeoutMiddleware, timeout_s=cfg.request_timeout_s)
+    app.add_middleware(
+        ConcurrencyLimitMiddleware,
+        max_concurrency=cfg.max_concurrency,
+        max_queue=cfg.max_queue,
+        queue_timeout_s=cfg.request_timeout_s,
+    )
+    if cfg.api_token is not None:
+        app.add_middleware(BearerAuthMiddleware, token=cfg.api_token.get_secret_value())
+    app.add_middleware(InternalErrorMiddleware)
+    app.add_middleware(RequestLogMiddleware)
+    return app

@@ -1,0 +1,76 @@
+"""Service settings, read from `CECI_*` environment variables (`ceci serve` flags override them)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Literal
+
+from pydantic import Field, SecretStr, field_validator
+from pydantic_settings import BaseSettings, SettingsConfigDict
+
+from model.paths import DEFAULT_CHECKPOINT
+from service.api.faults import parse_faults
+
+LogLevel = Literal["critical", "error", "warning", "info", "debug"]
+
+
+class Settings(BaseSettings):
+    """Typed service configuration; every field maps to `CECI_<FIELD>` (e.g. `CECI_PORT`)."""
+
+    model_config = SettingsConfigDict(env_prefix="CECI_", extra="ignore", frozen=True)
+
+    # Interface to bind; 127.0.0.1 keeps the sidecar local to the robot's computer.
+    host: str = "127.0.0.1"
+    # TCP port (0 lets the OS pick one).
+    port: int = Field(default=8000, ge=0, le=65535)
+    # The CECI checkpoint loaded at start-up (default: the shipped model). The API takes no paths.
+    model_path: Path = DEFAULT_CHECKPOINT
+    # Requests with a larger body get 413 while the body streams in, before it is parsed.
+    max_body_bytes: int = Field(default=8 * 1024 * 1024, ge=1)
+    # Graphs with more nodes get 413 before validation and inference.
+    max_nodes: int = Field(default=20_000, ge=1)
+    # Node ids, labels and raw labels longer than this many characters get 422.
+    max_name_chars: int = Field(default=256, ge=1)
+    # Coordinates (node and start positions) with an absolute value above this, in metres, get 422.
+    max_coordinate_m: float = Field(default=1.0e6, gt=0.0, allow_inf_nan=False)
+    # Level of the JSON log lines (and of uvicorn's own messages).
+    log_level: LogLevel = "info"
+    # torch intra-op threads for inference. 1 by default: with 2 threads on a loaded 2-core
+    # machine OpenMP stalls cost far more than they gain (bench/model_forward.py); None keeps
+    # torch's default (one per core).
+    torch_threads: int | None = Field(default=1, ge=1)
+    # Requests handled at once; /healthz is never limited.
+    max_concurrency: int = Field(default=8, ge=1)
+    # Requests that may wait for a free slot; any beyond get 503 with Retry-After at once.
+    max_queue: int = Field(default=32, ge=0)
+    # Time limit of one request (receiving its body and computing the answer) → 504; also the
+    # longest a request waits for a slot (→ 503).
+    request_timeout_s: float = Field(default=30.0, gt=0.0, allow_inf_nan=False)
+    # On SIGTERM, requests in flight get this long to finish before they are cancelled.
+    shutdown_grace_s: float = Field(default=30.0, gt=0.0, allow_inf_nan=False)
+    # When set, every route but /healthz needs `Authorization: Bearer <token>` (else 401).
+    api_token: SecretStr | None = None
+    # Serve /docs, /redoc and /openapi.json (false → 404).
+    docs: bool = True
+    # Test-only fault injection for the reliability tests (`delay=<s>`, `error`); never set it in
+    # production. See service/faults.py.
+    fault_injection: str | None = None
+
+    @field_validator("log_level", mode="before")
+    @classmethod
+    def _lower_log_level(cls, value: object) -> object:
+        return value.lower() if isinstance(value, str) else value
+
+    @field_validator("api_token")
+    @classmethod
+    def _token_not_blank(cls, value: SecretStr | None) -> SecretStr | None:
+        if value is not None and not value.get_secret_value().strip():
+            raise ValueError("the API token must not be empty; unset CECI_API_TOKEN instead")
+        return value
+
+    @field_validator("fault_injection")
+    @classmethod
+    def _valid_faults(cls, value: str | None) -> str | None:
+        if value is not None:
+            parse_faults(value)  # raises ValueError naming the bad item
+        return value

@@ -1,0 +1,1 @@
+"""ASGI middleware the libraries lack: load shedding, timeouts, request ids and logs."""

@@ -1,0 +1,91 @@
+"""Load shedding (pure ASGI middleware): at most `max_concurrency` requests run at once and at
+most `max_queue` wait for a slot; any request beyond those gets 503 with `Retry-After` at once,
+before its body is read, instead of piling up until memory runs out. A request that waits longer
+than `queue_timeout_s` for a slot gets the same 503. `/healthz` is never limited.
+"""
+
+from __future__ import annotations
+
+import asyncio
+from collections.abc import Iterable
+
+from starlette.types import ASGIApp, Receive, Scope, Send
+
+from service.api import errors
+from service.api.middleware.asgi_reply import send_json
+
+UNLIMITED_PATHS = frozenset({"/healthz"})
+RETRY_AFTER_S = 1
+
+
+class ConcurrencyLimitMiddleware:
+    """Admit up to `max_concurrency` running and `max_queue` waiting requests; shed the rest."""
+
+    def __init__(
+        self,
+        app: ASGIApp,
+        max_concurrency: int,
+        max_queue: int,
+        queue_timeout_s: float,
+        unlimited_paths: Iterable[str] = UNLIMITED_PATHS,
+    ):
+        if max_concurrency < 1 or max_queue < 0:
+            raise ValueError("max_concurrency must be >= 1 and max_queue >= 0")
+        self.app = app
+        self.max_concurrency = max_concurrency
+        self.max_queue = max_queue
+        self.queue_timeout_s = queue_timeout_s
+        self.unlimited_paths = frozenset(unlimited_paths)
+        self.admitted = 0  # running + waiting
+        self.running = 0
+        self._slots: asyncio.Semaphore | None = None
+        self._loop: asyncio.AbstractEventLoop | None = None
+
+    def _semaphore(self) -> asyncio.Semaphore:
+        loop = asyncio.get_running_loop()
+        if self._slots is None or self._loop is not loop:  # a new event loop (e.g. in tests)
+            self._slots, self._loop = asyncio.Semaphore(self.max_concurrency), loop
+        return self._slots
+
+    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
+        if scope["type"] != "http" or scope.get("path") in self.unlimited_paths:
+            await self.app(scope, receive, send)
+            return
+        if self.admitted >= self.max_concurrency + self.max_queue:
+            await self._shed(
+                send,
+                f"server busy: {self.running} requests running and "
+                f"{self.admitted - self.running} waiting, the most it holds "
+                "(CECI_MAX_CONCURRENCY, CECI_MAX_QUEUE)",
+            )
+            return
+        self.admitted += 1
+        try:
+            slots = self._semaphore()
+            try:
+                await asyncio.wait_for(slots.acquire(), timeout=self.queue_timeout_s)
+            except TimeoutError:
+                await self._shed(
+                    send,
+                    f"server busy: no free slot within {self.queue_timeout_s:g} s "
+                    "(CECI_REQUEST_TIMEOUT_S)",
+                )
+                return
+            self.running += 1
+            try:
+                await self.app(scope, receive, send)
+            finally:
+                self.running -= 1
+                slots.release()
+        finally:
+            self.admitted -= 1
+
+    @staticmethod
+    async def _shed(send: Send, msg: str) -> None:
+        retry = f"{RETRY_AFTER_S}".encode()
+        await send_json(
+            send,
+            503,
+            errors.overloaded(f"{msg}; retry after {RETRY_AFTER_S} s"),
+            [(b"retry-after", retry)],
+        )

@@ -1,0 +1,58 @@
+"""GET /healthz, /readyz and /taxonomy."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from fastapi import APIRouter
+
+from service.api.deps import PredictorDep
+from service.api.json_body import StrictJsonRoute
+from service.api.routes.responses import META_ERRORS
+from service.api.schemas import HealthResponse, ReadyResponse, TaxonomyResponse
+from service.pipeline import model_info
+
+router = APIRouter(tags=["meta"], route_class=StrictJsonRoute)
+
+
+@router.get(
+    "/healthz", operation_id="getHealthz", summary="Liveness", response_model=HealthResponse
+)
+async def healthz() -> dict[str, str]:
+    """The process is alive (it answers even while the model loads, under load, and without the
+    bearer token)."""
+    return {"status": "ok"}
+
+
+@router.get(
+    "/readyz",
+    operation_id="getReadyz",
+    summary="Readiness: the model is loaded",
+    response_model=ReadyResponse,
+    responses=META_ERRORS,
+)
+async def readyz(predictor: PredictorDep) -> dict[str, Any]:
+    """The model is loaded and serving; 503 before that."""
+    return {"status": "ready", "model": model_info(predictor.info)}
+
+
+@router.get(
+    "/taxonomy",
+    operation_id="getTaxonomy",
+    summary="Supported classes, categories, affordances and task phrases",
+    response_model=TaxonomyResponse,
+    responses=META_ERRORS,
+)
+async def taxonomy(predictor: PredictorDep) -> dict[str, Any]:
+    """The object classes and, per affordance category, its affordances and example phrases."""
+    tax = predictor.taxonomy
+    return {
+        "classes": list(tax.classes),
+        "categories": {
+            name: {
+                "affordances": list(cat.affordances),
+                "phrases": {aff: list(cat.phrases.get(aff, ())) for aff in cat.affordances},
+            }
+            for name, cat in tax.categories.items()
+        },
+    }

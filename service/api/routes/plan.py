@@ -1,0 +1,99 @@
+"""POST /plan: ranked targets and a room visit order for a task."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from fastapi import APIRouter, Response
+from starlette.concurrency import run_in_threadpool
+
+from model.graph.scene_graph import SceneGraphError
+from planner import (
+    AffordanceError,
+    OptionsError,
+    PlannerError,
+    PlanOptions,
+    StartError,
+    StartNode,
+    StartPosition,
+    TaskParseError,
+)
+from service.api import errors
+from service.api.deps import PredictorDep, SettingsDep
+from service.api.input_limits import graph_problems, start_problems
+from service.api.json_body import StrictJsonRoute
+from service.api.json_response import json_response
+from service.api.routes.affordance import input_limits
+from service.api.routes.responses import GRAPH_ERRORS
+from service.api.schemas import PlanRequest, PlanResponse, TaskErrorResponse
+from service.pipeline import GraphTooLargeError, parse_graph, plan_body
+
+router = APIRouter(tags=["planning"], route_class=StrictJsonRoute)
+
+PLAN_ERRORS: dict[int | str, dict[str, Any]] = {
+    **GRAPH_ERRORS,
+    422: {
+        "model": TaskErrorResponse,
+        "description": (
+            "Invalid request. Items name the field, node id or edge. An unknown start node is "
+            "422 at `body.start.node` (it is a field of the body, not a missing resource). A "
+            "task that cannot be parsed is 422 at `body.task` and the body also carries "
+            "`understood` and `supported`. Values over the input limits (NaN or Infinity, "
+            "over-long or control-character ids and labels, coordinates beyond "
+            "±CECI_MAX_COORDINATE_M, also at `body.start.position`) are 422 at their field."
+        ),
+    },
+}
+
+
+@router.post(
+    "/plan",
+    operation_id="postPlan",
+    summary="Plan where to look for an object that affords a task",
+    response_model=PlanResponse,
+    response_model_exclude_unset=True,  # `task.text` is absent for a {category, affordance} task
+    responses=PLAN_ERRORS,
+)
+async def post_plan(body: PlanRequest, predictor: PredictorDep, settings: SettingsDep) -> Response:
+    """Rank the objects likely to afford the task and order the rooms to visit from the start."""
+    task = body.task if isinstance(body.task, str) else body.task.model_dump()
+    start: StartPosition | StartNode
+    if body.start.position is not None:
+        x, y, z = body.start.position
+        start, start_field = StartPosition(position=(x, y, z)), "position"
+    else:
+        start, start_field = StartNode(node_id=str(body.start.node)), "node"
+    opts = body.options
+    limits = input_limits(settings)
+    start_limit_problems = start_problems(body.start.position, limits)
+
+    def job() -> dict[str, Any]:
+        options = PlanOptions(
+            max_targets=opts.max_targets,
+            min_probability=opts.min_probability,
+            cost_weight=opts.cost_weight,
+            visited=frozenset(opts.visited),
+            excluded=frozenset(opts.excluded),
+        )
+        graph = parse_graph(body.graph, settings.max_nodes)
+        problems = [*graph_problems(graph, limits), *start_limit_problems]
+        if problems:
+            raise errors.invalid_body(problems)
+        return plan_body(graph, predictor, task, start, options)
+
+    try:
+        return json_response(await run_in_threadpool(job))
+    except GraphTooLargeError as exc:
+        raise errors.graph_too_large(exc) from exc
+    except SceneGraphError as exc:
+        raise errors.invalid_graph(exc) from exc
+    except TaskParseError as exc:
+        raise errors.task_not_understood(exc) from exc
+    except StartError as exc:
+        raise errors.invalid_start(exc, start_field) from exc
+    except OptionsError as exc:
+        raise errors.invalid_options(exc) from exc
+    except AffordanceError:
+        raise  # the model and the planner disagree: a server fault, not bad input
+    except PlannerError as exc:
+        raise errors.plan_failed(exc) from exc

@@ -1,0 +1,1 @@
+"""The `ceci` command line: one module per command, shared options in common.py."""

@@ -1,0 +1,100 @@
+"""`ceci import`: convert a Matterport3D house, a Spark-DSG graph or node-link JSON to our graph JSON."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+from typing import Any
+
+from model.graph.node_link import NodeLinkError, from_node_link
+from model.graph.scene_graph import Layer, SceneGraph, SceneGraphError
+from model.interop.mp3d import Mp3dHouseError, Mp3dImportConfig, load_mp3d_house
+from model.interop.spark_dsg import MissingExtraError, SparkDsgError, load_spark_dsg_json
+from model.taxonomy.raw_mapping import RawMapping, RawMappingError, load_raw_mapping
+from service.cli.common import CliError, fail
+
+FORMATS = ("mp3d", "spark-dsg", "node-link")
+EXAMPLE = (
+    "Example:\n"
+    "  ceci import --from mp3d ../shared/data/mp3d/example_mp3d_scene.house --out graph.json\n"
+    "  ceci import --from spark-dsg hydra_dsg.json --out graph.json"
+)
+
+
+def register(subparsers: Any) -> None:
+    """Add the `import` sub-command."""
+    parser = subparsers.add_parser(
+        "import",
+        help="convert a Matterport3D .house, Spark-DSG JSON or node-link JSON to a scene graph",
+        description=(
+            "Convert another scene-graph format to ceci's scene-graph JSON (SceneGraph.to_dict) "
+            "and print what was converted. mp3d and spark-dsg need the extra "
+            "'ceci-planner[hydra]'."
+        ),
+        epilog=EXAMPLE,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    parser.add_argument("--from", dest="source_format", choices=FORMATS, required=True)
+    parser.add_argument("input", type=Path, help="the file to convert")
+    parser.add_argument("--out", type=Path, required=True, help="where to write the graph JSON")
+    parser.add_argument(
+        "--raw-mapping", type=Path, default=None, help="raw-label mapping TSV (default: packaged)"
+    )
+    parser.add_argument(
+        "--adjacency-tolerance",
+        type=float,
+        default=Mp3dImportConfig().adjacency_tolerance_m,
+        help="mp3d: max gap in metres between room boxes that counts as adjacent "
+        "(default: %(default)s)",
+    )
+    parser.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Convert, write `--out`, print counts; exit status 2 with a message on failure."""
+    try:
+        mapping = load_raw_mapping(args.raw_mapping) if args.raw_mapping else None
+        graph, summary = _convert(args, mapping)
+    except (
+        MissingExtraError,
+        SparkDsgError,
+        Mp3dHouseError,
+        NodeLinkError,
+        SceneGraphError,
+        RawMappingError,
+    ) as exc:
+        return fail("import", exc)
+    except (OSError, json.JSONDecodeError) as exc:
+        return fail("import", CliError(f"{args.input}: {exc}"))
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(json.dumps(graph.to_dict(), indent=2) + "\n", encoding="utf-8")
+    print(f"wrote {args.out}: " + ", ".join(f"{k} {v}" for k, v in summary.items()))
+    for warning in graph.metadata.get("import_warnings", []):
+        print(f"warning: {warning}")
+    return 0
+
+
+def _convert(
+    args: argparse.Namespace, mapping: RawMapping | None
+) -> tuple[SceneGraph, dict[str, Any]]:
+    if args.source_format == "mp3d":
+        config = Mp3dImportConfig(adjacency_tolerance_m=args.adjacency_tolerance)
+        graph = load_mp3d_house(args.input, config, mapping)
+        c = graph.metadata["mp3d_counts"]
+        summary = {
+            "rooms": c["rooms"],
+            "objects mapped": c["objects_mapped"],
+            "objects unknown": c["objects_unknown"],
+            "objects dropped": c["objects_dropped"],
+            "objects without category": c["objects_without_category"],
+            "adjacency edges": c["adjacent_edges"],
+        }
+        return graph, summary
+    if args.source_format == "spark-dsg":
+        graph = load_spark_dsg_json(args.input, mapping).graph
+    else:
+        graph = from_node_link(json.loads(args.input.read_text(encoding="utf-8")))
+    summary = {layer.value + "s": len(graph.nodes_in(layer)) for layer in Layer}
+    summary["adjacency edges"] = len(graph.adjacent_edges())
+    return graph, summary

@@ -1,0 +1,191 @@
+"""`ceci plan GRAPH.json TASK --start ROOM|x,y,z`: ranked targets and the room visit order."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from collections.abc import Sequence
+from typing import Any
+
+from service.cli.common import (
+    CliError,
+    add_model_path,
+    fail,
+    load_predictor,
+    print_warnings,
+)
+from service.cli.graph_input import (
+    add_format_args,
+    check_out,
+    read_graph_input,
+    write_annotated,
+)
+
+EPILOG = """\
+Examples:
+  ceci plan examples/office_floor.json "fetch a chair to drag" --start corridor
+  ceci plan examples/office_floor.json "a cup for hot tea" --start 0,0,0 --png plan.png
+  ceci plan examples/office_floor.json chair:stepped --start office --json
+  ceci plan --format spark-dsg examples/hydra_office_floor.json "a cup for hot tea" \
+      --start "R(0)" --out annotated.json
+
+TASK is free text (GET /taxonomy lists the phrases) or CATEGORY:AFFORDANCE.
+With --out, the Spark-DSG copy gets metadata["affordance"] on the task category's objects and the
+plan (the --json body without `affordances`) under the graph metadata key "plan".
+"""
+
+
+def register(subparsers: Any) -> None:
+    p = subparsers.add_parser(
+        "plan",
+        help="plan where to look for an object that affords a task",
+        description="Estimate affordances, then rank the target objects and order the rooms "
+        "to visit from the start.",
+        epilog=EPILOG,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument("graph", metavar="GRAPH.json", help="scene graph JSON file (see --format)")
+    p.add_argument("task", metavar="TASK", help='e.g. "fetch a chair to drag" or chair:dragged')
+    p.add_argument(
+        "--start",
+        required=True,
+        metavar="ROOM_ID|x,y,z",
+        help="a room or place id of the graph, or a position x,y,z in metres",
+    )
+    p.add_argument("--max-targets", type=int, default=None, metavar="N")
+    p.add_argument("--min-probability", type=float, default=None, metavar="P")
+    p.add_argument("--cost-weight", type=float, default=None, metavar="W")
+    p.add_argument("--visited", nargs="*", default=[], metavar="ROOM_ID", help="rooms searched")
+    p.add_argument("--excluded", nargs="*", default=[], metavar="OBJECT_ID", help="objects tried")
+    p.add_argument("--json", action="store_true", help="print the POST /plan JSON body")
+    p.add_argument("--png", metavar="FILE", default=None, help="also draw the plan to FILE")
+    add_format_args(p)
+    add_model_path(p)
+    p.set_defaults(func=run)
+
+
+def parse_start(text: str) -> tuple[float, float, float] | str:
+    """`x,y,z` → a position; anything else is a node id."""
+    parts = text.split(",")
+    if len(parts) == 3:
+        try:
+            xyz = tuple(float(v) for v in parts)
+        except ValueError:
+            return text
+        if not all(math.isfinite(v) for v in xyz):
+            raise CliError(f"--start {text!r}: coordinates must be finite numbers")
+        return (xyz[0], xyz[1], xyz[2])
+    return text
+
+
+def parse_task_arg(text: str) -> str | dict[str, str]:
+    """`category:affordance` → a task spec; anything else stays free text."""
+    head, sep, tail = text.partition(":")
+    if sep and head.strip() and tail.strip() and " " not in text.strip():
+        return {"category": head.strip(), "affordance": tail.strip()}
+    return text
+
+
+def _cost(value: Any) -> str:
+    return "-" if value is None else f"{float(value):.2f}"
+
+
+def _table(header: Sequence[str], rows: Sequence[Sequence[str]]) -> list[str]:
+    widths = [max(len(r[i]) for r in [header, *rows]) for i in range(len(header))]
+    return [
+        "  ".join(c.ljust(w) for c, w in zip(r, widths, strict=True)).rstrip()
+        for r in [header, *rows]
+    ]
+
+
+def format_plan(body: dict[str, Any], start: str) -> str:
+    """Readable report: the task, ranked targets, room order and totals."""
+    task = body["task"]
+    aff = task["affordance"]
+    text = f' ("{task["text"]}")' if task.get("text") else ""
+    lines = [f"task: {task['category']} → {aff}{text}", f"start: {start}", "", "targets:"]
+    targets = [
+        (
+            str(i + 1),
+            t["id"],
+            t["room"] or "-",
+            f"{t['probability']:.2f}",
+            _cost(t["travel_cost"]),
+            f"{t['score']:.3f}",
+        )
+        for i, t in enumerate(body["targets"])
+    ]
+    if targets:
+        lines += _table(("#", "id", "room", f"p({aff})", "travel cost", "score"), targets)
+    else:
+        lines.append("  (none)")
+    lines += ["", "room order:"]
+    rooms = [
+        (str(i + 1), v["room"] or "-", f"{v['probability']:.2f}", _cost(v["arrival_cost"]))
+        for i, v in enumerate(body["room_order"])
+    ]
+    if rooms:
+        lines += _table(("#", "room", "p(room)", "arrival cost"), rooms)
+    else:
+        lines.append("  (none)")
+    lines += [
+        "",
+        f"expected cost: {_cost(body['expected_cost'])}   "
+        f"success probability: {body['success_probability']:.2f}   method: {body['method']}",
+    ]
+    if body.get("unreachable"):
+        lines.append("unreachable: " + ", ".join(map(str, body["unreachable"])))
+    return "\n".join(lines)
+
+
+def run(args: argparse.Namespace) -> int:
+    from planner import PlannerError, PlanOptions, StartNode, StartPosition
+    from service.pipeline import plan_body
+
+    try:
+        start_arg = parse_start(args.start)
+        source = read_graph_input(args.graph, args.format)
+        check_out(source, args.out)
+        graph = source.graph
+        predictor = load_predictor(args.model_path)
+        start = (
+            StartNode(node_id=start_arg)
+            if isinstance(start_arg, str)
+            else StartPosition(position=start_arg)
+        )
+        given = {
+            "max_targets": args.max_targets,
+            "min_probability": args.min_probability,
+            "cost_weight": args.cost_weight,
+        }
+        options = PlanOptions(
+            **{k: v for k, v in given.items() if v is not None},
+            visited=frozenset(args.visited),
+            excluded=frozenset(args.excluded),
+        )
+        body = plan_body(graph, predictor, parse_task_arg(args.task), start, options)
+        if args.png:
+            from service.cli.plan_plot import PlotError, draw_plan
+
+            try:
+                draw_plan(graph, body, start_arg, args.png)
+            except (PlotError, OSError) as exc:
+                raise CliError(f"--png {args.png!r}: {exc}") from exc
+        if args.out is not None:
+            plan = {k: v for k, v in body.items() if k != "affordances"}
+            written = write_annotated(source, args.out, body["affordances"], plan)
+            print(
+                f"wrote {written}: plan and {len(body['affordances'])} object(s)", file=sys.stderr
+            )
+    except (CliError, PlannerError) as exc:
+        return fail("plan", exc)
+    if args.json:
+        print(json.dumps(body, indent=2))
+    else:
+        print(format_plan(body, args.start))
+        if args.png:
+            print(f"wrote {args.png}")
+        print_warnings(body["warnings"])
+    return 0

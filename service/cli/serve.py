@@ -1,0 +1,141 @@
+"""`ceci serve`: run the HTTP sidecar with uvicorn (one worker, so one copy of the model).
+
+SIGTERM (or Ctrl-C) stops accepting connections, lets the requests in flight finish (for up to
+CECI_SHUTDOWN_GRACE_S), runs the app's shutdown and exits 0.
+"""
+
+from __future__ import annotations
+
+import argparse
+import signal
+import sys
+import threading
+from types import FrameType
+from typing import Any
+
+from starlette.types import ASGIApp, Message, Receive, Scope, Send
+
+from service.cli.common import CliError, fail
+
+EPILOG = """\
+Example:
+  ceci serve                        # 127.0.0.1:8000, the shipped model
+  ceci serve --host 0.0.0.0 --port 9000
+  CECI_MODEL_PATH=runs/ceci.pt CECI_MAX_NODES=5000 ceci serve
+  CECI_API_TOKEN=$(cat token.txt) CECI_DOCS=false ceci serve   # bearer token, no /docs
+
+Flags override the CECI_* environment variables (see the README's configuration table).
+"""
+
+
+def register(subparsers: Any) -> None:
+    p = subparsers.add_parser(
+        "serve",
+        help="run the HTTP service",
+        description="Serve POST /affordance, POST /plan, /healthz, /readyz and /taxonomy.",
+        epilog=EPILOG,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument(
+        "--host", default=None, help="interface to bind (default: $CECI_HOST or 127.0.0.1)"
+    )
+    p.add_argument("--port", type=int, default=None, help="TCP port (default: $CECI_PORT or 8000)")
+    p.add_argument(
+        "--model-path",
+        default=None,
+        metavar="PT",
+        help="checkpoint (default: $CECI_MODEL_PATH or the shipped model)",
+    )
+    p.add_argument("--log-level", default=None, help="critical|error|warning|info|debug")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from pydantic import ValidationError
+
+    from service.api.config import Settings
+
+    given = {
+        "host": args.host,
+        "port": args.port,
+        "model_path": args.model_path,
+        "log_level": args.log_level,
+    }
+    try:
+        try:
+            settings = Settings(**{k: v for k, v in given.items() if v is not None})
+        except ValidationError as exc:
+            problems = "; ".join(
+                f"{'.'.join(map(str, e['loc']))}: {e['msg']}" for e in exc.errors()
+            )
+            raise CliError(f"invalid setting: {problems}") from exc
+        if not settings.model_path.is_file():
+            raise CliError(
+                f"checkpoint {str(settings.model_path)!r} not found; set CECI_MODEL_PATH or "
+                "--model-path to a checkpoint written by `ceci train`"
+            )
+    except CliError as exc:
+        return fail("serve", exc)
+
+    import uvicorn
+
+    from service.api.app import create_app
+
+    config = uvicorn.Config(
+        _without_startup_traceback(create_app(settings)),
+        host=settings.host,
+        port=settings.port,
+        workers=1,
+        lifespan="on",
+        log_level=settings.log_level,
+        access_log=False,  # the app logs one JSON line per request itself
+        timeout_graceful_shutdown=max(1, round(settings.shutdown_grace_s)),
+    )
+    server = uvicorn.Server(config)
+    _absorb_reraised_signals()
+    try:
+        server.run()
+    except SystemExit as exc:  # uvicorn exits 3 when start-up (lifespan or bind) fails
+        if exc.code in (0, None):
+            return 0
+        print("ceci serve: start-up failed (see the error above)", file=sys.stderr)
+        return 2
+    return 0
+
+
+def _absorb_reraised_signals() -> None:
+    """Make the SIGTERM/SIGINT that uvicorn re-raises after its graceful shutdown a no-op.
+
+    uvicorn handles the signal (drains, shuts down), then restores the previous handlers and
+    raises the signal again, which under the default handlers would kill the process with
+    -SIGTERM or a KeyboardInterrupt traceback instead of the exit code 0 of a clean stop.
+    """
+
+    def drained(signum: int, frame: FrameType | None) -> None:
+        return None
+
+    if threading.current_thread() is threading.main_thread():  # signals are main-thread only
+        for sig in (signal.SIGTERM, signal.SIGINT):
+            signal.signal(sig, drained)
+
+
+def _without_startup_traceback(app: ASGIApp) -> ASGIApp:
+    """Drop the traceback from the lifespan's start-up failure message.
+
+    The app's lifespan already logged a one-line reason (a StartupError naming the checkpoint);
+    uvicorn would otherwise print the whole traceback before "Application startup failed".
+    """
+
+    async def wrapped(scope: Scope, receive: Receive, send: Send) -> None:
+        if scope["type"] != "lifespan":
+            await app(scope, receive, send)
+            return
+
+        async def send_quiet(message: Message) -> None:
+            if message["type"] == "lifespan.startup.failed":
+                message = {**message, "message": ""}
+            await send(message)
+
+        await app(scope, receive, send_quiet)
+
+    return wrapped

@@ -1,1 +1,0 @@
-"""Sub-commands of the `ceci` CLI, one module per job."""

@@ -1,0 +1,193 @@
+"""Checkpoints: round trip, and typed errors for missing, corrupt and mismatched files
+(both loaders: `load_checkpoint` and the network-free `load_checkpoint_state`)."""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import random
+import warnings
+from pathlib import Path
+from typing import Any
+
+import pytest
+import torch
+
+from model.nn.checkpoint import (
+    REQUIRED_KEYS,
+    CheckpointError,
+    load_checkpoint,
+    load_checkpoint_state,
+    save_checkpoint,
+)
+from model.nn.config import ModelConfig, TrainConfig
+from model.nn.network import CECINet, category_mask, graph_data, predict
+from model.taxonomy.taxonomy import load_taxonomy, parse_taxonomy
+from tests.model import tiny_scenes as fx
+
+LOADERS = [load_checkpoint, load_checkpoint_state]
+
+
+def _saved(tmp_path: Path) -> tuple[Path, CECINet]:
+    torch.manual_seed(0)
+    net = CECINet(ModelConfig(hidden=8)).eval()
+    path = save_checkpoint(
+        tmp_path / "c.pt",
+        net,
+        load_taxonomy(),
+        TrainConfig(epochs=3),
+        {"graphs": {"train": 2}},
+        {"val_loss": 0.5},
+        name="unit",
+        version="7",
+    )
+    return path, net
+
+
+def test_round_trip_restores_config_metadata_and_outputs(tmp_path: Path) -> None:
+    path, net = _saved(tmp_path)
+    tax = load_taxonomy()
+    ckpt = load_checkpoint(path, tax)
+    assert ckpt.config == net.config
+    assert ckpt.train_config == TrainConfig(epochs=3)
+    assert (ckpt.name, ckpt.version) == ("unit", "7")
+    assert ckpt.labels == list(tax.input_labels)
+    assert ckpt.taxonomy_sha256 == tax.sha256
+    assert ckpt.data_summary == {"graphs": {"train": 2}}
+    assert ckpt.val_metrics == {"val_loss": 0.5}
+    data = graph_data(fx.encode(fx.scene(["office"], 0), tax, fx.raw_mapping(tax), "s"))
+    mask = category_mask(list(tax.output_slices.values()), tax.num_outputs)
+    assert torch.equal(predict(net, data, mask), predict(ckpt.model, data, mask))
+
+
+def test_payload_holds_every_documented_key(tmp_path: Path) -> None:
+    path, _ = _saved(tmp_path)
+    raw = torch.load(path, weights_only=True)
+    assert set(REQUIRED_KEYS) <= set(raw)
+
+
+@pytest.mark.parametrize("loader", LOADERS)
+def test_missing_file_raises(tmp_path: Path, loader: Any) -> None:
+    with pytest.raises(CheckpointError, match="not found"):
+        loader(tmp_path / "nope.pt", load_taxonomy())
+
+
+@pytest.mark.parametrize("loader", LOADERS)
+@pytest.mark.parametrize("content", [b"", b"not a checkpoint at all", b"PK\x03\x04garbage"])
+def test_corrupt_file_raises(tmp_path: Path, content: bytes, loader: Any) -> None:
+    bad = tmp_path / "bad.pt"
+    bad.write_bytes(content)
+    with pytest.raises(CheckpointError, match="corrupt"):
+        loader(bad, load_taxonomy())
+
+
+def _load_quietly(path: Path) -> None:
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # torch warns about unusual pickle protocols
+        load_checkpoint_state(path, load_taxonomy())
+
+
+@pytest.mark.parametrize("legacy", [False, True], ids=["zip", "legacy"])
+def test_damaged_bytes_raise_only_checkpoint_error(tmp_path: Path, legacy: bool) -> None:
+    """Every truncation fails as CheckpointError; bit flips load or fail as CheckpointError,
+    whatever torch's unpickler raised (IndexError, KeyError, struct.error, ...)."""
+    path, _ = _saved(tmp_path)
+    torch.save(torch.load(path, weights_only=True), path, _use_new_zipfile_serialization=not legacy)
+    good = path.read_bytes()
+    bad = tmp_path / "damaged.pt"
+    for cut in range(0, len(good), max(1, len(good) // 60)):
+        bad.write_bytes(good[:cut])
+        with pytest.raises(CheckpointError, match="corrupt"):
+            _load_quietly(bad)
+    rng = random.Random(0)
+    for _ in range(150):
+        flipped = bytearray(good)
+        for _ in range(rng.randrange(1, 4)):
+            flipped[rng.randrange(len(flipped))] = rng.randrange(256)
+        bad.write_bytes(bytes(flipped))
+        with contextlib.suppress(CheckpointError):  # any other exception fails the test
+            _load_quietly(bad)
+
+
+def test_state_loader_returns_weights_config_and_metadata(tmp_path: Path) -> None:
+    path, net = _saved(tmp_path)
+    tax = load_taxonomy()
+    st = load_checkpoint_state(path, tax)
+    assert st.config == net.config and st.train_config == TrainConfig(epochs=3)
+    assert (st.name, st.version, st.taxonomy_sha256) == ("unit", "7", tax.sha256)
+    assert st.labels == list(tax.input_labels)
+    assert st.data_summary == {"graphs": {"train": 2}} and st.val_metrics == {"val_loss": 0.5}
+    ref = net.state_dict()
+    assert set(st.state) == set(ref)
+    assert all(torch.equal(st.state[k], v) for k, v in ref.items())
+
+
+@pytest.mark.parametrize(
+    ("key", "value", "needle"),
+    [
+        ("model", [1, 2], "weights do not fit.*must map parameter names to tensors"),
+        ("model", {"convs.0.bias": "x"}, "weights do not fit"),
+        ("data_summary", [1], "data_summary: expected a dict"),
+        ("labels", 3, "label vocabulary differs"),
+        ("config", {"hidden": 8, "width": 2}, r"unknown field\(s\) \['width'\]"),
+    ],
+)
+def test_state_loader_rejects_malformed_fields(
+    tmp_path: Path, key: str, value: Any, needle: str
+) -> None:
+    path, _ = _saved(tmp_path)
+    raw = torch.load(path, weights_only=True)
+    raw[key] = value
+    torch.save(raw, path)
+    with pytest.raises(CheckpointError, match=needle):
+        load_checkpoint_state(path, load_taxonomy())
+
+
+class _Evil:
+    pass
+
+
+@pytest.mark.parametrize("loader", LOADERS)
+def test_pickled_objects_are_refused(tmp_path: Path, loader: Any) -> None:
+    path = tmp_path / "evil.pt"
+    torch.save({"format_version": 1, "model": _Evil()}, path)
+    with pytest.raises(CheckpointError, match="corrupt"):
+        loader(path, load_taxonomy())
+
+
+@pytest.mark.parametrize("loader", LOADERS)
+def test_taxonomy_mismatch_raises_naming_both_hashes(tmp_path: Path, loader: Any) -> None:
+    path, _ = _saved(tmp_path)
+    tax = load_taxonomy()
+    other = parse_taxonomy(
+        {
+            "classes": [*tax.classes[:-1], "vase"],
+            "structural_labels": list(tax.structural_labels),
+            "categories": {
+                n: {"classes": list(c.classes), "affordances": list(c.affordances)}
+                for n, c in tax.categories.items()
+            },
+        }
+    )
+    with pytest.raises(CheckpointError, match=f"{other.sha256[:12]}.*ceci train"):
+        loader(path, other)
+
+
+@pytest.mark.parametrize("loader", LOADERS)
+@pytest.mark.parametrize("key", ["taxonomy_sha256", "config", "model"])
+def test_missing_key_raises(tmp_path: Path, key: str, loader: Any) -> None:
+    path, _ = _saved(tmp_path)
+    raw = torch.load(path, weights_only=True)
+    del raw[key]
+    torch.save(raw, path)
+    with pytest.raises(CheckpointError, match=f"missing key.*{key}"):
+        loader(path, load_taxonomy())
+
+
+def test_weights_not_matching_config_raise(tmp_path: Path) -> None:
+    path, net = _saved(tmp_path)
+    raw = torch.load(path, weights_only=True)
+    raw["config"] = dataclasses.asdict(dataclasses.replace(net.config, hidden=16))
+    torch.save(raw, path)
+    with pytest.raises(CheckpointError, match="weights do not fit"):
+        load_checkpoint(path, load_taxonomy())

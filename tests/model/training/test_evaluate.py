@@ -1,0 +1,162 @@
+"""Evaluation: both distance readings, moments, correlations, baselines and the report files."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy import stats
+
+from model.nn.predictor import Predictor
+from model.training.baselines import ClassPrior, RoomContext, RoomTypeReference, room_class_counts
+from model.training.evaluate import (
+    collect,
+    distances,
+    evaluate_all,
+    evaluate_estimator,
+    moments,
+    pearson_matrix,
+    write_report,
+)
+from tests.model import tiny_scenes as fx
+
+
+@pytest.mark.parametrize(
+    ("pred", "truth", "w_indexed", "w_samples"),
+    [
+        ([1.0, 0.0, 0.0], [0.0, 0.0, 1.0], 2.0, 0.0),  # mass moved 2 slots; same multiset
+        ([0.5, 0.5, 0.0], [0.5, 0.5, 0.0], 0.0, 0.0),
+        ([1.0, 0.0, 0.0], [0.0, 1.0, 0.0], 1.0, 0.0),
+        ([1.0, 0.0, 0.0], [0.5, 0.5, 0.0], 0.5, 1.0 / 3.0),
+    ],
+)
+def test_the_two_readings_of_wasserstein(
+    pred: list[float], truth: list[float], w_indexed: float, w_samples: float
+) -> None:
+    d = distances(np.array([pred]), np.array([truth]))
+    assert d["indexed"]["wasserstein"][0] == pytest.approx(w_indexed)
+    assert d["samples"]["wasserstein"][0] == pytest.approx(w_samples)
+    assert d["indexed"]["energy"][0] >= 0 and d["samples"]["energy"][0] >= 0
+
+
+def test_moments_match_scipy() -> None:
+    v = np.random.default_rng(0).gamma(2.0, size=50)
+    m = moments(v)
+    assert m["mean"] == pytest.approx(v.mean())
+    assert m["variance"] == pytest.approx(v.var(ddof=1))
+    assert m["skewness"] == pytest.approx(stats.skew(v))
+    assert m["kurtosis"] == pytest.approx(stats.kurtosis(v))
+
+
+def test_pearson_matrix_matches_corrcoef_and_marks_constants() -> None:
+    rng = np.random.default_rng(1)
+    a, b = rng.random((20, 3)), rng.random((20, 4))
+    b[:, 2] = 1.0
+    r = pearson_matrix(a, b)
+    assert r.shape == (3, 4)
+    assert r[1, 3] == pytest.approx(np.corrcoef(a[:, 1], b[:, 3])[0, 1])
+    assert np.isnan(r[:, 2]).all()
+
+
+def test_room_class_counts_count_room_mates() -> None:
+    tax = fx.taxonomy()
+    enc = fx.encode(fx.scene(["office"], 0), tax, fx.raw_mapping(tax), "s")
+    counts = room_class_counts(enc, len(tax.classes))
+    chair_rows = np.flatnonzero(enc.category == 0)
+    desk = tax.classes.index("desk")
+    assert counts[chair_rows, desk].tolist() == [1.0] * len(chair_rows)
+    assert counts[0].sum() == 0  # the building row lies in no room
+
+
+def test_class_prior_is_the_training_mean_per_class() -> None:
+    tax = fx.taxonomy()
+    mapping = fx.raw_mapping(tax)
+    train = fx.graphs(10, 1, tax, mapping)
+    prior = ClassPrior.fit(train, tax)
+    chair = tax.classes.index("chair")
+    rows = []
+    for g in train:
+        assert g.target is not None and g.has_target is not None
+        rows += [g.target[i] for i in np.flatnonzero(g.has_target & (g.labels == chair))]
+    assert np.allclose(prior.means[chair], np.mean(rows, axis=0))
+
+
+def test_context_baselines_beat_the_class_prior_on_context_data() -> None:
+    tax = fx.taxonomy()
+    mapping = fx.raw_mapping(tax)
+    train, test = fx.graphs(20, 1, tax, mapping), fx.graphs(6, 3, tax, mapping)
+    w = {
+        name: evaluate_estimator(est.fit(train, tax), test, tax)[
+            "wasserstein_indexed_category_mean"
+        ]
+        for name, est in (("prior", ClassPrior), ("room", RoomContext), ("type", RoomTypeReference))
+    }
+    assert w["room"] < 0.5 * w["prior"]
+    assert w["type"] < 0.5 * w["prior"]
+
+
+def test_collect_keeps_only_labelled_nodes() -> None:
+    tax = fx.taxonomy()
+    mapping = fx.raw_mapping(tax)
+    test = fx.graphs(3, 3, tax, mapping)
+    nodes = collect(ClassPrior.fit(test, tax), test, tax)
+    assert nodes.pred.shape == (fx.labelled_count(test), 3)
+    assert np.allclose(nodes.truth.sum(1), 1.0)
+
+
+def test_report_files_and_targets(tmp_path: Path) -> None:
+    tax = fx.taxonomy()
+    mapping = fx.raw_mapping(tax)
+    predictor = Predictor.from_checkpoint(
+        fx.train_tiny(tmp_path / "t.pt", epochs=20), taxonomy=tax, mapping=mapping
+    )
+    report = evaluate_all(
+        predictor, fx.graphs(20, 1, tax, mapping), fx.graphs(6, 3, tax, mapping), tax
+    )
+    paths = write_report(report, tax, tmp_path / "rep")
+    names = {p.name for p in paths}
+    assert {"report.json", "report.md", "fig2_ceci_chair.png", "fig2_ceci_fabric.png"} <= names
+    doc = json.loads((tmp_path / "rep" / "report.json").read_text())
+    assert set(doc["results"]) == {"ceci", "class_prior", "room_context", "room_type"}
+    assert doc["targets"]["beats_class_prior"]["met"] is True
+    md = (tmp_path / "rep" / "report.md").read_text()
+    assert "(a) support = affordance index" in md and "(b) probability vectors" in md
+    assert "0.1517" in md and "0.2062" in md  # the paper's figures sit next to ours
+
+
+def test_cli_train_then_evaluate_on_a_tiny_cache(tmp_path: Path) -> None:
+    from model.data.dataset import DatasetConfig, HM3DDataset, save_dataset, summarize
+    from service.cli.main import main
+
+    tax = fx.taxonomy()
+    mapping = fx.raw_mapping(tax)
+    splits = {
+        "train": fx.graphs(16, 1, tax, mapping),
+        "val": fx.graphs(4, 2, tax, mapping),
+        "test": fx.graphs(4, 3, tax, mapping),
+    }
+    summary = summarize(
+        splits,
+        scenes={k: len(v) for k, v in splits.items()},
+        taxonomy=tax,
+        config=DatasetConfig(augmentations=0),
+        provenance={
+            "source_sha256": "0" * 64,
+            "metadata_sha256": "0" * 64,
+            "taxonomy_sha256": tax.sha256,
+            "raw_mapping_sha256": "0" * 64,
+        },
+        instances={"total": 0, "mapped": 0, "dropped": 0, "unknown": 0},
+        skipped_scenes=[],
+    )
+    cache = tmp_path / "ds.npz"
+    save_dataset(HM3DDataset(splits["train"], splits["val"], splits["test"], summary), cache)
+    ckpt = tmp_path / "c.pt"
+    args = ["--dataset", str(cache), "--quiet"]
+    assert main(["train", *args, "--out", str(ckpt), "--epochs", "3", "--hidden", "8"]) == 0
+    assert main(["evaluate", *args, "--checkpoint", str(ckpt), "--out", str(tmp_path / "r")]) == 0
+    doc = json.loads((tmp_path / "r" / "report.json").read_text())
+    assert doc["training"]["val_metrics"]["epochs_run"] == 3
+    assert doc["results"]["ceci"]["nodes"] == fx.labelled_count(splits["test"])

@@ -1,0 +1,94 @@
+"""examples/: the client talks to the app; the example graph is valid; the Dockerfile is sound."""
+
+from __future__ import annotations
+
+import importlib.util
+import re
+from types import ModuleType
+from typing import Any
+
+import pytest
+from fastapi.testclient import TestClient
+
+from model.graph.scene_graph import Layer, SceneGraph
+from tests.service.conftest import REPO_ROOT
+
+
+def load_client() -> ModuleType:
+    spec = importlib.util.spec_from_file_location(
+        "example_client", REPO_ROOT / "examples" / "client.py"
+    )
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_example_graph_is_an_office_floor_with_kitchen_and_meeting_room(
+    example_graph_data: dict[str, Any],
+) -> None:
+    g = SceneGraph.from_dict(example_graph_data)
+    assert g.warnings == []
+    rooms = {n.id: n for n in g.nodes_in(Layer.ROOM)}
+    assert {"kitchen", "meeting_room"} <= set(rooms)
+    assert all(n.position is not None for n in g.nodes if n.layer is not Layer.BUILDING)
+    assert len(g.adjacent_edges()) >= len(rooms) - 1
+
+
+def test_example_client_prints_a_plan(
+    client: TestClient, example_graph_data: dict[str, Any], capsys: pytest.CaptureFixture[str]
+) -> None:
+    mod = load_client()  # TestClient is an httpx.Client, so the client code runs unchanged
+    plan = mod.request_plan(client, example_graph_data, "fetch a chair to drag", "corridor")
+    mod.print_plan(plan)
+    out = capsys.readouterr().out
+    assert out.startswith("task: chair → dragged\ntargets:\n  1. ")
+    assert "room order:" in out and "success probability" in out
+
+
+def test_example_client_reports_refusals(
+    client: TestClient, example_graph_data: dict[str, Any]
+) -> None:
+    mod = load_client()
+    with pytest.raises(mod.PlanRefused, match=r"HTTP 422: body\.start\.node: .*lobby"):
+        mod.request_plan(client, example_graph_data, "fetch a chair to drag", "lobby")
+
+
+def _final_stage(dockerfile: str) -> str:
+    return re.split(r"^FROM ", dockerfile, flags=re.M)[-1]
+
+
+def test_dockerfile_runtime_stage() -> None:
+    text = (REPO_ROOT / "Dockerfile").read_text(encoding="utf-8")
+    final = _final_stage(text)
+    assert text.count("FROM python:3.11-slim") == 2
+    assert re.search(r"^USER ceci$", final, re.M)
+    assert "HEALTHCHECK" in final and "/readyz" in final and "urllib" in final
+    assert 'CMD ["ceci", "serve"]' in final and "CECI_HOST=0.0.0.0" in final
+    assert "EXPOSE 8000" in final
+    assert not re.search(r"apt-get|gcc|build-essential|pip install", final)
+
+
+def test_dockerfile_torch_pin_matches_constraints() -> None:
+    text = (REPO_ROOT / "Dockerfile").read_text(encoding="utf-8")
+    pinned = re.search(r"^torch==(\S+)$", (REPO_ROOT / "constraints.txt").read_text(), re.M)
+    assert pinned is not None
+    assert f"--index-url https://download.pytorch.org/whl/cpu torch=={pinned.group(1)}" in text
+
+
+def test_dockerfile_copies_only_what_dockerignore_keeps() -> None:
+    text = (REPO_ROOT / "Dockerfile").read_text(encoding="utf-8")
+    ignored = {
+        line.strip()
+        for line in (REPO_ROOT / ".dockerignore").read_text().splitlines()
+        if line.strip() and not line.startswith("#")
+    }
+    copied = [
+        src
+        for line in re.findall(r"^COPY (?!--from)(.+)$", text, re.M)
+        for src in line.split()[:-1]
+    ]
+    assert copied, "no COPY lines found"
+    for src in copied:
+        assert src not in ignored, f"{src} is copied but .dockerignore drops it"
+        assert (REPO_ROOT / src).exists(), f"{src} is missing"

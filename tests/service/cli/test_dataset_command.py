@@ -1,0 +1,43 @@
+"""`ceci dataset build` and `ceci dataset info` on a tiny generated HM3D fixture."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from model.data.dataset import load_dataset
+from service.cli.main import main
+from tests.model.data.test_dataset import TRAIN_SCENES, VAL_SCENES, write_fixture
+
+
+def test_build_writes_cache_and_prints_counts(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    root = write_fixture(tmp_path / "data")
+    out = tmp_path / "cache" / "ds.npz"
+    rc = main(["dataset", "build", "--hm3d", str(root), "--out", str(out), "--augment", "2"])
+    printed = capsys.readouterr().out
+    assert rc == 0
+    ds = load_dataset(out)
+    assert len(ds.test) == len(VAL_SCENES)
+    assert len(ds.train) == 3 * (len(TRAIN_SCENES) - 1)
+    for word in ("train", "val", "test", "gt:chair", "build:"):
+        assert word in printed
+    assert main(["dataset", "info", str(out)]) == 0
+    assert "gt:container_liquids" in capsys.readouterr().out
+
+
+def test_build_without_data_fails_with_a_message(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    rc = main(["dataset", "build", "--hm3d", str(tmp_path), "--out", str(tmp_path / "x.npz")])
+    assert rc == 1
+    assert "HM3DSem-v0.2.zip" in capsys.readouterr().err
+    assert not (tmp_path / "x.npz").exists()
+
+
+def test_info_on_a_broken_cache_fails(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    (tmp_path / "bad.npz").write_bytes(b"nope")
+    assert main(["dataset", "info", str(tmp_path / "bad.npz")]) == 1
+    assert "not a readable dataset cache" in capsys.readouterr().err
