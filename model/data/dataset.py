@@ -247,7 +247,7 @@ def resolve_hm3d_paths(path: Path) -> tuple[Path, Path]:
     missing = [str(q) for q in (zip_path, meta_path) if not q.is_file()]
     if missing:
         raise DatasetError(
-            f"HM3D data not found: missing {missing}. Pass --hm3d with a data root holding "
+            f"HM3D data not found: missing {missing}. Pass --data with a data root holding "
             "hm3dsem/HM3DSem-v0.2.zip and hm3dsem/metadata.csv (or set CECI_DATA_DIR)"
         )
     return zip_path, meta_path

@@ -1,7 +1,10 @@
 """Saving and loading CECI checkpoints: weights plus everything needed to rebuild and trust them.
 
 A checkpoint is a plain dict written with `torch.save` and read back with
-`torch.load(weights_only=True)`, so loading never runs pickled code. `load_checkpoint_state`
+`torch.load(weights_only=True)`, so loading never runs pickled code. Its bytes depend only on
+what it holds: no wall time, and the zip's folder name is fixed (torch would otherwise write the
+file's name into it), so the same weights and metadata always give the same file and the same
+`file_sha256`, the model's identity in `/readyz`, responses and the model card. `load_checkpoint_state`
 checks a checkpoint and returns its weights as a state dict without importing the network
 (nor torch_geometric), for serving; `load_checkpoint` also rebuilds the reference `CECINet`,
 for training and evaluation.
@@ -10,6 +13,8 @@ for training and evaluation.
 from __future__ import annotations
 
 import hashlib
+import io
+import os
 import pickle
 import struct
 import zipfile
@@ -98,7 +103,11 @@ def save_checkpoint(
     name: str = "ceci",
     version: str = "0",
 ) -> Path:
-    """Write a checkpoint (parent folders are created). Returns the path."""
+    """Write a checkpoint (parent folders are created; the file is replaced atomically).
+
+    The bytes are a function of the arguments alone: keep anything that varies between equal
+    runs (wall time, host, paths) out of `data_summary` and `val_metrics`. Returns the path.
+    """
     p = Path(path)
     p.parent.mkdir(parents=True, exist_ok=True)
     payload: dict[str, Any] = {
@@ -113,7 +122,15 @@ def save_checkpoint(
         "name": name,
         "version": version,
     }
-    torch.save(payload, p)
+    buffer = io.BytesIO()  # a stream: the zip's folder is "archive/", not the file's name
+    torch.save(payload, buffer)
+    tmp = p.with_name(f".{p.name}.{os.getpid()}.tmp")  # same folder: os.replace is atomic
+    try:
+        tmp.write_bytes(buffer.getbuffer())
+        os.replace(tmp, p)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
     return p
 
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import copy
 import random
+import sys
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -42,16 +43,35 @@ class TrainResult:
     epochs_run: int
     wall_s: float
     history: list[EpochRecord] = field(default_factory=list)
+    max_epochs: int = 0  # TrainConfig.epochs
+    patience: int = 0  # TrainConfig.patience
+
+    @property
+    def stopped_early(self) -> bool:
+        """Whether early stopping ended training before `max_epochs`."""
+        return self.epochs_run < self.max_epochs
 
     def val_metrics(self) -> dict[str, float | int]:
+        """The best epoch's losses and where training stopped; deterministic for a given seed
+        and data (no wall time), so the checkpoint that stores them is too."""
         best = self.history[self.best_epoch - 1]
         return {
             "val_loss": self.best_val_loss,
             "train_loss": best.train_loss,
             "best_epoch": self.best_epoch,
             "epochs_run": self.epochs_run,
-            "wall_s": round(self.wall_s, 1),
         }
+
+    def stop_summary(self) -> str:
+        """One line on why training ended, e.g. `early stop at epoch 27 (best 12, patience 15)`."""
+        return stop_summary(self.best_epoch, self.epochs_run, self.max_epochs, self.patience)
+
+
+def stop_summary(best_epoch: int, epochs_run: int, max_epochs: int, patience: int) -> str:
+    """`early stop at epoch 27 (best 12, patience 15)`, or `ran all 60 epochs (best 41)`."""
+    if epochs_run < max_epochs:
+        return f"early stop at epoch {epochs_run} (best {best_epoch}, patience {patience})"
+    return f"ran all {max_epochs} epochs (best {best_epoch})"
 
 
 def seed_everything(seed: int, threads: int) -> None:
@@ -121,7 +141,11 @@ def train(
     train_config: TrainConfig,
     progress: bool = False,
 ) -> TrainResult:
-    """Train from scratch; return the model at its lowest validation loss."""
+    """Train from scratch; return the model at its lowest validation loss.
+
+    With `progress`, a bar counts epochs up to `train_config.epochs` on stderr and closes with
+    `TrainResult.stop_summary()` (early stopping usually ends it before the last epoch).
+    """
     if model_config.num_labels != len(taxonomy.input_labels):
         raise TrainingError(
             f"ModelConfig.num_labels={model_config.num_labels}, taxonomy has "
@@ -177,14 +201,19 @@ def train(
     bar.close()
     model.load_state_dict(best_state)
     model.eval()
-    return TrainResult(
+    result = TrainResult(
         model=model,
         best_epoch=best_epoch,
         best_val_loss=best_val,
         epochs_run=len(history),
         wall_s=time.perf_counter() - start,
         history=history,
+        max_epochs=train_config.epochs,
+        patience=train_config.patience,
     )
+    if progress:
+        print(f"train: {result.stop_summary()}", file=sys.stderr)
+    return result
 
 
 def sweep(
@@ -197,7 +226,8 @@ def sweep(
     dropouts: Sequence[float],
     progress: bool = False,
 ) -> list[dict[str, float | int]]:
-    """Train once per (hidden, dropout) pair; return each run's best validation loss."""
+    """Train once per (hidden, dropout) pair; return each run's best validation loss (and its
+    wall time in seconds, `wall_s`)."""
     rows: list[dict[str, float | int]] = []
     for hidden in hiddens:
         for dropout in dropouts:
@@ -209,5 +239,12 @@ def sweep(
                 dropout=dropout,
             )
             result = train(train_graphs, val_graphs, taxonomy, cfg, train_config, progress)
-            rows.append({"hidden": hidden, "dropout": dropout, **result.val_metrics()})
+            rows.append(
+                {
+                    "hidden": hidden,
+                    "dropout": dropout,
+                    **result.val_metrics(),
+                    "wall_s": round(result.wall_s, 1),
+                }
+            )
     return rows

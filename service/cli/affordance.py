@@ -9,9 +9,8 @@ import sys
 from typing import Any
 
 from service.cli.common import (
-    CliError,
+    add_command,
     add_model_path,
-    fail,
     load_predictor,
     print_warnings,
 )
@@ -23,7 +22,7 @@ from service.cli.graph_input import (
 )
 
 EPILOG = """\
-Example:
+Examples:
   ceci affordance examples/office_floor.json
   ceci affordance examples/office_floor.json --json > affordances.json
   ceci affordance --format spark-dsg examples/hydra_office_floor.json --out annotated.json
@@ -33,19 +32,19 @@ With --out, each object node of the Spark-DSG copy gets metadata["affordance"] =
 
 
 def register(subparsers: Any) -> None:
-    p = subparsers.add_parser(
+    p = add_command(
+        subparsers,
         "affordance",
         help="estimate per-object affordances for a scene graph",
         description="Print each object's affordance distribution (objects whose class has an "
         "affordance category, in input order), most probable first.",
-        epilog=EPILOG,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
+        examples=EPILOG,
+        func=run,
     )
     p.add_argument("graph", metavar="GRAPH.json", help="scene graph JSON file (see --format)")
     p.add_argument("--json", action="store_true", help="print the POST /affordance JSON body")
     add_format_args(p)
     add_model_path(p)
-    p.set_defaults(func=run)
 
 
 def format_table(body: dict[str, Any], rooms: dict[str, str | None]) -> str:
@@ -81,17 +80,13 @@ def format_table(body: dict[str, Any], rooms: dict[str, str | None]) -> str:
 def run(args: argparse.Namespace) -> int:
     from service.pipeline import affordance_body
 
-    try:
-        source = read_graph_input(args.graph, args.format)
-        check_out(source, args.out)
-        predictor = load_predictor(args.model_path)
-        graph = source.graph
-        body = affordance_body(graph, predictor)
-        if args.out is not None:
-            written = write_annotated(source, args.out, body["nodes"])
-    except CliError as exc:
-        return fail("affordance", exc)
+    source = read_graph_input(args.graph, args.format)
+    check_out(source, args.out)
+    predictor = load_predictor(args.model_path)
+    graph = source.graph
+    body = affordance_body(graph, predictor)
     if args.out is not None:
+        written = write_annotated(source, args.out, body["nodes"])
         print(f"wrote {written}: affordances of {len(body['nodes'])} object(s)", file=sys.stderr)
     if args.json:
         print(json.dumps(body, indent=2))

@@ -1,26 +1,66 @@
-"""Helpers shared by the `ceci affordance`, `plan` and `serve` commands: input and error output."""
+"""What every `ceci` command shares: its errors and exit codes, its parser, and the options that
+mean the same thing in every command (`--data`, `--model-path`, `--mapping`, `--out`).
+
+Exit codes: 0 success; 2 bad usage or bad input (argparse's own errors, `CliError`); 1 a failure
+on valid input (`CliFailure`, an unwritable output, a crash); 141 when the reader of stdout
+closes the pipe (`ceci ... | head`), as Unix tools do. `main` prints every error as
+`ceci <command>: error: <message>`.
+"""
 
 from __future__ import annotations
 
+import argparse
 import json
+import math
+import os
+import subprocess
 import sys
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from model.graph.scene_graph import SceneGraph, SceneGraphError
 
+if TYPE_CHECKING:  # model.data.dataset is loaded only by the commands that read data
+    from model.data.dataset import DatasetConfig, HM3DDataset
+
+EXIT_OK = 0
+EXIT_FAILURE = 1
+EXIT_USAGE = 2
+EXIT_BROKEN_PIPE = 128 + 13  # 128 + SIGPIPE, what a shell reports for a tool killed by it
+
 
 class CliError(Exception):
-    """A user-facing CLI failure: printed to stderr without a traceback, exit code 2."""
+    """Bad usage or bad input (a missing or invalid file, a wrong value): exit 2, no traceback."""
+
+    exit_code = EXIT_USAGE
 
 
-EXIT_USAGE = 2
+class CliFailure(CliError):
+    """The command failed although its input was fine (e.g. it cannot write its output): exit 1."""
+
+    exit_code = EXIT_FAILURE
 
 
-def fail(prog: str, exc: BaseException) -> int:
-    """Print `ceci <prog>: <message>` to stderr and return exit code 2."""
-    print(f"ceci {prog}: {exc}", file=sys.stderr)
-    return EXIT_USAGE
+def error_line(prog: str, message: object) -> str:
+    """The one error format of every command: `ceci <command>: error: <message>`."""
+    return f"{prog}: error: {message}"
+
+
+def fail(command: str, exc: BaseException) -> int:
+    """Print `exc` as `ceci <command>: error: ...` to stderr; return its exit code (2 by default)."""
+    print(error_line(f"ceci {command}", exc), file=sys.stderr)
+    return int(getattr(exc, "exit_code", EXIT_USAGE))
+
+
+@contextmanager
+def input_errors(*types: type[BaseException]) -> Iterator[None]:
+    """Re-raise the typed input errors of `model/` and `planner/` listed in `types` as CliError."""
+    try:
+        yield
+    except types as exc:
+        raise CliError(str(exc)) from exc
 
 
 def read_graph(path: str | Path) -> SceneGraph:
@@ -43,27 +83,292 @@ def read_graph(path: str | Path) -> SceneGraph:
         raise CliError(f"{str(p)!r} is not a valid scene graph:\n{lines}") from exc
 
 
-def add_model_path(parser: Any) -> None:
-    """The `--model-path` flag (default: $CECI_MODEL_PATH, else the shipped checkpoint)."""
+# ---- parsers ----------------------------------------------------------------------------------
+
+
+class HelpFormatter(argparse.RawDescriptionHelpFormatter):
+    """Keeps the line breaks of descriptions and the examples in epilogs."""
+
+
+def add_command(
+    subparsers: Any,
+    name: str,
+    *,
+    help: str,
+    description: str,
+    examples: str,
+    func: Callable[[argparse.Namespace], int],
+) -> argparse.ArgumentParser:
+    """Add a command whose `--help` ends with `examples`; `main` runs `func(args)`."""
+    parser: argparse.ArgumentParser = subparsers.add_parser(
+        name, help=help, description=description, epilog=examples, formatter_class=HelpFormatter
+    )
+    parser.set_defaults(func=func, cli_prog=parser.prog)
+    return parser
+
+
+class _DeprecatedAlias(argparse.Action):
+    """An old flag spelling: hidden from --help, stores into the new flag's dest, warns once."""
+
+    def __init__(self, option_strings: list[str], dest: str, new: str = "", **kwargs: Any):
+        self.new = new
+        super().__init__(option_strings, dest, **kwargs)
+
+    def __call__(
+        self,
+        parser: argparse.ArgumentParser,
+        namespace: argparse.Namespace,
+        values: Any,
+        option_string: str | None = None,
+    ) -> None:
+        print(f"{parser.prog}: warning: {option_string} is now {self.new}", file=sys.stderr)
+        setattr(namespace, self.dest, values)
+
+
+def add_alias(parser: argparse.ArgumentParser, old: str, new: str, **kwargs: Any) -> None:
+    """Keep accepting the old spelling `old` of the flag `new` (same type), hidden from --help."""
+    dest = new.lstrip("-").replace("-", "_")
+    parser.add_argument(
+        old,
+        dest=dest,
+        action=_DeprecatedAlias,
+        new=new,
+        default=argparse.SUPPRESS,
+        help=argparse.SUPPRESS,
+        **kwargs,
+    )
+
+
+def checked(
+    kind: type[int] | type[float],
+    low: float,
+    high: float | None = None,
+    *,
+    open_low: bool = False,
+    open_high: bool = False,
+) -> Callable[[str], Any]:
+    """An argparse `type`: a finite `kind` (int or float) within [low, high]; `open_low` and
+    `open_high` exclude the bounds."""
+    name = "an integer" if kind is int else "a number"
+    where = f"{'>' if open_low else '>='} {low}"
+    if high is not None:
+        where = f"within {'(' if open_low else '['}{low}, {high}{')' if open_high else ']'}"
+
+    def parse(text: str) -> Any:
+        try:
+            value = kind(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not {name}") from None
+        if not math.isfinite(value):
+            raise argparse.ArgumentTypeError(f"{text!r} is not a finite number")
+        if (
+            value < low
+            or (open_low and value == low)
+            or (high is not None and (value > high or (open_high and value == high)))
+        ):
+            raise argparse.ArgumentTypeError(f"{text} is not {where}")
+        return value
+
+    return parse
+
+
+POSITIVE_INT = checked(int, 1)
+NON_NEGATIVE_INT = checked(int, 0)
+PROBABILITY = checked(float, 0.0, 1.0)
+POSITIVE_FLOAT = checked(float, 0.0, open_low=True)
+NON_NEGATIVE_FLOAT = checked(float, 0.0)
+
+
+def comma_list(text: str) -> list[str]:
+    """`a,b, c` → ['a', 'b', 'c'] (an argparse `type`; empty items are dropped)."""
+    return [item.strip() for item in text.split(",") if item.strip()]
+
+
+# ---- options that mean the same in every command --------------------------------------------
+
+
+def add_model_path(parser: argparse.ArgumentParser) -> None:
+    """`--model-path PT` (default: $CECI_MODEL_PATH, else the shipped checkpoint)."""
     parser.add_argument(
         "--model-path",
         metavar="PT",
         default=None,
-        help="CECI checkpoint (default: $CECI_MODEL_PATH, else the shipped model)",
+        help="CECI checkpoint (default: $CECI_MODEL_PATH, else the shipped "
+        "model/weights/ceci_default.pt)",
     )
 
 
-def load_predictor(model_path: str | None) -> Any:
-    """Load the predictor from `model_path` or the settings' default. Raises CliError."""
-    from model.nn.checkpoint import CheckpointError
-    from model.nn.predictor import Predictor
+def model_path(explicit: str | Path | None) -> Path:
+    """`explicit`, else the service's setting (`CECI_MODEL_PATH`, else the shipped model)."""
+    if explicit is not None:
+        return Path(explicit)
+    from pydantic import ValidationError
+
     from service.api.config import Settings
 
-    path = Path(model_path) if model_path is not None else Settings().model_path
+    try:
+        return Settings().model_path
+    except ValidationError as exc:
+        problems = "; ".join(
+            f"CECI_{'_'.join(map(str, e['loc'])).upper()}: {e['msg']}" for e in exc.errors()
+        )
+        raise CliError(f"invalid setting: {problems}") from exc
+
+
+def load_predictor(explicit: str | Path | None) -> Any:
+    """The predictor for `--model-path` (see `model_path`). Raises CliError."""
+    from model.nn.checkpoint import CheckpointError
+    from model.nn.predictor import Predictor
+
+    path = model_path(explicit)
     try:
         return Predictor.from_checkpoint(path)
     except CheckpointError as exc:
         raise CliError(f"cannot load the model: {exc}") from exc
+
+
+def add_mapping(parser: argparse.ArgumentParser) -> None:
+    """`--mapping TSV`, the raw-category mapping (old spelling `--raw-mapping` kept, hidden)."""
+    parser.add_argument(
+        "--mapping",
+        type=Path,
+        default=None,
+        metavar="TSV",
+        help="raw-category mapping (default: the packaged model/taxonomy/raw_mapping.tsv)",
+    )
+    add_alias(parser, "--raw-mapping", "--mapping", type=Path, metavar="TSV")
+
+
+def add_data_options(parser: argparse.ArgumentParser, *, cache: bool) -> None:
+    """`--data DIR` and how a dataset is built from it (`--augment`, `--data-seed`, fractions);
+    with `cache`, also `--dataset NPZ` (a cache from `ceci dataset build`, used instead)."""
+    from model.data.dataset import DatasetConfig
+
+    d = DatasetConfig()
+    parser.add_argument(
+        "--data",
+        type=Path,
+        default=None,
+        metavar="DIR",
+        help="data root holding hm3dsem/HM3DSem-v0.2.zip and hm3dsem/metadata.csv "
+        "(default: $CECI_DATA_DIR, else ../shared/data)",
+    )
+    if cache:
+        parser.add_argument(
+            "--dataset",
+            type=Path,
+            default=None,
+            metavar="NPZ",
+            help="a cache written by `ceci dataset build`, used instead of building from --data "
+            "(default: build from --data)",
+        )
+    parser.add_argument(
+        "--augment",
+        type=NON_NEGATIVE_INT,
+        default=d.augmentations,
+        metavar="K",
+        help="incomplete copies added per train scene (default: %(default)s)",
+    )
+    parser.add_argument(
+        "--drop-fraction",
+        type=PROBABILITY,
+        default=d.drop_fraction,
+        metavar="F",
+        help="share of each scene's nodes deleted (objects only) per copy, in [0, 1] "
+        "(default: %(default)s)",
+    )
+    parser.add_argument(
+        "--val-fraction",
+        type=checked(float, 0.0, 1.0, open_high=True),
+        default=d.val_fraction,
+        metavar="F",
+        help="share of the HM3D train scenes held out for validation, in [0, 1) "
+        "(default: %(default)s)",
+    )
+    parser.add_argument(
+        "--data-seed",
+        type=NON_NEGATIVE_INT,
+        default=d.seed,
+        metavar="N",
+        help="seed of the train/val split and of the copies (default: %(default)s)",
+    )
+
+
+def dataset_config(args: argparse.Namespace) -> DatasetConfig:
+    """The DatasetConfig of the `add_data_options` flags."""
+    from model.data.dataset import DatasetConfig
+
+    return DatasetConfig(
+        augmentations=args.augment,
+        drop_fraction=args.drop_fraction,
+        val_fraction=args.val_fraction,
+        seed=args.data_seed,
+    )
+
+
+def data_root(explicit: Path | None) -> Path:
+    """`--data`, else $CECI_DATA_DIR, else ../shared/data. Raises CliError when none is found."""
+    from model.paths import data_dir
+
+    root = data_dir(explicit)
+    if root is None:
+        raise CliError(
+            "no data directory: pass --data DIR or set CECI_DATA_DIR "
+            "(expected DIR/hm3dsem/HM3DSem-v0.2.zip and DIR/hm3dsem/metadata.csv)"
+        )
+    return root
+
+
+def load_data(args: argparse.Namespace, *, progress: bool) -> HM3DDataset:
+    """The dataset from `--dataset`, else built from `--data`. Raises CliError."""
+    from model.data.dataset import DatasetError, build_dataset, load_dataset
+    from model.taxonomy.taxonomy import load_taxonomy
+
+    with input_errors(DatasetError):
+        if getattr(args, "dataset", None) is not None:
+            return load_dataset(args.dataset, load_taxonomy())
+        return build_dataset(data_root(args.data), dataset_config(args), progress=progress)
+
+
+# ---- outputs ----------------------------------------------------------------------------------
+
+
+def is_tracked(path: Path) -> bool:
+    """Whether git tracks `path` (False outside a git work tree or without git)."""
+    p = path.resolve()
+    if not p.exists():
+        return False
+    try:
+        done = subprocess.run(
+            ["git", "ls-files", "--error-unmatch", "--", p.name],
+            cwd=p.parent,
+            capture_output=True,
+            timeout=30,
+            check=False,
+        )
+    except (OSError, subprocess.SubprocessError):
+        return False
+    return done.returncode == 0
+
+
+def check_outputs(paths: list[Path], *, force: bool) -> None:
+    """Before any long computation: refuse (CliError) to overwrite a file that git tracks unless
+    `force`, and fail (CliFailure) when a path cannot be written. Creates nothing."""
+    for p in paths:
+        if not force and is_tracked(p):
+            raise CliError(
+                f"{str(p)!r} is tracked by git and would be overwritten; write elsewhere "
+                "(e.g. under runs/) or pass --force"
+            )
+        if p.is_dir():
+            raise CliFailure(f"cannot write {str(p)!r}: it is a folder")
+        folder = p.parent
+        while not folder.exists() and folder != folder.parent:
+            folder = folder.parent  # the folders below it will be created
+        if not folder.is_dir():
+            raise CliFailure(f"cannot write {str(p)!r}: {str(folder)!r} is not a folder")
+        if not os.access(folder, os.W_OK | os.X_OK):
+            raise CliFailure(f"cannot write {str(p)!r}: {str(folder)!r} is not writable")
 
 
 def print_warnings(warnings: list[str]) -> None:

@@ -3,27 +3,32 @@
 from __future__ import annotations
 
 import argparse
-import sys
 import time
 from pathlib import Path
 
 from model.data.dataset import (
     SPLITS,
-    DatasetConfig,
     DatasetError,
     DatasetSummary,
     build_dataset,
     load_dataset,
     save_dataset,
 )
-from model.paths import data_dir
+from service.cli.common import (
+    add_alias,
+    add_command,
+    add_data_options,
+    check_outputs,
+    data_root,
+    dataset_config,
+    input_errors,
+)
 
 DEFAULT_OUT = Path("artifacts") / "hm3d_dataset.npz"
-_DEFAULTS = DatasetConfig()
 
 BUILD_EXAMPLE = (
-    "Example: ceci dataset build --hm3d ../shared/data --out artifacts/hm3d_dataset.npz "
-    "--augment 10 --seed 0"
+    "Example: ceci dataset build --data ../shared/data --out artifacts/hm3d_dataset.npz "
+    "--augment 10 --data-seed 0"
 )
 INFO_EXAMPLE = "Example: ceci dataset info artifacts/hm3d_dataset.npz"
 
@@ -38,7 +43,8 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     actions = parser.add_subparsers(dest="dataset_command", required=True, metavar="ACTION")
-    build = actions.add_parser(
+    build = add_command(
+        actions,
         "build",
         help="build the dataset from the HM3DSem zip and write the cache",
         description=(
@@ -46,78 +52,46 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
             "split scenes (HM3D train → train/val, HM3D val → test), add K augmented copies "
             "per train graph, write the cache and print its counts."
         ),
-        epilog=BUILD_EXAMPLE,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
+        examples=BUILD_EXAMPLE,
+        func=run_build,
     )
+    add_data_options(build, cache=False)
+    add_alias(build, "--hm3d", "--data", type=Path, metavar="DIR")
+    add_alias(build, "--seed", "--data-seed", type=int, metavar="N")
     build.add_argument(
-        "--hm3d",
+        "--out",
         type=Path,
-        default=None,
-        metavar="PATH",
-        help="data root holding hm3dsem/ (or hm3dsem/ itself, or the zip); "
-        "default: $CECI_DATA_DIR, else ../shared/data",
+        default=DEFAULT_OUT,
+        metavar="NPZ",
+        help="the cache to write (default: %(default)s)",
     )
-    build.add_argument(
-        "--out", type=Path, default=DEFAULT_OUT, metavar="PATH", help=f"default: {DEFAULT_OUT}"
-    )
-    build.add_argument(
-        "--augment",
-        type=int,
-        default=_DEFAULTS.augmentations,
-        metavar="K",
-        help=f"augmented copies per train graph (default: {_DEFAULTS.augmentations})",
-    )
-    build.add_argument(
-        "--seed", type=int, default=_DEFAULTS.seed, help=f"default: {_DEFAULTS.seed}"
-    )
-    build.add_argument(
-        "--drop-fraction",
-        type=float,
-        default=_DEFAULTS.drop_fraction,
-        help=f"share of all nodes deleted (objects only) per copy (default: "
-        f"{_DEFAULTS.drop_fraction})",
-    )
-    build.add_argument(
-        "--val-fraction",
-        type=float,
-        default=_DEFAULTS.val_fraction,
-        help=f"share of HM3D train scenes used for validation (default: {_DEFAULTS.val_fraction})",
-    )
-    build.set_defaults(func=run_build)
-    info = actions.add_parser(
+    info = add_command(
+        actions,
         "info",
         help="print the counts of an existing cache",
-        epilog=INFO_EXAMPLE,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
+        description="Print the counts of a cache written by `ceci dataset build`.",
+        examples=INFO_EXAMPLE,
+        func=run_info,
     )
-    info.add_argument("path", type=Path, nargs="?", default=DEFAULT_OUT, metavar="PATH")
-    info.set_defaults(func=run_info)
+    info.add_argument(
+        "path",
+        type=Path,
+        nargs="?",
+        default=DEFAULT_OUT,
+        metavar="NPZ",
+        help="the cache (default: %(default)s)",
+    )
 
 
 def run_build(args: argparse.Namespace) -> int:
-    """Build, save and report; 1 on a data or configuration error, 2 when no data is found."""
-    root = data_dir(args.hm3d)
-    if root is None:
-        print(
-            "error: no HM3D data: pass --hm3d PATH or set CECI_DATA_DIR "
-            "(expected PATH/hm3dsem/HM3DSem-v0.2.zip and PATH/hm3dsem/metadata.csv)",
-            file=sys.stderr,
-        )
-        return 2
+    """Build, save and report the counts."""
+    root = data_root(args.data)
+    check_outputs([args.out], force=False)
     start = time.perf_counter()
-    try:
-        config = DatasetConfig(
-            augmentations=args.augment,
-            drop_fraction=args.drop_fraction,
-            val_fraction=args.val_fraction,
-            seed=args.seed,
-        )
-        ds = build_dataset(root, config, progress=True)
-        built = time.perf_counter() - start
-        save_dataset(ds, args.out)
-    except DatasetError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 1
+    with input_errors(DatasetError):
+        ds = build_dataset(root, dataset_config(args), progress=True)
+    built = time.perf_counter() - start
+    save_dataset(ds, args.out)
     total = time.perf_counter() - start
     print(format_summary(ds.summary))
     print(f"build: {built:.1f} s; with writing {args.out}: {total:.1f} s")
@@ -125,12 +99,9 @@ def run_build(args: argparse.Namespace) -> int:
 
 
 def run_info(args: argparse.Namespace) -> int:
-    """Print the summary of a cache; 1 if it cannot be read."""
-    try:
+    """Print the summary of a cache."""
+    with input_errors(DatasetError):
         ds = load_dataset(args.path)
-    except DatasetError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 1
     print(format_summary(ds.summary))
     return 0
 

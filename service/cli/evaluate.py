@@ -4,69 +4,89 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
-from model.data.dataset import DatasetError
-from model.paths import DEFAULT_CHECKPOINT
-from model.taxonomy.taxonomy import load_taxonomy
-from service.cli.train import add_data_arguments, load_data
-
-EXAMPLE = (
-    "Example: ceci evaluate --checkpoint model/weights/ceci_default.pt --data ../shared/data "
-    "--out reports"
+from service.cli.common import (
+    CliError,
+    add_alias,
+    add_command,
+    add_data_options,
+    add_model_path,
+    check_outputs,
+    input_errors,
+    load_data,
+    model_path,
 )
+
+DEFAULT_OUT = Path("runs") / "report"
+EXAMPLE = """\
+Example:
+  ceci evaluate --data ../shared/data --out reports
+
+regenerates the committed reports/ for the shipped model (sweep included, from reports/sweep.json).
+"""
 # Summary fields that must agree between the checkpoint's training data and the evaluated data.
 _SPLIT_KEYS = ("source_sha256", "metadata_sha256", "raw_mapping_sha256", "val_fraction", "seed")
 
 
 def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     """Add `ceci evaluate`."""
-    parser = subparsers.add_parser(
+    parser = add_command(
+        subparsers,
         "evaluate",
         help="evaluate a checkpoint and the baselines on the held-out test scenes",
         description=(
             "Fit the baselines (class prior, room context, room-type reference) on the train "
             "scenes, evaluate them and the checkpoint on the test scenes, and write report.md, "
-            "report.json and the correlation heatmaps."
+            "report.json and the correlation heatmaps into --out. The report is regenerated "
+            "whole: the training summary comes from the checkpoint, the sweep table from "
+            "--sweep."
         ),
-        epilog=EXAMPLE,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
+        examples=EXAMPLE,
+        func=run,
     )
-    parser.add_argument("--checkpoint", type=Path, default=DEFAULT_CHECKPOINT, metavar="PATH")
-    add_data_arguments(parser)
-    parser.add_argument("--out", type=Path, default=Path("reports"), metavar="DIR")
+    add_model_path(parser)
+    add_alias(parser, "--checkpoint", "--model-path", metavar="PT")
+    add_data_options(parser, cache=True)
+    parser.add_argument(
+        "--out",
+        type=Path,
+        default=DEFAULT_OUT,
+        metavar="DIR",
+        help="folder of the report (default: %(default)s)",
+    )
     parser.add_argument(
         "--sweep",
         type=Path,
         default=None,
-        metavar="PATH",
-        help="a sweep JSON from `ceci train --sweep-*` to include in the report",
-    )
-    parser.add_argument(
-        "--train-command", default=None, help="the training command line, quoted in the report"
+        metavar="JSON",
+        help="a sweep record (`ceci train --sweep-*`) to include in the report "
+        "(default: DIR/sweep.json when it exists)",
     )
     parser.add_argument("--quiet", action="store_true", help="no progress bars")
-    parser.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
     # torch-heavy imports stay here so `ceci --help` and other commands start fast
     from model.nn.checkpoint import CheckpointError, load_checkpoint
     from model.nn.predictor import Predictor
+    from model.taxonomy.taxonomy import load_taxonomy
     from model.training.evaluate import evaluate_all, write_report
+    from model.training.model_card import how_training_stopped
 
-    try:
-        taxonomy = load_taxonomy()
-        predictor = Predictor.from_checkpoint(args.checkpoint, taxonomy=taxonomy)
-        ckpt = load_checkpoint(args.checkpoint, taxonomy)
-        ds = load_data(args)
+    sweep_path = args.sweep if args.sweep is not None else args.out / "sweep.json"
+    sweep = _read_sweep(sweep_path) if args.sweep is not None or sweep_path.is_file() else None
+    check_outputs([args.out / "report.md"], force=True)
+    checkpoint = model_path(args.model_path)
+    taxonomy = load_taxonomy()
+    with input_errors(CheckpointError):
+        predictor = Predictor.from_checkpoint(checkpoint, taxonomy=taxonomy)
+        ckpt = load_checkpoint(checkpoint, taxonomy)
+    ds = load_data(args, progress=not args.quiet)
+    with input_errors(ValueError):
         report: dict[str, Any] = evaluate_all(predictor, ds.train, ds.test, taxonomy)
-    except (CheckpointError, DatasetError, ValueError) as exc:
-        print(f"ceci evaluate: error: {exc}", file=sys.stderr)
-        return 2
     summary = ds.summary.to_dict()
     scenes = ", ".join(f"{k} {v}" for k, v in summary["scenes"].items())
     labelled = ", ".join(f"{k} {v}" for k, v in summary["labelled_nodes"]["test"].items())
@@ -86,12 +106,19 @@ def run(args: argparse.Namespace) -> int:
         "train_config": asdict(ckpt.train_config) if ckpt.train_config else None,
         "model_config": asdict(ckpt.config),
         "val_metrics": ckpt.val_metrics,
-        "command": args.train_command,
+        "stopped": how_training_stopped(ckpt),
     }
-    if args.sweep is not None:
-        report["sweep"] = json.loads(args.sweep.read_text(encoding="utf-8"))
+    if sweep is not None:
+        report["sweep"] = sweep
     for path in write_report(report, taxonomy, args.out):
         print(f"wrote {path}")
     for t in report["targets"].values():
         print(f"{t['rule']}: CECI {t['ceci']:.4f} vs {t['reference']:.4f} met={t['met']}")
     return 0
+
+
+def _read_sweep(path: Path) -> Any:
+    try:
+        return json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise CliError(f"cannot read the sweep record {str(path)!r}: {exc}") from exc

@@ -46,7 +46,8 @@ def add_format_args(parser: Any) -> None:
         "--out",
         metavar="FILE",
         default=None,
-        help="Spark-DSG input only: write a copy annotated with the results (.json or .sparkdsg)",
+        help="Spark-DSG input only: write a copy annotated with the results (.json or .sparkdsg; "
+        "default: none)",
     )
 
 

@@ -12,7 +12,7 @@ from model.graph.scene_graph import Layer, SceneGraph, SceneGraphError
 from model.interop.mp3d import Mp3dHouseError, Mp3dImportConfig, load_mp3d_house
 from model.interop.spark_dsg import MissingExtraError, SparkDsgError, load_spark_dsg_json
 from model.taxonomy.raw_mapping import RawMapping, RawMappingError, load_raw_mapping
-from service.cli.common import CliError, fail
+from service.cli.common import NON_NEGATIVE_FLOAT, CliError, add_command, add_mapping, input_errors
 
 FORMATS = ("mp3d", "spark-dsg", "node-link")
 EXAMPLE = (
@@ -24,7 +24,8 @@ EXAMPLE = (
 
 def register(subparsers: Any) -> None:
     """Add the `import` sub-command."""
-    parser = subparsers.add_parser(
+    parser = add_command(
+        subparsers,
         "import",
         help="convert a Matterport3D .house, Spark-DSG JSON or node-link JSON to a scene graph",
         description=(
@@ -32,41 +33,46 @@ def register(subparsers: Any) -> None:
             "and print what was converted. mp3d and spark-dsg need the extra "
             "'ceci-planner[hydra]'."
         ),
-        epilog=EXAMPLE,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
+        examples=EXAMPLE,
+        func=run,
     )
-    parser.add_argument("--from", dest="source_format", choices=FORMATS, required=True)
-    parser.add_argument("input", type=Path, help="the file to convert")
-    parser.add_argument("--out", type=Path, required=True, help="where to write the graph JSON")
     parser.add_argument(
-        "--raw-mapping", type=Path, default=None, help="raw-label mapping TSV (default: packaged)"
+        "--from",
+        dest="source_format",
+        choices=FORMATS,
+        required=True,
+        help="the input's format",
     )
+    parser.add_argument("input", type=Path, metavar="FILE", help="the file to convert")
+    parser.add_argument(
+        "--out", type=Path, required=True, metavar="JSON", help="where to write the graph JSON"
+    )
+    add_mapping(parser)
     parser.add_argument(
         "--adjacency-tolerance",
-        type=float,
+        type=NON_NEGATIVE_FLOAT,
         default=Mp3dImportConfig().adjacency_tolerance_m,
-        help="mp3d: max gap in metres between room boxes that counts as adjacent "
-        "(default: %(default)s)",
+        metavar="METRES",
+        help="mp3d: largest gap between two room boxes on one level that still makes them "
+        "adjacent, in metres (default: %(default)s)",
     )
-    parser.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
-    """Convert, write `--out`, print counts; exit status 2 with a message on failure."""
-    try:
-        mapping = load_raw_mapping(args.raw_mapping) if args.raw_mapping else None
-        graph, summary = _convert(args, mapping)
-    except (
+    """Convert, write `--out`, print counts."""
+    with input_errors(
         MissingExtraError,
         SparkDsgError,
         Mp3dHouseError,
         NodeLinkError,
         SceneGraphError,
         RawMappingError,
-    ) as exc:
-        return fail("import", exc)
-    except (OSError, json.JSONDecodeError) as exc:
-        return fail("import", CliError(f"{args.input}: {exc}"))
+    ):
+        mapping = load_raw_mapping(args.mapping) if args.mapping else None
+        try:
+            graph, summary = _convert(args, mapping)
+        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+            raise CliError(f"{args.input}: {exc}") from exc
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(graph.to_dict(), indent=2) + "\n", encoding="utf-8")
     print(f"wrote {args.out}: " + ", ".join(f"{k} {v}" for k, v in summary.items()))

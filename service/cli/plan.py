@@ -9,10 +9,17 @@ import sys
 from collections.abc import Sequence
 from typing import Any
 
+from planner import PlanOptions
 from service.cli.common import (
+    NON_NEGATIVE_FLOAT,
+    POSITIVE_INT,
+    PROBABILITY,
     CliError,
+    CliFailure,
+    add_command,
     add_model_path,
-    fail,
+    comma_list,
+    input_errors,
     load_predictor,
     print_warnings,
 )
@@ -28,23 +35,30 @@ Examples:
   ceci plan examples/office_floor.json "fetch a chair to drag" --start corridor
   ceci plan examples/office_floor.json "a cup for hot tea" --start 0,0,0 --png plan.png
   ceci plan examples/office_floor.json chair:stepped --start office --json
+  ceci plan examples/office_floor.json "fetch a chair to drag" --start office \
+      --visited office --excluded chair_1,chair_2
   ceci plan --format spark-dsg examples/hydra_office_floor.json "a cup for hot tea" \
       --start "R(0)" --out annotated.json
 
 TASK is free text (GET /taxonomy lists the phrases) or CATEGORY:AFFORDANCE.
+--visited and --excluded take one or more comma-separated ids and may be repeated
+(so an id that contains a comma can only be given through POST /plan).
+Travel costs are in metres (hops when the graph has no positions).
 With --out, the Spark-DSG copy gets metadata["affordance"] on the task category's objects and the
 plan (the --json body without `affordances`) under the graph metadata key "plan".
 """
 
 
 def register(subparsers: Any) -> None:
-    p = subparsers.add_parser(
+    defaults = PlanOptions()
+    p = add_command(
+        subparsers,
         "plan",
         help="plan where to look for an object that affords a task",
         description="Estimate affordances, then rank the target objects and order the rooms "
         "to visit from the start.",
-        epilog=EPILOG,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
+        examples=EPILOG,
+        func=run,
     )
     p.add_argument("graph", metavar="GRAPH.json", help="scene graph JSON file (see --format)")
     p.add_argument("task", metavar="TASK", help='e.g. "fetch a chair to drag" or chair:dragged')
@@ -54,16 +68,52 @@ def register(subparsers: Any) -> None:
         metavar="ROOM_ID|x,y,z",
         help="a room or place id of the graph, or a position x,y,z in metres",
     )
-    p.add_argument("--max-targets", type=int, default=None, metavar="N")
-    p.add_argument("--min-probability", type=float, default=None, metavar="P")
-    p.add_argument("--cost-weight", type=float, default=None, metavar="W")
-    p.add_argument("--visited", nargs="*", default=[], metavar="ROOM_ID", help="rooms searched")
-    p.add_argument("--excluded", nargs="*", default=[], metavar="OBJECT_ID", help="objects tried")
+    p.add_argument(
+        "--max-targets",
+        type=POSITIVE_INT,
+        default=defaults.max_targets,
+        metavar="N",
+        help="target objects to return, at least 1 (default: %(default)s)",
+    )
+    p.add_argument(
+        "--min-probability",
+        type=PROBABILITY,
+        default=defaults.min_probability,
+        metavar="P",
+        help="ignore candidates whose probability of the task's affordance is below P, "
+        "in [0, 1] (default: %(default)s)",
+    )
+    p.add_argument(
+        "--cost-weight",
+        type=NON_NEGATIVE_FLOAT,
+        default=defaults.cost_weight,
+        metavar="W",
+        help="score = p / (1 + W·travel cost), W per metre; 0 ranks by probability alone "
+        "(default: %(default)s: an object 10 m away scores half its p)",
+    )
+    p.add_argument(
+        "--visited",
+        type=comma_list,
+        action="append",
+        default=[],
+        metavar="ROOM_ID[,ROOM_ID...]",
+        help="rooms already searched without success; repeatable (default: none)",
+    )
+    p.add_argument(
+        "--excluded",
+        type=comma_list,
+        action="append",
+        default=[],
+        metavar="ID[,ID...]",
+        help="objects (or places, rooms) not to target, e.g. ones already tried; repeatable "
+        "(default: none)",
+    )
     p.add_argument("--json", action="store_true", help="print the POST /plan JSON body")
-    p.add_argument("--png", metavar="FILE", default=None, help="also draw the plan to FILE")
+    p.add_argument(
+        "--png", metavar="FILE", default=None, help="also draw the plan to FILE (default: no)"
+    )
     add_format_args(p)
     add_model_path(p)
-    p.set_defaults(func=run)
 
 
 def parse_start(text: str) -> tuple[float, float, float] | str:
@@ -141,46 +191,41 @@ def format_plan(body: dict[str, Any], start: str) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
-    from planner import PlannerError, PlanOptions, StartNode, StartPosition
+    from planner import PlannerError, StartNode, StartPosition
     from service.pipeline import plan_body
 
-    try:
-        start_arg = parse_start(args.start)
-        source = read_graph_input(args.graph, args.format)
-        check_out(source, args.out)
-        graph = source.graph
-        predictor = load_predictor(args.model_path)
-        start = (
-            StartNode(node_id=start_arg)
-            if isinstance(start_arg, str)
-            else StartPosition(position=start_arg)
-        )
-        given = {
-            "max_targets": args.max_targets,
-            "min_probability": args.min_probability,
-            "cost_weight": args.cost_weight,
-        }
+    start_arg = parse_start(args.start)
+    source = read_graph_input(args.graph, args.format)
+    check_out(source, args.out)
+    graph = source.graph
+    predictor = load_predictor(args.model_path)
+    start = (
+        StartNode(node_id=start_arg)
+        if isinstance(start_arg, str)
+        else StartPosition(position=start_arg)
+    )
+    with input_errors(PlannerError):
         options = PlanOptions(
-            **{k: v for k, v in given.items() if v is not None},
-            visited=frozenset(args.visited),
-            excluded=frozenset(args.excluded),
+            max_targets=args.max_targets,
+            min_probability=args.min_probability,
+            cost_weight=args.cost_weight,
+            visited=frozenset(i for ids in args.visited for i in ids),
+            excluded=frozenset(i for ids in args.excluded for i in ids),
         )
         body = plan_body(graph, predictor, parse_task_arg(args.task), start, options)
-        if args.png:
-            from service.cli.plan_plot import PlotError, draw_plan
+    if args.png:
+        from service.cli.plan_plot import PlotError, draw_plan
 
-            try:
-                draw_plan(graph, body, start_arg, args.png)
-            except (PlotError, OSError) as exc:
-                raise CliError(f"--png {args.png!r}: {exc}") from exc
-        if args.out is not None:
-            plan = {k: v for k, v in body.items() if k != "affordances"}
-            written = write_annotated(source, args.out, body["affordances"], plan)
-            print(
-                f"wrote {written}: plan and {len(body['affordances'])} object(s)", file=sys.stderr
-            )
-    except (CliError, PlannerError) as exc:
-        return fail("plan", exc)
+        try:
+            draw_plan(graph, body, start_arg, args.png)
+        except PlotError as exc:
+            raise CliError(f"--png {args.png!r}: {exc}") from exc
+        except OSError as exc:
+            raise CliFailure(f"--png {args.png!r}: {exc.strerror or exc}") from exc
+    if args.out is not None:
+        plan = {k: v for k, v in body.items() if k != "affordances"}
+        written = write_annotated(source, args.out, body["affordances"], plan)
+        print(f"wrote {written}: plan and {len(body['affordances'])} object(s)", file=sys.stderr)
     if args.json:
         print(json.dumps(body, indent=2))
     else:

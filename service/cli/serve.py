@@ -8,14 +8,13 @@ from __future__ import annotations
 
 import argparse
 import signal
-import sys
 import threading
 from types import FrameType
 from typing import Any
 
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
-from service.cli.common import CliError, fail
+from service.cli.common import CliError, CliFailure, fail
 
 EPILOG = """\
 Example:
@@ -46,7 +45,11 @@ def register(subparsers: Any) -> None:
         metavar="PT",
         help="checkpoint (default: $CECI_MODEL_PATH or the shipped model)",
     )
-    p.add_argument("--log-level", default=None, help="critical|error|warning|info|debug")
+    p.add_argument(
+        "--log-level",
+        default=None,
+        help="critical|error|warning|info|debug (default: $CECI_LOG_LEVEL or info)",
+    )
     p.set_defaults(func=run)
 
 
@@ -98,8 +101,7 @@ def run(args: argparse.Namespace) -> int:
     except SystemExit as exc:  # uvicorn exits 3 when start-up (lifespan or bind) fails
         if exc.code in (0, None):
             return 0
-        print("ceci serve: start-up failed (see the error above)", file=sys.stderr)
-        return 2
+        return fail("serve", CliFailure("start-up failed (see the error above)"))
     return 0
 
 

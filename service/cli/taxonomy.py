@@ -3,14 +3,21 @@
 from __future__ import annotations
 
 import argparse
-import sys
 from pathlib import Path
 
 from model.data.hm3d import HM3DFormatError
 from model.data.mapping_coverage import format_report, taxonomy_report
-from model.paths import data_dir, hm3d_zip
+from model.paths import hm3d_zip
 from model.taxonomy.raw_mapping import RawMappingError, load_raw_mapping
 from model.taxonomy.taxonomy import TaxonomyError, load_taxonomy
+from service.cli.common import (
+    NON_NEGATIVE_INT,
+    CliError,
+    add_command,
+    add_mapping,
+    data_root,
+    input_errors,
+)
 
 REPORT_EXAMPLE = "Example: ceci taxonomy report --data ../shared/data --top 20"
 
@@ -25,7 +32,8 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     actions = parser.add_subparsers(dest="taxonomy_command", required=True, metavar="ACTION")
-    report = actions.add_parser(
+    report = add_command(
+        actions,
         "report",
         help="count HM3D instances per class and sub-category, and ground-truth coverage",
         description=(
@@ -33,51 +41,45 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
             "print instances mapped, dropped and unknown; instances per class; and, for the "
             "affordance categories, instances per sub-category and how many carry ground truth."
         ),
-        epilog=REPORT_EXAMPLE,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
+        examples=REPORT_EXAMPLE,
+        func=run_report,
     )
     report.add_argument(
         "--data",
         type=Path,
         default=None,
         metavar="DIR",
-        help="data root holding hm3dsem/HM3DSem-v0.2.zip; default: $CECI_DATA_DIR, "
-        "else ../shared/data",
+        help="data root holding hm3dsem/HM3DSem-v0.2.zip (default: $CECI_DATA_DIR, "
+        "else ../shared/data)",
     )
+    add_mapping(report)
     report.add_argument(
-        "--mapping", type=Path, default=None, metavar="TSV", help="default: the packaged one"
-    )
-    report.add_argument(
-        "--taxonomy", type=Path, default=None, metavar="TOML", help="default: the packaged one"
+        "--taxonomy",
+        type=Path,
+        default=None,
+        metavar="TOML",
+        help="the taxonomy (default: the packaged model/taxonomy/taxonomy.toml)",
     )
     report.add_argument(
         "--top",
-        type=int,
+        type=NON_NEGATIVE_INT,
         default=10,
         metavar="N",
-        help="sub-categories listed per category class; 0 lists all (default: 10)",
+        help="sub-categories listed per category class; 0 lists all (default: %(default)s)",
     )
-    report.set_defaults(func=run_report)
 
 
 def run_report(args: argparse.Namespace) -> int:
-    """Print the report; 2 when no HM3D zip is found, 1 on a malformed input file."""
-    root = data_dir(args.data)
-    zip_path = hm3d_zip(root) if root is not None else None
-    if zip_path is None or not zip_path.is_file():
-        where = f" (looked for {zip_path})" if zip_path is not None else ""
-        print(
-            f"error: no HM3D data{where}: pass --data DIR or set CECI_DATA_DIR "
-            "(expected DIR/hm3dsem/HM3DSem-v0.2.zip)",
-            file=sys.stderr,
+    """Print the report."""
+    zip_path = hm3d_zip(data_root(args.data))
+    if not zip_path.is_file():
+        raise CliError(
+            f"no HM3D data (looked for {zip_path}): pass --data DIR or set CECI_DATA_DIR "
+            "(expected DIR/hm3dsem/HM3DSem-v0.2.zip)"
         )
-        return 2
-    try:
+    with input_errors(TaxonomyError, RawMappingError, HM3DFormatError):
         tax = load_taxonomy(args.taxonomy)
         mapping = load_raw_mapping(args.mapping, tax)
         report = taxonomy_report(zip_path, mapping, tax)
-    except (TaxonomyError, RawMappingError, HM3DFormatError) as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 1
     print(format_report(report, top=args.top or None), end="")
     return 0

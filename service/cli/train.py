@@ -1,127 +1,194 @@
-"""`ceci train`: train the CECI network on the HM3D dataset and write a checkpoint."""
+"""`ceci train`: train the CECI network on the HM3D dataset; write a checkpoint and its model card."""
 
 from __future__ import annotations
 
 import argparse
 import json
 import sys
+from collections.abc import Callable
 from dataclasses import asdict
 from pathlib import Path
+from typing import Any
 
-from model.data.dataset import DatasetConfig, DatasetError, HM3DDataset, build_dataset, load_dataset
 from model.nn.config import ModelConfig, TrainConfig
-from model.paths import data_dir
-from model.taxonomy.taxonomy import load_taxonomy
-
-EXAMPLE = "Example: ceci train --data ../shared/data --out model/weights/ceci_default.pt"
-SWEEP_EXAMPLE = (
-    "Example: ceci train --data ../shared/data --sweep-hidden 32,64,128 "
-    "--sweep-dropout 0,0.1,0.3 --sweep-out reports/sweep.json --epochs 60"
+from service.cli.common import (
+    NON_NEGATIVE_FLOAT,
+    NON_NEGATIVE_INT,
+    POSITIVE_FLOAT,
+    POSITIVE_INT,
+    CliError,
+    add_command,
+    add_data_options,
+    check_outputs,
+    checked,
+    input_errors,
+    load_data,
 )
-_M, _T, _D = ModelConfig(), TrainConfig(), DatasetConfig()
+
+DEFAULT_OUT = Path("runs") / "ceci.pt"
+DEFAULT_SWEEP_OUT = Path("runs") / "sweep.json"
+EXAMPLE = """\
+Examples:
+  ceci train --data ../shared/data --out runs/ceci.pt --name ceci-hm3d --version 1
+  ceci train --data ../shared/data --sweep-hidden 32,64,128 --sweep-dropout 0,0.1,0.3 \\
+      --sweep-out runs/sweep.json --epochs 60
+
+The checkpoint's model card is written beside it (runs/ceci.json). A file that git tracks (such
+as the shipped model/weights/ceci_default.pt) is overwritten only with --force.
+"""
+_M, _T = ModelConfig(), TrainConfig()
 
 
-def _ints(text: str) -> list[int]:
-    return [int(v) for v in text.split(",") if v.strip()]
+def _list_of(kind: Callable[[str], Any]) -> Callable[[str], list[Any]]:
+    """An argparse `type`: comma-separated values, each parsed by `kind`."""
+
+    def parse(text: str) -> list[Any]:
+        return [kind(v) for v in text.split(",") if v.strip()]
+
+    return parse
 
 
-def _floats(text: str) -> list[float]:
-    return [float(v) for v in text.split(",") if v.strip()]
-
-
-def add_data_arguments(parser: argparse.ArgumentParser) -> None:
-    """--data / --dataset / --augment / --data-seed, shared by `train` and `evaluate`."""
-    parser.add_argument(
-        "--data",
-        type=Path,
-        default=None,
-        metavar="DIR",
-        help="data root holding hm3dsem/ (default: $CECI_DATA_DIR, else ../shared/data)",
-    )
-    parser.add_argument(
-        "--dataset",
-        type=Path,
-        default=None,
-        metavar="PATH",
-        help="a cache from `ceci dataset build`; used instead of building from --data",
-    )
-    parser.add_argument(
-        "--augment",
-        type=int,
-        default=_D.augmentations,
-        metavar="K",
-        help=f"augmented copies per train graph when building (default: {_D.augmentations})",
-    )
-    parser.add_argument(
-        "--data-seed",
-        type=int,
-        default=_D.seed,
-        help=f"seed of the train/val split and augmentation (default: {_D.seed})",
-    )
-
-
-def load_data(args: argparse.Namespace) -> HM3DDataset:
-    """The dataset from --dataset if given, else built from --data. Raises DatasetError."""
-    if args.dataset is not None:
-        return load_dataset(args.dataset, load_taxonomy())
-    root = data_dir(args.data)
-    if root is None:
-        raise DatasetError("no data directory: pass --data DIR or set CECI_DATA_DIR")
-    config = DatasetConfig(augmentations=args.augment, seed=args.data_seed)
-    return build_dataset(root, config, progress=not args.quiet)
+DROPOUT = checked(float, 0.0, 1.0, open_high=True)
 
 
 def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     """Add `ceci train`."""
-    parser = subparsers.add_parser(
+    parser = add_command(
+        subparsers,
         "train",
-        help="train the CECI network and write a checkpoint",
+        help="train the CECI network and write a checkpoint and its model card",
         description=(
             "Train the 9-layer GCN on the HM3D train scenes with early stopping on the "
-            "validation scenes, and write a checkpoint at the best validation epoch. With "
-            "--sweep-hidden/--sweep-dropout, train once per pair and write their validation "
-            "losses instead."
+            "validation scenes, and write a checkpoint at the best validation epoch plus its "
+            "model card (<out>.json). With --sweep-hidden/--sweep-dropout, train once per pair "
+            "and write their validation losses instead."
         ),
-        epilog=f"{EXAMPLE}\n{SWEEP_EXAMPLE}",
-        formatter_class=argparse.RawDescriptionHelpFormatter,
+        examples=EXAMPLE,
+        func=run,
     )
-    add_data_arguments(parser)
-    parser.add_argument("--out", type=Path, default=Path("artifacts") / "ceci.pt", metavar="PATH")
-    parser.add_argument("--epochs", type=int, default=_T.epochs, help=f"default: {_T.epochs}")
-    parser.add_argument("--patience", type=int, default=_T.patience, help=f"default: {_T.patience}")
-    parser.add_argument("--lr", type=float, default=_T.lr, help=f"default: {_T.lr}")
+    add_data_options(parser, cache=True)
+    parser.add_argument(
+        "--out",
+        type=Path,
+        default=DEFAULT_OUT,
+        metavar="PT",
+        help="the checkpoint to write; its card goes to the same path with .json "
+        "(default: %(default)s)",
+    )
+    parser.add_argument(
+        "--force", action="store_true", help="overwrite --out even if git tracks it"
+    )
+    parser.add_argument(
+        "--epochs",
+        type=POSITIVE_INT,
+        default=_T.epochs,
+        metavar="N",
+        help="most epochs to train (default: %(default)s)",
+    )
+    parser.add_argument(
+        "--patience",
+        type=POSITIVE_INT,
+        default=_T.patience,
+        metavar="N",
+        help="stop after this many epochs without a lower validation loss (default: %(default)s)",
+    )
+    parser.add_argument(
+        "--lr",
+        type=POSITIVE_FLOAT,
+        default=_T.lr,
+        help="Adam learning rate (default: %(default)s)",
+    )
     parser.add_argument(
         "--lr-decay",
-        type=float,
+        type=NON_NEGATIVE_FLOAT,
         default=_T.lr_decay,
-        help=f"per-step decay, lr/(1+decay*step) (default: {_T.lr_decay})",
+        metavar="D",
+        help="per optimizer step: lr_t = lr / (1 + D·t) (default: %(default)s)",
     )
     parser.add_argument(
-        "--batch-size", type=int, default=_T.batch_size, help=f"graphs (default: {_T.batch_size})"
+        "--batch-size",
+        type=POSITIVE_INT,
+        default=_T.batch_size,
+        metavar="GRAPHS",
+        help="graphs per batch (default: %(default)s)",
     )
-    parser.add_argument("--seed", type=int, default=_T.seed, help=f"default: {_T.seed}")
-    parser.add_argument("--threads", type=int, default=_T.threads, help=f"default: {_T.threads}")
-    parser.add_argument("--hidden", type=int, default=_M.hidden, help=f"default: {_M.hidden}")
-    parser.add_argument("--layers", type=int, default=_M.layers, help=f"default: {_M.layers}")
-    parser.add_argument("--dropout", type=float, default=_M.dropout, help=f"default: {_M.dropout}")
-    parser.add_argument("--name", default="ceci-hm3d", help="checkpoint name (default: ceci-hm3d)")
-    parser.add_argument("--version", default="1", help="checkpoint version (default: 1)")
-    parser.add_argument("--sweep-hidden", type=_ints, default=None, metavar="N,N,...")
-    parser.add_argument("--sweep-dropout", type=_floats, default=None, metavar="P,P,...")
     parser.add_argument(
-        "--sweep-out", type=Path, default=Path("reports") / "sweep.json", metavar="PATH"
+        "--seed",
+        type=NON_NEGATIVE_INT,
+        default=_T.seed,
+        metavar="N",
+        help="seed of the weights, dropout and batch order (default: %(default)s)",
+    )
+    parser.add_argument(
+        "--threads",
+        type=POSITIVE_INT,
+        default=_T.threads,
+        metavar="N",
+        help="torch threads (default: %(default)s)",
+    )
+    parser.add_argument(
+        "--hidden",
+        type=POSITIVE_INT,
+        default=_M.hidden,
+        metavar="N",
+        help="width of every hidden layer (default: %(default)s)",
+    )
+    parser.add_argument(
+        "--layers",
+        type=POSITIVE_INT,
+        default=_M.layers,
+        metavar="N",
+        help="GCNConv layers (default: %(default)s)",
+    )
+    parser.add_argument(
+        "--dropout",
+        type=DROPOUT,
+        default=_M.dropout,
+        metavar="P",
+        help="dropout probability after every layer but the last, in [0, 1) (default: %(default)s)",
+    )
+    parser.add_argument(
+        "--name", default="ceci-hm3d", help="model name in the checkpoint (default: %(default)s)"
+    )
+    parser.add_argument(
+        "--version", default="1", help="model version in the checkpoint (default: %(default)s)"
+    )
+    parser.add_argument(
+        "--sweep-hidden",
+        type=_list_of(POSITIVE_INT),
+        default=None,
+        metavar="N,N,...",
+        help="sweep: hidden widths to try (default: no sweep)",
+    )
+    parser.add_argument(
+        "--sweep-dropout",
+        type=_list_of(DROPOUT),
+        default=None,
+        metavar="P,P,...",
+        help="sweep: dropout probabilities to try (default: no sweep)",
+    )
+    parser.add_argument(
+        "--sweep-out",
+        type=Path,
+        default=DEFAULT_SWEEP_OUT,
+        metavar="JSON",
+        help="sweep: where to write the validation losses (default: %(default)s)",
     )
     parser.add_argument("--quiet", action="store_true", help="no progress bars")
-    parser.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
     # torch-heavy imports stay here so `ceci --help` and other commands start fast
     from model.nn.checkpoint import save_checkpoint
+    from model.taxonomy.taxonomy import load_taxonomy
+    from model.training.model_card import card_path, write_model_card
     from model.training.train import TrainingError, sweep, train
 
+    sweeping = bool(args.sweep_hidden or args.sweep_dropout)
+    outputs = [args.sweep_out] if sweeping else [args.out, card_path(args.out)]
+    check_outputs(outputs, force=args.force)
+    taxonomy = load_taxonomy()
     try:
-        taxonomy = load_taxonomy()
         model_config = ModelConfig(
             num_labels=len(taxonomy.input_labels),
             num_outputs=taxonomy.num_outputs,
@@ -138,8 +205,11 @@ def run(args: argparse.Namespace) -> int:
             seed=args.seed,
             threads=args.threads,
         )
-        ds = load_data(args)
-        if args.sweep_hidden or args.sweep_dropout:
+    except ValueError as exc:
+        raise CliError(str(exc)) from exc
+    ds = load_data(args, progress=not args.quiet)
+    if sweeping:
+        with input_errors(TrainingError):
             rows = sweep(
                 ds.train,
                 ds.val,
@@ -150,19 +220,17 @@ def run(args: argparse.Namespace) -> int:
                 args.sweep_dropout or [args.dropout],
                 progress=not args.quiet,
             )
-            args.sweep_out.parent.mkdir(parents=True, exist_ok=True)
-            doc = {"train_config": asdict(train_config), "layers": args.layers, "runs": rows}
-            args.sweep_out.write_text(json.dumps(doc, indent=2) + "\n", encoding="utf-8")
-            for r in rows:
-                print(json.dumps(r))
-            print(f"wrote {args.sweep_out}")
-            return 0
+        doc = {"train_config": asdict(train_config), "layers": args.layers, "runs": rows}
+        args.sweep_out.parent.mkdir(parents=True, exist_ok=True)
+        args.sweep_out.write_text(json.dumps(doc, indent=2) + "\n", encoding="utf-8")
+        for r in rows:
+            print(json.dumps(r))
+        print(f"wrote {args.sweep_out}")
+        return 0
+    with input_errors(TrainingError):
         result = train(
             ds.train, ds.val, taxonomy, model_config, train_config, progress=not args.quiet
         )
-    except (DatasetError, TrainingError, ValueError) as exc:
-        print(f"ceci train: error: {exc}", file=sys.stderr)
-        return 2
     path = save_checkpoint(
         args.out,
         result.model,
@@ -173,6 +241,9 @@ def run(args: argparse.Namespace) -> int:
         name=args.name,
         version=args.version,
     )
-    print(json.dumps(result.val_metrics()))
-    print(f"wrote {path} ({path.stat().st_size / 1e6:.2f} MB)")
+    card = write_model_card(path, taxonomy, card_path(path))
+    if args.quiet:  # otherwise the progress bar closed with it
+        print(result.stop_summary(), file=sys.stderr)
+    print(json.dumps({**result.val_metrics(), "wall_s": round(result.wall_s, 1)}))
+    print(f"wrote {path} ({path.stat().st_size / 1e6:.2f} MB) and its model card {card}")
     return 0

@@ -72,6 +72,7 @@ def hydra_dsg() -> Any:
     )
     agent = sd.AgentNodeAttributes()
     agent.position = [0.0, 0.0, 0.0]
+    agent.world_R_body = sd.Quaternion(1.0, 0.0, 0.0, 0.0)  # unset, it is uninitialized memory
     assert dsg.add_node(2, sym("a", 0), agent, sd.PartitionId("a"))
     for parent, child in [
         (sym("R", 0), sym("R", 1)),  # room adjacency

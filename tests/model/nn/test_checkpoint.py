@@ -7,6 +7,7 @@ import contextlib
 import dataclasses
 import random
 import warnings
+import zipfile
 from pathlib import Path
 from typing import Any
 
@@ -16,6 +17,7 @@ import torch
 from model.nn.checkpoint import (
     REQUIRED_KEYS,
     CheckpointError,
+    file_sha256,
     load_checkpoint,
     load_checkpoint_state,
     save_checkpoint,
@@ -191,3 +193,23 @@ def test_weights_not_matching_config_raise(tmp_path: Path) -> None:
     torch.save(raw, path)
     with pytest.raises(CheckpointError, match="weights do not fit"):
         load_checkpoint(path, load_taxonomy())
+
+
+def test_the_bytes_depend_only_on_the_content(tmp_path: Path) -> None:
+    """Same weights and metadata → same file, whatever its name (torch would write the name into
+    the zip) and however often it is rewritten: the sha256 in /readyz is the weights' identity."""
+    torch.manual_seed(0)
+    net = CECINet(ModelConfig(hidden=8)).eval()
+    tax = load_taxonomy()
+
+    def save(path: Path) -> Path:
+        return save_checkpoint(path, net, tax, TrainConfig(epochs=3), {"graphs": 2}, {"v": 0.5})
+
+    paths = [save(tmp_path / "a.pt"), save(tmp_path / "sub" / "other_name.pt")]
+    paths.append(save(tmp_path / "a.pt"))  # replaced in place
+    assert len({p.read_bytes() for p in paths}) == 1
+    assert len({file_sha256(p) for p in paths}) == 1
+    assert zipfile.ZipFile(paths[0]).namelist()[0] == "archive/data.pkl"
+    assert sorted(p.name for p in tmp_path.rglob("*") if p.is_file()) == ["a.pt", "other_name.pt"]
+    other = CECINet(ModelConfig(hidden=8)).eval()  # new random weights → another sha
+    assert file_sha256(save_checkpoint(tmp_path / "b.pt", other, tax)) != file_sha256(paths[0])

@@ -21,6 +21,7 @@ from model.training.evaluate import (
     write_report,
 )
 from tests.model import tiny_scenes as fx
+from tests.model.training.tiny_cache import write_tiny_cache
 
 
 @pytest.mark.parametrize(
@@ -127,36 +128,49 @@ def test_report_files_and_targets(tmp_path: Path) -> None:
 
 
 def test_cli_train_then_evaluate_on_a_tiny_cache(tmp_path: Path) -> None:
-    from model.data.dataset import DatasetConfig, HM3DDataset, save_dataset, summarize
+    from model.data.dataset import load_dataset
     from service.cli.main import main
 
-    tax = fx.taxonomy()
-    mapping = fx.raw_mapping(tax)
-    splits = {
-        "train": fx.graphs(16, 1, tax, mapping),
-        "val": fx.graphs(4, 2, tax, mapping),
-        "test": fx.graphs(4, 3, tax, mapping),
-    }
-    summary = summarize(
-        splits,
-        scenes={k: len(v) for k, v in splits.items()},
-        taxonomy=tax,
-        config=DatasetConfig(augmentations=0),
-        provenance={
-            "source_sha256": "0" * 64,
-            "metadata_sha256": "0" * 64,
-            "taxonomy_sha256": tax.sha256,
-            "raw_mapping_sha256": "0" * 64,
-        },
-        instances={"total": 0, "mapped": 0, "dropped": 0, "unknown": 0},
-        skipped_scenes=[],
-    )
-    cache = tmp_path / "ds.npz"
-    save_dataset(HM3DDataset(splits["train"], splits["val"], splits["test"], summary), cache)
+    cache = write_tiny_cache(tmp_path / "ds.npz")
     ckpt = tmp_path / "c.pt"
     args = ["--dataset", str(cache), "--quiet"]
     assert main(["train", *args, "--out", str(ckpt), "--epochs", "3", "--hidden", "8"]) == 0
-    assert main(["evaluate", *args, "--checkpoint", str(ckpt), "--out", str(tmp_path / "r")]) == 0
-    doc = json.loads((tmp_path / "r" / "report.json").read_text())
+    out = tmp_path / "r"
+    assert main(["evaluate", *args, "--model-path", str(ckpt), "--out", str(out)]) == 0
+    doc = json.loads((out / "report.json").read_text())
     assert doc["training"]["val_metrics"]["epochs_run"] == 3
-    assert doc["results"]["ceci"]["nodes"] == fx.labelled_count(splits["test"])
+    best = doc["training"]["val_metrics"]["best_epoch"]
+    assert doc["training"]["stopped"] == f"ran all 3 epochs (best {best})"
+    assert doc["results"]["ceci"]["nodes"] == fx.labelled_count(load_dataset(cache).test)
+    assert "sweep" not in doc
+
+
+def test_evaluate_regenerates_the_whole_report_with_the_sweep_of_its_folder(
+    tmp_path: Path,
+) -> None:
+    """`ceci evaluate --out DIR` twice gives the same report, the sweep table of DIR/sweep.json
+    included, and leaves sweep.json alone."""
+    from service.cli.main import main
+
+    cache = write_tiny_cache(tmp_path / "ds.npz")
+    ckpt = fx.train_tiny(tmp_path / "t.pt", epochs=3)
+    out = tmp_path / "reports"
+    out.mkdir()
+    sweep = {
+        "stage_1": {
+            "runs": [
+                {"hidden": 8, "dropout": 0.0, "val_loss": 0.25, "best_epoch": 2, "epochs_run": 3}
+            ]
+        },
+        "chosen": {"hidden": 8, "dropout": 0.0},
+    }
+    sweep_text = json.dumps(sweep, indent=2) + "\n"
+    (out / "sweep.json").write_text(sweep_text)
+    argv = ["evaluate", "--dataset", str(cache), "--quiet", "--model-path", str(ckpt)]
+    assert main([*argv, "--out", str(out)]) == 0
+    first = (out / "report.md").read_text()
+    assert "| stage_1 | 8 | 0.0 | 0.25000 | 2 | 3 |" in first
+    assert "## Sweep details" in first and "## Training" in first
+    assert main([*argv, "--out", str(out)]) == 0
+    assert (out / "report.md").read_text() == first
+    assert (out / "sweep.json").read_text() == sweep_text

@@ -31,7 +31,8 @@ def test_same_seed_gives_same_checkpoint_metrics_and_weights() -> None:
     mc = dataclasses.replace(mc, dropout=0.2)  # dropout makes the RNG matter
     first = train(tr, va, tax, mc, tc)
     second = train(tr, va, tax, mc, tc)
-    assert first.val_metrics() | {"wall_s": 0} == second.val_metrics() | {"wall_s": 0}
+    assert first.val_metrics() == second.val_metrics()
+    assert "wall_s" not in first.val_metrics()  # it goes into the checkpoint: deterministic only
     for k, v in first.model.state_dict().items():
         assert torch.equal(v, second.model.state_dict()[k]), k
 
@@ -47,16 +48,37 @@ def test_training_learns_room_context() -> None:
     assert result.best_val_loss < 0.02
 
 
-def test_early_stopping_stops_within_patience_of_best_epoch() -> None:
+def test_early_stopping_stops_within_patience_of_best_epoch_and_says_so(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
     tax = fx.taxonomy()
     mapping = fx.raw_mapping(tax)
     tc = TrainConfig(epochs=200, batch_size=8, patience=2, lr=0.05, threads=1)
     result = train(
-        fx.graphs(8, 1, tax, mapping), fx.graphs(2, 2, tax, mapping), tax, ModelConfig(hidden=8), tc
+        fx.graphs(8, 1, tax, mapping),
+        fx.graphs(2, 2, tax, mapping),
+        tax,
+        ModelConfig(hidden=8),
+        tc,
+        progress=True,
     )
-    assert result.epochs_run < 200
+    assert result.epochs_run < 200 and result.stopped_early
     assert result.epochs_run == result.best_epoch + tc.patience
     assert result.best_val_loss == min(r.val_loss for r in result.history)
+    summary = f"early stop at epoch {result.epochs_run} (best {result.best_epoch}, patience 2)"
+    assert result.stop_summary() == summary
+    # The progress bar (stderr) ends with that line, after the bar's last state.
+    err = capsys.readouterr().err
+    assert err.rstrip().splitlines()[-1] == f"train: {summary}"
+
+
+def test_a_run_to_the_epoch_limit_says_so() -> None:
+    tax = fx.taxonomy()
+    mapping = fx.raw_mapping(tax)
+    mc, tc = fx.tiny_configs(epochs=2)
+    result = train(fx.graphs(4, 1, tax, mapping), fx.graphs(2, 2, tax, mapping), tax, mc, tc)
+    assert not result.stopped_early
+    assert result.stop_summary() == f"ran all 2 epochs (best {result.best_epoch})"
 
 
 def test_graphs_without_targets_are_rejected_naming_the_split() -> None:

@@ -7,10 +7,11 @@ import subprocess
 import sys
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import pytest
 
-from service.cli.main import build_parser, main
+from service.cli.main import main
 from service.cli.plan import parse_start, parse_task_arg
 from tests.service.conftest import CHECKPOINT, EXAMPLE_GRAPH, REPO_ROOT
 
@@ -145,10 +146,6 @@ def test_plan_error_exits_2_with_a_message_and_no_traceback(runs: Runs) -> None:
         (["plan", "{graph}", "drag a chair", "--start", "corridor", "--visited", "attic"], "attic"),
         (["affordance", "{bad_json}"], "not valid JSON"),
         (["affordance", "{bad_graph}"], "nodes.chair_1.layer"),
-        (
-            ["plan", "{graph}", "drag a chair", "--start", "corridor", "--png", "{no_dir}/p.png"],
-            "--png",
-        ),
         (["serve", "--model-path", "{missing}"], "not found"),
         (["serve", "--port", "99999"], "port"),
     ],
@@ -168,24 +165,65 @@ def test_cli_errors_exit_2_naming_the_problem(
         "{bad_json}": str(bad_json),
         "{bad_graph}": str(bad_graph),
         "{missing}": str(tmp_path / "missing.pt"),
-        "{no_dir}": str(tmp_path / "no" / "such" / "dir"),
     }
-    args = [subs.get(a, a).replace("{no_dir}", subs["{no_dir}"]) for a in argv]
+    args = [subs.get(a, a) for a in argv]
     if "--model-path" not in args:
         args += ["--model-path", str(CHECKPOINT)]
     assert main(args) == 2
     err = capsys.readouterr().err
-    assert err.startswith(f"ceci {argv[0]}: ") and needle in err
+    assert err.startswith(f"ceci {argv[0]}: error: ") and needle in err
     assert "Traceback" not in err
 
 
-@pytest.mark.parametrize("command", ["serve", "affordance", "plan"])
-def test_help_has_an_example(command: str, capsys: pytest.CaptureFixture[str]) -> None:
-    with pytest.raises(SystemExit) as info:
-        build_parser().parse_args([command, "--help"])
-    assert info.value.code == 0
-    out = capsys.readouterr().out
-    assert "Example" in out and f"ceci {command} " in out
+def test_plan_png_that_cannot_be_written_is_a_failure_exit_1(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    png = tmp_path / "no" / "such" / "dir" / "p.png"
+    args = ["plan", str(EXAMPLE_GRAPH), "drag a chair", "--start", "corridor", "--png", str(png)]
+    code, _, err = run_in_process(capsys, *args)
+    assert code == 1
+    assert err.startswith("ceci plan: error: --png ") and "No such file or directory" in err
+
+
+def _plan_json(capsys: pytest.CaptureFixture[str], *extra: str) -> dict[str, Any]:
+    code, out, err = run_in_process(capsys, *extra, "--start", "corridor", "--json")
+    assert code == 0, err
+    body: dict[str, Any] = json.loads(out)
+    return body
+
+
+def test_visited_before_the_positionals_takes_one_value(capsys: pytest.CaptureFixture[str]) -> None:
+    """`--visited office GRAPH TASK` used to swallow GRAPH and TASK as room ids."""
+    plain = _plan_json(capsys, "plan", str(EXAMPLE_GRAPH), "fetch a chair to drag")
+    body = _plan_json(
+        capsys, "plan", "--visited", "office", str(EXAMPLE_GRAPH), "fetch a chair to drag"
+    )
+    rooms = [r["room"] for r in body["room_order"]]
+    assert "office" in [r["room"] for r in plain["room_order"]]
+    assert rooms and "office" not in rooms
+
+
+def test_excluded_takes_comma_separated_ids_and_repeats(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    graph, task = str(EXAMPLE_GRAPH), "fetch a chair to drag"
+    plain = _plan_json(capsys, "plan", graph, task, "--max-targets", "5")
+    top = [t["id"] for t in plain["targets"]]
+    excluded = top[:3]
+    body = _plan_json(
+        capsys,
+        "plan",
+        "--excluded",
+        f"{excluded[0]},{excluded[1]}",
+        graph,
+        task,
+        "--excluded",
+        excluded[2],
+        "--max-targets",
+        "5",
+    )
+    ids = [t["id"] for t in body["targets"]]
+    assert ids and not set(ids) & set(excluded)
 
 
 @pytest.mark.parametrize(

@@ -25,7 +25,7 @@ def test_import_mp3d_writes_graph_and_prints_counts(
     mapping.write_text(MAPPING_TSV)
     out = tmp_path / "out" / "graph.json"
     rc = main(
-        ["import", "--from", "mp3d", str(house), "--out", str(out), "--raw-mapping", str(mapping)]
+        ["import", "--from", "mp3d", str(house), "--out", str(out), "--mapping", str(mapping)]
     )
     printed = capsys.readouterr().out
     assert rc == 0

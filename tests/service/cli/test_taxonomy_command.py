@@ -32,7 +32,7 @@ def test_report_prints_counts_for_a_data_dir(
 def test_missing_data_is_a_clear_error(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["taxonomy", "report", "--data", str(tmp_path / "nowhere")]) == 2
     err = capsys.readouterr().err
-    assert "no HM3D data" in err
+    assert err.startswith("ceci taxonomy report: error: no HM3D data")
     assert "HM3DSem-v0.2.zip" in err
 
 
@@ -40,8 +40,9 @@ def test_malformed_mapping_is_reported(tmp_path: Path, capsys: pytest.CaptureFix
     write_hm3d_zip(hm3d_zip(tmp_path), REGIONS)
     bad = tmp_path / "mapping.tsv"
     bad.write_text("raw_name\tclass\taffordances\nchair\tspaceship\t\n", encoding="utf-8")
-    assert main(["taxonomy", "report", "--data", str(tmp_path), "--mapping", str(bad)]) == 1
-    assert "'spaceship'" in capsys.readouterr().err
+    assert main(["taxonomy", "report", "--data", str(tmp_path), "--mapping", str(bad)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("ceci taxonomy report: error: ") and "'spaceship'" in err
 
 
 def test_help_has_an_example(capsys: pytest.CaptureFixture[str]) -> None:

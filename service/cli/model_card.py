@@ -1,0 +1,64 @@
+"""`ceci model-card PT`: (re)generate a checkpoint's model card from the checkpoint itself."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+from service.cli.common import CliError, add_command, input_errors
+
+EXAMPLE = """\
+Example:
+  ceci model-card model/weights/ceci_default.pt --report reports/report.json
+
+writes model/weights/ceci_default.json (`make model-card` runs exactly this).
+"""
+
+
+def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    """Add `ceci model-card`."""
+    parser = add_command(
+        subparsers,
+        "model-card",
+        help="write a checkpoint's model card (generated, never edited by hand)",
+        description=(
+            "Write the model card of a checkpoint: name, version, sha256, network and training "
+            "configuration, how training went, the training data and its terms; with --report, "
+            "also the test results of `ceci evaluate` for that same checkpoint."
+        ),
+        examples=EXAMPLE,
+        func=run,
+    )
+    parser.add_argument("checkpoint", type=Path, metavar="PT", help="the checkpoint")
+    parser.add_argument(
+        "--report",
+        type=Path,
+        default=None,
+        metavar="JSON",
+        help="report.json of `ceci evaluate` on this checkpoint (default: no test results)",
+    )
+    parser.add_argument(
+        "--out",
+        type=Path,
+        default=None,
+        metavar="JSON",
+        help="where to write the card (default: beside the checkpoint, PT with .json)",
+    )
+
+
+def run(args: argparse.Namespace) -> int:
+    from model.nn.checkpoint import CheckpointError
+    from model.taxonomy.taxonomy import load_taxonomy
+    from model.training.model_card import ModelCardError, write_model_card
+
+    report = None
+    if args.report is not None:
+        try:
+            report = json.loads(args.report.read_text(encoding="utf-8"))
+        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+            raise CliError(f"cannot read the report {str(args.report)!r}: {exc}") from exc
+    with input_errors(CheckpointError, ModelCardError):
+        path = write_model_card(args.checkpoint, load_taxonomy(), args.out, report)
+    print(f"wrote {path}")
+    return 0

@@ -1,0 +1,67 @@
+"""Model cards: generated from the checkpoint; the committed card of the shipped model is exactly
+what the generator writes."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from model.nn.checkpoint import file_sha256
+from model.paths import DEFAULT_CHECKPOINT, REPO_ROOT
+from model.training.model_card import (
+    HM3D_TERMS,
+    NO_DATA_TERMS,
+    ModelCardError,
+    card_json,
+    card_path,
+    model_card,
+    write_model_card,
+)
+from tests.model import tiny_scenes as fx
+
+SHIPPED_REPORT = REPO_ROOT / "reports" / "report.json"
+
+
+def test_the_committed_card_is_what_the_generator_writes() -> None:
+    """Regenerate with `make model-card` (`ceci model-card model/weights/ceci_default.pt
+    --report reports/report.json`) when this fails."""
+    report = json.loads(SHIPPED_REPORT.read_text(encoding="utf-8"))
+    expected = card_json(model_card(DEFAULT_CHECKPOINT, fx.taxonomy(), report))
+    assert card_path(DEFAULT_CHECKPOINT).read_text(encoding="utf-8") == expected
+
+
+def test_the_shipped_card_names_the_file_sha_and_the_hm3d_terms() -> None:
+    card = json.loads(card_path(DEFAULT_CHECKPOINT).read_text(encoding="utf-8"))
+    assert card["sha256"] == file_sha256(DEFAULT_CHECKPOINT)
+    assert card["size_bytes"] == DEFAULT_CHECKPOINT.stat().st_size
+    assert card["data_terms"] == HM3D_TERMS
+    assert card["training"]["stopped"] == "early stop at epoch 27 (best 12, patience 15)"
+    assert card["evaluation"]["targets_met"] == {
+        "beats_class_prior": True,
+        "no_worse_than_room_context": True,
+        "near_room_type_reference": True,
+    }
+
+
+def test_card_of_a_tiny_checkpoint(tmp_path: Path) -> None:
+    ckpt = fx.train_tiny(tmp_path / "tiny.pt", epochs=2)
+    written = write_model_card(ckpt, fx.taxonomy())
+    assert written == tmp_path / "tiny.json"
+    card = json.loads(written.read_text(encoding="utf-8"))
+    assert (card["name"], card["version"], card["file"]) == ("tiny", "0", "tiny.pt")
+    assert card["sha256"] == file_sha256(ckpt)
+    assert card["model_config"]["hidden"] == 16 and card["train_config"]["epochs"] == 2
+    assert card["training"]["epochs_run"] == 2 and card["training"]["stopped"].startswith("ran all")
+    assert card["data"] == {"scenes": 32} and card["data_terms"] == NO_DATA_TERMS
+    assert "evaluation" not in card
+
+
+def test_a_report_of_another_checkpoint_is_refused(tmp_path: Path) -> None:
+    ckpt = fx.train_tiny(tmp_path / "tiny.pt", epochs=1)
+    report = json.loads(SHIPPED_REPORT.read_text(encoding="utf-8"))
+    with pytest.raises(ModelCardError, match="not this one"):
+        model_card(ckpt, fx.taxonomy(), report)
+    with pytest.raises(ModelCardError, match="not an evaluation report"):
+        model_card(ckpt, fx.taxonomy(), {"checkpoint": {}})
