@@ -13,14 +13,17 @@ RUN python -m venv /opt/venv
 ENV PATH=/opt/venv/bin:$PATH
 WORKDIR /src
 # CPU-only wheel first, from PyTorch's index: the PyPI wheel would pull in the CUDA libraries.
-RUN pip install --index-url https://download.pytorch.org/whl/cpu torch==2.13.0
+# --no-deps: torch's dependencies come from PyPI with the pins of constraints.txt (next step),
+# exactly as `make install` does.
+RUN pip install --no-deps --index-url https://download.pytorch.org/whl/cpu torch==2.13.0
 COPY constraints.txt pyproject.toml README.md ./
 COPY model ./model
 COPY planner ./planner
 COPY service ./service
-# A regular (non-editable) install: the code, the taxonomy/mapping data and the shipped weights
-# (package data) all land in site-packages. torch==2.13.0 in the constraints matches 2.13.0+cpu.
-RUN pip install -c constraints.txt . \
+# A regular (non-editable) install with the Spark-DSG extra (Hydra graphs, Matterport3D import):
+# the code, the taxonomy/mapping data and the shipped weights and card (package data) all land in
+# site-packages. torch==2.13.0 in the constraints matches 2.13.0+cpu.
+RUN pip install -c constraints.txt '.[hydra]' \
  && python -c "from model.nn.predictor import DEFAULT_CHECKPOINT as p; assert p.is_file(), p"
 
 # ---- runtime: the venv only ----

@@ -177,8 +177,9 @@ def train(
     )
     history: list[EpochRecord] = []
     best_val, best_epoch, best_state = float("inf"), 0, copy.deepcopy(model.state_dict())
-    bar = tqdm(range(1, train_config.epochs + 1), desc="train", disable=not progress, unit="ep")
-    for epoch in bar:
+    # Counted by hand: a bar that wraps the range would still show epoch-1 after an early break.
+    bar = tqdm(total=train_config.epochs, desc="train", disable=not progress, unit="ep")
+    for epoch in range(1, train_config.epochs + 1):
         model.train()
         total, steps = 0.0, 0
         for batch in loader:
@@ -195,7 +196,10 @@ def train(
         if val_loss < best_val:
             best_val, best_epoch = val_loss, epoch
             best_state = copy.deepcopy(model.state_dict())
-        bar.set_postfix(train=f"{train_loss:.5f}", val=f"{val_loss:.5f}", best=f"{best_val:.5f}")
+        bar.set_postfix(
+            train=f"{train_loss:.5f}", val=f"{val_loss:.5f}", best=f"{best_val:.5f}", refresh=False
+        )
+        bar.update(1)
         if epoch - best_epoch >= train_config.patience:
             break
     bar.close()

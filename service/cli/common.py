@@ -15,6 +15,7 @@ import math
 import os
 import subprocess
 import sys
+import textwrap
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
@@ -100,8 +101,9 @@ def add_command(
     func: Callable[[argparse.Namespace], int],
 ) -> argparse.ArgumentParser:
     """Add a command whose `--help` ends with `examples`; `main` runs `func(args)`."""
+    wrapped = "\n\n".join(textwrap.fill(par, 79) for par in description.split("\n\n"))
     parser: argparse.ArgumentParser = subparsers.add_parser(
-        name, help=help, description=description, epilog=examples, formatter_class=HelpFormatter
+        name, help=help, description=wrapped, epilog=examples, formatter_class=HelpFormatter
     )
     parser.set_defaults(func=func, cli_prog=parser.prog)
     return parser
@@ -351,14 +353,15 @@ def is_tracked(path: Path) -> bool:
     return done.returncode == 0
 
 
-def check_outputs(paths: list[Path], *, force: bool) -> None:
+def check_outputs(paths: list[Path], *, force: bool | None) -> None:
     """Before any long computation: refuse (CliError) to overwrite a file that git tracks unless
-    `force`, and fail (CliFailure) when a path cannot be written. Creates nothing."""
+    `force` (None: the command has no --force), and fail (CliFailure) when a path cannot be
+    written. Creates nothing."""
     for p in paths:
         if not force and is_tracked(p):
             raise CliError(
                 f"{str(p)!r} is tracked by git and would be overwritten; write elsewhere "
-                "(e.g. under runs/) or pass --force"
+                "(e.g. under runs/)" + (" or pass --force" if force is not None else "")
             )
         if p.is_dir():
             raise CliFailure(f"cannot write {str(p)!r}: it is a folder")

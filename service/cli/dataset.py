@@ -86,7 +86,7 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
 def run_build(args: argparse.Namespace) -> int:
     """Build, save and report the counts."""
     root = data_root(args.data)
-    check_outputs([args.out], force=False)
+    check_outputs([args.out], force=None)
     start = time.perf_counter()
     with input_errors(DatasetError):
         ds = build_dataset(root, dataset_config(args), progress=True)

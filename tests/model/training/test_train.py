@@ -67,9 +67,13 @@ def test_early_stopping_stops_within_patience_of_best_epoch_and_says_so(
     assert result.best_val_loss == min(r.val_loss for r in result.history)
     summary = f"early stop at epoch {result.epochs_run} (best {result.best_epoch}, patience 2)"
     assert result.stop_summary() == summary
-    # The progress bar (stderr) ends with that line, after the bar's last state.
+    # The progress bar (stderr) shows the last epoch run of the 200 allowed, then that line.
     err = capsys.readouterr().err
-    assert err.rstrip().splitlines()[-1] == f"train: {summary}"
+    *bar, last = err.rstrip().splitlines()
+    assert last == f"train: {summary}"
+    final = bar[-1].split("\r")[-1]
+    assert final.startswith(f"train: {100 * result.epochs_run // 200:3d}%")
+    assert f"| {result.epochs_run}/200 [" in final
 
 
 def test_a_run_to_the_epoch_limit_says_so() -> None:
