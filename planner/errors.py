@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Literal
 
 
 class PlannerError(ValueError):
@@ -48,11 +48,19 @@ class AffordanceError(_ProblemsError):
     what = "invalid affordance estimates"
 
 
-class StartError(PlannerError):
-    """The start is unusable: unknown id, wrong layer, bad position, or no candidate reachable."""
+StartField = Literal["node", "position"]
 
-    def __init__(self, msg: str, node_id: str | None = None):
+
+class StartError(PlannerError):
+    """The start is unusable: unknown id, wrong layer, bad position, or no candidate reachable.
+
+    `field` names the start field at fault: by default `"node"` when a node id is given, else
+    `"position"`.
+    """
+
+    def __init__(self, msg: str, node_id: str | None = None, field: StartField | None = None):
         self.node_id = node_id
+        self.field: StartField = field or ("node" if node_id is not None else "position")
         super().__init__(msg)
 
 

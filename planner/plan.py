@@ -264,6 +264,7 @@ def make_plan(
             f"no candidate room is reachable from {name!r}: "
             + "; ".join(f"{u.id}: {u.reason}" for u in unreachable[:8]),
             start_node,
+            field="position" if isinstance(start, StartPosition) else "node",
         )
 
     targets = rank_targets(reachable, opts.cost_weight, opts.max_targets, opts.min_probability)

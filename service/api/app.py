@@ -7,18 +7,19 @@ from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
 from importlib import metadata
 
-from fastapi import FastAPI
+from fastapi import Depends, FastAPI
 from starlette.concurrency import run_in_threadpool
+from starlette.middleware.authentication import AuthenticationMiddleware
+from starlette.types import ASGIApp
 
 from model.nn.checkpoint import CheckpointError
 from model.nn.predictor import Predictor
 from service.api import errors
 from service.api.config import Settings
+from service.api.deps import valid_content_length
 from service.api.faults import FaultInjectingPredictor, parse_faults
-from service.api.middleware.auth import BearerAuthMiddleware
-from service.api.middleware.body_limit import BodyLimitMiddleware
+from service.api.middleware.auth import BearerTokenBackend, refuse
 from service.api.middleware.concurrency_limit import ConcurrencyLimitMiddleware
-from service.api.middleware.internal_errors import InternalErrorMiddleware
 from service.api.middleware.request_log import RequestLogMiddleware, configure_logging
 from service.api.middleware.timeouts import RequestTimeoutMiddleware
 from service.api.routes import affordance, meta, plan
@@ -39,6 +40,14 @@ TAGS = [
 
 class StartupError(RuntimeError):
     """The service cannot start: the message says what to fix."""
+
+
+class CeciApp(FastAPI):
+    """FastAPI with the request id/log as its outermost layer, outside Starlette's 500 handler
+    (ServerErrorMiddleware), so that the 500 too carries `X-Request-ID` and is logged."""
+
+    def build_middleware_stack(self) -> ASGIApp:
+        return RequestLogMiddleware(super().build_middleware_stack())
 
 
 def _version() -> str:
@@ -107,7 +116,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         yield
         app.state.predictor = None
 
-    app = FastAPI(
+    app = CeciApp(
         title="ceci-planner",
         version=_version(),
         description=DESCRIPTION,
@@ -120,12 +129,16 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.state.settings = cfg
     app.state.predictor = None
     errors.install(app)
-    app.include_router(affordance.router)
-    app.include_router(plan.router)
+    # The body limit (413 while the body streams in, FastAPI's) applies where a body is read.
+    for router in (affordance.router, plan.router):
+        app.include_router(
+            router,
+            max_body_size=cfg.max_body_bytes,
+            dependencies=[Depends(valid_content_length)],
+        )
     app.include_router(meta.router)
-    # Added last = outermost. Outside in: request log (id, one line each, sees every status) →
-    # 500 with the id → 401 → 503 shedding (before the body is read) → 504 limit → 413 body limit.
-    app.add_middleware(BodyLimitMiddleware, max_body_bytes=cfg.max_body_bytes)
+    # Added last = outermost. Outside in: request id and log (`CeciApp`) → Starlette's 500
+    # handler → 401 → 503 shedding (before the body is read) → 504 limit → routes.
     app.add_middleware(RequestTimeoutMiddleware, timeout_s=cfg.request_timeout_s)
     app.add_middleware(
         ConcurrencyLimitMiddleware,
@@ -134,7 +147,6 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         queue_timeout_s=cfg.request_timeout_s,
     )
     if cfg.api_token is not None:
-        app.add_middleware(BearerAuthMiddleware, token=cfg.api_token.get_secret_value())
-    app.add_middleware(InternalErrorMiddleware)
-    app.add_middleware(RequestLogMiddleware)
+        backend = BearerTokenBackend(cfg.api_token.get_secret_value())
+        app.add_middleware(AuthenticationMiddleware, backend=backend, on_error=refuse)
     return app

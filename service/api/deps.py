@@ -1,4 +1,4 @@
-"""FastAPI dependencies: the settings and the loaded predictor, as `Annotated` aliases.
+"""FastAPI dependencies: the settings, the loaded predictor, and the Content-Length check.
 
 They are `async def` so that FastAPI calls them on the event loop: a plain `def` dependency
 costs a worker-thread round trip per request.
@@ -12,7 +12,7 @@ from fastapi import Depends, Request
 
 from model.nn.predictor import Predictor
 from service.api.config import Settings
-from service.api.errors import not_ready
+from service.api.errors import bad_content_length, not_ready
 
 
 async def get_settings(request: Request) -> Settings:
@@ -27,6 +27,17 @@ async def get_predictor(request: Request) -> Predictor:
     if predictor is None:
         raise not_ready()
     return predictor
+
+
+async def valid_content_length(request: Request) -> None:
+    """400 for a Content-Length that is not a non-negative integer.
+
+    The body limit reads such a header as "no length"; uvicorn refuses it before the app runs,
+    other servers may not.
+    """
+    declared = request.headers.get("content-length")
+    if declared is not None and not declared.strip().isdigit():
+        raise bad_content_length(declared.strip())
 
 
 SettingsDep = Annotated[Settings, Depends(get_settings)]

@@ -1,25 +1,31 @@
-"""HTTP error bodies: domain errors → `{"detail": [{"loc", "msg", "type"}], ...}` responses.
+"""HTTP errors: one body shape, `{"detail": [{"loc", "msg", "type"}], **extra}`, built one way.
 
-Routes turn typed domain errors into `ApiError` with the builders here; `install` registers the
-handlers that render them and that reshape FastAPI's own request-validation errors alike.
+Every error response, from a route, a handler or a middleware, is an `ApiError` rendered by
+`error_body`. `install` registers, once, the handlers that map each domain exception to its
+status and items, reshape FastAPI's own errors alike, and answer any other exception with a
+500 that carries the request id (its traceback is logged under that id).
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+import logging
+from collections.abc import Awaitable, Callable, Mapping, Sequence
 from typing import Any
 
 import orjson
-from fastapi import FastAPI, Request
+from fastapi import FastAPI, Request, Response
 from fastapi.exceptions import RequestValidationError
-from fastapi.responses import JSONResponse
 from starlette.exceptions import HTTPException
+from starlette.middleware.body_limit import MAX_BODY_SIZE_SCOPE_KEY
 
 from model.graph.scene_graph import SceneGraphError
-from planner import OptionsError, PlannerError, StartError, TaskParseError
+from model.interop.spark_dsg import MissingExtraError
+from planner import AffordanceError, OptionsError, PlannerError, StartError, TaskParseError
+from service.api.middleware.request_log import current_request_id
 from service.pipeline import GraphTooLargeError
 
 Loc = Sequence[str | int]
+INTERNAL_ERROR_LOGGER = "ceci.error"
 
 
 def error_item(loc: Loc, msg: str, kind: str) -> dict[str, Any]:
@@ -27,23 +33,42 @@ def error_item(loc: Loc, msg: str, kind: str) -> dict[str, Any]:
     return {"loc": list(loc), "msg": msg, "type": kind}
 
 
+def error_body(items: Sequence[Mapping[str, Any]], extra: Mapping[str, Any] | None = None) -> bytes:
+    """The JSON bytes of every error response: `{"detail": items, **extra}`."""
+    return orjson.dumps({"detail": list(items), **(extra or {})})
+
+
 class ApiError(HTTPException):
-    """An HTTP error whose body is `{"detail": items, **extra}`."""
+    """An HTTP error whose body is `{"detail": items, **extra}`, with optional headers."""
 
     def __init__(
         self,
         status_code: int,
         items: list[dict[str, Any]],
-        extra: dict[str, Any] | None = None,
+        extra: Mapping[str, Any] | None = None,
+        headers: Mapping[str, str] | None = None,
     ):
-        super().__init__(status_code, detail="; ".join(str(i["msg"]) for i in items))
+        super().__init__(
+            status_code, detail="; ".join(str(i["msg"]) for i in items), headers=headers
+        )
         self.items = items
         self.extra = dict(extra or {})
 
-    def body(self) -> dict[str, Any]:
-        return {"detail": self.items, **self.extra}
+    def body(self) -> bytes:
+        return error_body(self.items, self.extra)
 
 
+def error_response(exc: ApiError, close: bool = False) -> Response:
+    """`exc` as a response. `close`: answer with `Connection: close` (the body may be unread)."""
+    headers = dict(exc.headers or {})
+    if close:
+        headers["Connection"] = "close"
+    return Response(
+        exc.body(), status_code=exc.status_code, headers=headers, media_type="application/json"
+    )
+
+
+# ------------------------------------------------------------------------- the errors
 def invalid_graph(exc: SceneGraphError) -> ApiError:
     """422 listing every scene-graph problem under `body.graph`."""
     return ApiError(
@@ -66,12 +91,13 @@ def task_not_understood(exc: TaskParseError) -> ApiError:
     )
 
 
-def invalid_start(exc: StartError, field: str) -> ApiError:
-    """422 at `body.start.<field>`: unknown or wrong-layer node, bad position, nothing reachable.
+def invalid_start(exc: StartError) -> ApiError:
+    """422 at `body.start.<node|position>`: unknown or wrong-layer node, bad position, nothing
+    reachable.
 
     An unknown start node is 422, not 404: it is a field of the body, not a missing resource.
     """
-    return ApiError(422, [error_item(("body", "start", field), str(exc), "start_invalid")])
+    return ApiError(422, [error_item(("body", "start", exc.field), str(exc), "start_invalid")])
 
 
 def invalid_options(exc: OptionsError) -> ApiError:
@@ -86,55 +112,112 @@ def plan_failed(exc: PlannerError) -> ApiError:
     return ApiError(422, [error_item(("body",), str(exc), "plan_invalid")])
 
 
-def not_ready() -> ApiError:
-    """503 while the model is not loaded."""
-    return ApiError(503, [error_item((), "the model is not loaded yet", "not_ready")])
-
-
-def body_too_large(limit: int) -> bytes:
-    """The 413 body that the body-limit middleware sends."""
-    msg = f"request body is larger than {limit} bytes (CECI_MAX_BODY_BYTES)"
-    return orjson.dumps({"detail": [error_item(("body",), msg, "body_too_large")]})
-
-
-def bad_content_length(value: str) -> bytes:
-    """The 400 body for a Content-Length header that is not a non-negative integer."""
-    msg = f"Content-Length header {value!r} is not a non-negative integer"
-    return orjson.dumps({"detail": [error_item(("header", "content-length"), msg, "bad_header")]})
-
-
-def _dump(items: list[dict[str, Any]], **extra: Any) -> bytes:
-    return orjson.dumps({"detail": items, **extra})
-
-
-def unauthorized(reason: str) -> bytes:
-    """The 401 body for a missing or wrong bearer token (CECI_API_TOKEN)."""
-    return _dump([error_item(("header", "authorization"), reason, "unauthorized")])
-
-
-def overloaded(msg: str) -> bytes:
-    """The 503 body for a request shed by the concurrency limit."""
-    return _dump([error_item((), msg, "overloaded")])
-
-
-def timed_out(limit_s: float) -> bytes:
-    """The 504 body for a request that ran past CECI_REQUEST_TIMEOUT_S."""
-    msg = f"the request took longer than {limit_s:g} s (CECI_REQUEST_TIMEOUT_S) and was abandoned"
-    return _dump([error_item((), msg, "timeout")])
-
-
-def internal_error(request_id: str | None) -> bytes:
-    """The 500 body for an unexpected server fault; the request id finds its logged traceback."""
-    msg = (
-        f"internal server error (request id {request_id}); the traceback is in the service log "
-        "under this id"
-    )
-    return _dump([error_item((), msg, "internal_error")], request_id=request_id)
+def missing_extra(exc: MissingExtraError) -> ApiError:
+    """422 at `body.graph`: the graph needs an optional package that is not installed."""
+    return ApiError(422, [error_item(("body", "graph"), str(exc), "missing_extra")])
 
 
 def invalid_body(items: list[dict[str, Any]]) -> ApiError:
     """422 for body values the JSON decoder or the input limits refuse (items name the field)."""
     return ApiError(422, items)
+
+
+def not_ready() -> ApiError:
+    """503 while the model is not loaded."""
+    return ApiError(503, [error_item((), "the model is not loaded yet", "not_ready")])
+
+
+def unauthorized(reason: str, challenge: str) -> ApiError:
+    """401 for a missing or wrong bearer token (CECI_API_TOKEN), with its `WWW-Authenticate`."""
+    return ApiError(
+        401,
+        [error_item(("header", "authorization"), reason, "unauthorized")],
+        headers={"WWW-Authenticate": challenge},
+    )
+
+
+def overloaded(msg: str, retry_after_s: int) -> ApiError:
+    """503 for a request shed by the concurrency limit, with `Retry-After`."""
+    return ApiError(
+        503,
+        [error_item((), f"{msg}; retry after {retry_after_s} s", "overloaded")],
+        headers={"Retry-After": str(retry_after_s)},
+    )
+
+
+def timed_out(limit_s: float) -> ApiError:
+    """504 for a request that ran past CECI_REQUEST_TIMEOUT_S."""
+    msg = f"the request took longer than {limit_s:g} s (CECI_REQUEST_TIMEOUT_S) and was abandoned"
+    return ApiError(504, [error_item((), msg, "timeout")])
+
+
+def body_too_large(limit: int) -> ApiError:
+    """413 for a body over CECI_MAX_BODY_BYTES; the connection closes (the body is unread)."""
+    msg = f"request body is larger than {limit} bytes (CECI_MAX_BODY_BYTES)"
+    return ApiError(
+        413, [error_item(("body",), msg, "body_too_large")], headers={"Connection": "close"}
+    )
+
+
+def bad_content_length(value: str) -> ApiError:
+    """400 for a Content-Length header that is not a non-negative integer; the connection
+    closes (where the body ends is unknown)."""
+    msg = f"Content-Length header {value!r} is not a non-negative integer"
+    return ApiError(
+        400,
+        [error_item(("header", "content-length"), msg, "bad_header")],
+        headers={"Connection": "close"},
+    )
+
+
+def internal_error(request_id: str | None) -> ApiError:
+    """500 for an unexpected server fault; the request id finds its logged traceback."""
+    msg = (
+        f"internal server error (request id {request_id}); the traceback is in the service log "
+        "under this id"
+    )
+    return ApiError(500, [error_item((), msg, "internal_error")], {"request_id": request_id})
+
+
+# --------------------------------------------------------------------------- handlers
+DOMAIN_ERRORS: dict[type[Exception], Callable[[Any], ApiError]] = {
+    SceneGraphError: invalid_graph,
+    GraphTooLargeError: graph_too_large,
+    TaskParseError: task_not_understood,
+    StartError: invalid_start,
+    OptionsError: invalid_options,
+    PlannerError: plan_failed,  # any other planner input error (AffordanceError excepted)
+    MissingExtraError: missing_extra,
+}
+
+
+def _domain_handler(
+    mapping: Callable[[Any], ApiError],
+) -> Callable[[Request, Exception], Awaitable[Response]]:
+    async def handle(request: Request, exc: Exception) -> Response:
+        return error_response(mapping(exc))
+
+    return handle
+
+
+async def _handle_api_error(request: Request, exc: Exception) -> Response:
+    assert isinstance(exc, ApiError)
+    return error_response(exc)
+
+
+async def _handle_internal_error(request: Request, exc: Exception) -> Response:
+    """Log the traceback under the request id; answer 500 with that id."""
+    request_id = current_request_id()
+    fields = {
+        "request_id": request_id,
+        "method": request.scope.get("method"),
+        "path": request.scope.get("path"),
+        "error": f"{type(exc).__name__}: {exc}",
+    }
+    logging.getLogger(INTERNAL_ERROR_LOGGER).error(
+        "unhandled exception", exc_info=exc, extra={"fields": fields}
+    )
+    return error_response(internal_error(request_id))
 
 
 def _validation_item(err: dict[str, Any]) -> dict[str, Any]:
@@ -149,17 +232,12 @@ def _validation_item(err: dict[str, Any]) -> dict[str, Any]:
     return error_item(loc, msg, kind)
 
 
-async def _handle_api_error(request: Request, exc: Exception) -> JSONResponse:
-    assert isinstance(exc, ApiError)
-    return JSONResponse(exc.body(), status_code=exc.status_code)
-
-
 def _is_json(request: Request) -> bool:
     media = request.headers.get("content-type", "").split(";")[0].strip().lower()
     return media == "application/json" or media.endswith("+json")
 
 
-async def _handle_validation_error(request: Request, exc: Exception) -> JSONResponse:
+async def _handle_validation_error(request: Request, exc: Exception) -> Response:
     assert isinstance(exc, RequestValidationError)
     items = [_validation_item(dict(e)) for e in exc.errors()]
     if not _is_json(request) and any(i["loc"] == ["body"] for i in items):
@@ -171,27 +249,33 @@ async def _handle_validation_error(request: Request, exc: Exception) -> JSONResp
                 "content_type",
             )
         ]
-    return JSONResponse({"detail": items}, status_code=422)
+    return error_response(ApiError(422, items))
 
 
-async def _handle_http_error(request: Request, exc: Exception) -> JSONResponse:
-    """404, 405 and other framework errors, in the same body shape."""
+async def _handle_http_error(request: Request, exc: Exception) -> Response:
+    """The body limit's 413, 404, 405 and other framework errors, in the same body shape."""
     assert isinstance(exc, HTTPException)
+    limit = request.scope.get(MAX_BODY_SIZE_SCOPE_KEY)
+    if exc.status_code == 413 and isinstance(limit, int):
+        # The route's body limit refused the body. Its limiter replaces any response it sees
+        # to a request declaring too long a body with a plain-text 413, so this one is raised
+        # past it, for the ApiError handler outside the route to send.
+        raise body_too_large(limit) from exc
     if exc.status_code == 400 and isinstance(exc.__cause__, UnicodeDecodeError):
         # FastAPI's "There was an error parsing the body": the bytes are not UTF-8 text.
         msg = f"malformed JSON: the body is not UTF-8 text (byte {exc.__cause__.start})"
-        return JSONResponse(
-            {"detail": [error_item(("body",), msg, "json_invalid")]}, status_code=422
-        )
-    return JSONResponse(
-        {"detail": [error_item((), str(exc.detail), "http_error")]},
-        status_code=exc.status_code,
-        headers=exc.headers,
-    )
+        return error_response(invalid_body([error_item(("body",), msg, "json_invalid")]))
+    items = [error_item((), str(exc.detail), "http_error")]
+    return error_response(ApiError(exc.status_code, items, headers=exc.headers))
 
 
 def install(app: FastAPI) -> None:
-    """Register the error handlers on `app`."""
+    """Register every error handler on `app`, once."""
+    for exc_class, mapping in DOMAIN_ERRORS.items():
+        app.add_exception_handler(exc_class, _domain_handler(mapping))
+    # The model and the planner disagree: a server fault, not bad input.
+    app.add_exception_handler(AffordanceError, _handle_internal_error)
+    app.add_exception_handler(Exception, _handle_internal_error)  # Starlette's 500 handler
     app.add_exception_handler(ApiError, _handle_api_error)
     app.add_exception_handler(HTTPException, _handle_http_error)
     app.add_exception_handler(RequestValidationError, _handle_validation_error)

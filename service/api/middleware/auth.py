@@ -1,8 +1,12 @@
-"""Optional bearer-token authentication (pure ASGI middleware), on when CECI_API_TOKEN is set.
+"""Optional bearer-token authentication, on when CECI_API_TOKEN is set.
 
-Every HTTP route except the public ones (`/healthz`) needs `Authorization: Bearer <token>`; a
-missing or wrong token gets 401 with `WWW-Authenticate: Bearer`. Tokens are compared with
-`hmac.compare_digest`, in time that does not depend on where they differ.
+Starlette's `AuthenticationMiddleware` (added by `service.api.app`) runs `BearerTokenBackend`,
+with `refuse` as its error handler, before anything else reads the
+request, so a missing or wrong token is refused ahead of load shedding and the body. Every HTTP
+route except the public ones (`/healthz`) needs `Authorization: Bearer <token>` (parsed by
+FastAPI's `HTTPBearer`); a missing or wrong token gets 401 with `WWW-Authenticate: Bearer`.
+Tokens are compared with `hmac.compare_digest`, in time that does not depend on where they
+differ.
 """
 
 from __future__ import annotations
@@ -10,43 +14,58 @@ from __future__ import annotations
 import hmac
 from collections.abc import Iterable
 
-from starlette.types import ASGIApp, Receive, Scope, Send
+from fastapi.security import HTTPBearer
+from starlette.authentication import (
+    AuthCredentials,
+    AuthenticationBackend,
+    AuthenticationError,
+    BaseUser,
+    SimpleUser,
+)
+from starlette.requests import HTTPConnection
+from starlette.responses import Response
 
 from service.api import errors
-from service.api.middleware.asgi_reply import header, send_json
 
 PUBLIC_PATHS = frozenset({"/healthz"})
-_REALM = b'Bearer realm="ceci-planner"'
+_REALM = 'Bearer realm="ceci-planner"'
 
 
-class BearerAuthMiddleware:
-    """Reject requests without the configured bearer token (401)."""
+class TokenRefused(AuthenticationError):
+    """A missing or wrong token: `reason` for the body, `challenge` for `WWW-Authenticate`."""
 
-    def __init__(self, app: ASGIApp, token: str, public_paths: Iterable[str] = PUBLIC_PATHS):
+    def __init__(self, reason: str, challenge: str):
+        super().__init__(reason)
+        self.reason = reason
+        self.challenge = challenge
+
+
+class BearerTokenBackend(AuthenticationBackend):
+    """Admit requests that carry the configured bearer token, and those to public paths."""
+
+    def __init__(self, token: str, public_paths: Iterable[str] = PUBLIC_PATHS):
         if not token:
             raise ValueError("the bearer token must not be empty")
-        self.app = app
         self._token = token.encode("utf-8")
         self.public_paths = frozenset(public_paths)
+        self._scheme = HTTPBearer(auto_error=False)
 
-    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
-        if scope["type"] != "http" or scope.get("path") in self.public_paths:
-            await self.app(scope, receive, send)
-            return
-        given = header(scope, b"authorization")
-        if given is None:
-            await self._refuse(send, "missing Authorization: Bearer <token> header", _REALM)
-            return
-        scheme, _, credentials = given.partition(" ")
-        if scheme.lower() != "bearer" or not hmac.compare_digest(
-            credentials.strip().encode("latin-1"), self._token
+    async def authenticate(self, conn: HTTPConnection) -> tuple[AuthCredentials, BaseUser] | None:
+        if conn.scope.get("path") in self.public_paths:
+            return None
+        if "authorization" not in conn.headers:
+            raise TokenRefused("missing Authorization: Bearer <token> header", _REALM)
+        given = await self._scheme(conn)  # None unless `Bearer <credentials>`
+        if given is None or not hmac.compare_digest(
+            given.credentials.encode("latin-1"), self._token
         ):
-            await self._refuse(
-                send, "wrong bearer token (CECI_API_TOKEN)", _REALM + b', error="invalid_token"'
+            raise TokenRefused(
+                "wrong bearer token (CECI_API_TOKEN)", _REALM + ', error="invalid_token"'
             )
-            return
-        await self.app(scope, receive, send)
+        return AuthCredentials(["api"]), SimpleUser("api-client")
 
-    @staticmethod
-    async def _refuse(send: Send, reason: str, challenge: bytes) -> None:
-        await send_json(send, 401, errors.unauthorized(reason), [(b"www-authenticate", challenge)])
+
+def refuse(conn: HTTPConnection, exc: AuthenticationError) -> Response:
+    """The 401 for a refused token."""
+    assert isinstance(exc, TokenRefused)
+    return errors.error_response(errors.unauthorized(exc.reason, exc.challenge), close=True)

@@ -12,7 +12,7 @@ from collections.abc import Iterable
 from starlette.types import ASGIApp, Receive, Scope, Send
 
 from service.api import errors
-from service.api.middleware.asgi_reply import send_json
+from service.api.middleware.asgi import send_error
 
 UNLIMITED_PATHS = frozenset({"/healthz"})
 RETRY_AFTER_S = 1
@@ -82,10 +82,4 @@ class ConcurrencyLimitMiddleware:
 
     @staticmethod
     async def _shed(send: Send, msg: str) -> None:
-        retry = f"{RETRY_AFTER_S}".encode()
-        await send_json(
-            send,
-            503,
-            errors.overloaded(f"{msg}; retry after {RETRY_AFTER_S} s"),
-            [(b"retry-after", retry)],
-        )
+        await send_error(send, errors.overloaded(msg, RETRY_AFTER_S))

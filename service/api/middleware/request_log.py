@@ -1,4 +1,10 @@
-"""Structured logs: one JSON line per request, with a request id echoed in `X-Request-ID`."""
+"""Structured logs: one JSON line per request, and the request id.
+
+`RequestLogMiddleware` is the outermost layer of the app (outside Starlette's 500 handler, see
+`service.api.app.CeciApp`): it takes the client's `X-Request-ID` or makes one, holds it in a
+context variable for the request (`current_request_id`), echoes it on every response (the 500
+included) and logs one line per request once the response is sent.
+"""
 
 from __future__ import annotations
 
@@ -7,17 +13,21 @@ import re
 import sys
 import time
 import uuid
+from contextvars import ContextVar
 from typing import Any
 
 import orjson
-from starlette.types import ASGIApp, Message, Receive, Scope, Send
+from starlette.types import ASGIApp, Receive, Scope, Send
+
+from service.api.middleware.asgi import ResponseWatch, header
 
 LOGGER_NAME = "ceci"
 REQUEST_LOGGER_NAME = "ceci.request"
-REQUEST_ID_HEADER = "x-request-id"
+REQUEST_ID_HEADER = b"x-request-id"
 # An incoming id is echoed only when it is short and plain; otherwise a fresh one is made.
 _VALID_REQUEST_ID = re.compile(r"[A-Za-z0-9._:\-]{1,128}")
 _HANDLER_MARK = "_ceci_json_handler"
+_REQUEST_ID: ContextVar[str | None] = ContextVar("ceci_request_id", default=None)
 
 
 class JsonFormatter(logging.Formatter):
@@ -51,19 +61,26 @@ def configure_logging(level: str) -> logging.Logger:
     return logger
 
 
+def current_request_id() -> str | None:
+    """The id of the request being handled (None outside a request)."""
+    return _REQUEST_ID.get()
+
+
 def request_id_from(scope: Scope) -> str:
     """The client's `X-Request-ID` when it is plain and short, else a new random id."""
-    for key, value in scope.get("headers", ()):
-        if key.lower() == REQUEST_ID_HEADER.encode():
-            candidate = bytes(value).decode("latin-1").strip()
-            if _VALID_REQUEST_ID.fullmatch(candidate):
-                return candidate
-            break
+    candidate = header(scope, REQUEST_ID_HEADER)
+    if candidate is not None and _VALID_REQUEST_ID.fullmatch(candidate):
+        return candidate
     return uuid.uuid4().hex
 
 
 class RequestLogMiddleware:
-    """Pure ASGI middleware: set `X-Request-ID` on the response and log one line per request."""
+    """Set the request id, echo it in `X-Request-ID` and log one line per request.
+
+    An exception that escapes after the response was sent whole (Starlette's 500 handler sent it
+    and logged the traceback under the request id) ends here, so that the server neither logs it
+    a second time nor drops the keep-alive connection; any other exception propagates.
+    """
 
     def __init__(self, app: ASGIApp):
         self.app = app
@@ -74,24 +91,16 @@ class RequestLogMiddleware:
             await self.app(scope, receive, send)
             return
         request_id = request_id_from(scope)
-        scope.setdefault("state", {})["request_id"] = request_id
+        token = _REQUEST_ID.set(request_id)
         started = time.perf_counter()
-        status = 500
-
-        async def send_with_id(message: Message) -> None:
-            nonlocal status
-            if message["type"] == "http.response.start":
-                status = int(message["status"])
-                headers = [
-                    (k, v) for k, v in message.get("headers", []) if k.lower() != b"x-request-id"
-                ]
-                headers.append((b"x-request-id", request_id.encode("latin-1")))
-                message = {**message, "headers": headers}
-            await send(message)
-
+        watch = ResponseWatch(send, [(REQUEST_ID_HEADER, request_id.encode("latin-1"))])
         try:
-            await self.app(scope, receive, send_with_id)
+            await self.app(scope, receive, watch)
+        except Exception:
+            if not watch.complete:
+                raise
         finally:
+            status = watch.status if watch.status is not None else 500
             route = scope.get("route")
             fields = {
                 "request_id": request_id,
@@ -103,3 +112,4 @@ class RequestLogMiddleware:
             }
             level = logging.ERROR if status >= 500 else logging.INFO
             self.logger.log(level, "request", extra={"fields": fields})
+            _REQUEST_ID.reset(token)

@@ -15,7 +15,8 @@ import logging
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
 from service.api import errors
-from service.api.middleware.asgi_reply import send_json
+from service.api.middleware.asgi import ResponseWatch, send_error
+from service.api.middleware.request_log import current_request_id
 
 LOGGER_NAME = "ceci.timeout"
 
@@ -34,8 +35,6 @@ class RequestTimeoutMiddleware:
         if scope["type"] != "http":
             await self.app(scope, receive, send)
             return
-        started = False
-        abandoned = False
         body_received = False
 
         async def watched_receive() -> Message:
@@ -45,25 +44,17 @@ class RequestTimeoutMiddleware:
                 body_received = True
             return message
 
-        async def guarded_send(message: Message) -> None:
-            nonlocal started
-            if abandoned:
-                return  # the client already has its 504
-            if message["type"] == "http.response.start":
-                started = True
-            await send(message)
-
-        work = asyncio.ensure_future(self.app(scope, watched_receive, guarded_send))
+        watch = ResponseWatch(send)  # muted once the client has its 504
+        work = asyncio.ensure_future(self.app(scope, watched_receive, watch))
         try:
             done, _ = await asyncio.wait({work}, timeout=self.timeout_s)
-            if done or started:
+            if done or watch.started:
                 await work
                 return
-            abandoned = True
-            await send_json(send, 504, errors.timed_out(self.timeout_s))
-            request_id = scope.get("state", {}).get("request_id")
+            watch.muted = True
+            await send_error(send, errors.timed_out(self.timeout_s))
             fields = {
-                "request_id": request_id,
+                "request_id": current_request_id(),
                 "path": scope.get("path"),
                 "limit_s": self.timeout_s,
             }

@@ -7,7 +7,6 @@ from typing import Any
 from fastapi import APIRouter, Response
 from starlette.concurrency import run_in_threadpool
 
-from model.graph.scene_graph import SceneGraphError
 from service.api import errors
 from service.api.config import Settings
 from service.api.deps import PredictorDep, SettingsDep
@@ -16,7 +15,7 @@ from service.api.json_body import StrictJsonRoute
 from service.api.json_response import json_response
 from service.api.routes.responses import GRAPH_ERRORS
 from service.api.schemas import AffordanceRequest, AffordanceResponse
-from service.pipeline import GraphTooLargeError, affordance_body, parse_graph
+from service.pipeline import affordance_body, parse_graph
 
 router = APIRouter(tags=["estimation"], route_class=StrictJsonRoute)
 
@@ -46,9 +45,4 @@ async def post_affordance(
             raise errors.invalid_body(problems)
         return affordance_body(graph, predictor)
 
-    try:
-        return json_response(await run_in_threadpool(job))
-    except GraphTooLargeError as exc:
-        raise errors.graph_too_large(exc) from exc
-    except SceneGraphError as exc:
-        raise errors.invalid_graph(exc) from exc
+    return json_response(await run_in_threadpool(job))

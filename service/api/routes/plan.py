@@ -7,17 +7,7 @@ from typing import Any
 from fastapi import APIRouter, Response
 from starlette.concurrency import run_in_threadpool
 
-from model.graph.scene_graph import SceneGraphError
-from planner import (
-    AffordanceError,
-    OptionsError,
-    PlannerError,
-    PlanOptions,
-    StartError,
-    StartNode,
-    StartPosition,
-    TaskParseError,
-)
+from planner import PlanOptions, StartNode, StartPosition
 from service.api import errors
 from service.api.deps import PredictorDep, SettingsDep
 from service.api.input_limits import graph_problems, start_problems
@@ -26,7 +16,7 @@ from service.api.json_response import json_response
 from service.api.routes.affordance import input_limits
 from service.api.routes.responses import GRAPH_ERRORS
 from service.api.schemas import PlanRequest, PlanResponse, TaskErrorResponse
-from service.pipeline import GraphTooLargeError, parse_graph, plan_body
+from service.pipeline import parse_graph, plan_body
 
 router = APIRouter(tags=["planning"], route_class=StrictJsonRoute)
 
@@ -60,9 +50,9 @@ async def post_plan(body: PlanRequest, predictor: PredictorDep, settings: Settin
     start: StartPosition | StartNode
     if body.start.position is not None:
         x, y, z = body.start.position
-        start, start_field = StartPosition(position=(x, y, z)), "position"
+        start = StartPosition(position=(x, y, z))
     else:
-        start, start_field = StartNode(node_id=str(body.start.node)), "node"
+        start = StartNode(node_id=str(body.start.node))
     opts = body.options
     limits = input_limits(settings)
     start_limit_problems = start_problems(body.start.position, limits)
@@ -81,19 +71,4 @@ async def post_plan(body: PlanRequest, predictor: PredictorDep, settings: Settin
             raise errors.invalid_body(problems)
         return plan_body(graph, predictor, task, start, options)
 
-    try:
-        return json_response(await run_in_threadpool(job))
-    except GraphTooLargeError as exc:
-        raise errors.graph_too_large(exc) from exc
-    except SceneGraphError as exc:
-        raise errors.invalid_graph(exc) from exc
-    except TaskParseError as exc:
-        raise errors.task_not_understood(exc) from exc
-    except StartError as exc:
-        raise errors.invalid_start(exc, start_field) from exc
-    except OptionsError as exc:
-        raise errors.invalid_options(exc) from exc
-    except AffordanceError:
-        raise  # the model and the planner disagree: a server fault, not bad input
-    except PlannerError as exc:
-        raise errors.plan_failed(exc) from exc
+    return json_response(await run_in_threadpool(job))

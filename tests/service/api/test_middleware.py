@@ -9,10 +9,9 @@ from typing import Any
 
 import pytest
 from fastapi.testclient import TestClient
-from starlette.types import Message, Receive, Scope, Send
+from starlette.types import Message
 
 from service.api.app import create_app
-from service.api.middleware.body_limit import BodyLimitMiddleware
 from service.api.middleware.request_log import REQUEST_LOGGER_NAME
 from tests.service.conftest import captured_json_log, make_settings
 
@@ -84,16 +83,12 @@ def test_body_without_content_length_over_limit_is_413(
     )
     assert resp.status_code == 413
     assert resp.json()["detail"][0]["type"] == "body_too_large"
-    assert log_lines[-1]["status"] == 413 and log_lines[-1]["route"] is None
+    assert log_lines[-1]["status"] == 413 and log_lines[-1]["route"] == "/affordance"
 
 
 def test_streamed_body_is_refused_before_it_is_all_received() -> None:
-    app_called: list[bool] = []
     sent: list[Message] = []
     received = 0
-
-    async def inner(scope: Scope, receive: Receive, send: Send) -> None:
-        app_called.append(True)
 
     async def receive() -> Message:  # 100 chunks of 1 KiB
         nonlocal received
@@ -103,11 +98,26 @@ def test_streamed_body_is_refused_before_it_is_all_received() -> None:
     async def send(message: Message) -> None:
         sent.append(message)
 
-    scope = {"type": "http", "method": "POST", "path": "/plan", "headers": []}
-    asyncio.run(BodyLimitMiddleware(inner, max_body_bytes=4096)(scope, receive, send))
-    assert sent[0]["status"] == 413
+    scope = {
+        "type": "http",
+        "asgi": {"version": "3.0"},
+        "http_version": "1.1",
+        "method": "POST",
+        "scheme": "http",
+        "path": "/plan",
+        "raw_path": b"/plan",
+        "root_path": "",
+        "query_string": b"",
+        "headers": [(b"host", b"test"), (b"content-type", b"application/json")],
+        "client": ("127.0.0.1", 50000),
+        "server": ("127.0.0.1", 8000),
+        "state": {},
+    }
+    app = create_app(make_settings(max_body_bytes=4096))  # no lifespan: no model either
+    asyncio.run(app(scope, receive, send))
+    assert sent[0]["status"] == 413  # not 503 (not ready): the route never ran
+    assert json.loads(sent[1]["body"])["detail"][0]["type"] == "body_too_large"
     assert received == 5  # stopped at the first chunk past 4 KiB
-    assert not app_called
 
 
 @pytest.mark.parametrize(

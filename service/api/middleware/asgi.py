@@ -1,0 +1,80 @@
+"""What our pure ASGI middleware share: one wrapper of `send` that watches the response, and
+sending an `ApiError` before the app has answered.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import TYPE_CHECKING
+
+from starlette.types import Message, Scope, Send
+
+if TYPE_CHECKING:  # the errors module imports the request id from this package
+    from service.api.errors import ApiError
+
+
+class ResponseWatch:
+    """A `send` that records the response's status and end, and can set headers or mute it.
+
+    `set_headers` replace any same-named header on the response start. Once `muted` is set,
+    every later message is dropped (the client already has another answer).
+    """
+
+    __slots__ = ("_send", "_set_headers", "_set_names", "complete", "muted", "status")
+
+    def __init__(self, send: Send, set_headers: Sequence[tuple[bytes, bytes]] = ()):
+        self._send = send
+        self._set_headers = list(set_headers)
+        self._set_names = {name for name, _ in self._set_headers}
+        self.status: int | None = None  # set by `http.response.start`
+        self.complete = False  # the last body message was sent
+        self.muted = False
+
+    @property
+    def started(self) -> bool:
+        return self.status is not None
+
+    async def __call__(self, message: Message) -> None:
+        if self.muted:
+            return
+        kind = message["type"]
+        if kind == "http.response.start":
+            self.status = int(message["status"])
+            if self._set_headers:
+                kept = [
+                    (k, v)
+                    for k, v in message.get("headers", ())
+                    if k.lower() not in self._set_names
+                ]
+                message = {**message, "headers": [*kept, *self._set_headers]}
+            await self._send(message)
+        elif kind == "http.response.body":
+            await self._send(message)
+            if not message.get("more_body", False):
+                self.complete = True
+        else:
+            await self._send(message)
+
+
+async def send_error(send: Send, error: ApiError, close: bool = True) -> None:
+    """Send `error` as a whole response. `close`: the request body may be unread."""
+    body = error.body()
+    headers = [
+        (b"content-type", b"application/json"),
+        (b"content-length", str(len(body)).encode()),
+    ]
+    if close:
+        headers.append((b"connection", b"close"))
+    headers += [
+        (k.lower().encode("latin-1"), v.encode("latin-1")) for k, v in (error.headers or {}).items()
+    ]
+    await send({"type": "http.response.start", "status": error.status_code, "headers": headers})
+    await send({"type": "http.response.body", "body": body})
+
+
+def header(scope: Scope, name: bytes) -> str | None:
+    """The first value of request header `name` (lower-case bytes), stripped; None if absent."""
+    for key, value in scope.get("headers", ()):
+        if key.lower() == name:
+            return bytes(value).decode("latin-1").strip()
+    return None
