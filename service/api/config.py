@@ -33,6 +33,9 @@ class Settings(BaseSettings):
     max_name_chars: int = Field(default=256, ge=1)
     # Coordinates (node and start positions) with an absolute value above this, in metres, get 422.
     max_coordinate_m: float = Field(default=1.0e6, gt=0.0, allow_inf_nan=False)
+    # Worker processes of `ceci serve`, each with its own copy of the model (and its own
+    # concurrency limit and queue).
+    workers: int = Field(default=1, ge=1, le=64)
     # Level of the JSON log lines (and of uvicorn's own messages).
     log_level: LogLevel = "info"
     # torch intra-op threads for inference. 1 by default: with 2 threads on a loaded 2-core

@@ -1,4 +1,8 @@
-"""`ceci serve`: run the HTTP sidecar with uvicorn (one worker, so one copy of the model).
+"""`ceci serve`: run the HTTP sidecar with uvicorn, in `CECI_WORKERS` processes (default 1).
+
+With one worker the app runs in this process. With more, uvicorn's supervisor binds the socket
+and spawns the workers; each builds its settings from the `CECI_*` environment (the flags given
+here are exported to it first) in `worker_app`, and loads its own copy of the model.
 
 SIGTERM (or Ctrl-C) stops accepting connections, lets the requests in flight finish (for up to
 CECI_SHUTDOWN_GRACE_S), runs the app's shutdown and exits 0.
@@ -7,20 +11,27 @@ CECI_SHUTDOWN_GRACE_S), runs the app's shutdown and exits 0.
 from __future__ import annotations
 
 import argparse
+import os
 import signal
 import sys
 import threading
 from types import FrameType
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
 from service.cli.common import CliError, fail
 
+if TYPE_CHECKING:
+    from service.api.config import Settings
+
+WORKER_APP = "service.cli.serve:worker_app"
+
 EPILOG = """\
 Example:
   ceci serve                        # 127.0.0.1:8000, the shipped model
   ceci serve --host 0.0.0.0 --port 9000
+  ceci serve --workers 2            # two processes, each with its own model
   CECI_MODEL_PATH=runs/ceci.pt CECI_MAX_NODES=5000 ceci serve
   CECI_API_TOKEN=$(cat token.txt) CECI_DOCS=false ceci serve   # bearer token, no /docs
 
@@ -46,6 +57,13 @@ def register(subparsers: Any) -> None:
         metavar="PT",
         help="checkpoint (default: $CECI_MODEL_PATH or the shipped model)",
     )
+    p.add_argument(
+        "--workers",
+        type=int,
+        default=None,
+        metavar="N",
+        help="worker processes, each loading the model (default: $CECI_WORKERS or 1)",
+    )
     p.add_argument("--log-level", default=None, help="critical|error|warning|info|debug")
     p.set_defaults(func=run)
 
@@ -60,6 +78,7 @@ def run(args: argparse.Namespace) -> int:
         "port": args.port,
         "model_path": args.model_path,
         "log_level": args.log_level,
+        "workers": args.workers,
     }
     try:
         try:
@@ -79,17 +98,16 @@ def run(args: argparse.Namespace) -> int:
 
     import uvicorn
 
+    if settings.workers > 1:
+        return _run_workers(settings, {k: v for k, v in given.items() if v is not None})
+
     from service.api.app import create_app
 
     config = uvicorn.Config(
         _without_startup_traceback(create_app(settings)),
-        host=settings.host,
-        port=settings.port,
-        workers=1,
         lifespan="on",
-        log_level=settings.log_level,
-        access_log=False,  # the app logs one JSON line per request itself
-        timeout_graceful_shutdown=max(1, round(settings.shutdown_grace_s)),
+        workers=1,
+        **_server_options(settings),
     )
     server = uvicorn.Server(config)
     _absorb_reraised_signals()
@@ -98,9 +116,59 @@ def run(args: argparse.Namespace) -> int:
     except SystemExit as exc:  # uvicorn exits 3 when start-up (lifespan or bind) fails
         if exc.code in (0, None):
             return 0
-        print("ceci serve: start-up failed (see the error above)", file=sys.stderr)
+        print(STARTUP_FAILED, file=sys.stderr)
         return 2
     return 0
+
+
+STARTUP_FAILED = "ceci serve: start-up failed (see the error above)"
+
+
+def _server_options(settings: Settings) -> dict[str, Any]:
+    """The uvicorn options every worker count shares."""
+    return {
+        "host": settings.host,
+        "port": settings.port,
+        "log_level": settings.log_level,
+        "access_log": False,  # the app logs one JSON line per request itself
+        "timeout_graceful_shutdown": max(1, round(settings.shutdown_grace_s)),
+    }
+
+
+def _run_workers(settings: Settings, given: dict[str, Any]) -> int:
+    """Serve with `settings.workers` processes under uvicorn's supervisor."""
+    import uvicorn
+    from uvicorn.config import STARTUP_FAILURE
+    from uvicorn.supervisors import Multiprocess
+
+    for name, value in given.items():  # the flags reach the workers through their environment
+        os.environ[f"CECI_{name.upper()}"] = str(value)
+    config = uvicorn.Config(
+        WORKER_APP,
+        factory=True,
+        lifespan="on",
+        workers=settings.workers,
+        **_server_options(settings),
+    )
+    try:
+        sock = config.bind_socket()
+    except SystemExit:  # uvicorn logged why the address cannot be bound
+        print(STARTUP_FAILED, file=sys.stderr)
+        return 2
+    supervisor = Multiprocess(config, sockets=[sock])
+    supervisor.run()  # returns on SIGTERM/SIGINT (workers drained) or when a worker fails to start
+    if any(p.exitcode == STARTUP_FAILURE for p in supervisor.processes):
+        print(STARTUP_FAILED, file=sys.stderr)
+        return 2
+    return 0
+
+
+def worker_app() -> ASGIApp:
+    """The app of one worker process: its settings are read here, from the `CECI_*` environment."""
+    from service.api.app import create_app
+    from service.api.config import Settings
+
+    return _without_startup_traceback(create_app(Settings()))
 
 
 def _absorb_reraised_signals() -> None:

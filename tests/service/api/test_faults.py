@@ -7,6 +7,8 @@ block on events rather than on timing where the test needs an ordering.
 
 from __future__ import annotations
 
+import http.client
+import json
 import subprocess
 import sys
 import threading
@@ -19,6 +21,7 @@ import pytest
 import torch
 from fastapi.testclient import TestClient
 
+from bench.live_server import LiveServer
 from model.graph.scene_graph import SceneGraph
 from model.nn.predictor import Predictor
 from service.api.app import StartupError, create_app
@@ -150,6 +153,36 @@ def test_inference_exception_is_500_with_request_id_and_the_process_keeps_servin
     assert line["request_id"] == "req-42" and line["path"] == "/affordance"
     assert "Traceback" in line["exc"] and "RuntimeError: boom" in line["exc"]
     assert after.status_code == 200
+
+
+def test_500_under_uvicorn_keeps_the_connection_and_logs_the_traceback_once(
+    example_graph_data: dict[str, Any],
+) -> None:
+    """Starlette's 500 handler re-raises the error for the server; the request log, outside it,
+    ends it once the 500 is sent, so uvicorn neither logs it again nor closes the connection."""
+    body = json.dumps({"graph": example_graph_data})
+    headers = {"Content-Type": "application/json", "X-Request-ID": "req-500"}
+    with LiveServer(env={"CECI_FAULT_INJECTION": "error", "CECI_LOG_LEVEL": "info"}) as server:
+        conn = http.client.HTTPConnection("127.0.0.1", server.port, timeout=60)
+        statuses, local_ports = [], []
+        for _ in range(2):
+            conn.request("POST", "/affordance", body=body, headers=headers)
+            resp = conn.getresponse()
+            payload = json.loads(resp.read())
+            statuses.append(resp.status)
+            assert conn.sock is not None
+            local_ports.append(conn.sock.getsockname()[1])
+            assert resp.getheader("x-request-id") == "req-500"
+            assert resp.getheader("connection") is None
+        conn.close()
+        server.wait_for('"status":500', timeout_s=30)
+        log = list(server.lines)
+    assert statuses == [500, 500] and local_ports[0] == local_ports[1]
+    assert payload["request_id"] == "req-500"
+    assert payload["detail"][0]["type"] == "internal_error"
+    tracebacks = [line for line in log if '"unhandled exception"' in line]
+    assert len(tracebacks) == 2 and all('"request_id":"req-500"' in t for t in tracebacks)
+    assert not any("Exception in ASGI application" in line for line in log)
 
 
 def test_request_over_the_time_limit_is_504(predictor: Predictor, graph: dict[str, Any]) -> None:

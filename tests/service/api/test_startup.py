@@ -26,12 +26,27 @@ def test_settings_read_ceci_env(monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setenv("CECI_PORT", "9001")
     monkeypatch.setenv("CECI_MAX_NODES", "12")
     monkeypatch.setenv("CECI_LOG_LEVEL", "WARNING")
+    monkeypatch.setenv("CECI_WORKERS", "2")
     s = Settings()
-    assert (s.port, s.max_nodes, s.log_level) == (9001, 12, "warning")
+    assert (s.port, s.max_nodes, s.log_level, s.workers) == (9001, 12, "warning", 2)
+
+
+def test_worker_app_reads_its_settings_when_called(monkeypatch: pytest.MonkeyPatch) -> None:
+    """`ceci serve --workers N` hands uvicorn an import-string factory; each worker calls it."""
+    from service.cli.serve import worker_app
+
+    monkeypatch.setenv("CECI_MAX_NODES", "12")
+    monkeypatch.setenv("CECI_MODEL_PATH", str(DEFAULT_CHECKPOINT))
+    tiny = {"nodes": [{"id": f"n{i}", "layer": "room", "label": "room"} for i in range(13)]}
+    with TestClient(worker_app()) as client:
+        resp = client.post("/affordance", json={"graph": tiny})
+    assert resp.status_code == 413
+    assert "at most 12" in resp.json()["detail"][0]["msg"]
 
 
 @pytest.mark.parametrize(
-    ("field", "value"), [("port", 70000), ("max_nodes", 0), ("log_level", "loud")]
+    ("field", "value"),
+    [("port", 70000), ("max_nodes", 0), ("log_level", "loud"), ("workers", 0)],
 )
 def test_settings_reject_bad_values(field: str, value: object) -> None:
     with pytest.raises(ValidationError) as info:
@@ -46,7 +61,9 @@ def test_missing_checkpoint_fails_startup_naming_the_path(tmp_path: Path) -> Non
         pass
 
 
-def test_corrupt_checkpoint_makes_ceci_serve_exit_nonzero(tmp_path: Path) -> None:
+@pytest.mark.parametrize("workers", ["1", "2"])
+def test_corrupt_checkpoint_makes_ceci_serve_exit_nonzero(tmp_path: Path, workers: str) -> None:
+    import os
     import subprocess
 
     bad = tmp_path / "corrupt.pt"
@@ -63,9 +80,11 @@ def test_corrupt_checkpoint_makes_ceci_serve_exit_nonzero(tmp_path: Path) -> Non
             str(bad),
         ],
         cwd=REPO_ROOT,
+        env={**os.environ, "CECI_WORKERS": workers},
         capture_output=True,
         text=True,
         timeout=120,
     )
     assert proc.returncode != 0
     assert "corrupt.pt" in proc.stderr and "cannot load the model" in proc.stderr
+    assert "start-up failed" in proc.stderr
