@@ -11,8 +11,10 @@ set-up and response encoding. Two apps are timed in alternating rounds:
 - `bare`: a plain `FastAPI()` holding the same routers and the same predictor, with no
   middleware, limits or handlers: the reference.
 
-It prints one JSON object: per path, the median microseconds per request of each app, their
-difference (the stack's overhead) and ratio, with the spread (25th-75th percentile) of each.
+It prints one JSON object: per path, the median wall microseconds per request of each app, their
+difference (the stack's overhead) and ratio, the spread (25th-75th percentile) of each, and the
+same medians in CPU time (`time.process_time`: all threads of this process), which other
+processes on the machine barely disturb.
 """
 
 from __future__ import annotations
@@ -96,7 +98,6 @@ async def _call(app: ASGIApp, method: str, path: str, body: bytes, headers: Any)
 def _apps(token: str | None) -> dict[str, FastAPI]:
     from service.api.app import create_app
     from service.api.config import Settings
-    from service.api.deps import get_predictor
     from service.api.routes import affordance, meta, plan
 
     graph = SceneGraph.from_dict(building_json(200, seed=1))
@@ -109,7 +110,9 @@ def _apps(token: str | None) -> dict[str, FastAPI]:
         bare.include_router(router)
     bare.state.settings = service.state.settings
     for app in (service, bare):
-        app.dependency_overrides[get_predictor] = lambda: predictor
+        # Set where the lifespan would put it: a dependency override would make FastAPI rebuild
+        # every dependency of the route on every request, which is no part of the service's cost.
+        app.state.predictor = predictor
     return {"service": service, "bare": bare}
 
 
@@ -138,6 +141,7 @@ async def _measure(rounds: int, per_round: int, token: str | None) -> dict[str, 
     out: dict[str, Any] = {}
     for label, (method, path, payload, headers) in requests.items():
         samples: dict[str, list[float]] = {name: [] for name in apps}
+        cpu: dict[str, list[float]] = {name: [] for name in apps}
         for name, app in apps.items():  # warm-up, and a check that the request succeeds
             for _ in range(20):
                 status = await _call(app, method, path, payload, headers)
@@ -145,16 +149,20 @@ async def _measure(rounds: int, per_round: int, token: str | None) -> dict[str, 
                     raise RuntimeError(f"{name} {label}: status {status}")
         for _ in range(rounds):
             for name, app in apps.items():
-                t0 = time.perf_counter()
+                t0, c0 = time.perf_counter(), time.process_time()
                 for _ in range(per_round):
                     await _call(app, method, path, payload, headers)
                 samples[name].append((time.perf_counter() - t0) / per_round * 1e6)
+                cpu[name].append((time.process_time() - c0) / per_round * 1e6)
         med = {name: statistics.median(v) for name, v in samples.items()}
+        cpu_med = {name: statistics.median(v) for name, v in cpu.items()}
         out[label] = {
             "median_us": med,
             "iqr_us": {name: [percentile(v, 25), percentile(v, 75)] for name, v in samples.items()},
             "overhead_us": med["service"] - med["bare"],
             "ratio": med["service"] / med["bare"],
+            "cpu_median_us": cpu_med,
+            "cpu_overhead_us": cpu_med["service"] - cpu_med["bare"],
             "rounds": rounds,
             "requests_per_round": per_round,
         }
