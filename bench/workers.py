@@ -6,7 +6,9 @@ both alike. Each run waits until every worker has logged "model loaded", then lo
 `bench.http_latency`'s throughput row does: `bench.http_client` in its own process, 8 threads on
 keep-alive connections, POSTing one 200-node /affordance body for S seconds. Memory is read from
 /proc for the supervisor and all its descendants after the load: the sum of VmRSS, of VmHWM
-(peak RSS) and of Pss (RSS with each shared page divided among the processes that map it).
+(peak RSS) and of Pss (RSS with each shared page divided among the processes that map it), and
+the CPU time all of them used during the load, per request (steadier than the rate on a busy
+machine).
 It prints one JSON object: the runs and, per worker count, their medians.
 """
 
@@ -53,6 +55,16 @@ def _pss_kb(pid: int) -> int:
     raise LookupError(f"/proc/{pid}/smaps_rollup has no Pss")
 
 
+def _cpu_s(root: int) -> float:
+    """User + system CPU seconds used so far by `root` and its descendants (their threads too)."""
+    total = 0
+    for pid in _descendants(root):
+        with open(f"/proc/{pid}/stat", encoding="ascii") as f:
+            fields = f.read().rsplit(")", 1)[1].split()
+        total += int(fields[11]) + int(fields[12])
+    return total / os.sysconf("SC_CLK_TCK")
+
+
 def _memory_mb(root: int) -> dict[str, Any]:
     pids = _descendants(root)
     per = {p: proc_status_kb(p, "VmRSS") for p in pids}
@@ -91,10 +103,12 @@ def run_once(workers: int, body: Path, seconds: float, work: Path) -> dict[str, 
         client += ["--path", "/affordance", "--body", str(body), "--requests", "1000000"]
         client += ["--concurrency", str(CONCURRENCY), "--warmup", "5"]
         client += ["--budget-s", str(seconds)]
+        cpu0 = _cpu_s(proc.pid)
         done = subprocess.run(
             client, cwd=REPO_ROOT, capture_output=True, timeout=seconds + 120, check=True
         )
         result = json.loads(done.stdout)
+        cpu_s = _cpu_s(proc.pid) - cpu0
         memory = _memory_mb(proc.pid)
     finally:
         proc.terminate()
@@ -107,6 +121,8 @@ def run_once(workers: int, body: Path, seconds: float, work: Path) -> dict[str, 
         "requests": len(lat),
         "errors": result["errors"],
         "p50_ms": percentile([x * 1e3 for x in lat], 50),
+        # warm-up requests included, as in bench.http_latency
+        "server_cpu_ms_per_request": cpu_s * 1e3 / (len(lat) + 5 * CONCURRENCY),
         "exit_code": code,
         **memory,
     }
@@ -127,7 +143,7 @@ def main(argv: list[str] | None = None) -> int:
             for workers in (1, args.workers):
                 runs.append(run_once(workers, body, args.seconds, work))
                 print(json.dumps(runs[-1]), file=sys.stderr)
-    keys = ("req_per_s", "p50_ms", "rss_mb", "hwm_mb", "pss_mb", "ready_s")
+    keys = ("req_per_s", "p50_ms", "server_cpu_ms_per_request", "rss_mb", "pss_mb", "ready_s")
     medians = {
         str(w): {k: statistics.median(r[k] for r in runs if r["workers"] == w) for k in keys}
         for w in (1, args.workers)

@@ -1,8 +1,10 @@
 """Route results encoded once with orjson.
 
 The routes keep `response_model` for the OpenAPI schema but return this response, so the body is
-not validated and re-encoded field by field (about 40 ms at 10,000 nodes). The dicts the routes
-build are already in the documented shape; the schema tests and the fuzzing check that.
+not validated against it again. FastAPI 0.168 deprecates `ORJSONResponse` in favour of that
+validation plus pydantic's `dump_json`, which gives the same bytes but costs 2.6 ms of CPU at
+10,000 nodes against 0.4 ms for `orjson.dumps`. The dicts the routes build are already in the
+documented shape; the schema tests and the fuzzing check that.
 """
 
 from __future__ import annotations
