@@ -1,12 +1,30 @@
 """Model forward benchmarks: FastCECI vs the reference torch_geometric CECINet, same weights.
 
-Both sides go from an `EncodedGraph` to per-category probabilities (graph building included):
-the reference as `predict(net, graph_data(enc), mask)`, the fast path as `FastCECI.probs`.
-Arithmetic efficiency compares the fast forward's dense-equivalent FLOP rate at 10,000 nodes
-with plain `torch.mm` on the same shapes, timed in the same run.
+Speedup rows: both sides go from an `EncodedGraph` to per-category probabilities (graph
+building included): the reference as `predict(net, graph_data(enc), mask)`, the fast path as
+`FastCECI.probs`.
+
+Arithmetic efficiency (`forward_flops`): the FLOPs counted are the model's dense-equivalent
+work, whatever the fast path executes: per layer 2·N·in·out for h·W (the first layer counted
+as the [N, num_labels] one-hot matmul that it replaces by a lookup) plus 2·nnz·w for A @ Y at
+the width w the layer aggregates at (nnz: stored entries of A, self-loops included). Bias,
+ReLU and the folded BatchNorm are not counted. The reference is `torch.mm` on the same
+(in, out) shapes with random [N, in] inputs, in the same process, thread count and
+interleaved rounds, its rate Σ 2·N·in·out / time. The forward's time excludes building the
+aggregation (reported beside it). Both are timed by CPU time when torch runs one thread
+(other processes on the machine then barely move either side) and by wall time otherwise.
+
+Prediction cost: `Predictor.predict(graph)` on a synthetic building (encoding, forward and
+the result dicts) against one forward pass of a plain torch_geometric GCN — 9 `GCNConv`
+layers of width 128 (48 → 128 → ... → 128 → 12, ReLU between, GCN normalization inside each
+layer as by default) — on the same graph's one-hot labels and undirected edges, which are
+built before timing: the share of the issue's request-level yardstick that the model costs.
 """
 
 from __future__ import annotations
+
+import time
+from collections.abc import Callable
 
 import torch
 
@@ -14,18 +32,30 @@ from bench.common import (
     Row,
     Vocabulary,
     bench_network,
+    building,
     encoded_building,
     time_interleaved,
     vocabulary,
 )
-from model.data.encoding import EncodedGraph
-from model.nn.fast_inference import FastCECI, adjacency
+from model.data.encoding import EncodedGraph, encode_graph
+from model.nn.fast_inference import FastCECI, aggregation
 from model.nn.network import CECINet, category_mask, graph_data, predict
+from model.nn.predictor import ModelInfo, Predictor
 
 SIZES = (200, 2_000, 10_000)
 SPEEDUP_GOAL = 3.0
 EFFICIENCY_GOAL = 0.60
 EFFICIENCY_NODES = 10_000
+PREDICT_SIZES = (200, 10_000)
+YARDSTICK_WIDTH = 128  # the plain GCN a whole request may cost at most
+YARDSTICK_LAYERS = 9
+
+
+def _cpu_clock() -> tuple[Callable[[], float], str]:
+    """CPU time with one torch thread (robust to other processes), else wall time."""
+    if torch.get_num_threads() == 1:
+        return time.process_time, "process cpu time"
+    return time.perf_counter, "wall time"
 
 
 def _speedup_row(
@@ -79,8 +109,8 @@ def forward_flops(fast: FastCECI, num_nodes: int, nnz: int) -> tuple[float, list
 
 def _efficiency_row(fast: FastCECI, enc: EncodedGraph) -> Row:
     n = enc.num_nodes
-    adj = adjacency(enc.edge_index, n)  # [N, N] CSR
-    nnz = int(adj.values().numel())
+    agg = aggregation(enc.edge_index, n)  # A [N, N] in bag form
+    nnz = agg.nnz
     labels = torch.from_numpy(enc.labels)  # [N]
     flops, shapes = forward_flops(fast, n, nnz)
     gen = torch.Generator().manual_seed(0)
@@ -93,15 +123,17 @@ def _efficiency_row(fast: FastCECI, enc: EncodedGraph) -> Row:
             for x, w in zip(xs, ws, strict=True):
                 torch.mm(x, w)  # [N, out]
 
+    clock, clock_name = _cpu_clock()
     t = time_interleaved(
         {
-            "forward": lambda: fast.forward_adjacency(labels, adj),
+            "forward": lambda: fast.forward_aggregation(labels, agg),
             "matmul": matmuls,
-            "adjacency": lambda: adjacency(enc.edge_index, n),
+            "adjacency": lambda: aggregation(enc.edge_index, n),
         },
         repeats=40,
         warmup=3,
         budget_s=10.0,
+        clock=clock,
     )
     fwd_rate = flops / t["forward"].median_s / 1e9
     mm_rate = dense_flops / t["matmul"].median_s / 1e9
@@ -122,13 +154,66 @@ def _efficiency_row(fast: FastCECI, enc: EncodedGraph) -> Row:
             "matmul_gflops": mm_rate,
             "adjacency_build_ms": t["adjacency"].ms,
             "fraction": frac,
+            "clock": clock_name,
+            "torch_threads": torch.get_num_threads(),
+        },
+    )
+
+
+def yardstick_gcn(num_labels: int, num_outputs: int, seed: int = 0) -> torch.nn.ModuleList:
+    """The plain torch_geometric GCN of the request-cost goal, random weights, eval mode."""
+    from torch_geometric.nn import GCNConv
+
+    torch.manual_seed(seed)
+    widths = [num_labels] + [YARDSTICK_WIDTH] * (YARDSTICK_LAYERS - 1) + [num_outputs]
+    convs = torch.nn.ModuleList(GCNConv(widths[i], widths[i + 1]) for i in range(YARDSTICK_LAYERS))
+    return convs.eval()
+
+
+def _predict_row(predictor: Predictor, nodes: int, gcn: torch.nn.ModuleList) -> Row:
+    graph = building(nodes, seed=1)
+    data = graph_data(encode_graph(graph, predictor.taxonomy, predictor.mapping))
+    x = torch.nn.functional.one_hot(data.labels, predictor.model.num_labels).float()  # [N, L]
+    edge_index = data.edge_index  # [2, 2E] undirected
+
+    def yardstick() -> torch.Tensor:
+        with torch.no_grad():
+            h = x
+            for i, conv in enumerate(gcn):
+                h = conv(h, edge_index)  # [N, 128] (last: [N, A])
+                if i < len(gcn) - 1:
+                    h = h.relu()
+            return h
+
+    n = len(graph.nodes)
+    clock, clock_name = _cpu_clock()
+    t = time_interleaved(
+        {"predict": lambda: predictor.predict(graph), "gcn128": yardstick},
+        repeats=200 if n <= 500 else 20,
+        warmup=3,
+        budget_s=12.0,
+        clock=clock,
+    )
+    ratio = t["predict"].median_s / t["gcn128"].median_s
+    return Row(
+        what=f"prediction (encode + forward), {n:,} nodes (vs one torch_geometric GCN-128 pass)",
+        goal="<= 1x the GCN-128 pass",
+        measured=f"{ratio:.2f}x ({t['predict'].ms:.3f} ms vs {t['gcn128'].ms:.3f} ms)",
+        met=ratio <= 1.0,
+        details={
+            "nodes": n,
+            "predict_ms": t["predict"].ms,
+            "gcn128_ms": t["gcn128"].ms,
+            "ratio": ratio,
+            "runs": t["predict"].runs,
+            "clock": clock_name,
             "torch_threads": torch.get_num_threads(),
         },
     )
 
 
 def run(vocab: Vocabulary | None = None) -> list[Row]:
-    """Speedup rows at 200 / 2,000 / 10,000 nodes, then the efficiency row."""
+    """Speedup rows at 200 / 2,000 / 10,000 nodes, the efficiency row, the prediction rows."""
     voc = vocab or vocabulary()
     net, source = bench_network(voc.taxonomy)
     fast = FastCECI.from_network(net)
@@ -137,6 +222,9 @@ def run(vocab: Vocabulary | None = None) -> list[Row]:
     rows = [_speedup_row(net, fast, encs[n], mask, source) for n in SIZES]
     big = encs.get(EFFICIENCY_NODES) or encoded_building(EFFICIENCY_NODES, voc, seed=1)
     rows.append(_efficiency_row(fast, big))
+    predictor = Predictor(net, voc.taxonomy, voc.mapping, ModelInfo("bench", source, ""))
+    gcn = yardstick_gcn(predictor.model.num_labels, voc.taxonomy.num_outputs)
+    rows += [_predict_row(predictor, n, gcn) for n in PREDICT_SIZES]
     return rows
 
 

@@ -1,18 +1,18 @@
 """A fast, inference-only forward pass of an eval-mode `CECINet`, numerically equal to it.
 
 `FastCECI.from_network(net)` folds every BatchNorm (running statistics) into the GCN layer
-before it, turns the first layer's one-hot matmul into a row gather of its weight matrix, and
-runs each layer as `h = A @ (h W) + b` (or `(A @ h) W + b` when that is cheaper) with `A` the
-GCN-normalized adjacency D^-1/2 (A + I) D^-1/2 as a CSR sparse tensor, built once per call
-(`adjacency`, usable on its own so a caller can cache it). The reference PyG network stays
-the model for training and the yardstick for tests. This module never imports
-torch_geometric: `FastCECI.from_state_dict` folds a checkpoint's weights without it.
+before it and turns the first layer's one-hot matmul into a lookup in its weight matrix. Each
+layer then runs as `h = A @ (h W) + b` (or `(A @ h) W + b` when that is cheaper), with the
+aggregation `A @ Y + b` done by one weighted `embedding_bag` over `aggregation(...)`: the
+GCN-normalized adjacency D^-1/2 (A + I) D^-1/2 in bag form, built once per call (a caller can
+build it once and reuse it). The reference PyG network stays the model for training and the
+yardstick for tests. This module never imports torch_geometric: `FastCECI.from_state_dict`
+folds a checkpoint's weights without it.
 """
 
 from __future__ import annotations
 
-import threading
-import warnings
+import ctypes
 import weakref
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -29,13 +29,16 @@ if TYPE_CHECKING:  # the network module imports torch_geometric; inference must 
     from model.nn.network import CECINet
 
 __all__ = [
+    "Aggregation",
     "FastCECI",
     "FastInferenceError",
     "FastLayer",
     "NormStats",
-    "adjacency",
+    "aggregate",
+    "aggregation",
     "category_probs",
     "fast_predict",
+    "retain_freed_memory",
     "set_torch_threads",
 ]
 
@@ -51,6 +54,32 @@ def set_torch_threads(n: int) -> None:
     torch.set_num_threads(n)
 
 
+# glibc mallopt parameters (malloc.h) and its cap on the mmap threshold on 64-bit machines.
+_M_TRIM_THRESHOLD, _M_MMAP_THRESHOLD = -1, -3
+_MMAP_THRESHOLD_MAX = 32 << 20
+
+
+def retain_freed_memory(limit_bytes: int = 64 << 20) -> bool:
+    """Let glibc keep up to `limit_bytes` of freed heap memory for reuse (process-wide).
+
+    Without it, the per-call buffers of a large graph (about 1.3 MB per layer at 10,000
+    nodes) are handed back to the kernel after each forward pass and page-faulted and zeroed
+    again on the next. Blocks under min(limit, 32 MiB) then come from the heap, and up to
+    `limit_bytes` of free heap top is kept. Returns False where the C library has no
+    `mallopt` (not glibc); nothing changes then.
+    """
+    if not isinstance(limit_bytes, int) or isinstance(limit_bytes, bool) or limit_bytes < 1:
+        raise FastInferenceError(f"limit_bytes must be an int >= 1, got {limit_bytes!r}")
+    try:
+        mallopt = ctypes.CDLL(None).mallopt
+    except (OSError, AttributeError):
+        return False
+    mallopt.argtypes, mallopt.restype = [ctypes.c_int, ctypes.c_int], ctypes.c_int
+    limit = min(limit_bytes, 2**31 - 1)
+    ok = mallopt(_M_MMAP_THRESHOLD, min(limit, _MMAP_THRESHOLD_MAX))
+    return bool(ok and mallopt(_M_TRIM_THRESHOLD, limit))
+
+
 def _check_edges(edge_index: np.ndarray, num_nodes: int) -> np.ndarray:
     """int64 [2, E] edges with every endpoint in [0, num_nodes), or FastInferenceError."""
     edges = np.asarray(edge_index, dtype=np.int64).reshape(2, -1)  # [2, E]
@@ -63,12 +92,39 @@ def _check_edges(edge_index: np.ndarray, num_nodes: int) -> np.ndarray:
     return edges
 
 
-def adjacency(edge_index: np.ndarray, num_nodes: int) -> Tensor:
-    """float32 CSR [N, N]: D^-1/2 (A + I) D^-1/2 over the undirected version of `edge_index`.
+@dataclass(frozen=True, slots=True)
+class Aggregation:
+    """The GCN-normalized adjacency A = D^-1/2 (A + I) D^-1/2 [N, N] plus a bias, as weighted bags.
+
+    Bag i lists row i of A (column index and weight, columns ascending) and then one slot with
+    index N and weight 1. Summing `table[index] * weight` over bag i (`torch.embedding_bag`)
+    gives row i of `A @ Y + b` for a table [N + 1, F] holding Y in rows 0..N-1 and b in row N:
+    the sparse aggregation and the bias add in one pass over memory.
+    """
+
+    offsets: Tensor  # int32 (int64 if too large) [N + 1]: bag i is index[offsets[i]:offsets[i+1]]
+    index: Tensor  # same dtype [nnz + N]: column of A, or N for the bias slot ending each bag
+    weight: Tensor  # float32 [nnz + N]: A's value, or 1 for the bias slot
+    num_nodes: int
+    nnz: int  # stored entries of A (bias slots not counted)
+
+    def dense(self) -> Tensor:
+        """float32 [N, N]: A itself (for tests and inspection; O(N^2) memory)."""
+        n = self.num_nodes
+        counts = (self.offsets[1:] - self.offsets[:-1]).to(torch.int64)  # [N]: row nnz + 1
+        rows = torch.repeat_interleave(torch.arange(n), counts)  # [nnz + N]
+        index, weight = self.index.to(torch.int64), self.weight
+        keep = index < n  # drop the bias slots
+        out = torch.zeros(n, n + 1, dtype=torch.float32)
+        out[rows[keep], index[keep]] = weight[keep]
+        return out[:, :n]
+
+
+def aggregation(edge_index: np.ndarray, num_nodes: int) -> Aggregation:
+    """The `Aggregation` of `edge_index` (int64 [2, E], any direction) over `num_nodes` nodes.
 
     Same matrix as GCNConv's `gcn_norm` after `to_undirected`: duplicate edges count once,
     every node gets one self-loop of weight 1, and D is the degree including it.
-    edge_index: int64 [2, E], any direction (parent → child in `EncodedGraph`).
     """
     n = int(num_nodes)
     if n < 0:
@@ -86,36 +142,38 @@ def adjacency(edge_index: np.ndarray, num_nodes: int) -> Tensor:
         keys = keys[np.concatenate([[True], keys[1:] != keys[:-1]])]  # [nnz]
     rows = keys // n  # [nnz]
     cols = keys - rows * n  # [nnz]
+    nnz = int(keys.size)
     counts = np.bincount(rows, minlength=n)  # [N]: degree with the self-loop (A is symmetric)
-    dinv = (counts.astype(np.float32)) ** np.float32(-0.5)  # [N]; every degree is >= 1
-    values = dinv[rows] * dinv[cols]  # [nnz] float32
-    # int32 indices when they fit: MKL's sparse kernels take them without a per-call copy.
-    index_dtype = np.int32 if max(n, rows.size) < np.iinfo(np.int32).max else np.int64
-    crow = np.zeros(n + 1, dtype=index_dtype)  # [N + 1]
-    np.cumsum(counts, out=crow[1:])
-    return _csr_tensor(
-        torch.from_numpy(crow),
-        torch.from_numpy(cols.astype(index_dtype)),
-        torch.from_numpy(np.ascontiguousarray(values)),
-        n,
+    dinv = counts.astype(np.float32) ** np.float32(-0.5)  # [N]; every degree is >= 1
+    # int32 indices when they fit: embedding_bag's fbgemm kernel takes them without a copy.
+    index_dtype = np.int32 if nnz + n < np.iinfo(np.int32).max else np.int64
+    offsets = np.zeros(n + 1, dtype=index_dtype)  # [N + 1]
+    np.cumsum(counts + 1, out=offsets[1:])
+    slot = np.arange(nnz, dtype=np.int64) + rows  # [nnz]: rows before this one added a slot each
+    index = np.full(nnz + n, n, dtype=index_dtype)  # [nnz + N]; bias slots keep index N
+    index[slot] = cols
+    weight = np.ones(nnz + n, dtype=np.float32)  # [nnz + N]
+    weight[slot] = dinv[rows] * dinv[cols]
+    return Aggregation(
+        torch.from_numpy(offsets), torch.from_numpy(index), torch.from_numpy(weight), n, nnz
     )
 
 
-_CSR_LOCK = threading.Lock()
-_csr_warning_spent = False  # torch warns "Sparse CSR tensor support is in beta" once a process
+# aten's inference-only embedding_bag: with int32 indices and per-sample weights in "sum" mode
+# it runs fbgemm's vectorized kernel and skips the bookkeeping the autograd op keeps for backward.
+_bag_sum = torch._embedding_bag_forward_only
+_SUM = 0  # embedding_bag mode: sum
 
 
-def _csr_tensor(crow: Tensor, col: Tensor, values: Tensor, n: int) -> Tensor:
-    """`torch.sparse_csr_tensor` [n, n]; its one-time beta warning (which would otherwise reach
-    a CLI's stderr) is silenced on the first call only, so later calls touch no warning state."""
-    global _csr_warning_spent
-    if not _csr_warning_spent:
-        with _CSR_LOCK, warnings.catch_warnings():
-            warnings.filterwarnings("ignore", message="Sparse CSR tensor support is in beta")
-            out = torch.sparse_csr_tensor(crow, col, values, size=(n, n), check_invariants=False)
-            _csr_warning_spent = True
-        return out
-    return torch.sparse_csr_tensor(crow, col, values, size=(n, n), check_invariants=False)
+def aggregate(table: Tensor, agg: Aggregation, index: Tensor | None = None) -> Tensor:
+    """float32 [N, F]: row i = sum over bag i of table[index[k]] * agg.weight[k].
+
+    table: float32 [N + 1, F] holding Y and then b, for A @ Y + b. `index` (default
+    `agg.index`, same dtype and length) looks bag entries up elsewhere, as the first layer does.
+    """
+    idx = agg.index if index is None else index
+    out: Tensor = _bag_sum(table, idx, agg.offsets, False, _SUM, False, agg.weight, True, -1)[0]
+    return out
 
 
 @dataclass(frozen=True, slots=True)
@@ -170,8 +228,8 @@ def _layers(
     for i, (weight, bias) in enumerate(convs):
         w, b = _fold(weight, bias, norms[i] if i < len(norms) else None)
         in_dim, out_dim = w.shape
-        # Equal widths cost the same FLOPs either way; `A @ (h W)` fuses the bias into the
-        # sparse addmm, so it is the order used then.
+        # Equal widths cost the same FLOPs either way; `A @ (h W)` adds the bias in the
+        # aggregation's pass, so it is the order used then.
         folded.append(
             FastLayer(weight=w, bias=b, relu=i < len(norms), weight_first=in_dim >= out_dim)
         )
@@ -194,7 +252,8 @@ class FastCECI:
         self.layers = tuple(layers)
         self.num_labels = num_labels
         self.num_outputs = int((self.layers[-1] if self.layers else first).weight.shape[1])
-        self._zero = torch.zeros(1)  # [1]: broadcast `input` of a bias-free sparse addmm
+        # [num_labels + 1, width]: W1's rows, then b1 (the row each bag's bias slot looks up)
+        self._first_table = torch.cat([first.weight, first.bias[None]]).contiguous()
 
     @classmethod
     def from_network(cls, net: CECINet) -> FastCECI:
@@ -289,11 +348,11 @@ class FastCECI:
         return cls(folded[0], folded[1:], config.num_labels)
 
     def logits(
-        self, labels: np.ndarray, edge_index: np.ndarray, adj: Tensor | None = None
+        self, labels: np.ndarray, edge_index: np.ndarray, agg: Aggregation | None = None
     ) -> Tensor:
         """float32 [N, A] logits. labels: int64 [N]; edge_index: int64 [2, E] parent → child.
 
-        Pass `adj` (from `adjacency(edge_index, N)`) to reuse a cached adjacency.
+        Pass `agg` (from `aggregation(edge_index, N)`) to reuse a cached adjacency.
         """
         lab = np.asarray(labels, dtype=np.int64).reshape(-1)  # [N]
         n = lab.shape[0]
@@ -302,25 +361,39 @@ class FastCECI:
             raise FastInferenceError(
                 f"labels[{bad}] = {int(lab[bad])} is outside [0, {self.num_labels})"
             )
-        if adj is None:
-            adj = adjacency(edge_index, n)
-        elif tuple(adj.shape) != (n, n):
-            raise FastInferenceError(f"adjacency is {tuple(adj.shape)}, expected ({n}, {n})")
-        return self.forward_adjacency(torch.from_numpy(lab), adj)
+        if agg is None:
+            agg = aggregation(edge_index, n)
+        elif agg.num_nodes != n:
+            raise FastInferenceError(
+                f"adjacency is ({agg.num_nodes}, {agg.num_nodes}), expected ({n}, {n})"
+            )
+        return self.forward_aggregation(torch.from_numpy(lab), agg)
 
-    def forward_adjacency(self, labels: Tensor, adj: Tensor) -> Tensor:
-        """float32 [N, A] logits from int64 [N] labels and a normalized CSR adjacency [N, N]."""
+    def forward_aggregation(self, labels: Tensor, agg: Aggregation) -> Tensor:
+        """float32 [N, A] logits from int64 [N] labels (checked by the caller) and an aggregation."""
+        n = agg.num_nodes
         with torch.inference_mode():
-            first = self.first
-            h = torch.addmm(first.bias, adj, first.weight.index_select(0, labels))  # [N, hidden]
-            if first.relu:
+            if n == 0:
+                return torch.zeros(0, self.num_outputs)
+            # Layer 1: A @ onehot @ W1 + b1 = a bag sum straight over the rows of [W1; b1], each
+            # column j of A looked up as labels[j] (the bias slot N as row num_labels).
+            lookup = torch.cat([labels, torch.tensor([self.num_labels])]).to(agg.index.dtype)
+            h = aggregate(self._first_table, agg, lookup.index_select(0, agg.index))  # [N, width]
+            if self.first.relu:
                 h.relu_()
+            tables: dict[int, Tensor] = {}  # width → [N + 1, width] table reused across layers
             for layer in self.layers:
-                if layer.weight_first:
-                    h = torch.addmm(layer.bias, adj, h.mm(layer.weight))  # [N, out]
-                else:
-                    agg = torch.addmm(self._zero, adj, h, beta=0)  # [N, in]
-                    h = torch.addmm(layer.bias, agg, layer.weight)  # [N, out]
+                d_in, d_out = layer.weight.shape
+                if layer.weight_first:  # A @ (h W) + b
+                    table = tables.get(d_out)
+                    if table is None:
+                        table = tables[d_out] = torch.empty(n + 1, d_out)
+                    torch.mm(h, layer.weight, out=table[:n])  # rows 0..N-1: h W [N, out]
+                    table[n] = layer.bias  # row N: the bias each bag ends with
+                    h = aggregate(table, agg)  # [N, out]
+                else:  # (A @ h) W + b: aggregate at the narrower input width
+                    table = torch.cat([h, h.new_zeros(1, d_in)])  # [N + 1, in]; bias slot: 0
+                    h = torch.addmm(layer.bias, aggregate(table, agg), layer.weight)
                 if layer.relu:
                     h.relu_()
             return h

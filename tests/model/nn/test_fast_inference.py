@@ -14,8 +14,10 @@ from model.nn.config import ModelConfig
 from model.nn.fast_inference import (
     FastCECI,
     FastInferenceError,
-    adjacency,
+    aggregate,
+    aggregation,
     fast_predict,
+    retain_freed_memory,
     set_torch_threads,
 )
 from model.nn.network import CECINet, category_mask, graph_data, one_hot_labels, predict
@@ -180,36 +182,46 @@ def test_shipped_checkpoint_matches_reference() -> None:
         assert torch.allclose(got_p, ref_p, atol=TOL, rtol=0), (kind, (got_p - ref_p).abs().max())
 
 
-def test_adjacency_is_symmetric_gcn_normalization() -> None:
+def test_aggregation_is_symmetric_gcn_normalization() -> None:
     # 0 → 1, 0 → 2, with a duplicate 0 → 1 and a reversed 1 → 0; node 3 isolated.
-    adj = adjacency(np.array([[0, 0, 0, 1], [1, 2, 1, 0]]), 4)
-    assert adj.layout == torch.sparse_csr
+    agg = aggregation(np.array([[0, 0, 0, 1], [1, 2, 1, 0]]), 4)
     a_hat = torch.tensor(
         [[1, 1, 1, 0], [1, 1, 0, 0], [1, 0, 1, 0], [0, 0, 0, 1]], dtype=torch.float32
     )
     dinv = a_hat.sum(1).rsqrt()
     expected = dinv[:, None] * a_hat * dinv[None, :]
-    assert torch.allclose(adj.to_dense(), expected, atol=1e-7)
-    assert adj.crow_indices().tolist() == [0, 3, 5, 7, 8]
-    assert adj.col_indices().tolist() == [0, 1, 2, 0, 1, 0, 2, 3]
+    assert torch.allclose(agg.dense(), expected, atol=1e-7)
+    assert agg.nnz == 8
+    # Each bag: row i's columns ascending, then the bias slot (index N = 4, weight 1).
+    assert agg.offsets.tolist() == [0, 4, 7, 10, 12]
+    assert agg.index.tolist() == [0, 1, 2, 4, 0, 1, 4, 0, 2, 4, 3, 4]
+    assert agg.weight[[3, 6, 9, 11]].tolist() == [1.0] * 4
 
 
-def test_adjacency_of_empty_graph_is_empty() -> None:
-    adj = adjacency(np.zeros((2, 0), dtype=np.int64), 0)
-    assert tuple(adj.shape) == (0, 0)
-    assert adj.values().numel() == 0
+def test_aggregation_adds_bias_in_the_same_pass() -> None:
+    agg = aggregation(np.array([[0, 0, 2], [1, 2, 3]]), 4)
+    y = torch.randn(4, 5)
+    b = torch.randn(5)
+    table = torch.cat([y, b[None]])  # [N + 1, 5]: Y, then the bias row
+    assert torch.allclose(aggregate(table, agg), agg.dense() @ y + b, atol=1e-6)
 
 
-def test_cached_adjacency_gives_same_logits(net: CECINet) -> None:
+def test_aggregation_of_empty_graph_is_empty() -> None:
+    agg = aggregation(np.zeros((2, 0), dtype=np.int64), 0)
+    assert agg.num_nodes == 0 and agg.nnz == 0
+    assert agg.offsets.tolist() == [0] and agg.index.numel() == 0
+
+
+def test_cached_aggregation_gives_same_logits(net: CECINet) -> None:
     enc = _graph("building", 50, seed=1)
     fast = FastCECI.from_network(net)
-    adj = adjacency(enc.edge_index, enc.num_nodes)
-    assert torch.equal(fast.logits(enc.labels, enc.edge_index, adj), fast.forward_encoded(enc))
+    agg = aggregation(enc.edge_index, enc.num_nodes)
+    assert torch.equal(fast.logits(enc.labels, enc.edge_index, agg), fast.forward_encoded(enc))
 
 
 def test_edge_outside_graph_is_rejected_naming_column() -> None:
     with pytest.raises(FastInferenceError, match=r"column 1 \(\[0, 5\]\).*\[0, 3\)"):
-        adjacency(np.array([[0, 0], [1, 5]]), 3)
+        aggregation(np.array([[0, 0], [1, 5]]), 3)
 
 
 def test_label_outside_vocabulary_is_rejected(net: CECINet) -> None:
@@ -217,10 +229,10 @@ def test_label_outside_vocabulary_is_rejected(net: CECINet) -> None:
         FastCECI.from_network(net).logits(np.array([0, 48]), np.array([[0], [1]]))
 
 
-def test_wrong_size_adjacency_is_rejected(net: CECINet) -> None:
-    adj = adjacency(np.zeros((2, 0), dtype=np.int64), 3)
+def test_wrong_size_aggregation_is_rejected(net: CECINet) -> None:
+    agg = aggregation(np.zeros((2, 0), dtype=np.int64), 3)
     with pytest.raises(FastInferenceError, match=r"\(3, 3\), expected \(2, 2\)"):
-        FastCECI.from_network(net).logits(np.array([0, 1]), np.zeros((2, 0)), adj)
+        FastCECI.from_network(net).logits(np.array([0, 1]), np.zeros((2, 0)), agg)
 
 
 def test_training_mode_network_is_rejected() -> None:
@@ -280,18 +292,22 @@ def test_fast_inference_imports_no_torch_geometric() -> None:
     assert out.stdout.strip() == "False"
 
 
-def test_adjacency_prints_no_torch_beta_warning() -> None:
+def test_retain_freed_memory_validates_and_keeps_results() -> None:
+    with pytest.raises(FastInferenceError, match=">= 1"):
+        retain_freed_memory(0)
     code = (
-        "import numpy as np\n"
-        "from model.nn.fast_inference import adjacency\n"
-        "for _ in range(2):\n"
-        "    adjacency(np.array([[0], [1]]), 2)\n"
+        "import sys, numpy as np\n"
+        "from model.nn.fast_inference import FastCECI, retain_freed_memory\n"
+        "from model.nn.network import CECINet\n"
+        "from model.nn.config import ModelConfig\n"
+        "fast = FastCECI.from_network(CECINet(ModelConfig()).eval())\n"
+        "labels, edges = np.arange(40) % 48, np.stack([np.zeros(39, int), np.arange(1, 40)])\n"
+        "before = fast.logits(labels, edges)\n"
+        "applied = retain_freed_memory(8 << 20)\n"
+        "assert (fast.logits(labels, edges) == before).all()\n"
+        "print(applied is (sys.platform == 'linux'))\n"
     )
     out = subprocess.run(
-        [sys.executable, "-W", "always", "-c", code],
-        capture_output=True,
-        text=True,
-        check=True,
-        timeout=120,
+        [sys.executable, "-c", code], capture_output=True, text=True, check=True, timeout=120
     )
-    assert out.stderr == ""
+    assert out.stdout.strip() == "True", out.stderr
