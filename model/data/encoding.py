@@ -8,6 +8,7 @@ building → room → object graphs the model is trained on.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import cast
 
 import numpy as np
 
@@ -63,24 +64,10 @@ def _encode_object(
     return index[cls], cat_index[c.name], None, truth
 
 
-def _building_of(graph: SceneGraph, node_id: str, memo: dict[str, str | None]) -> str | None:
-    """`graph.ancestor(node_id, Layer.BUILDING)`, memoized along the walked path in `memo`."""
-    path: list[str] = []
-    cur: str | None = node_id
-    found: str | None = None
-    while cur is not None:
-        if cur in memo:
-            found = memo[cur]
-            break
-        path.append(cur)
-        up = graph.parent(cur)
-        if up is not None and graph.node(up).layer is Layer.BUILDING:
-            found = up
-            break
-        cur = up
-    for n in path:
-        memo[n] = found
-    return found
+_Resolved = tuple[int, int, str | None, tuple[float, ...] | None]
+# Layer codes for the array work below.
+_BUILDING, _ROOM, _OBJECT = 0, 1, 2
+_CODE = {Layer.BUILDING: _BUILDING, Layer.ROOM: _ROOM, Layer.OBJECT: _OBJECT}
 
 
 def encode_graph(
@@ -90,84 +77,91 @@ def encode_graph(
     with_targets: bool = False,
 ) -> EncodedGraph:
     """Encode a graph. With `with_targets`, ground truth comes from each object's `raw_label`."""
+    place = Layer.PLACE
+    kept = [node for node in graph.nodes if node.layer is not place]  # one row each
+    node_ids = [node.id for node in kept]
+    n = len(node_ids)
+    row = {nid: i for i, nid in enumerate(node_ids)}
+    code_of = _CODE
+    layer = np.fromiter((code_of[node.layer] for node in kept), dtype=np.int8, count=n)  # [N]
+    is_object = layer == _OBJECT  # [N]
+
+    # Labels: objects resolve once per distinct (label, raw_label) in this call; buildings
+    # and rooms take their structural label.
+    key_id: dict[tuple[str, str | None], int] = {}
+    key_of = np.fromiter(
+        (key_id.setdefault((node.label, node.raw_label), len(key_id)) for node in kept),
+        dtype=np.int64,
+        count=n,
+    )  # [N]: index into `keys`
+    keys = list(key_id)
+    used = np.zeros(len(keys), dtype=bool)
+    used[key_of[is_object]] = True
     index = taxonomy.label_index()
     cat_index = {name: i for i, name in enumerate(taxonomy.categories)}
-    slices = list(taxonomy.output_slices.values())
-    building_label, room_label = index["building"], index["room"]
-    node_ids: list[str] = []
-    row: dict[str, int] = {}
-    labels: list[int] = []
-    category: list[int] = []
-    warnings: list[str] = []
-    targets: list[tuple[int, tuple[float, ...]]] = []
-    # (label, raw_label) → (input label index, category index or -1, why it is unknown or None,
-    # ground truth or None): objects sharing labels resolve once per call.
-    resolved: dict[tuple[str, str | None], tuple[int, int, str | None, tuple[float, ...] | None]]
-    resolved = {}
-    for node in graph.nodes:
-        layer = node.layer
-        if layer is Layer.PLACE:
-            continue
-        row[node.id] = len(node_ids)
-        node_ids.append(node.id)
-        if layer is Layer.BUILDING:
-            labels.append(building_label)
-            category.append(-1)
-            continue
-        if layer is Layer.ROOM:
-            labels.append(room_label)
-            category.append(-1)
-            continue
-        key = (node.label, node.raw_label)
-        hit = resolved.get(key)
-        if hit is None:
-            hit = _encode_object(
-                node.label, node.raw_label, taxonomy, mapping, index, cat_index, with_targets
-            )
-            resolved[key] = hit
-        label_i, cat, why, truth = hit
-        labels.append(label_i)
-        category.append(cat)
-        if why is not None:
+    resolved: dict[int, _Resolved] = {
+        k: _encode_object(*keys[k], taxonomy, mapping, index, cat_index, with_targets)
+        for k in np.flatnonzero(used).tolist()
+    }
+    key_label = np.zeros(len(keys), dtype=np.int64)  # [K]
+    key_cat = np.full(len(keys), -1, dtype=np.int64)  # [K]
+    for k, hit in resolved.items():
+        key_label[k], key_cat[k] = hit[0], hit[1]
+    labels = np.where(is_object, key_label[key_of], -1)  # [N]
+    labels[layer == _BUILDING] = index["building"]
+    labels[layer == _ROOM] = index["room"]
+    category = np.where(is_object, key_cat[key_of], -1)  # [N]
+    unknown = [k for k, hit in resolved.items() if hit[2] is not None]
+    warnings = []
+    if unknown:
+        is_unknown = np.zeros(len(keys), dtype=bool)
+        is_unknown[unknown] = True
+        for i in np.flatnonzero(is_object & is_unknown[key_of]).tolist():
+            why = resolved[int(key_of[i])][2]
             warnings.append(
-                f"node {node.id!r}: label {node.label!r} {why}; "
+                f"node {node_ids[i]!r}: label {kept[i].label!r} {why}; "
                 "it is used as an 'unknown' input node"
             )
-        if truth is not None:
-            targets.append((len(node_ids) - 1, truth))
-    n = len(node_ids)
-    room = [-1] * n
-    src: list[int] = []
-    dst: list[int] = []
-    building_memo: dict[str, str | None] = {}
-    for node in graph.nodes:
-        r = row.get(node.id)
-        if r is None or node.layer is Layer.BUILDING:
-            continue
-        if node.layer is Layer.ROOM:
-            parent = _building_of(graph, node.id, building_memo)
+
+    # Structure: each room hangs from its building, each object from its room (or, with no
+    # room, its building). The direct parent answers in the usual case; anything else (a
+    # place in between, a missing room) is asked of the graph.
+    parent_of = graph.parent
+    row_of = cast("dict[str | None, int]", row)  # a missing parent (None) is just not a key
+    parent = np.fromiter(
+        (row_of.get(parent_of(nid), -1) for nid in node_ids), dtype=np.int64, count=n
+    )  # [N]: row of the direct parent; -1 for none or a place
+    parent_layer = np.where(parent >= 0, layer[parent], -1)  # [N]
+    object_in_room = is_object & (parent_layer == _ROOM)  # [N]
+    room_in_building = (layer == _ROOM) & (parent_layer == _BUILDING)  # [N]
+    room = np.where(object_in_room, parent, -1)  # [N]
+    up = np.where(object_in_room | room_in_building, parent, -1)  # [N]: the edge's source
+    rest = np.flatnonzero((layer != _BUILDING) & ~object_in_room & ~room_in_building)
+    for i in rest.tolist():
+        nid = node_ids[i]
+        r = graph.room_of(nid) if is_object[i] else None
+        if r is not None:
+            up[i] = room[i] = row[r]
         else:
-            parent = graph.room_of(node.id)
-            if parent is not None:
-                room[r] = row[parent]
-            else:
-                parent = _building_of(graph, node.id, building_memo)
-        if parent is not None:
-            src.append(row[parent])
-            dst.append(r)
+            b = graph.ancestor(nid, Layer.BUILDING)
+            up[i] = -1 if b is None else row[b]
+    has_parent = np.flatnonzero(up >= 0)  # [E] in row order
     enc = EncodedGraph(
         node_ids=node_ids,
-        labels=np.asarray(labels, dtype=np.int64),
-        edge_index=np.asarray([src, dst], dtype=np.int64).reshape(2, -1),
-        category=np.asarray(category, dtype=np.int64),
-        room=np.asarray(room, dtype=np.int64).reshape(-1),
+        labels=labels,
+        edge_index=np.stack([up[has_parent], has_parent]),
+        category=category,
+        room=room,
         warnings=warnings,
     )
     if with_targets:
+        slices = list(taxonomy.output_slices.values())
         target = np.zeros((n, taxonomy.num_outputs), dtype=np.float32)
         has = np.zeros(n, dtype=bool)
-        for i, vec in targets:
-            target[i, slices[int(enc.category[i])]] = vec
-            has[i] = True
+        for i in np.flatnonzero(is_object).tolist():
+            hit = resolved[int(key_of[i])]
+            if hit[3] is not None:
+                target[i, slices[hit[1]]] = hit[3]
+                has[i] = True
         enc.target, enc.has_target = target, has
     return enc

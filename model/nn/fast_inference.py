@@ -12,7 +12,6 @@ folds a checkpoint's weights without it.
 
 from __future__ import annotations
 
-import ctypes
 import weakref
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -38,7 +37,6 @@ __all__ = [
     "aggregation",
     "category_probs",
     "fast_predict",
-    "retain_freed_memory",
     "set_torch_threads",
 ]
 
@@ -52,32 +50,6 @@ def set_torch_threads(n: int) -> None:
     if not isinstance(n, int) or isinstance(n, bool) or n < 1:
         raise FastInferenceError(f"torch thread count must be an int >= 1, got {n!r}")
     torch.set_num_threads(n)
-
-
-# glibc mallopt parameters (malloc.h) and its cap on the mmap threshold on 64-bit machines.
-_M_TRIM_THRESHOLD, _M_MMAP_THRESHOLD = -1, -3
-_MMAP_THRESHOLD_MAX = 32 << 20
-
-
-def retain_freed_memory(limit_bytes: int = 64 << 20) -> bool:
-    """Let glibc keep up to `limit_bytes` of freed heap memory for reuse (process-wide).
-
-    Without it, the per-call buffers of a large graph (about 1.3 MB per layer at 10,000
-    nodes) are handed back to the kernel after each forward pass and page-faulted and zeroed
-    again on the next. Blocks under min(limit, 32 MiB) then come from the heap, and up to
-    `limit_bytes` of free heap top is kept. Returns False where the C library has no
-    `mallopt` (not glibc); nothing changes then.
-    """
-    if not isinstance(limit_bytes, int) or isinstance(limit_bytes, bool) or limit_bytes < 1:
-        raise FastInferenceError(f"limit_bytes must be an int >= 1, got {limit_bytes!r}")
-    try:
-        mallopt = ctypes.CDLL(None).mallopt
-    except (OSError, AttributeError):
-        return False
-    mallopt.argtypes, mallopt.restype = [ctypes.c_int, ctypes.c_int], ctypes.c_int
-    limit = min(limit_bytes, 2**31 - 1)
-    ok = mallopt(_M_MMAP_THRESHOLD, min(limit, _MMAP_THRESHOLD_MAX))
-    return bool(ok and mallopt(_M_TRIM_THRESHOLD, limit))
 
 
 def _check_edges(edge_index: np.ndarray, num_nodes: int) -> np.ndarray:

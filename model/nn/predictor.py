@@ -6,9 +6,10 @@ checkpoint's state dict, so neither `model.nn.network` nor torch_geometric is im
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, TypeVar
 
 import numpy as np
 import torch
@@ -23,6 +24,8 @@ from model.taxonomy.taxonomy import Taxonomy, load_taxonomy
 
 if TYPE_CHECKING:  # the reference network imports torch_geometric; serving never needs it
     from model.nn.network import CECINet
+
+T = TypeVar("T")
 
 __all__ = ["DEFAULT_CHECKPOINT", "CheckpointError", "ModelInfo", "Prediction", "Predictor"]
 
@@ -77,6 +80,9 @@ class Predictor:
             (name, s.start, s.stop, cat.affordances)
             for (name, cat), s in zip(taxonomy.categories.items(), slices, strict=True)
         ]
+        self._cat_names = [row[0] for row in self._cat_rows]
+        self._cat_affs = [tuple(row[3]) for row in self._cat_rows]
+        self._widest = max((s.stop - s.start for s in slices), default=0)
 
     @classmethod
     def from_checkpoint(
@@ -97,41 +103,66 @@ class Predictor:
         info = ModelInfo(name=ckpt.name, version=ckpt.version, sha256=file_sha256(path))
         return cls(fast, tax, mapping or load_raw_mapping(taxonomy=tax), info)
 
-    def _probs(self, enc: EncodedGraph) -> torch.Tensor:
-        """float32 [N, A] per-category distributions (0 outside each node's category)."""
+    def _apply_threads(self) -> None:
         if self.threads is not None and torch.get_num_threads() != self.threads:
             set_torch_threads(self.threads)
+
+    def _probs(self, enc: EncodedGraph) -> torch.Tensor:
+        """float32 [N, A] per-category distributions (0 outside each node's category)."""
+        self._apply_threads()
         return self.model.probs(enc, self._cat_mask)  # [N, A]
 
     def forward_probs(self, enc: EncodedGraph) -> np.ndarray:
         """The whole forward pass: encoded graph → float64 [N, A] per-category distributions."""
         return self._probs(enc).to(torch.float64).numpy()  # [N, A]
 
+    def _distributions(self, enc: EncodedGraph, rows: np.ndarray) -> list[list[float]]:
+        """Softmax over each category row's own slice: K lists, row k's first A_c entries.
+
+        rows: int64 [K], the rows with a category. Only those rows and slices are computed;
+        equal to `forward_probs(enc)[rows]` restricted to each row's slice.
+        """
+        self._apply_threads()
+        logits = self.model.forward_encoded(enc).numpy()  # float32 [N, A]
+        cats = enc.category[rows]  # [K]
+        out = np.zeros((rows.size, self._widest), dtype=np.float32)  # [K, max A_c]
+        for c in np.unique(cats).tolist():
+            _, start, stop, _ = self._cat_rows[c]
+            k = np.flatnonzero(cats == c)  # [K_c]
+            z = logits[rows[k], start:stop]  # [K_c, A_c] (a copy)
+            z -= z.max(axis=1, keepdims=True)
+            np.exp(z, out=z)
+            z /= z.sum(axis=1, keepdims=True)
+            out[k, : stop - start] = z
+        return out.tolist()  # float32 → Python float exactly
+
     def predict(self, graph: SceneGraph) -> Prediction:
         """Affordance distributions for every node whose class has an affordance category."""
         enc = encode_graph(graph, self.taxonomy, self.mapping, with_targets=False)
         warnings = [*graph.warnings, *enc.warnings]
         node_ids = enc.node_ids
-        class_names = self.taxonomy.classes
-        n_classes = len(class_names)
         # Input labels are the classes, then the structural labels: rows below n_classes are
         # exactly the object nodes that resolved to a class (buildings and rooms never do).
-        class_rows = np.flatnonzero(enc.labels < n_classes)  # [M]
-        classes = {
-            node_ids[i]: class_names[label]
-            for i, label in zip(class_rows.tolist(), enc.labels[class_rows].tolist(), strict=True)
-        }
-        affordances: dict[str, dict[str, float]] = {}
-        categories: dict[str, str] = {}
+        class_rows = np.flatnonzero(enc.labels < len(self.taxonomy.classes))  # [M]
+        classes = dict(
+            zip(
+                _pick(node_ids, class_rows),
+                _pick(self.taxonomy.classes, enc.labels[class_rows]),
+                strict=True,
+            )
+        )
         rows = np.flatnonzero(enc.category >= 0)  # [K] rows with a category, in input order
-        if rows.size:
-            probs = self._probs(enc).numpy()  # [N, A] float32
-            cat_rows = self._cat_rows
-            # One conversion to Python floats for all K rows (float32 → float exactly).
-            values = probs[rows].tolist()  # K lists of A floats
-            for i, c, row in zip(rows.tolist(), enc.category[rows].tolist(), values, strict=True):
-                name, start, stop, affs = cat_rows[c]
-                nid = node_ids[i]
-                affordances[nid] = dict(zip(affs, row[start:stop], strict=True))
-                categories[nid] = name
+        if not rows.size:
+            return Prediction({}, {}, classes, warnings)
+        cats = enc.category[rows]  # [K]
+        ids = _pick(node_ids, rows)
+        # zip stops at each category's own length: row k's padding never reaches its dict.
+        dists = map(dict, map(zip, _pick(self._cat_affs, cats), self._distributions(enc, rows)))
+        affordances = dict(zip(ids, dists, strict=True))
+        categories = dict(zip(ids, _pick(self._cat_names, cats), strict=True))
         return Prediction(affordances, categories, classes, warnings)
+
+
+def _pick(items: Sequence[T], index: np.ndarray) -> list[T]:
+    """[items[i] for i in index], for an int array `index`."""
+    return [items[i] for i in index.tolist()]

@@ -104,3 +104,56 @@ def test_graph_of_one_building_has_no_edges(tax: Taxonomy, mapping: RawMapping) 
     enc = encode_graph(SceneGraph([Node("b", Layer.BUILDING, "building")]), tax, mapping)
     assert enc.num_nodes == 1 and enc.edge_index.shape == (2, 0)
     assert enc.room.tolist() == [-1] and enc.category.tolist() == [-1]
+
+
+def _random_graph(seed: int) -> SceneGraph:
+    """Buildings, rooms (some without a building), places, objects under any of them or none."""
+    rng = np.random.default_rng(seed)
+    names = ["chair", "desk", "flux capacitor", "wall", "office chair", "room", "building"]
+    nodes: list[Node] = []
+    edges: list[Edge] = []
+    by_layer: dict[Layer, list[str]] = {layer: [] for layer in Layer}
+    order = [Layer.BUILDING] * 2 + [Layer.ROOM] * 6 + [Layer.PLACE] * 5 + [Layer.OBJECT] * 40
+    rng.shuffle(order[1:])  # the first node stays a building; the rest come in any order
+    for i, layer in enumerate(order):
+        nid = f"{layer.value}{i}"
+        raw = names[int(rng.integers(len(names)))] if rng.random() < 0.5 else None
+        nodes.append(Node(nid, layer, names[int(rng.integers(len(names)))], raw_label=raw))
+        by_layer[layer].append(nid)
+    allowed = {
+        Layer.ROOM: [Layer.BUILDING],
+        Layer.PLACE: [Layer.BUILDING, Layer.ROOM],
+        Layer.OBJECT: [Layer.BUILDING, Layer.ROOM, Layer.PLACE],
+    }
+    for node in nodes:
+        options = [p for layer in allowed.get(node.layer, []) for p in by_layer[layer]]
+        if options and rng.random() < 0.85:
+            edges.append(Edge(options[int(rng.integers(len(options)))], node.id))
+    return SceneGraph(nodes, edges)
+
+
+@pytest.mark.parametrize("seed", range(12))
+def test_structure_equals_nearest_room_else_building_on_random_graphs(
+    tax: Taxonomy, mapping: RawMapping, seed: int
+) -> None:
+    graph = _random_graph(seed)
+    enc = encode_graph(graph, tax, mapping)
+    row = {nid: i for i, nid in enumerate(enc.node_ids)}
+    expected_edges: list[tuple[int, int]] = []
+    expected_room = [-1] * enc.num_nodes
+    for node in graph.nodes:
+        if node.layer in (Layer.PLACE, Layer.BUILDING):
+            continue
+        room = graph.ancestor(node.id, Layer.ROOM) if node.layer is Layer.OBJECT else None
+        if room is not None:
+            expected_room[row[node.id]] = row[room]
+        up = room or graph.ancestor(node.id, Layer.BUILDING)
+        if up is not None:
+            expected_edges.append((row[up], row[node.id]))
+    assert enc.edge_index.T.tolist() == [list(e) for e in expected_edges]
+    assert enc.room.tolist() == expected_room
+    idx = tax.label_index()
+    for node in graph.nodes:
+        if node.layer in (Layer.BUILDING, Layer.ROOM):
+            assert enc.labels[row[node.id]] == idx[node.layer.value]
+            assert enc.category[row[node.id]] == -1

@@ -17,7 +17,6 @@ from model.nn.fast_inference import (
     aggregate,
     aggregation,
     fast_predict,
-    retain_freed_memory,
     set_torch_threads,
 )
 from model.nn.network import CECINet, category_mask, graph_data, one_hot_labels, predict
@@ -290,24 +289,3 @@ def test_fast_inference_imports_no_torch_geometric() -> None:
         [sys.executable, "-c", code], capture_output=True, text=True, check=True, timeout=120
     )
     assert out.stdout.strip() == "False"
-
-
-def test_retain_freed_memory_validates_and_keeps_results() -> None:
-    with pytest.raises(FastInferenceError, match=">= 1"):
-        retain_freed_memory(0)
-    code = (
-        "import sys, numpy as np\n"
-        "from model.nn.fast_inference import FastCECI, retain_freed_memory\n"
-        "from model.nn.network import CECINet\n"
-        "from model.nn.config import ModelConfig\n"
-        "fast = FastCECI.from_network(CECINet(ModelConfig()).eval())\n"
-        "labels, edges = np.arange(40) % 48, np.stack([np.zeros(39, int), np.arange(1, 40)])\n"
-        "before = fast.logits(labels, edges)\n"
-        "applied = retain_freed_memory(8 << 20)\n"
-        "assert (fast.logits(labels, edges) == before).all()\n"
-        "print(applied is (sys.platform == 'linux'))\n"
-    )
-    out = subprocess.run(
-        [sys.executable, "-c", code], capture_output=True, text=True, check=True, timeout=120
-    )
-    assert out.stdout.strip() == "True", out.stderr
