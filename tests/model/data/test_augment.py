@@ -16,24 +16,14 @@ from model.data.augment import (
 )
 from model.data.encoding import EncodedGraph, encode_graph
 from model.graph.scene_graph import Edge, Layer, Node, SceneGraph
-from model.taxonomy.raw_mapping import RawMapping, parse_raw_mapping
-from model.taxonomy.taxonomy import Taxonomy, load_taxonomy
+from model.taxonomy.raw_mapping import RawMapping
+from model.taxonomy.taxonomy import Taxonomy
 
 MAPPING_TSV = """raw_name\tclass\taffordances\tnote
 office chair\tchair\tdragged\t
 mug\tcontainer_liquids\thot_liquids\t
 towel\tfabric\twet_surface\t
 """
-
-
-@pytest.fixture(scope="module")
-def taxonomy() -> Taxonomy:
-    return load_taxonomy()
-
-
-@pytest.fixture(scope="module")
-def mapping(taxonomy: Taxonomy) -> RawMapping:
-    return parse_raw_mapping(MAPPING_TSV, taxonomy)
 
 
 def building(rooms: int, objects_per_room: int) -> SceneGraph:

@@ -29,7 +29,7 @@ from model.data.encoding import EncodedGraph
 from model.data.hm3d import Instance, Region, read_regions, read_splits
 from model.graph.scene_graph import Layer, Relation
 from model.paths import data_dir, hm3d_metadata, hm3d_zip
-from model.taxonomy.raw_mapping import RawMapping, parse_raw_mapping
+from model.taxonomy.raw_mapping import RawMapping
 from model.taxonomy.taxonomy import Taxonomy, load_taxonomy, parse_taxonomy
 
 MAPPING_TSV = """raw_name\tclass\taffordances\tnote
@@ -90,16 +90,6 @@ def write_fixture(root: Path) -> Path:
         w.writerows([s, "train", "TRUE"] for s in TRAIN_SCENES)
         w.writerows([s, "val", "TRUE"] for s in VAL_SCENES)
     return root
-
-
-@pytest.fixture(scope="module")
-def taxonomy() -> Taxonomy:
-    return load_taxonomy()
-
-
-@pytest.fixture(scope="module")
-def mapping(taxonomy: Taxonomy) -> RawMapping:
-    return parse_raw_mapping(MAPPING_TSV, taxonomy)
 
 
 @pytest.fixture(scope="module")

@@ -12,15 +12,7 @@ from model.taxonomy.raw_mapping import RawMapping
 from model.taxonomy.taxonomy import Taxonomy
 from tests.model import tiny_scenes as fx
 
-
-@pytest.fixture(scope="module")
-def tax() -> Taxonomy:
-    return fx.taxonomy()
-
-
-@pytest.fixture(scope="module")
-def mapping(tax: Taxonomy) -> RawMapping:
-    return fx.raw_mapping(tax)
+MAPPING_TSV = fx.RAW_TSV  # the `mapping` fixture (tests/model/data/conftest.py) parses it
 
 
 def _graph() -> SceneGraph:
@@ -41,10 +33,10 @@ def _graph() -> SceneGraph:
     return SceneGraph(nodes, [Edge(p, c) for c, p in parent.items()])
 
 
-def test_rows_skip_places_and_keep_input_order(tax: Taxonomy, mapping: RawMapping) -> None:
-    enc = encode_graph(_graph(), tax, mapping)
+def test_rows_skip_places_and_keep_input_order(taxonomy: Taxonomy, mapping: RawMapping) -> None:
+    enc = encode_graph(_graph(), taxonomy, mapping)
     assert enc.node_ids == ["b", "r", "c1", "c2", "c3", "g1", "g2", "w", "loose"]
-    idx = tax.label_index()
+    idx = taxonomy.label_index()
     assert enc.labels.dtype == np.int64
     assert enc.labels.tolist() == [
         idx["building"], idx["room"], idx["chair"], idx["chair"], idx["chair"],
@@ -53,9 +45,9 @@ def test_rows_skip_places_and_keep_input_order(tax: Taxonomy, mapping: RawMappin
 
 
 def test_edges_link_objects_to_their_room_through_places_else_the_building(
-    tax: Taxonomy, mapping: RawMapping
+    taxonomy: Taxonomy, mapping: RawMapping
 ) -> None:
-    enc = encode_graph(_graph(), tax, mapping)
+    enc = encode_graph(_graph(), taxonomy, mapping)
     row = {n: i for i, n in enumerate(enc.node_ids)}
     pairs = {(enc.node_ids[s], enc.node_ids[d]) for s, d in enc.edge_index.T.tolist()}
     assert enc.edge_index.dtype == np.int64 and enc.edge_index.shape == (2, 8)
@@ -67,9 +59,9 @@ def test_edges_link_objects_to_their_room_through_places_else_the_building(
 
 
 def test_each_unknown_node_warns_once_even_when_labels_repeat(
-    tax: Taxonomy, mapping: RawMapping
+    taxonomy: Taxonomy, mapping: RawMapping
 ) -> None:
-    enc = encode_graph(_graph(), tax, mapping)
+    enc = encode_graph(_graph(), taxonomy, mapping)
     assert enc.warnings == [
         "node 'g1': label 'flux capacitor' is unknown; it is used as an 'unknown' input node",
         "node 'g2': label 'flux capacitor' is unknown; it is used as an 'unknown' input node",
@@ -78,15 +70,15 @@ def test_each_unknown_node_warns_once_even_when_labels_repeat(
 
 
 def test_categories_and_targets_follow_each_nodes_raw_label(
-    tax: Taxonomy, mapping: RawMapping
+    taxonomy: Taxonomy, mapping: RawMapping
 ) -> None:
-    enc = encode_graph(_graph(), tax, mapping, with_targets=True)
-    chair = list(tax.categories).index("chair")
+    enc = encode_graph(_graph(), taxonomy, mapping, with_targets=True)
+    chair = list(taxonomy.categories).index("chair")
     assert enc.category.tolist() == [-1, -1, chair, chair, chair, -1, -1, -1, -1]
     assert enc.target is not None and enc.has_target is not None
     assert enc.has_target.tolist() == [False, False, True, True, True, False, False, False, False]
-    affs = tax.categories["chair"].affordances
-    s = tax.output_slices["chair"]
+    affs = taxonomy.categories["chair"].affordances
+    s = taxonomy.output_slices["chair"]
     expect = {"c1": "dragged", "c2": "carried", "c3": "dragged"}
     for i, nid in enumerate(enc.node_ids):
         if nid in expect:
@@ -95,13 +87,13 @@ def test_categories_and_targets_follow_each_nodes_raw_label(
             assert enc.target[i].sum() == 1.0
 
 
-def test_without_targets_arrays_are_none(tax: Taxonomy, mapping: RawMapping) -> None:
-    enc = encode_graph(_graph(), tax, mapping)
+def test_without_targets_arrays_are_none(taxonomy: Taxonomy, mapping: RawMapping) -> None:
+    enc = encode_graph(_graph(), taxonomy, mapping)
     assert enc.target is None and enc.has_target is None
 
 
-def test_graph_of_one_building_has_no_edges(tax: Taxonomy, mapping: RawMapping) -> None:
-    enc = encode_graph(SceneGraph([Node("b", Layer.BUILDING, "building")]), tax, mapping)
+def test_graph_of_one_building_has_no_edges(taxonomy: Taxonomy, mapping: RawMapping) -> None:
+    enc = encode_graph(SceneGraph([Node("b", Layer.BUILDING, "building")]), taxonomy, mapping)
     assert enc.num_nodes == 1 and enc.edge_index.shape == (2, 0)
     assert enc.room.tolist() == [-1] and enc.category.tolist() == [-1]
 
@@ -134,10 +126,10 @@ def _random_graph(seed: int) -> SceneGraph:
 
 @pytest.mark.parametrize("seed", range(12))
 def test_structure_equals_nearest_room_else_building_on_random_graphs(
-    tax: Taxonomy, mapping: RawMapping, seed: int
+    taxonomy: Taxonomy, mapping: RawMapping, seed: int
 ) -> None:
     graph = _random_graph(seed)
-    enc = encode_graph(graph, tax, mapping)
+    enc = encode_graph(graph, taxonomy, mapping)
     row = {nid: i for i, nid in enumerate(enc.node_ids)}
     expected_edges: list[tuple[int, int]] = []
     expected_room = [-1] * enc.num_nodes
@@ -152,7 +144,7 @@ def test_structure_equals_nearest_room_else_building_on_random_graphs(
             expected_edges.append((row[up], row[node.id]))
     assert enc.edge_index.T.tolist() == [list(e) for e in expected_edges]
     assert enc.room.tolist() == expected_room
-    idx = tax.label_index()
+    idx = taxonomy.label_index()
     for node in graph.nodes:
         if node.layer in (Layer.BUILDING, Layer.ROOM):
             assert enc.labels[row[node.id]] == idx[node.layer.value]

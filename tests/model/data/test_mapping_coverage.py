@@ -7,8 +7,8 @@ from pathlib import Path
 import pytest
 
 from model.data.mapping_coverage import TaxonomyReport, format_report, taxonomy_report
-from model.taxonomy.raw_mapping import RawMapping, parse_raw_mapping
-from model.taxonomy.taxonomy import Taxonomy, load_taxonomy
+from model.taxonomy.raw_mapping import RawMapping
+from model.taxonomy.taxonomy import Taxonomy
 from tests.model.data.hm3d_zip import write_hm3d_zip
 
 MAPPING_TSV = """raw_name\tclass\taffordances\tnote
@@ -34,16 +34,6 @@ REGIONS = [
     ("00001-AAA", 1, "Office-Chairs_7:bottle_8:mug_9:sofa_10", "Living room"),
     ("00002-BBB", 0, "dining chair_1:trashcan_2:box_3:floor_4:mystery thing_5", "Kitchen"),
 ]
-
-
-@pytest.fixture
-def taxonomy() -> Taxonomy:
-    return load_taxonomy()
-
-
-@pytest.fixture
-def mapping(taxonomy: Taxonomy) -> RawMapping:
-    return parse_raw_mapping(MAPPING_TSV, taxonomy)
 
 
 @pytest.fixture

@@ -13,8 +13,8 @@ from model.graph.scene_graph import Layer, SceneGraph
 from model.interop.mp3d import Mp3dHouseError, Mp3dImportConfig, load_mp3d_house
 from model.interop.spark_dsg import MissingExtraError
 from model.paths import data_dir, mp3d_example_house
-from model.taxonomy.raw_mapping import RawMapping, parse_raw_mapping
 from model.taxonomy.taxonomy import load_taxonomy
+from tests.model.interop.mappings import small_mapping
 
 try:
     import spark_dsg.mp3d as _mp3d
@@ -22,16 +22,6 @@ except ImportError:  # the optional extra is absent: only the missing-extra test
     _mp3d = None
 
 requires_dsg = pytest.mark.skipif(_mp3d is None, reason="spark_dsg (ceci-planner[hydra]) missing")
-
-
-def small_mapping() -> RawMapping:
-    text = (
-        "raw_name\tclass\taffordances\tnote\n"
-        "office chair\tchair\t\t\n"
-        "wall\tdrop\t\t\n"
-        "void\tdrop\t\t\n"
-    )
-    return parse_raw_mapping(text, load_taxonomy())
 
 
 def region(index: int, level: int, code: str, lo: tuple[float, ...], hi: tuple[float, ...]) -> str:

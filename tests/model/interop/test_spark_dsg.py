@@ -23,8 +23,7 @@ from model.interop.spark_dsg import (
     save_spark_dsg,
     to_spark_dsg,
 )
-from model.taxonomy.raw_mapping import RawMapping, parse_raw_mapping
-from model.taxonomy.taxonomy import load_taxonomy
+from tests.model.interop.mappings import small_mapping
 
 try:
     import spark_dsg as sd
@@ -32,11 +31,6 @@ except ImportError:  # the optional extra is absent: only the missing-extra test
     sd = None
 
 requires_dsg = pytest.mark.skipif(sd is None, reason="spark_dsg (ceci-planner[hydra]) missing")
-
-
-def small_mapping() -> RawMapping:
-    text = "raw_name\tclass\taffordances\tnote\noffice chair\tchair\t\t\nwall\tdrop\t\t\n"
-    return parse_raw_mapping(text, load_taxonomy())
 
 
 def sym(category: str, index: int) -> Any:

@@ -18,19 +18,9 @@ from model.taxonomy.raw_mapping import (
     load_raw_mapping,
     parse_raw_mapping,
 )
-from model.taxonomy.taxonomy import Taxonomy, label_key, load_taxonomy
+from model.taxonomy.taxonomy import Taxonomy, label_key
 
 HEADER = "raw_name\tclass\taffordances\tnote\n"
-
-
-@pytest.fixture(scope="module")
-def taxonomy() -> Taxonomy:
-    return load_taxonomy()
-
-
-@pytest.fixture(scope="module")
-def mapping(taxonomy: Taxonomy) -> RawMapping:
-    return load_raw_mapping(taxonomy=taxonomy)
 
 
 def _data_file(path_of: Callable[[Path], Path]) -> Path:

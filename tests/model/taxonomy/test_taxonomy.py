@@ -41,11 +41,6 @@ dragged = ["drag"]
 """
 
 
-@pytest.fixture(scope="module")
-def taxonomy() -> Taxonomy:
-    return load_taxonomy()
-
-
 def _packaged_document() -> dict[str, Any]:
     with open(DEFAULT_TAXONOMY_PATH, "rb") as f:
         return tomllib.load(f)
