@@ -353,15 +353,18 @@ class FastCECI:
             h = aggregate(self._first_table, agg, lookup.index_select(0, agg.index))  # [N, width]
             if self.first.relu:
                 h.relu_()
-            tables: dict[int, Tensor] = {}  # width → [N + 1, width] table reused across layers
+            # width → (table [N + 1, width], its rows 0..N-1, its row N), reused across layers
+            tables: dict[int, tuple[Tensor, Tensor, Tensor]] = {}
             for layer in self.layers:
                 d_in, d_out = layer.weight.shape
                 if layer.weight_first:  # A @ (h W) + b
-                    table = tables.get(d_out)
-                    if table is None:
-                        table = tables[d_out] = torch.empty(n + 1, d_out)
-                    torch.mm(h, layer.weight, out=table[:n])  # rows 0..N-1: h W [N, out]
-                    table[n] = layer.bias  # row N: the bias each bag ends with
+                    views = tables.get(d_out)
+                    if views is None:
+                        t = torch.empty(n + 1, d_out)
+                        views = tables[d_out] = (t, t[:n], t[n])
+                    table, top, bias_row = views
+                    torch.mm(h, layer.weight, out=top)  # rows 0..N-1: h W [N, out]
+                    bias_row.copy_(layer.bias)  # row N: the bias each bag ends with
                     h = aggregate(table, agg)  # [N, out]
                 else:  # (A @ h) W + b: aggregate at the narrower input width
                     table = torch.cat([h, h.new_zeros(1, d_in)])  # [N + 1, in]; bias slot: 0

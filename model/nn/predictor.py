@@ -9,7 +9,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, TypeVar
+from typing import TYPE_CHECKING
 
 import numpy as np
 import torch
@@ -24,8 +24,6 @@ from model.taxonomy.taxonomy import Taxonomy, load_taxonomy
 
 if TYPE_CHECKING:  # the reference network imports torch_geometric; serving never needs it
     from model.nn.network import CECINet
-
-T = TypeVar("T")
 
 __all__ = ["DEFAULT_CHECKPOINT", "CheckpointError", "ModelInfo", "Prediction", "Predictor"]
 
@@ -80,9 +78,13 @@ class Predictor:
             (name, s.start, s.stop, cat.affordances)
             for (name, cat), s in zip(taxonomy.categories.items(), slices, strict=True)
         ]
-        self._cat_names = [row[0] for row in self._cat_rows]
-        self._cat_affs = [tuple(row[3]) for row in self._cat_rows]
-        self._widest = max((s.stop - s.start for s in slices), default=0)
+        # Object arrays, so one fancy index picks the names for all K rows at once.
+        self._cat_names = _objects([row[0] for row in self._cat_rows])  # [C] str
+        self._cat_affs = _objects([tuple(row[3]) for row in self._cat_rows])  # [C] tuple[str]
+        self._class_names = _objects(taxonomy.classes)  # [n_classes] str
+        self._cat_start = np.asarray([s.start for s in slices], dtype=np.int64)  # [C]
+        self._cat_width = np.asarray([s.stop - s.start for s in slices], dtype=np.int64)  # [C]
+        self._widest = int(self._cat_width.max(initial=0))
 
     @classmethod
     def from_checkpoint(
@@ -119,35 +121,34 @@ class Predictor:
     def _distributions(self, enc: EncodedGraph, rows: np.ndarray) -> list[list[float]]:
         """Softmax over each category row's own slice: K lists, row k's first A_c entries.
 
-        rows: int64 [K], the rows with a category. Only those rows and slices are computed;
-        equal to `forward_probs(enc)[rows]` restricted to each row's slice.
+        rows: int64 [K], the rows with a category. Only those rows and slices are computed
+        (as `forward_probs(enc)[rows]` would give them, each cut to its slice and padded).
         """
         self._apply_threads()
         logits = self.model.forward_encoded(enc).numpy()  # float32 [N, A]
         cats = enc.category[rows]  # [K]
-        out = np.zeros((rows.size, self._widest), dtype=np.float32)  # [K, max A_c]
-        for c in np.unique(cats).tolist():
-            _, start, stop, _ = self._cat_rows[c]
-            k = np.flatnonzero(cats == c)  # [K_c]
-            z = logits[rows[k], start:stop]  # [K_c, A_c] (a copy)
-            z -= z.max(axis=1, keepdims=True)
-            np.exp(z, out=z)
-            z /= z.sum(axis=1, keepdims=True)
-            out[k, : stop - start] = z
-        return out.tolist()  # float32 → Python float exactly
+        offset = np.arange(self._widest)  # [W]
+        cols = self._cat_start[cats][:, None] + offset  # [K, W]: the row's slice, then beyond
+        inside = offset < self._cat_width[cats][:, None]  # [K, W]
+        z = logits[rows[:, None], np.minimum(cols, logits.shape[1] - 1)]  # [K, W] float32
+        z[~inside] = -np.inf
+        z -= z.max(axis=1, keepdims=True)
+        np.exp(z, out=z)  # 0 outside the slice
+        z /= z.sum(axis=1, keepdims=True)
+        return z.tolist()  # float32 → Python float exactly
 
     def predict(self, graph: SceneGraph) -> Prediction:
         """Affordance distributions for every node whose class has an affordance category."""
         enc = encode_graph(graph, self.taxonomy, self.mapping, with_targets=False)
         warnings = [*graph.warnings, *enc.warnings]
-        node_ids = enc.node_ids
+        ids = _objects(enc.node_ids)  # [N] str
         # Input labels are the classes, then the structural labels: rows below n_classes are
         # exactly the object nodes that resolved to a class (buildings and rooms never do).
-        class_rows = np.flatnonzero(enc.labels < len(self.taxonomy.classes))  # [M]
+        class_rows = np.flatnonzero(enc.labels < len(self._class_names))  # [M]
         classes = dict(
             zip(
-                _pick(node_ids, class_rows),
-                _pick(self.taxonomy.classes, enc.labels[class_rows]),
+                ids[class_rows].tolist(),
+                self._class_names[enc.labels[class_rows]].tolist(),
                 strict=True,
             )
         )
@@ -155,14 +156,17 @@ class Predictor:
         if not rows.size:
             return Prediction({}, {}, classes, warnings)
         cats = enc.category[rows]  # [K]
-        ids = _pick(node_ids, rows)
+        row_ids = ids[rows].tolist()
         # zip stops at each category's own length: row k's padding never reaches its dict.
-        dists = map(dict, map(zip, _pick(self._cat_affs, cats), self._distributions(enc, rows)))
-        affordances = dict(zip(ids, dists, strict=True))
-        categories = dict(zip(ids, _pick(self._cat_names, cats), strict=True))
+        affs = self._cat_affs[cats].tolist()
+        dists = map(dict, map(zip, affs, self._distributions(enc, rows)))
+        affordances = dict(zip(row_ids, dists, strict=True))
+        categories = dict(zip(row_ids, self._cat_names[cats].tolist(), strict=True))
         return Prediction(affordances, categories, classes, warnings)
 
 
-def _pick(items: Sequence[T], index: np.ndarray) -> list[T]:
-    """[items[i] for i in index], for an int array `index`."""
-    return [items[i] for i in index.tolist()]
+def _objects(items: Sequence[object]) -> np.ndarray:
+    """A 1-D object array of `items` (tuples stay elements, unlike `np.array`)."""
+    out = np.empty(len(items), dtype=object)
+    out[:] = items
+    return out
