@@ -196,7 +196,7 @@ def _predict_row(predictor: Predictor, nodes: int, gcn: torch.nn.ModuleList) -> 
     )
     ratio = t["predict"].median_s / t["gcn128"].median_s
     return Row(
-        what=f"prediction (encode + forward), {n:,} nodes (vs one torch_geometric GCN-128 pass)",
+        what=f"Predictor.predict, {n:,} nodes (vs one torch_geometric GCN-128 pass)",
         goal="<= 1x the GCN-128 pass",
         measured=f"{ratio:.2f}x ({t['predict'].ms:.3f} ms vs {t['gcn128'].ms:.3f} ms)",
         met=ratio <= 1.0,

@@ -73,14 +73,11 @@ class Predictor:
         self._cat_mask = torch.zeros(len(slices), taxonomy.num_outputs, dtype=torch.bool)  # [C, A]
         for c, s in enumerate(slices):
             self._cat_mask[c, s] = True
-        # Per category index: (name, first output, end output, affordance names).
-        self._cat_rows = [
-            (name, s.start, s.stop, cat.affordances)
-            for (name, cat), s in zip(taxonomy.categories.items(), slices, strict=True)
-        ]
-        # Object arrays, so one fancy index picks the names for all K rows at once.
-        self._cat_names = _objects([row[0] for row in self._cat_rows])  # [C] str
-        self._cat_affs = _objects([tuple(row[3]) for row in self._cat_rows])  # [C] tuple[str]
+        # Per category index, as object arrays: one fancy index picks them for all K rows.
+        self._cat_names = _objects(list(taxonomy.categories))  # [C] str
+        self._cat_affs = _objects(
+            [tuple(cat.affordances) for cat in taxonomy.categories.values()]
+        )  # [C] tuple[str, ...]: category c's affordances, in output order
         self._class_names = _objects(taxonomy.classes)  # [n_classes] str
         self._cat_start = np.asarray([s.start for s in slices], dtype=np.int64)  # [C]
         self._cat_width = np.asarray([s.stop - s.start for s in slices], dtype=np.int64)  # [C]
