@@ -365,6 +365,9 @@ class FastCECI:
                     table, top, bias_row = views
                     torch.mm(h, layer.weight, out=top)  # rows 0..N-1: h W [N, out]
                     bias_row.copy_(layer.bias)  # row N: the bias each bag ends with
+                    # Free h before the bag sum allocates its output, which can then take h's
+                    # memory: a forward keeps two [N, width] buffers live, not three.
+                    del h
                     h = aggregate(table, agg)  # [N, out]
                 else:  # (A @ h) W + b: aggregate at the narrower input width
                     table = torch.cat([h, h.new_zeros(1, d_in)])  # [N + 1, in]; bias slot: 0
