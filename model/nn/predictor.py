@@ -6,6 +6,7 @@ checkpoint's state dict, so neither `model.nn.network` nor torch_geometric is im
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -72,11 +73,15 @@ class Predictor:
         self._cat_mask = torch.zeros(len(slices), taxonomy.num_outputs, dtype=torch.bool)  # [C, A]
         for c, s in enumerate(slices):
             self._cat_mask[c, s] = True
-        # Per category index: (name, first output, end output, affordance names).
-        self._cat_rows = [
-            (name, s.start, s.stop, cat.affordances)
-            for (name, cat), s in zip(taxonomy.categories.items(), slices, strict=True)
-        ]
+        # Per category index, as object arrays: one fancy index picks them for all K rows.
+        self._cat_names = _objects(list(taxonomy.categories))  # [C] str
+        self._cat_affs = _objects(
+            [tuple(cat.affordances) for cat in taxonomy.categories.values()]
+        )  # [C] tuple[str, ...]: category c's affordances, in output order
+        self._class_names = _objects(taxonomy.classes)  # [n_classes] str
+        self._cat_start = np.asarray([s.start for s in slices], dtype=np.int64)  # [C]
+        self._cat_width = np.asarray([s.stop - s.start for s in slices], dtype=np.int64)  # [C]
+        self._widest = int(self._cat_width.max(initial=0))
 
     @classmethod
     def from_checkpoint(
@@ -97,41 +102,68 @@ class Predictor:
         info = ModelInfo(name=ckpt.name, version=ckpt.version, sha256=file_sha256(path))
         return cls(fast, tax, mapping or load_raw_mapping(taxonomy=tax), info)
 
-    def _probs(self, enc: EncodedGraph) -> torch.Tensor:
-        """float32 [N, A] per-category distributions (0 outside each node's category)."""
+    def _apply_threads(self) -> None:
         if self.threads is not None and torch.get_num_threads() != self.threads:
             set_torch_threads(self.threads)
+
+    def _probs(self, enc: EncodedGraph) -> torch.Tensor:
+        """float32 [N, A] per-category distributions (0 outside each node's category)."""
+        self._apply_threads()
         return self.model.probs(enc, self._cat_mask)  # [N, A]
 
     def forward_probs(self, enc: EncodedGraph) -> np.ndarray:
         """The whole forward pass: encoded graph → float64 [N, A] per-category distributions."""
         return self._probs(enc).to(torch.float64).numpy()  # [N, A]
 
+    def _distributions(self, enc: EncodedGraph, rows: np.ndarray) -> list[list[float]]:
+        """Softmax over each category row's own slice: K lists, row k's first A_c entries.
+
+        rows: int64 [K], the rows with a category. Only those rows and slices are computed
+        (as `forward_probs(enc)[rows]` would give them, each cut to its slice and padded).
+        """
+        self._apply_threads()
+        logits = self.model.forward_encoded(enc).numpy()  # float32 [N, A]
+        cats = enc.category[rows]  # [K]
+        offset = np.arange(self._widest)  # [W]
+        cols = self._cat_start[cats][:, None] + offset  # [K, W]: the row's slice, then beyond
+        inside = offset < self._cat_width[cats][:, None]  # [K, W]
+        z = logits[rows[:, None], np.minimum(cols, logits.shape[1] - 1)]  # [K, W] float32
+        z[~inside] = -np.inf
+        z -= z.max(axis=1, keepdims=True)
+        np.exp(z, out=z)  # 0 outside the slice
+        z /= z.sum(axis=1, keepdims=True)
+        return z.tolist()  # float32 → Python float exactly
+
     def predict(self, graph: SceneGraph) -> Prediction:
         """Affordance distributions for every node whose class has an affordance category."""
         enc = encode_graph(graph, self.taxonomy, self.mapping, with_targets=False)
         warnings = [*graph.warnings, *enc.warnings]
-        node_ids = enc.node_ids
-        class_names = self.taxonomy.classes
-        n_classes = len(class_names)
+        ids = _objects(enc.node_ids)  # [N] str
         # Input labels are the classes, then the structural labels: rows below n_classes are
         # exactly the object nodes that resolved to a class (buildings and rooms never do).
-        class_rows = np.flatnonzero(enc.labels < n_classes)  # [M]
-        classes = {
-            node_ids[i]: class_names[label]
-            for i, label in zip(class_rows.tolist(), enc.labels[class_rows].tolist(), strict=True)
-        }
-        affordances: dict[str, dict[str, float]] = {}
-        categories: dict[str, str] = {}
+        class_rows = np.flatnonzero(enc.labels < len(self._class_names))  # [M]
+        classes = dict(
+            zip(
+                ids[class_rows].tolist(),
+                self._class_names[enc.labels[class_rows]].tolist(),
+                strict=True,
+            )
+        )
         rows = np.flatnonzero(enc.category >= 0)  # [K] rows with a category, in input order
-        if rows.size:
-            probs = self._probs(enc).numpy()  # [N, A] float32
-            cat_rows = self._cat_rows
-            # One conversion to Python floats for all K rows (float32 → float exactly).
-            values = probs[rows].tolist()  # K lists of A floats
-            for i, c, row in zip(rows.tolist(), enc.category[rows].tolist(), values, strict=True):
-                name, start, stop, affs = cat_rows[c]
-                nid = node_ids[i]
-                affordances[nid] = dict(zip(affs, row[start:stop], strict=True))
-                categories[nid] = name
+        if not rows.size:
+            return Prediction({}, {}, classes, warnings)
+        cats = enc.category[rows]  # [K]
+        row_ids = ids[rows].tolist()
+        # zip stops at each category's own length: row k's padding never reaches its dict.
+        affs = self._cat_affs[cats].tolist()
+        dists = map(dict, map(zip, affs, self._distributions(enc, rows)))
+        affordances = dict(zip(row_ids, dists, strict=True))
+        categories = dict(zip(row_ids, self._cat_names[cats].tolist(), strict=True))
         return Prediction(affordances, categories, classes, warnings)
+
+
+def _objects(items: Sequence[object]) -> np.ndarray:
+    """A 1-D object array of `items` (tuples stay elements, unlike `np.array`)."""
+    out = np.empty(len(items), dtype=object)
+    out[:] = items
+    return out
