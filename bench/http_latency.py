@@ -4,8 +4,11 @@ The server runs as `python -m service.cli.main serve --port <free port>` with th
 (or, when it is absent, a random-weight checkpoint written to a temporary folder, marked in the
 results). The load comes from `bench.http_client` in a separate process, over keep-alive
 connections. Rows: /affordance latency at 200 and 10,000 nodes, /plan latency at 200 nodes
-with 8 candidate rooms, throughput with 8 concurrent clients, the server's peak RSS after
-that load (VmHWM) and the cold start (process start until /readyz answers 200).
+with 8 candidate rooms, the /affordance latencies at 200 and 10,000 nodes as ratios to one
+forward pass of a plain torch_geometric 9-layer GCNConv network at width 128 on the same graph
+(`bench.reference_gcn`, timed in this process while the server idles), throughput with 8
+concurrent clients, the server's peak RSS after that load (VmHWM) and the cold start (process
+start until /readyz answers 200).
 """
 
 from __future__ import annotations
@@ -282,6 +285,8 @@ GOALS = {
     "aff200": "p50 <= 4 ms, p99 <= 10 ms",
     "plan200": "p50 <= 6 ms",
     "aff10k": "p50 <= 60 ms",
+    "ratio200": "<= 1.0x",
+    "ratio10k": "<= 1.0x",
     "throughput": ">= 300 req/s, 0 errors",
     "rss": "<= 450 MB",
     "cold": "<= 4 s",
@@ -290,10 +295,27 @@ WHAT = {
     "aff200": "/affordance over HTTP, 200 nodes",
     "plan200": f"/plan over HTTP, 200 nodes, {PLAN_ROOMS} candidate rooms",
     "aff10k": "/affordance over HTTP, 10,000 nodes",
+    "ratio200": "/affordance p50 vs one 9-layer GCNConv forward (width 128), 200 nodes",
+    "ratio10k": "/affordance p50 vs one 9-layer GCNConv forward (width 128), 10,000 nodes",
     "throughput": "/affordance throughput, 200 nodes, 8 concurrent clients",
     "rss": "serving process peak RSS after the load",
     "cold": "cold start (process start to /readyz 200)",
 }
+
+
+def _ratio_row(key: str, p50_ms: float, graph: Mapping[str, Any]) -> Row:
+    """The request p50 over one reference GCN forward on the same graph, measured now."""
+    from bench.reference_gcn import forward_time
+
+    timing, info = forward_time(graph, repeats=30 if len(graph["nodes"]) <= 1_000 else 10)
+    ratio = p50_ms / timing.ms
+    return Row(
+        WHAT[key],
+        GOALS[key],
+        f"{ratio:.2f}x ({p50_ms:.2f} ms vs {timing.ms:.2f} ms)",
+        ratio <= 1.0,
+        {"ratio": ratio, "request_p50_ms": p50_ms, "gcn_forward_ms": timing.ms, **info},
+    )
 
 
 def run(
@@ -302,8 +324,8 @@ def run(
     launcher: Sequence[str] = SERVICE_CLI,
 ) -> list[Row]:
     """Every HTTP row, in the issue's order; skipped rows say why (e.g. no service yet)."""
-    if not (REPO_ROOT / "service" / "app.py").is_file():
-        return [skipped(WHAT[k], GOALS[k], "service/app.py not present") for k in GOALS]
+    if not (REPO_ROOT / "service" / "api" / "app.py").is_file():
+        return [skipped(WHAT[k], GOALS[k], "service/api/app.py not present") for k in GOALS]
     with tempfile.TemporaryDirectory(prefix="ceci-bench-") as tmp:
         work = Path(tmp)
         try:
@@ -395,6 +417,8 @@ def _run(
                 },
             )
         )
+        rows.append(_ratio_row("ratio200", rows[0].details["p50_ms"], small))
+        rows.append(_ratio_row("ratio10k", p50, big))
         r = _load(srv, "/affordance", aff_small, requests=4000, concurrency=8, warmup=5, budget_s=8)
         ok = int(r["statuses"].get("200", 0))
         rps = len(r["latencies_s"]) / r["wall_s"]
@@ -456,6 +480,9 @@ def main(argv: list[str] | None = None) -> int:
         help="run this script instead of `-m service.cli.main` (it must call service.cli.main.main)",
     )
     args = p.parse_args(argv)
+    import torch
+
+    torch.set_num_threads(args.threads or 1)  # the reference GCN's threads, as the server's
     env = {"CECI_TORCH_THREADS": str(args.threads)} if args.threads else None
     launcher = (args.launcher,) if args.launcher else SERVICE_CLI
     for row in run(args.cold_starts, env, launcher):

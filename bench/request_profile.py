@@ -1,11 +1,13 @@
 """Where a POST /affordance request's time goes, in-process, section by section (medians).
 
-Sections follow the request path: JSON parsing (stdlib `json` as FastAPI does, and `orjson`),
-body validation (`AffordanceRequest`), graph building (`SceneGraph.from_dict`), encoding
+Sections follow the request path: the body parse the service runs (`parse_graph_body`: one
+msgspec pass over the bytes, the graph-level checks, the pydantic model; the graph a
+`SceneGraph`), with its parts (`msgspec_decode`, `graph_checks`) and, for comparison, what it
+replaced (`orjson_loads` then `SceneGraph.from_dict` over Python objects); encoding
 (`encode_graph`), the model (reference `predict` and `FastCECI.probs`, same weights), the
-prediction dict (`Predictor.predict` minus encoding and model) and response encoding (response
-model validation + serialization + `json.dumps`, and `orjson.dumps` for comparison). Transport
-(uvicorn, HTTP parsing, middleware) is the end-to-end p50 minus these.
+prediction dict (`Predictor.predict` minus encoding and model) and response encoding
+(`orjson.dumps`, and response-model validation + `json.dumps` for comparison). Transport
+(uvicorn, HTTP parsing, middleware, the worker-thread hop) is the end-to-end p50 minus these.
 """
 
 from __future__ import annotations
@@ -14,6 +16,7 @@ import json
 import time
 from typing import Any
 
+import msgspec
 import orjson
 import torch
 
@@ -35,8 +38,11 @@ def profile(nodes: int, repeats: int = 30, budget_s: float = 3.0) -> dict[str, A
     """
     from pydantic import TypeAdapter
 
+    from model.graph.document import document_type, graph_from_document
+    from model.graph.types import GraphLimits
+    from service.api.json_body import parse_graph_body
     from service.api.schemas import AffordanceRequest, AffordanceResponse
-    from service.pipeline import affordance_body, parse_graph
+    from service.pipeline import affordance_body
 
     tax = load_taxonomy()
     mapping = load_raw_mapping(taxonomy=tax)
@@ -46,6 +52,10 @@ def profile(nodes: int, repeats: int = 30, budget_s: float = 3.0) -> dict[str, A
     mask = category_mask(list(tax.output_slices.values()), tax.num_outputs)
     raw = json.dumps({"graph": building_json(nodes, seed=1)}).encode()
     data: dict[str, Any] = json.loads(raw)
+    limits = GraphLimits()
+    graph_raw = orjson.dumps(data["graph"])
+    decoder = msgspec.json.Decoder(document_type(limits))
+    doc = decoder.decode(graph_raw)
     graph = SceneGraph.from_dict(data["graph"])
     enc = encode_graph(graph, tax, mapping)
     body = affordance_body(graph, predictor)
@@ -56,10 +66,11 @@ def profile(nodes: int, repeats: int = 30, budget_s: float = 3.0) -> dict[str, A
         return json.dumps(content, ensure_ascii=False, separators=(",", ":")).encode()
 
     sections = {
-        "json_loads": lambda: json.loads(raw),
+        "parse_graph_body": lambda: parse_graph_body(raw, AffordanceRequest, limits),
+        "msgspec_decode": lambda: decoder.decode(graph_raw),
+        "graph_checks": lambda: graph_from_document(doc),
         "orjson_loads": lambda: orjson.loads(raw),
-        "validate_request": lambda: AffordanceRequest.model_validate(data),
-        "scene_graph_from_dict": lambda: parse_graph(data["graph"], None),
+        "scene_graph_from_dict": lambda: SceneGraph.from_dict(data["graph"], limits),
         "encode_graph": lambda: encode_graph(graph, tax, mapping),
         "model_reference": lambda: predict(net, graph_data(enc), mask),
         "model_fast": lambda: fast.probs(enc, mask),

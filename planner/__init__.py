@@ -2,9 +2,9 @@
 
 from planner.errors import (
     AffordanceError,
-    FieldProblem,
     OptionsError,
     PlannerError,
+    Problem,
     StartError,
     TaskParseError,
 )
@@ -24,11 +24,11 @@ __all__ = [
     "DEFAULT_COST_WEIGHT",
     "AffordanceError",
     "CostMode",
-    "FieldProblem",
     "OptionsError",
     "Plan",
     "PlanOptions",
     "PlannerError",
+    "Problem",
     "RoomVisit",
     "SolveMethod",
     "StartError",

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 from model.graph.scene_graph import Layer, SceneGraph
 from model.taxonomy.raw_mapping import RawMapping
 from model.taxonomy.taxonomy import Taxonomy
-from planner.errors import AffordanceError, FieldProblem
+from planner.errors import AffordanceError, Problem
 from planner.task import Task
 
 
@@ -37,14 +37,14 @@ def find_candidates(
     mapping: RawMapping,
 ) -> list[Candidate]:
     """Every object of `task.category`, in graph order, with p = affordances[id][task.affordance]."""
-    problems: list[FieldProblem] = []
+    problems: list[Problem] = []
     if not isinstance(affordances, Mapping):
         raise AffordanceError(
-            [FieldProblem(("affordances",), "must map node id → {affordance: probability}")]
+            [Problem(("affordances",), "must map node id → {affordance: probability}")]
         )
     for node_id in affordances:
         if node_id not in graph:
-            problems.append(FieldProblem(("affordances", str(node_id)), "node is not in the graph"))
+            problems.append(Problem(("affordances", str(node_id)), "node is not in the graph"))
     out: list[Candidate] = []
     for node in graph.nodes_in(Layer.OBJECT):
         cls, _ = mapping.resolve_object(node.label, node.raw_label)  # cached in the mapping
@@ -55,7 +55,7 @@ def find_candidates(
         entry = affordances.get(node.id)
         if entry is None:
             problems.append(
-                FieldProblem(
+                Problem(
                     loc,
                     f"object {node.id!r} (class {cls}, category {cat.name}) has no affordance "
                     f"estimate; expected {{affordance: probability}} over {list(cat.affordances)}",
@@ -63,9 +63,7 @@ def find_candidates(
             )
             continue
         if not isinstance(entry, Mapping) or task.affordance not in entry:
-            problems.append(
-                FieldProblem(loc, f"has no probability for affordance {task.affordance!r}")
-            )
+            problems.append(Problem(loc, f"has no probability for affordance {task.affordance!r}"))
             continue
         p = entry[task.affordance]
         if (
@@ -75,9 +73,7 @@ def find_candidates(
             or not 0.0 <= p <= 1.0
         ):
             problems.append(
-                FieldProblem(
-                    (*loc, task.affordance), f"probability {p!r} is not a number in [0, 1]"
-                )
+                Problem((*loc, task.affordance), f"probability {p!r} is not a number in [0, 1]")
             )
             continue
         out.append(Candidate(node.id, graph.room_of(node.id), float(p)))

@@ -1,48 +1,37 @@
-"""Typed planner errors. Each names what was wrong (field, node id) and what would be accepted."""
+"""Typed planner errors. Each names what was wrong (field, node id) and what would be accepted.
+
+The errors listing several problems share `model.graph.errors.ProblemsError` and `Problem` with
+`SceneGraphError`.
+"""
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Mapping, Sequence
-from dataclasses import dataclass
+from collections.abc import Mapping, Sequence
 from typing import Any
+
+from model.graph.errors import Problem, ProblemsError
+
+__all__ = [
+    "AffordanceError",
+    "OptionsError",
+    "PlannerError",
+    "Problem",
+    "StartError",
+    "TaskParseError",
+]
 
 
 class PlannerError(ValueError):
     """Base class of every error the planner raises on bad input."""
 
 
-@dataclass(frozen=True, slots=True)
-class FieldProblem:
-    """One problem with one input field, e.g. ("options", "max_targets") or ("affordances", "o3")."""
-
-    loc: tuple[str, ...]
-    msg: str
-
-    def __str__(self) -> str:
-        return f"{'.'.join(self.loc)}: {self.msg}"
-
-
-class _ProblemsError(PlannerError):
-    """A planner error that lists every problem found, raised once."""
-
-    what = "invalid input"
-
-    def __init__(self, problems: Iterable[FieldProblem]):
-        self.problems: list[FieldProblem] = list(problems)
-        super().__init__(
-            f"{self.what} ({len(self.problems)} problem(s)): "
-            + "; ".join(str(p) for p in self.problems[:20])
-            + (" ..." if len(self.problems) > 20 else "")
-        )
-
-
-class OptionsError(_ProblemsError):
+class OptionsError(ProblemsError, PlannerError):
     """PlanOptions are out of range or name nodes that do not exist or have the wrong layer."""
 
     what = "invalid plan options"
 
 
-class AffordanceError(_ProblemsError):
+class AffordanceError(ProblemsError, PlannerError):
     """The affordance mapping does not match the graph: missing, unknown or out-of-range entries."""
 
     what = "invalid affordance estimates"

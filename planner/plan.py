@@ -23,17 +23,19 @@ failure, so the new plan is the correct conditional one.
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable, Mapping
+from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Annotated, Any
 
 import numpy as np
+from pydantic import Field, Strict, TypeAdapter, ValidationError
+from typing_extensions import TypedDict
 
 from model.graph.scene_graph import Layer, SceneGraph
 from model.taxonomy.raw_mapping import RawMapping, load_raw_mapping
 from model.taxonomy.taxonomy import Taxonomy
 from planner.candidates import Candidate, find_candidates
-from planner.errors import FieldProblem, OptionsError, StartError
+from planner.errors import OptionsError, Problem, StartError
 from planner.ranking import DEFAULT_COST_WEIGHT, Target, rank_targets
 from planner.task import Task, parse_task
 from planner.travel_cost import CostMode, StartNode, StartPosition, TravelCosts
@@ -50,19 +52,41 @@ from planner.visit_order import (
 MAX_EXACT_ROOMS = 16
 
 
-def _as_id_set(value: object, name: str, problems: list[FieldProblem]) -> frozenset[str]:
-    if isinstance(value, str) or not isinstance(value, Iterable):
-        problems.append(FieldProblem(("options", name), "must be a set of node ids"))
-        return frozenset()
-    items = list(value)
-    bad = [v for v in items if not isinstance(v, str)]
-    if bad:
-        problems.append(FieldProblem(("options", name), f"node ids must be strings, got {bad!r}"))
-    return frozenset(v for v in items if isinstance(v, str))
+# The option constraints, declared once: `PlanOptions` checks them (strictly: no bools or numeric
+# strings), and the service's request model is built from the same types.
+MaxTargets = Annotated[int, Field(ge=1, description="Ranked targets returned.")]
+MinProbability = Annotated[
+    float,
+    Field(
+        ge=0.0,
+        le=1.0,
+        allow_inf_nan=False,
+        description="Objects whose task probability is below this are not candidates.",
+    ),
+]
+CostWeight = Annotated[
+    float,
+    Field(
+        ge=0.0,
+        allow_inf_nan=False,
+        description="w in score = p / (1 + w·travel_cost); travel cost is in metres when the "
+        "graph has positions.",
+    ),
+]
+ExactMaxRooms = Annotated[int, Field(ge=0, le=MAX_EXACT_ROOMS)]
+NodeIds = frozenset[Annotated[str, Strict()]]
 
 
-def _is_number(v: object) -> bool:
-    return isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)
+class _OptionValues(TypedDict):
+    max_targets: Annotated[MaxTargets, Strict()]
+    min_probability: Annotated[MinProbability, Strict()]
+    cost_weight: Annotated[CostWeight, Strict()]
+    visited: NodeIds
+    excluded: NodeIds
+    exact_max_rooms: Annotated[ExactMaxRooms, Strict()]
+
+
+_OPTION_VALUES = TypeAdapter(_OptionValues)
 
 
 @dataclass(frozen=True, slots=True)
@@ -77,51 +101,28 @@ class PlanOptions:
     exact_max_rooms: int = 12  # exact solver up to this many rooms, heuristic beyond; 0..16
 
     def __post_init__(self) -> None:
-        problems: list[FieldProblem] = []
-        if not isinstance(self.max_targets, int) or isinstance(self.max_targets, bool):
-            problems.append(FieldProblem(("options", "max_targets"), "must be an integer ≥ 1"))
-        elif self.max_targets < 1:
-            problems.append(
-                FieldProblem(("options", "max_targets"), f"{self.max_targets} is not ≥ 1")
+        try:
+            values = _OPTION_VALUES.validate_python(
+                {name: getattr(self, name) for name in _OptionValues.__annotations__}
             )
-        if not _is_number(self.min_probability) or not 0.0 <= self.min_probability <= 1.0:
-            problems.append(
-                FieldProblem(
-                    ("options", "min_probability"), f"{self.min_probability!r} is not in [0, 1]"
-                )
-            )
-        if not _is_number(self.cost_weight) or self.cost_weight < 0:
-            problems.append(
-                FieldProblem(
-                    ("options", "cost_weight"), f"{self.cost_weight!r} is not a finite number ≥ 0"
-                )
-            )
-        if (
-            not isinstance(self.exact_max_rooms, int)
-            or isinstance(self.exact_max_rooms, bool)
-            or not 0 <= self.exact_max_rooms <= MAX_EXACT_ROOMS
-        ):
-            problems.append(
-                FieldProblem(
-                    ("options", "exact_max_rooms"),
-                    f"{self.exact_max_rooms!r} is not an integer in [0, {MAX_EXACT_ROOMS}]",
-                )
-            )
-        object.__setattr__(self, "visited", _as_id_set(self.visited, "visited", problems))
-        object.__setattr__(self, "excluded", _as_id_set(self.excluded, "excluded", problems))
-        if problems:
-            raise OptionsError(problems)
+        except ValidationError as exc:
+            raise OptionsError(
+                Problem(("options", *(str(p) for p in e["loc"][:1])), e["msg"])
+                for e in exc.errors()
+            ) from exc
+        object.__setattr__(self, "visited", values["visited"])
+        object.__setattr__(self, "excluded", values["excluded"])
 
     def check_against(self, graph: SceneGraph) -> None:
         """Raise `OptionsError` if visited/excluded name unknown nodes or visited non-rooms."""
-        problems: list[FieldProblem] = []
+        problems: list[Problem] = []
         for name, ids in (("visited", self.visited), ("excluded", self.excluded)):
             for i in sorted(ids):
                 if i not in graph:
-                    problems.append(FieldProblem(("options", name, i), "node is not in the graph"))
+                    problems.append(Problem(("options", name, i), "node is not in the graph"))
                 elif name == "visited" and graph.node(i).layer is not Layer.ROOM:
                     problems.append(
-                        FieldProblem(
+                        Problem(
                             ("options", name, i),
                             f"is in the {graph.node(i).layer.value} layer; visited must list room ids",
                         )

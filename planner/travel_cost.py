@@ -42,9 +42,21 @@ class CostMode(StrEnum):
 
 @dataclass(frozen=True, slots=True)
 class StartPosition:
-    """Start at a point [x, y, z] in the graph's frame."""
+    """Start at a point [x, y, z] in the graph's frame; StartError unless 3 finite numbers."""
 
     position: tuple[float, float, float]
+
+    def __post_init__(self) -> None:
+        p = self.position
+        ok = (
+            isinstance(p, list | tuple)
+            and len(p) == 3
+            and all(isinstance(v, int | float) and not isinstance(v, bool) for v in p)
+            and all(math.isfinite(v) for v in p)
+        )
+        if not ok:
+            raise StartError(f"start position must be 3 finite numbers [x, y, z], got {p!r}")
+        object.__setattr__(self, "position", (float(p[0]), float(p[1]), float(p[2])))
 
 
 @dataclass(frozen=True, slots=True)
@@ -185,19 +197,7 @@ class TravelCosts:
             pos = self.positions[room]
         return self._straight_from(pos), node_id
 
-    def _from_position(self, position: object) -> tuple[dict[str, float], str | None]:
-        ok = (
-            isinstance(position, list | tuple)
-            and len(position) == 3
-            and all(
-                isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)
-                for v in position
-            )
-        )
-        if not ok:
-            raise StartError(f"start position must be 3 finite numbers [x, y, z], got {position!r}")
-        assert isinstance(position, list | tuple)
-        pos: Position = (float(position[0]), float(position[1]), float(position[2]))
+    def _from_position(self, pos: Position) -> tuple[dict[str, float], str | None]:
         if self.mode is CostMode.HOP_COUNT:
             raise StartError(
                 "start is a position but the graph lacks the room/place positions to place it "

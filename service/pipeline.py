@@ -1,9 +1,11 @@
 """The jobs behind the HTTP routes and the CLI: parse a graph, estimate affordances, plan.
 
 Everything here raises typed domain errors; the routes and commands turn them into HTTP errors or
-exit codes. `parse_graph` is the one place a request's graph JSON becomes a `SceneGraph`: our own
-shape (`"scene_graph"`) or a saved Spark-DSG (Hydra) document (`"spark_dsg"`), chosen by
-`graph_format` or detected by the document's `SPARK_DSG_header` key.
+exit codes. `parse_graph` is where parsed graph JSON becomes a `SceneGraph`, under the service's
+`GraphLimits`: our own shape (`"scene_graph"`, checked by `model.graph.document`) or a saved
+Spark-DSG (Hydra) document (`"spark_dsg"`), chosen by `graph_format` or detected by the
+document's `SPARK_DSG_header` key. The HTTP body path decodes our shape straight from the
+request bytes (`service.api.json_body`) and hands the routes a `SceneGraph` already.
 """
 
 from __future__ import annotations
@@ -13,7 +15,11 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any, Literal
 
-from model.graph.scene_graph import Problem, SceneGraph, SceneGraphError
+from model.graph.document import limit_problems, parse_graph_data
+from model.graph.errors import GraphTooLargeError as GraphTooLargeError  # re-exported
+from model.graph.errors import Problem, SceneGraphError
+from model.graph.scene_graph import SceneGraph
+from model.graph.types import GraphLimits
 from model.interop.spark_dsg import (
     ConvertedGraph,
     SparkDsgError,
@@ -32,24 +38,18 @@ from planner import (
     parse_task,
 )
 
-
-class GraphTooLargeError(ValueError):
-    """The graph has more nodes than the configured limit."""
-
-    def __init__(self, num_nodes: int, limit: int):
-        self.num_nodes = num_nodes
-        self.limit = limit
-        super().__init__(
-            f"graph has {num_nodes} nodes; at most {limit} are accepted (CECI_MAX_NODES)"
-        )
-
-
 GraphFormat = Literal["scene_graph", "spark_dsg"]
 GRAPH_FORMATS: tuple[GraphFormat, ...] = ("scene_graph", "spark_dsg")
 SPARK_DSG_WARNING_PREFIX = "Spark-DSG import: "
 # What a malformed document can make spark_dsg's loader or the converter raise besides
 # SparkDsgError (e.g. TypeError for a graph `metadata` that is not an object).
 _UNREADABLE = (RuntimeError, TypeError, ValueError, KeyError, AttributeError, OverflowError)
+
+
+def graph_limits(settings: Any) -> GraphLimits:
+    """The graph limits a `Settings` configures (`CECI_MAX_NODES`, `CECI_MAX_NAME_CHARS`,
+    `CECI_MAX_COORDINATE_M`)."""
+    return GraphLimits.from_settings(settings)
 
 
 def detect_format(data: Any) -> GraphFormat:
@@ -70,30 +70,36 @@ class SparkDsgInput:
 
 
 def parse_graph(
-    data: Mapping[str, Any], max_nodes: int | None = None, graph_format: GraphFormat | None = None
+    data: SceneGraph | Mapping[str, Any],
+    limits: GraphLimits | None = None,
+    graph_format: GraphFormat | None = None,
 ) -> SceneGraph:
-    """Validate graph JSON in `graph_format` (default: `detect_format`).
+    """Validate graph JSON in `graph_format` (default: `detect_format`); a `SceneGraph` (as the
+    HTTP body path gives) is returned as it is.
 
     Raises GraphTooLargeError (checked first, on the document's `nodes` list), SceneGraphError
-    (for a Spark-DSG document: one problem naming what is unreadable, at the graph root) or, for
-    Spark-DSG without the `ceci-planner[hydra]` extra, MissingExtraError.
+    listing every problem (for a Spark-DSG document: what is unreadable, at the graph root, or
+    values over the limits) or, for Spark-DSG without the `ceci-planner[hydra]` extra,
+    MissingExtraError.
     """
-    nodes = data.get("nodes") if isinstance(data, Mapping) else None
-    if max_nodes is not None and isinstance(nodes, list) and len(nodes) > max_nodes:
-        raise GraphTooLargeError(len(nodes), max_nodes)
+    if isinstance(data, SceneGraph):
+        return data
     fmt = graph_format if graph_format is not None else detect_format(data)
     if fmt == "spark_dsg":
-        return read_spark_dsg_input(data, max_nodes).converted.graph
-    return SceneGraph.from_dict(data)
+        nodes = data.get("nodes") if isinstance(data, Mapping) else None
+        if limits is not None and isinstance(nodes, list) and len(nodes) > limits.max_nodes:
+            raise GraphTooLargeError(len(nodes), limits.max_nodes)
+        return read_spark_dsg_input(data, limits).converted.graph
+    return parse_graph_data(data, limits)
 
 
 def read_spark_dsg_input(
-    source: Mapping[str, Any] | str | os.PathLike[str], max_nodes: int | None = None
+    source: Mapping[str, Any] | str | os.PathLike[str], limits: GraphLimits | None = None
 ) -> SparkDsgInput:
     """Read a Spark-DSG document (parsed JSON, or a `.json`/`.sparkdsg` file) and convert it.
 
-    Raises SceneGraphError naming what is unreadable, GraphTooLargeError (on the converted graph)
-    or MissingExtraError.
+    Raises SceneGraphError naming what is unreadable or which values are over `limits`,
+    GraphTooLargeError (on the converted graph) or MissingExtraError.
     """
     try:
         dsg = read_spark_dsg(source)
@@ -106,8 +112,12 @@ def read_spark_dsg_input(
         msg = f"not a readable Spark-DSG graph ({type(exc).__name__}: {exc})"
         raise SceneGraphError([Problem((), msg)]) from exc
     graph = converted.graph
-    if max_nodes is not None and len(graph.nodes) > max_nodes:
-        raise GraphTooLargeError(len(graph.nodes), max_nodes)
+    if limits is not None:
+        if len(graph.nodes) > limits.max_nodes:
+            raise GraphTooLargeError(len(graph.nodes), limits.max_nodes)
+        problems = limit_problems(graph, limits)
+        if problems:
+            raise SceneGraphError(problems)
     graph.warnings.extend(SPARK_DSG_WARNING_PREFIX + w for w in converted.warnings)
     return SparkDsgInput(dsg, converted)
 

@@ -1,1 +1,1 @@
-"""The scene-graph core: nodes, edges, validation, JSON and networkx forms (no torch)."""
+"""The scene-graph core: value types, the JSON document and its checks, `SceneGraph` (no torch)."""

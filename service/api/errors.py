@@ -47,7 +47,11 @@ class ApiError(HTTPException):
 def invalid_graph(exc: SceneGraphError) -> ApiError:
     """422 listing every scene-graph problem under `body.graph`."""
     return ApiError(
-        422, [error_item(("body", "graph", *p.loc), p.msg, "graph_invalid") for p in exc.problems]
+        422,
+        [
+            error_item(("body", "graph", *p.loc), p.msg, p.kind or "graph_invalid")
+            for p in exc.problems
+        ],
     )
 
 

@@ -1,28 +1,51 @@
-"""Strict JSON request bodies: a route class whose requests decode JSON with orjson.
+"""Strict JSON request bodies, and graph bodies validated from their bytes in one pass.
 
-Python's `json` accepts `NaN`, `Infinity` and numbers that overflow to infinity, and raises
-RecursionError (a 500) on deeply nested input. Here the body is decoded with orjson, which
-accepts only RFC 8259 JSON, nested at most 1024 levels. When it refuses a body, the refusal is
-explained: a non-finite number becomes a 422 naming the field that holds it
-(`["body", "graph", "nodes", 3, "position", 0]`), too deep a nesting or bytes that are not UTF-8
-a 422 saying so; any other
-error stays FastAPI's `json_invalid` (rendered by `service.api.errors` with its character offset).
+`StrictJsonRoute` gives its endpoints a request whose `json()` is strict: Python's `json` accepts
+`NaN`, `Infinity` and numbers that overflow to infinity, and raises RecursionError (a 500) on
+deeply nested input, so bodies are decoded with orjson, which accepts only RFC 8259 JSON, nested
+at most 1024 levels. When it refuses a body, the refusal is explained: a non-finite number
+becomes a 422 naming the field that holds it (`["body", "graph", "nodes", 3, "position", 0]`),
+too deep a nesting or bytes that are not UTF-8 a 422 saying so; any other error stays FastAPI's
+`json_invalid` (rendered by `service.api.errors` with its character offset).
+
+A route whose body model is a `GraphRequest` gets its body validated here, before FastAPI's own
+handler (which then finds the model instance as the request's JSON and keeps it as it is):
+
+- Fast path: one msgspec pass over the bytes builds the graph's nodes and edges (types, names
+  and coordinates within the configured `GraphLimits`, node count); `graph_from_document` checks
+  the graph as a whole; the other fields (small) go through the pydantic model.
+- Any doubt (a refused value, a Spark-DSG document, JSON msgspec refuses, such as 1,000-deep
+  nesting) takes the full path: strict orjson decoding as above, the pydantic model, and for our
+  graph shape `parse_graph_data`, which names every problem.
+
+Bodies over `INLINE_MAX_BYTES` are validated in a worker thread, not on the event loop.
 """
 
 from __future__ import annotations
 
+import functools
 import json
 import math
 from collections.abc import Callable, Coroutine, Iterator
 from typing import Any
 
+import msgspec
 import orjson
 from fastapi import Request, Response
+from fastapi.exceptions import RequestValidationError
 from fastapi.routing import APIRoute
+from pydantic import ValidationError
+from starlette.concurrency import run_in_threadpool
 
+from model.graph.document import document_type, graph_from_document, parse_graph_data
+from model.graph.errors import GraphTooLargeError, SceneGraphError
+from model.graph.types import GraphLimits
 from service.api import errors
+from service.api.schemas import GraphRequest
+from service.pipeline import detect_format, graph_limits
 
 MAX_JSON_DEPTH = 1024  # orjson's nesting limit
+INLINE_MAX_BYTES = 64 * 1024
 _FLOAT_MAX = 1.7976931348623157e308
 Path = tuple[str | int, ...]
 
@@ -105,6 +128,84 @@ def decode_json(body: bytes) -> Any:
         raise
 
 
+def _json_invalid(exc: json.JSONDecodeError) -> RequestValidationError:
+    """FastAPI's own error for malformed JSON."""
+    return RequestValidationError(
+        [
+            {
+                "type": "json_invalid",
+                "loc": ("body", exc.pos),
+                "msg": "JSON decode error",
+                "input": {},
+                "ctx": {"error": exc.msg},
+            }
+        ]
+    )
+
+
+@functools.lru_cache(maxsize=16)
+def _envelope(model: type[GraphRequest], limits: GraphLimits) -> msgspec.json.Decoder[Any]:
+    """A decoder of `model`'s body: the graph as `document_type(limits)`, every other field
+    kept as raw JSON, unknown fields refused."""
+    fields: list[Any] = [("graph", document_type(limits))]
+    fields += [(name, msgspec.Raw, msgspec.Raw()) for name in model.model_fields if name != "graph"]
+    struct = msgspec.defstruct(f"{model.__name__}Body", fields, forbid_unknown_fields=True)
+    return msgspec.json.Decoder(struct)
+
+
+def _fast(raw: bytes, model: type[GraphRequest], limits: GraphLimits) -> GraphRequest | None:
+    """The body when it is valid and our graph shape, else None (the full path decides)."""
+    try:
+        body = _envelope(model, limits).decode(raw)
+        graph = graph_from_document(body.graph)
+        if graph is None:
+            return None
+        values: dict[str, Any] = {"graph": graph}
+        for name in model.model_fields:
+            value = getattr(body, name) if name != "graph" else None
+            if value is not None and len(value):
+                values[name] = orjson.loads(value)
+        return model.model_validate(values, context={"limits": limits})
+    except (msgspec.MsgspecError, RecursionError, orjson.JSONDecodeError, SceneGraphError):
+        return None
+    except ValidationError:
+        return None
+
+
+def _full(raw: bytes, model: type[GraphRequest], limits: GraphLimits) -> GraphRequest:
+    """The body, or the error that names every problem (see the module docstring)."""
+    try:
+        data = decode_json(raw)
+    except json.JSONDecodeError as exc:
+        raise _json_invalid(exc) from exc
+    try:
+        body = model.model_validate(data, context={"limits": limits})
+    except ValidationError as exc:
+        raise RequestValidationError(
+            [{**e, "loc": ("body", *e["loc"])} for e in exc.errors(include_url=False)]
+        ) from exc
+    if isinstance(body.graph, dict) and detect_format(body.graph) == "scene_graph":
+        try:
+            body.graph = parse_graph_data(body.graph, limits)
+        except GraphTooLargeError as exc:
+            raise errors.graph_too_large(exc) from exc
+        except SceneGraphError as exc:
+            raise errors.invalid_graph(exc) from exc
+    return body
+
+
+def parse_graph_body(raw: bytes, model: type[GraphRequest], limits: GraphLimits) -> GraphRequest:
+    """Validate a graph request body. Raises ApiError or RequestValidationError (422, 413)."""
+    return _fast(raw, model, limits) or _full(raw, model, limits)
+
+
+def _is_json(request: Request) -> bool:
+    media = request.headers.get("content-type", "").split(";")[0].strip().lower()
+    return media == "application/json" or (
+        media.startswith("application/") and media.endswith("+json")
+    )
+
+
 class StrictJsonRequest(Request):
     """A request whose `json()` is `decode_json` of its body."""
 
@@ -115,12 +216,26 @@ class StrictJsonRequest(Request):
 
 
 class StrictJsonRoute(APIRoute):
-    """An APIRoute that hands its endpoint a StrictJsonRequest."""
+    """An APIRoute that hands its endpoint a StrictJsonRequest, whose JSON body, for a
+    `GraphRequest` body model, is already validated (`parse_graph_body`)."""
 
     def get_route_handler(self) -> Callable[[Request], Coroutine[Any, Any, Response]]:
         handler = super().get_route_handler()
+        model = self.body_field.field_info.annotation if self.body_field is not None else None
+        graph_model = model if isinstance(model, type) and issubclass(model, GraphRequest) else None
 
         async def strict_handler(request: Request) -> Response:
-            return await handler(StrictJsonRequest(request.scope, request.receive))
+            strict = StrictJsonRequest(request.scope, request.receive)
+            if graph_model is not None and _is_json(strict):
+                raw = await strict.body()
+                if raw:
+                    limits = graph_limits(request.app.state.settings)
+                    if len(raw) > INLINE_MAX_BYTES:
+                        strict._json = await run_in_threadpool(
+                            parse_graph_body, raw, graph_model, limits
+                        )
+                    else:
+                        strict._json = parse_graph_body(raw, graph_model, limits)
+            return await handler(strict)
 
         return strict_handler

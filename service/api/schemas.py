@@ -1,10 +1,11 @@
 """Request and response bodies of the HTTP API (pydantic), with their OpenAPI examples.
 
-The `graph` field is a plain JSON object here: `service.pipeline.parse_graph` validates it, so that
-errors name node ids and edges. It is our own shape (`SCENE_GRAPH_SCHEMA`) or a saved Spark-DSG
-document (`SPARK_DSG_SCHEMA`), chosen by the optional `graph_format` field or detected; the request
-models check here that the two agree, so that the routes' `parse_graph(body.graph)` detects the
-same format.
+The request models compose the graph types of `model.graph`: the `graph` field's schema is
+generated from them (`model.graph.document.scene_graph_schema`, at the default limits) and from
+`SparkDsgGraph` below. `service.api.json_body` decodes our graph shape from the request bytes
+in one pass (with the configured limits) and hands these models a `SceneGraph`; a Spark-DSG
+document stays a JSON object here, converted in the route. Validated with the context
+`{"limits": GraphLimits}`, the start position is held to the coordinate limit too.
 """
 
 from __future__ import annotations
@@ -19,6 +20,7 @@ from pydantic import (
     ConfigDict,
     Discriminator,
     Field,
+    PlainValidator,
     Tag,
     ValidationInfo,
     WithJsonSchema,
@@ -27,7 +29,14 @@ from pydantic import (
 )
 from pydantic_core import PydanticCustomError
 
-from model.graph.scene_graph import Layer, Relation
+from model.graph.document import (
+    SPARK_DSG_MARKERS,
+    inline_refs,
+    position_problem,
+    scene_graph_schema,
+)
+from model.graph.scene_graph import SceneGraph
+from model.graph.types import DEFAULT_LIMITS, GraphLimits
 from model.interop.spark_dsg import (
     HYDRA_EXTRA,
     SPARK_DSG_HEADER,
@@ -36,13 +45,12 @@ from model.interop.spark_dsg import (
 )
 from model.paths import REPO_ROOT
 from planner import PlanOptions
+from planner.plan import CostWeight, MaxTargets, MinProbability
 from service.pipeline import GRAPH_FORMATS, GraphFormat, detect_format
 
 EXAMPLES_DIR = REPO_ROOT / "examples"
 EXAMPLE_GRAPH_PATH = EXAMPLES_DIR / "office_floor.json"
 EXAMPLE_SPARK_DSG_PATH = EXAMPLES_DIR / "hydra_office_floor.json"
-# Top-level keys that make `detect_format` say "spark_dsg"; `SceneGraph.from_dict` ignores them.
-_SPARK_DSG_MARKERS = (SPARK_DSG_HEADER, "layer_ids")
 
 
 def _read_example(path: Path) -> dict[str, Any] | None:
@@ -76,129 +84,84 @@ def _with_graph_examples(*bodies: dict[str, Any]) -> Any:
             schema["examples"] = [{"graph": graph, **body} for body in bodies]
         dsg = example_spark_dsg()
         for alternative in schema.get("properties", {}).get("graph", {}).get("anyOf", []):
-            if dsg is not None and alternative.get("title") == SPARK_DSG_SCHEMA["title"]:
+            if dsg is not None and alternative.get("title") == SparkDsgGraph.__name__:
                 alternative["examples"] = [dsg]
 
     return extra
 
 
-_POSITION_SCHEMA: dict[str, Any] = {
-    "type": "array",
-    "items": {"type": "number"},
-    "minItems": 3,
-    "maxItems": 3,
-    "description": "[x, y, z] in metres, in the map frame.",
-}
+class SparkDsgNode(BaseModel):
+    """A Spark-DSG node as saved."""
 
-SCENE_GRAPH_SCHEMA: dict[str, Any] = {
-    "title": "SceneGraph",
-    "type": "object",
-    "description": (
-        "A building → room → (place →) object graph. `contains` edges run parent to child; "
-        "`adjacent` edges join two rooms or two places that a robot can travel between. "
-        "Validated as a whole: every problem is reported, naming the node id or edge."
-    ),
-    "required": ["nodes"],
-    "properties": {
-        "nodes": {
-            "type": "array",
-            "minItems": 1,
-            "items": {
-                "type": "object",
-                "required": ["id", "layer", "label"],
-                "properties": {
-                    "id": {"type": "string", "minLength": 1},
-                    "layer": {"type": "string", "enum": [v.value for v in Layer]},
-                    "label": {
-                        "type": "string",
-                        "minLength": 1,
-                        "description": "Coarse class for objects (see GET /taxonomy); free for "
-                        "rooms.",
-                    },
-                    "position": _POSITION_SCHEMA,
-                    "raw_label": {"type": "string", "description": "The detector's own name."},
-                    "metadata": {"type": "object"},
-                },
-            },
-        },
-        "edges": {
-            "type": "array",
-            "items": {
-                "type": "object",
-                "required": ["source", "target"],
-                "properties": {
-                    "source": {"type": "string", "minLength": 1},
-                    "target": {"type": "string", "minLength": 1},
-                    "relation": {
-                        "type": "string",
-                        "enum": [v.value for v in Relation],
-                        "default": Relation.CONTAINS.value,
-                    },
-                },
-            },
-        },
-        "metadata": {"type": "object"},
-    },
-}
+    model_config = ConfigDict(extra="allow")
 
-SPARK_DSG_SCHEMA: dict[str, Any] = {
-    "title": "SparkDsgGraph",
-    "type": "object",
-    "description": (
-        "A Spark-DSG (Hydra) scene graph exactly as `spark_dsg.DynamicSceneGraph.save(path)` writes "
-        f"a `.json` file. Recognised by its `{SPARK_DSG_HEADER}` key, or forced with "
-        '`"graph_format": "spark_dsg"`. Layers OBJECTS, PLACES, ROOMS and BUILDINGS (partition 0) '
-        "become object, place, room and building nodes; other layers (agents, mesh places, ...) "
-        "are skipped with a warning, and a building is added when there is none. Node ids in the "
-        'response are NodeSymbol strings such as `"O(12)"`. A node\'s label is its `name`, else '
-        "its `semantic_label` through the layer's labelspace, mapped to a class like a detector's "
-        "raw label. Parent links become `contains` edges (object → place → room, or room → "
-        "object); edges within the room or place layer become `adjacent`. Conversion warnings "
-        "appear in the response `warnings`. A document Spark-DSG cannot read is 422 at "
-        "`body.graph`. Needs the server's optional extra "
-        f"`{HYDRA_EXTRA}`; without it the request is 422 with type `missing_extra`."
-    ),
-    "required": [SPARK_DSG_HEADER, "nodes", "edges"],
-    "properties": {
-        SPARK_DSG_HEADER: {
-            "type": "object",
-            "description": "Spark-DSG's file header: `project_name` and `version`.",
-        },
-        "nodes": {
-            "type": "array",
-            "items": {
-                "type": "object",
-                "required": ["id", "layer", "attributes"],
-                "properties": {
-                    "id": {"type": "integer", "description": "The NodeSymbol as an integer."},
-                    "layer": {
-                        "type": "integer",
-                        "description": "2 objects, 3 places, 4 rooms, 5 buildings.",
-                    },
-                    "partition": {"type": "integer"},
-                    "attributes": {
-                        "type": "object",
-                        "description": "Spark-DSG node attributes; read here: `type`, `name`, "
-                        "`semantic_label`, `position`, `metadata`, `is_active`, `is_predicted`.",
-                    },
-                },
-            },
-        },
-        "edges": {"type": "array", "items": {"type": "object"}},
-        "layer_names": {"type": "object"},
-        "metadata": {"type": "object", "description": "Holds the labelspaces."},
-    },
-}
+    id: int = Field(description="The NodeSymbol as an integer.")
+    layer: int = Field(description="2 objects, 3 places, 4 rooms, 5 buildings.")
+    partition: int | None = None
+    attributes: dict[str, Any] = Field(
+        description="Spark-DSG node attributes; read here: `type`, `name`, `semantic_label`, "
+        "`position`, `metadata`, `is_active`, `is_predicted`."
+    )
+
+
+_SPARK_DSG_DESCRIPTION = (
+    "A Spark-DSG (Hydra) scene graph exactly as `spark_dsg.DynamicSceneGraph.save(path)` writes "
+    f"a `.json` file. Recognised by its `{SPARK_DSG_HEADER}` key, or forced with "
+    '`"graph_format": "spark_dsg"`. Layers OBJECTS, PLACES, ROOMS and BUILDINGS (partition 0) '
+    "become object, place, room and building nodes; other layers (agents, mesh places, ...) "
+    "are skipped with a warning, and a building is added when there is none. Node ids in the "
+    'response are NodeSymbol strings such as `"O(12)"`. A node\'s label is its `name`, else '
+    "its `semantic_label` through the layer's labelspace, mapped to a class like a detector's "
+    "raw label. Parent links become `contains` edges (object → place → room, or room → "
+    "object); edges within the room or place layer become `adjacent`. Conversion warnings "
+    "appear in the response `warnings`. A document Spark-DSG cannot read is 422 at "
+    "`body.graph`. Needs the server's optional extra "
+    f"`{HYDRA_EXTRA}`; without it the request is 422 with type `missing_extra`."
+)
+
+
+class SparkDsgGraph(BaseModel):
+    """A saved Spark-DSG document: its schema only, Spark-DSG's own loader reads it."""
+
+    model_config = ConfigDict(
+        extra="allow", json_schema_extra={"description": _SPARK_DSG_DESCRIPTION}
+    )
+
+    header: dict[str, Any] = Field(
+        alias="SPARK_DSG_header",
+        description="Spark-DSG's file header: `project_name` and `version`.",
+    )
+    nodes: list[SparkDsgNode]
+    edges: list[dict[str, Any]]
+    layer_names: dict[str, Any] | None = None
+    metadata: dict[str, Any] | None = Field(default=None, description="Holds the labelspaces.")
+
+
+def _spark_dsg_schema() -> dict[str, Any]:
+    schema = SparkDsgGraph.model_json_schema(by_alias=True)
+    return inline_refs(schema)
+
+
 GRAPH_SCHEMA: dict[str, Any] = {
     "description": (
         "The scene graph: our own JSON shape, or a saved Spark-DSG (Hydra) document. "
         "`graph_format` says which; by default a document with a "
         f"`{SPARK_DSG_HEADER}` key is read as Spark-DSG."
     ),
-    "anyOf": [SCENE_GRAPH_SCHEMA, SPARK_DSG_SCHEMA],
+    "anyOf": [scene_graph_schema(DEFAULT_LIMITS), _spark_dsg_schema()],
 }
 
-GraphJson = Annotated[dict[str, Any], WithJsonSchema(GRAPH_SCHEMA)]
+
+def _graph_value(value: Any) -> SceneGraph | dict[str, Any]:
+    """A decoded `SceneGraph` as it is, or a JSON object (parsed later, in its format)."""
+    if isinstance(value, SceneGraph | dict):
+        return value
+    raise PydanticCustomError("dict_type", "Input should be a valid dictionary")
+
+
+GraphJson = Annotated[
+    SceneGraph | dict[str, Any], PlainValidator(_graph_value), WithJsonSchema(GRAPH_SCHEMA)
+]
 FiniteFloat = Annotated[float, Field(allow_inf_nan=False)]
 NodeId = Annotated[str, Field(min_length=1, max_length=256)]
 
@@ -215,8 +178,9 @@ class Strict(BaseModel):
 class GraphRequest(Strict):
     """A body with a `graph`, in our shape or Spark-DSG's (`graph_format`, default: detect).
 
-    After validation `detect_format(graph)` equals the effective format: a graph forced to
-    `"scene_graph"` loses its top-level Spark-DSG markers (which our parser ignores anyway).
+    After validation `graph` is a `SceneGraph` (decoded from the body by `json_body`) or a JSON
+    object whose `detect_format` is the effective format: a graph forced to `"scene_graph"`
+    loses its top-level Spark-DSG markers (which our shape ignores anyway).
     """
 
     # Declared before `graph` so that the `graph` validator sees it.
@@ -232,13 +196,16 @@ class GraphRequest(Strict):
 
     @field_validator("graph")
     @classmethod
-    def _graph_matches_format(cls, graph: dict[str, Any], info: ValidationInfo) -> dict[str, Any]:
+    def _graph_matches_format(
+        cls, graph: SceneGraph | dict[str, Any], info: ValidationInfo
+    ) -> SceneGraph | dict[str, Any]:
         if "graph_format" not in info.data:  # graph_format itself was invalid
             return graph
         forced: GraphFormat | None = info.data["graph_format"]
-        detected = detect_format(graph)
+        detected = "scene_graph" if isinstance(graph, SceneGraph) else detect_format(graph)
         if forced == "scene_graph" and detected == "spark_dsg":
-            return {k: v for k, v in graph.items() if k not in _SPARK_DSG_MARKERS}
+            assert isinstance(graph, dict)
+            return {k: v for k, v in graph.items() if k not in SPARK_DSG_MARKERS}
         if forced == "spark_dsg" and detected != "spark_dsg":
             raise PydanticCustomError(
                 "graph_format_mismatch",
@@ -297,6 +264,18 @@ class StartIn(Strict):
         examples=[[0.0, 0.0, 0.0]],
     )
 
+    @field_validator("position")
+    @classmethod
+    def _within_limits(
+        cls, position: list[float] | None, info: ValidationInfo
+    ) -> list[float] | None:
+        limits = (info.context or {}).get("limits")
+        if position is not None and isinstance(limits, GraphLimits):
+            msg = position_problem(position, limits)
+            if msg is not None:
+                raise PydanticCustomError("value_invalid", msg)
+        return position
+
     @model_validator(mode="after")
     def _exactly_one(self) -> StartIn:
         if (self.node is None) == (self.position is None):
@@ -319,21 +298,9 @@ TaskIn = Annotated[
 class PlanOptionsIn(Strict):
     """Planner options; each omitted field takes the planner's default."""
 
-    max_targets: int = Field(
-        default=_PLANNER_DEFAULTS.max_targets, ge=1, le=100, description="Ranked targets returned."
-    )
-    min_probability: FiniteFloat = Field(
-        default=_PLANNER_DEFAULTS.min_probability,
-        ge=0.0,
-        le=1.0,
-        description="Objects whose task probability is below this are not candidates.",
-    )
-    cost_weight: FiniteFloat = Field(
-        default=_PLANNER_DEFAULTS.cost_weight,
-        ge=0.0,
-        description="w in score = p / (1 + w·travel_cost); travel cost is in metres when the "
-        "graph has positions.",
-    )
+    max_targets: Annotated[MaxTargets, Field(le=100)] = _PLANNER_DEFAULTS.max_targets
+    min_probability: MinProbability = _PLANNER_DEFAULTS.min_probability
+    cost_weight: CostWeight = _PLANNER_DEFAULTS.cost_weight
     visited: list[NodeId] = Field(
         default_factory=list,
         max_length=10_000,

@@ -1,13 +1,10 @@
-"""Helpers shared by the `ceci affordance`, `plan` and `serve` commands: input and error output."""
+"""Helpers shared by the `ceci affordance`, `plan` and `serve` commands: the model and error output."""
 
 from __future__ import annotations
 
-import json
 import sys
 from pathlib import Path
 from typing import Any
-
-from model.graph.scene_graph import SceneGraph, SceneGraphError
 
 
 class CliError(Exception):
@@ -21,26 +18,6 @@ def fail(prog: str, exc: BaseException) -> int:
     """Print `ceci <prog>: <message>` to stderr and return exit code 2."""
     print(f"ceci {prog}: {exc}", file=sys.stderr)
     return EXIT_USAGE
-
-
-def read_graph(path: str | Path) -> SceneGraph:
-    """Read and validate a scene-graph JSON file. Raises CliError listing every problem."""
-    p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise CliError(f"cannot read {str(p)!r}: {exc.strerror or exc}") from exc
-    try:
-        data: Any = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise CliError(
-            f"{str(p)!r} is not valid JSON: {exc.msg} (line {exc.lineno}, column {exc.colno})"
-        ) from exc
-    try:
-        return SceneGraph.from_dict(data)
-    except SceneGraphError as exc:
-        lines = "\n".join(f"  {prob}" for prob in exc.problems)
-        raise CliError(f"{str(p)!r} is not a valid scene graph:\n{lines}") from exc
 
 
 def add_model_path(parser: Any) -> None:

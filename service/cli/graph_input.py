@@ -1,5 +1,9 @@
 """Graph files for `ceci affordance` and `ceci plan`: the `--format` flag, reading either format,
 and writing an annotated Spark-DSG copy (`--out`).
+
+Graphs are checked as the service checks a request's graph: the same `model.graph` validation
+and the same limits (`GraphLimits` from the service's Settings, so `CECI_MAX_NODES`,
+`CECI_MAX_NAME_CHARS` and `CECI_MAX_COORDINATE_M` apply here too).
 """
 
 from __future__ import annotations
@@ -9,14 +13,16 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from model.graph.scene_graph import SceneGraph, SceneGraphError
+from model.graph.errors import GraphTooLargeError, SceneGraphError
+from model.graph.scene_graph import SceneGraph
+from model.graph.types import GraphLimits
 from model.interop.spark_dsg import (
     MissingExtraError,
     SparkDsgError,
     annotate_spark_dsg,
     save_spark_dsg,
 )
-from service.cli.common import CliError, read_graph
+from service.cli.common import CliError
 
 if TYPE_CHECKING:  # service.pipeline imports torch: loaded only when a command runs
     from service.pipeline import SparkDsgInput
@@ -50,6 +56,38 @@ def add_format_args(parser: Any) -> None:
     )
 
 
+def cli_limits() -> GraphLimits:
+    """The service's graph limits, from the same Settings (and so `CECI_*` variables)."""
+    from service.api.config import Settings
+
+    return GraphLimits.from_settings(Settings())
+
+
+def read_graph(path: str | Path, limits: GraphLimits | None = None) -> SceneGraph:
+    """Read and validate a scene-graph JSON file (default limits: `cli_limits()`). Raises
+    CliError listing every problem."""
+    p = Path(path)
+    try:
+        text = p.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise CliError(f"cannot read {str(p)!r}: {exc.strerror or exc}") from exc
+    except UnicodeDecodeError as exc:
+        raise CliError(f"{str(p)!r} is not UTF-8 text (byte {exc.start})") from exc
+    try:
+        data: Any = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise CliError(
+            f"{str(p)!r} is not valid JSON: {exc.msg} (line {exc.lineno}, column {exc.colno})"
+        ) from exc
+    try:
+        return SceneGraph.from_dict(data, limits if limits is not None else cli_limits())
+    except GraphTooLargeError as exc:
+        raise CliError(f"{str(p)!r}: {exc}") from exc
+    except SceneGraphError as exc:
+        lines = "\n".join(f"  {prob}" for prob in exc.problems)
+        raise CliError(f"{str(p)!r} is not a valid scene graph:\n{lines}") from exc
+
+
 def read_graph_input(path: str | Path, fmt: str) -> GraphInput:
     """Read `path` as `fmt` (one of FORMATS). Raises CliError listing every problem."""
     from service.pipeline import read_spark_dsg_input
@@ -57,10 +95,13 @@ def read_graph_input(path: str | Path, fmt: str) -> GraphInput:
     p = Path(path)
     if fmt == "auto":
         fmt = "spark-dsg" if p.suffix == ".sparkdsg" or _looks_like_spark_dsg(p) else "scene-graph"
+    limits = cli_limits()
     if fmt == "scene-graph":
-        return GraphInput(read_graph(p))
+        return GraphInput(read_graph(p, limits))
     try:
-        spark = read_spark_dsg_input(p)
+        spark = read_spark_dsg_input(p, limits)
+    except GraphTooLargeError as exc:
+        raise CliError(f"{str(p)!r}: {exc}") from exc
     except MissingExtraError as exc:
         raise CliError(str(exc)) from exc
     except SceneGraphError as exc:

@@ -103,12 +103,17 @@ def test_hop_count_fallback_with_adjacency() -> None:
         (StartNode("nowhere"), "not in the graph", "nowhere"),
         (StartNode("c1"), "in the object layer", "c1"),
         (StartNode("b"), "in the building layer", "b"),
-        (StartPosition((0.0, float("nan"), 0.0)), "3 finite numbers", None),
-        (StartPosition((0.0, 1.0)), "3 finite numbers", None),  # type: ignore[arg-type]
     ],
 )
-def test_bad_start(start: StartNode | StartPosition, fragment: str, node_id: str | None) -> None:
+def test_bad_start(start: StartNode, fragment: str, node_id: str | None) -> None:
     g = build({"r1": (0, 0, 0)}, [("c1", "r1", "chair", None)])
     with pytest.raises(StartError, match=fragment) as info:
         TravelCosts(g).from_start(start)
     assert info.value.node_id == node_id
+
+
+@pytest.mark.parametrize("position", [(0.0, float("nan"), 0.0), (0.0, 1.0), (0.0, True, 1.0)])
+def test_bad_start_position_is_refused_on_construction(position: tuple[float, ...]) -> None:
+    with pytest.raises(StartError, match="3 finite numbers") as info:
+        StartPosition(position)  # type: ignore[arg-type]
+    assert info.value.node_id is None

@@ -9,21 +9,14 @@ from starlette.concurrency import run_in_threadpool
 
 from model.graph.scene_graph import SceneGraphError
 from service.api import errors
-from service.api.config import Settings
 from service.api.deps import PredictorDep, SettingsDep
-from service.api.input_limits import InputLimits, graph_problems
 from service.api.json_body import StrictJsonRoute
 from service.api.json_response import json_response
 from service.api.routes.responses import GRAPH_ERRORS
 from service.api.schemas import AffordanceRequest, AffordanceResponse
-from service.pipeline import GraphTooLargeError, affordance_body, parse_graph
+from service.pipeline import GraphTooLargeError, affordance_body, graph_limits, parse_graph
 
 router = APIRouter(tags=["estimation"], route_class=StrictJsonRoute)
-
-
-def input_limits(settings: Settings) -> InputLimits:
-    """The value limits the settings configure."""
-    return InputLimits(settings.max_name_chars, settings.max_coordinate_m)
 
 
 @router.post(
@@ -37,13 +30,10 @@ async def post_affordance(
     body: AffordanceRequest, predictor: PredictorDep, settings: SettingsDep
 ) -> Response:
     """Affordance distributions of every object whose class has a category, in input order."""
-    limits = input_limits(settings)
+    limits = graph_limits(settings)
 
     def job() -> dict[str, Any]:
-        graph = parse_graph(body.graph, settings.max_nodes)
-        problems = graph_problems(graph, limits)
-        if problems:
-            raise errors.invalid_body(problems)
+        graph = parse_graph(body.graph, limits)  # checked already, unless Spark-DSG
         return affordance_body(graph, predictor)
 
     try:

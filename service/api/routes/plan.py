@@ -20,13 +20,11 @@ from planner import (
 )
 from service.api import errors
 from service.api.deps import PredictorDep, SettingsDep
-from service.api.input_limits import graph_problems, start_problems
 from service.api.json_body import StrictJsonRoute
 from service.api.json_response import json_response
-from service.api.routes.affordance import input_limits
 from service.api.routes.responses import GRAPH_ERRORS
 from service.api.schemas import PlanRequest, PlanResponse, TaskErrorResponse
-from service.pipeline import GraphTooLargeError, parse_graph, plan_body
+from service.pipeline import GraphTooLargeError, graph_limits, parse_graph, plan_body
 
 router = APIRouter(tags=["planning"], route_class=StrictJsonRoute)
 
@@ -64,8 +62,7 @@ async def post_plan(body: PlanRequest, predictor: PredictorDep, settings: Settin
     else:
         start, start_field = StartNode(node_id=str(body.start.node)), "node"
     opts = body.options
-    limits = input_limits(settings)
-    start_limit_problems = start_problems(body.start.position, limits)
+    limits = graph_limits(settings)
 
     def job() -> dict[str, Any]:
         options = PlanOptions(
@@ -75,10 +72,7 @@ async def post_plan(body: PlanRequest, predictor: PredictorDep, settings: Settin
             visited=frozenset(opts.visited),
             excluded=frozenset(opts.excluded),
         )
-        graph = parse_graph(body.graph, settings.max_nodes)
-        problems = [*graph_problems(graph, limits), *start_limit_problems]
-        if problems:
-            raise errors.invalid_body(problems)
+        graph = parse_graph(body.graph, limits)  # checked already, unless Spark-DSG
         return plan_body(graph, predictor, task, start, options)
 
     try:

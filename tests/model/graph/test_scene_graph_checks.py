@@ -215,3 +215,11 @@ def test_room_of_agrees_with_ancestor_through_places_and_without_rooms() -> None
     ]
     assert g.room_of("not-a-node") is None
     assert len(g.warnings) == 2  # o3 and o4 lie in no room
+
+
+def test_edges_of_an_empty_graph_are_named_with_the_empty_graph() -> None:
+    data = {"nodes": [], "edges": [{"source": "a", "target": "b", "relation": "adjacent"}]}
+    assert _problems(data) == [
+        (("nodes",), "graph is empty: at least one node is required"),
+        (("edges", 0), "edge 'a' -> 'b' (adjacent) refers to unknown node(s) 'a', 'b'"),
+    ]

@@ -436,3 +436,50 @@ def test_coordinates_at_the_cap_are_accepted_and_finite(client: TestClient, grap
     plan = resp.json()
     assert plan["expected_cost"] >= 0.0 and plan["expected_cost"] < float("inf")
     assert all(r["arrival_cost"] < float("inf") for r in plan["room_order"])
+
+
+def test_limit_defaults_are_the_settings_defaults() -> None:
+    from model.graph.types import GraphLimits
+    from service.api.config import Settings
+    from service.pipeline import graph_limits
+
+    defaults = {name: f.default for name, f in Settings.model_fields.items()}
+    assert graph_limits(Settings(**defaults)) == GraphLimits()
+
+
+def test_configured_limits_are_enforced_by_the_body_decoder(graph: Json) -> None:
+    from service.api.app import create_app
+    from tests.service.conftest import make_settings
+
+    _node(graph, "chair_1")["label"] = "c" * 20
+    _node(graph, "kitchen")["position"] = [0.0, 60.0, 0.0]
+    settings = make_settings(max_name_chars=12, max_coordinate_m=50.0)
+    with TestClient(create_app(settings)) as small:
+        resp = _send(small, "/affordance", {"graph": graph})
+        ok = _send(small, "/affordance", {"graph": {"nodes": graph["nodes"][:1]}})
+    assert resp.status_code == 422, resp.text
+    items = {tuple(i["loc"]): i for i in resp.json()["detail"]}
+    label = items[("body", "graph", "nodes", "chair_1", "label")]
+    assert "20 characters long; at most 12" in label["msg"] and label["type"] == "value_invalid"
+    assert "beyond ±50 m" in items[("body", "graph", "nodes", "kitchen", "position")]["msg"]
+    assert ok.status_code == 200, ok.text
+
+
+def test_field_and_graph_problems_are_reported_together(client: TestClient, graph: Json) -> None:
+    _node(graph, "chair_1")["position"] = [1.0, 2.0]
+    graph["edges"].append({"source": "kitchen", "target": "ghost"})
+    resp = _send(client, "/affordance", {"graph": graph})
+    assert resp.status_code == 422
+    locs = [i["loc"] for i in resp.json()["detail"]]
+    assert locs[0] == ["body", "graph", "nodes", "chair_1", "position"]
+    assert ["body", "graph", "edges", len(graph["edges"]) - 1] in locs
+
+
+def test_an_integer_beyond_float_range_in_metadata_is_not_finite(client: TestClient) -> None:
+    body = b'{"graph": {"nodes": [{"id": "r", "layer": "room", "label": "room", "metadata": {"n": '
+    body += b"1" * 400 + b"}}]}}"
+    resp = _send(client, "/affordance", body)
+    assert resp.status_code == 422, resp.text
+    (item,) = resp.json()["detail"]
+    assert item["loc"] == ["body", "graph", "nodes", 0, "metadata", "n"]
+    assert item["type"] == "number_not_finite"

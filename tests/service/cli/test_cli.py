@@ -217,3 +217,36 @@ def test_command_modules_import_no_torch(command: str) -> None:
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "[]"
+
+
+@pytest.mark.parametrize(
+    ("env", "edit", "needle"),
+    [
+        (
+            {},
+            {"label": "c" * 300},
+            "nodes.chair_1.label: label is 300 characters long; at most 256",
+        ),
+        ({"CECI_MAX_NAME_CHARS": "5"}, {}, "at most 5 are accepted (CECI_MAX_NAME_CHARS)"),
+        ({"CECI_MAX_COORDINATE_M": "1"}, {}, "beyond ±1 m (CECI_MAX_COORDINATE_M)"),
+        ({"CECI_MAX_NODES": "3"}, {}, "at most 3 are accepted (CECI_MAX_NODES)"),
+        ({}, {"id": "chair\n1"}, "control character U+000A"),
+    ],
+)
+def test_cli_graphs_get_the_service_checks_and_limits(
+    tmp_path: Path,
+    capsys: pytest.CaptureFixture[str],
+    monkeypatch: pytest.MonkeyPatch,
+    env: dict[str, str],
+    edit: dict[str, str],
+    needle: str,
+) -> None:
+    for name, value in env.items():
+        monkeypatch.setenv(name, value)
+    graph = json.loads(EXAMPLE_GRAPH.read_text(encoding="utf-8"))
+    next(n for n in graph["nodes"] if n["id"] == "chair_1").update(edit)
+    path = tmp_path / "graph.json"
+    path.write_text(json.dumps(graph), encoding="utf-8")
+    assert main(["affordance", str(path), "--model-path", str(CHECKPOINT)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("ceci affordance: ") and needle in err, err

@@ -1,0 +1,277 @@
+"""Graph-level checks, one pass over arrays: ids, edge endpoints, parents, layers and cycles.
+
+`check_structure(nodes, edges)` either returns the `Structure` a `SceneGraph` answers its
+queries from, or raises `SceneGraphError` listing every problem (nodes by index, edges by
+index). Each edge gets at most one problem, the first that applies, in this order: unknown
+endpoint, self-loop, duplicate (same source, target and relation as an earlier edge), part of a
+containment cycle, `adjacent` between other than two rooms or two places, `contains` not going
+down the layers, a second parent. Containment cycles (strongly connected components of the
+`contains` edges, via networkx) are searched for only when some `contains` edge does not go down
+the layers, since a cycle needs one.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from itertools import repeat
+from operator import attrgetter, is_
+from typing import Any
+
+import numpy as np
+
+from model.graph.errors import Problem, SceneGraphError
+from model.graph.types import LAYER_RANK, Edge, Layer, Node, Relation
+
+_ID = attrgetter("id")
+_LAYER = attrgetter("layer")
+_SOURCE = attrgetter("source")
+_TARGET = attrgetter("target")
+_RELATION = attrgetter("relation")
+_ROOM_RANK = LAYER_RANK[Layer.ROOM]
+_PLACE_RANK = LAYER_RANK[Layer.PLACE]
+_OBJECT_RANK = LAYER_RANK[Layer.OBJECT]
+# A `contains` chain goes strictly down the ranks, so it is at most this many edges long.
+_MAX_DEPTH = max(LAYER_RANK.values())
+
+
+@dataclass(frozen=True, slots=True)
+class Structure:
+    """What a valid graph's queries read: node index by id, parents and room rows.
+
+    `parent` maps each child id to its `contains` parent, in edge order. `room[i]` is the row
+    of node i's nearest room ancestor, or -1.
+    """
+
+    index: dict[str, int]
+    parent: dict[str, str]
+    room: list[int]
+    warnings: list[str]
+
+
+def tag(e: Edge) -> str:
+    """How problem messages name an edge."""
+    return f"edge {e.source!r} -> {e.target!r} ({e.relation.value})"
+
+
+def node_value_problems(nodes: Sequence[Node]) -> list[tuple[int, Problem]]:
+    """(node row, problem) for nodes built in code with values the JSON decoder would refuse:
+    an id that is not a non-empty string, a layer that is not a `Layer`, or a position that is
+    not 3 finite numbers. Decoded nodes never have these."""
+    out: list[tuple[int, Problem]] = []
+    for i, node in enumerate(nodes):
+        nid = node.id
+        if not isinstance(nid, str) or not nid:
+            out.append((i, Problem(("nodes", i, "id"), "id must be a non-empty string")))
+            continue
+        if not isinstance(node.layer, Layer):
+            msg = f"unknown layer {node.layer!r}; expected one of {[v.value for v in Layer]}"
+            out.append((i, Problem(("nodes", nid, "layer"), msg)))
+        pos = node.position
+        if pos is None:
+            continue
+        if len(pos) != 3:
+            msg = "position must have 3 values [x, y, z]"
+            out.append((i, Problem(("nodes", nid, "position"), msg)))
+        elif not all(math.isfinite(v) for v in pos):
+            msg = f"position {list(pos)} has NaN or infinite coordinates"
+            out.append((i, Problem(("nodes", nid, "position"), msg)))
+    return out
+
+
+def _first_index(ids: list[str], problems: list[tuple[int, Problem]]) -> dict[str, int]:
+    """Row of each id's first node; later duplicates are reported, not indexed."""
+    try:
+        index = dict(zip(ids, range(len(ids)), strict=True))
+    except TypeError:  # an unhashable id, built in code and already reported
+        index = {}
+    if len(index) == len(ids):
+        return index
+    index = {}
+    for i, nid in enumerate(ids):
+        if not isinstance(nid, str):
+            continue
+        if nid in index:
+            problems.append((i, Problem(("nodes", i, "id"), f"duplicate node id {nid!r}")))
+        else:
+            index[nid] = i
+    return index
+
+
+def _cycles(s: np.ndarray, t: np.ndarray, ids: list[str]) -> dict[int, list[str]]:
+    """Row → sorted member ids, for every node on a cycle of the (s → t) edges."""
+    import networkx as nx
+
+    g: Any = nx.DiGraph()
+    g.add_edges_from(zip(s.tolist(), t.tolist(), strict=True))
+    out: dict[int, list[str]] = {}
+    for comp in nx.strongly_connected_components(g):
+        if len(comp) > 1:
+            members = sorted(ids[i] for i in comp)
+            for i in comp:
+                out[i] = members
+    return out
+
+
+def check_structure(
+    nodes: Sequence[Node],
+    edges: Sequence[Edge],
+    problems: list[tuple[int, Problem]] | None = None,
+    ids: list[str] | None = None,
+) -> Structure:
+    """The structure of a graph whose node values are valid, or SceneGraphError.
+
+    `problems` holds (node row, problem) pairs found before (e.g. `node_value_problems`); they
+    are reported first, merged in node order with duplicate ids. `ids` is the node ids, when
+    the caller has them.
+    """
+    node_problems = list(problems or [])
+    n, m = len(nodes), len(edges)
+    if ids is None:
+        ids = list(map(_ID, nodes))
+    index = _first_index(ids, node_problems)
+    rank = np.fromiter(
+        (LAYER_RANK.get(layer, -1) for layer in map(_LAYER, nodes)), dtype=np.int8, count=n
+    )
+    s = np.fromiter(map(index.get, map(_SOURCE, edges), repeat(-1)), dtype=np.int64, count=m)
+    t = np.fromiter(map(index.get, map(_TARGET, edges), repeat(-1)), dtype=np.int64, count=m)
+    contains = np.fromiter(
+        map(is_, map(_RELATION, edges), repeat(Relation.CONTAINS)), dtype=bool, count=m
+    )
+    unknown = (s < 0) | (t < 0)
+    s0, t0 = np.where(unknown, n, s), np.where(unknown, n, t)  # row n: a padding row
+    rank = np.append(rank, np.int8(-1))  # [n + 1]
+    loop = ~unknown & (s == t)
+    ok = ~unknown & ~loop
+    # Duplicates: an ok edge whose (source, target, relation) an earlier ok edge had.
+    key = np.where(ok, (s0 * max(n, 1) + t0) * 2 + contains, -1 - np.arange(m, dtype=np.int64))
+    first = np.unique(key, return_index=True)[1]
+    duplicate = ok.copy()
+    duplicate[first] = False
+    live = ok & ~duplicate
+    rs, rt = rank[s0], rank[t0]
+    climbs = live & contains & (rt <= rs)
+    cyclic: dict[int, list[str]] = {}
+    on_cycle = np.zeros(m, dtype=bool)
+    if climbs.any():
+        known = ~unknown & ~loop & contains
+        cyclic = _cycles(s[known], t[known], ids)
+        if cyclic:
+            in_cycle = np.zeros(n + 1, dtype=bool)
+            in_cycle[list(cyclic)] = True
+            on_cycle = live & contains & in_cycle[s0] & in_cycle[t0]
+            climbs &= ~on_cycle
+    adjacent = live & ~contains
+    bad_adjacent = adjacent & ((rs != rt) | ((rs != _ROOM_RANK) & (rs != _PLACE_RANK)))
+    down = live & contains & ~on_cycle & ~climbs
+    # At most one parent: the first downward edge into a node wins.
+    down_rows = np.flatnonzero(down)
+    second = np.zeros(m, dtype=bool)
+    if down_rows.size:
+        firsts = np.unique(t[down_rows], return_index=True)[1]
+        second[down_rows] = True
+        second[down_rows[firsts]] = False
+    reasons = (unknown, loop, duplicate, on_cycle, bad_adjacent, climbs, second)
+    if n == 0 or node_problems or any(r.any() for r in reasons):
+        node_problems.sort(key=lambda p: p[0])
+        out = [p for _, p in node_problems]
+        if n == 0:
+            out.insert(0, Problem(("nodes",), "graph is empty: at least one node is required"))
+        winner = {int(t[j]): int(s[j]) for j in down_rows[~second[down_rows]].tolist()}
+        found = [(j, k) for k, mask in enumerate(reasons) for j in np.flatnonzero(mask).tolist()]
+        for j, k in sorted(found):
+            e = edges[j]
+            msg = _MESSAGES[k](e, nodes, index, ids, winner, cyclic)
+            out.append(Problem(("edges", j), msg))
+        raise SceneGraphError(out)
+    child_rows, parent_rows = t[down_rows], s[down_rows]
+    parent = dict(
+        zip(
+            map(ids.__getitem__, child_rows.tolist()),
+            map(ids.__getitem__, parent_rows.tolist()),
+            strict=True,
+        )
+    )
+    room, warnings = _rooms(n, rank[:n], child_rows, parent_rows, ids)
+    return Structure(index, parent, room, warnings)
+
+
+def _unknown(e: Edge, nodes: Sequence[Node], index: dict[str, int], *_: Any) -> str:
+    missing = [x for x in (e.source, e.target) if x not in index]
+    return f"{tag(e)} refers to unknown node(s) {', '.join(map(repr, missing))}"
+
+
+def _loop(e: Edge, *_: Any) -> str:
+    return f"{tag(e)} is a self-loop"
+
+
+def _duplicate(e: Edge, *_: Any) -> str:
+    return f"{tag(e)} is a duplicate edge"
+
+
+def _on_cycle(
+    e: Edge,
+    nodes: Sequence[Node],
+    index: dict[str, int],
+    ids: list[str],
+    winner: dict[int, int],
+    cyclic: dict[int, list[str]],
+) -> str:
+    return f"{tag(e)} is part of a containment cycle among {cyclic[index[e.source]]}"
+
+
+def _bad_adjacent(e: Edge, nodes: Sequence[Node], index: dict[str, int], *_: Any) -> str:
+    src, dst = nodes[index[e.source]].layer, nodes[index[e.target]].layer
+    return (
+        f"{tag(e)}: adjacent edges must join two rooms or two places, "
+        f"got {src.value} and {dst.value}"
+    )
+
+
+def _climbs(e: Edge, nodes: Sequence[Node], index: dict[str, int], *_: Any) -> str:
+    src, dst = nodes[index[e.source]].layer, nodes[index[e.target]].layer
+    return (
+        f"{tag(e)}: a {dst.value} cannot be inside a {src.value} "
+        "(child layer above or equal to its parent)"
+    )
+
+
+def _second_parent(
+    e: Edge,
+    nodes: Sequence[Node],
+    index: dict[str, int],
+    ids: list[str],
+    winner: dict[int, int],
+    *_: Any,
+) -> str:
+    first = ids[winner[index[e.target]]]
+    return f"node {e.target!r} has two parents: {first!r} and {e.source!r}"
+
+
+# One message per reason, in the order of `reasons` in `check_structure`.
+_MESSAGES = (_unknown, _loop, _duplicate, _on_cycle, _bad_adjacent, _climbs, _second_parent)
+
+
+def _rooms(
+    n: int, rank: np.ndarray, child: np.ndarray, parent_of_child: np.ndarray, ids: list[str]
+) -> tuple[list[int], list[str]]:
+    """Row of each node's nearest room ancestor (-1: none), and a warning per object without one."""
+    parent = np.full(n, -1, dtype=np.int64)
+    parent[child] = parent_of_child
+    room = np.full(n, -1, dtype=np.int64)
+    cur = parent
+    for _ in range(_MAX_DEPTH):
+        has = cur >= 0
+        if not has.any():
+            break
+        safe = np.where(has, cur, 0)
+        found = has & (rank[safe] == _ROOM_RANK)
+        room = np.where(found, cur, room)
+        cur = np.where(has & ~found, parent[safe], -1)
+    lost = np.flatnonzero((rank == _OBJECT_RANK) & (room < 0)).tolist()
+    warnings = [
+        f"object {ids[i]!r} has no room ancestor; it is treated as lying in the building"
+        for i in lost
+    ]
+    return room.tolist(), warnings

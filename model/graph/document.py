@@ -1,0 +1,398 @@
+"""The JSON document a scene graph travels in: decoding it, naming every problem, its schema.
+
+`{"nodes": [...], "edges": [...], "metadata": {...}}` with nodes and edges as `model.graph.types`
+declares them. Two ways in:
+
+- `document_type(limits)`: the msgspec struct a JSON decoder builds in one pass, checking types
+  and limits as it parses; `graph_from_document` then checks what the struct types cannot
+  (control characters, blank labels) and the graph as a whole. Any doubt returns None, and
+  the caller explains the parsed JSON with `parse_graph_data`.
+- `parse_graph_data(data, limits)`: parsed JSON (or any Python mapping), converted in one call
+  when it is valid; otherwise `explain` lists every problem, naming nodes by id where the id is
+  usable (`("nodes", "chair_1", "position")`) and edges by index (`("edges", 3)`), together with
+  the graph-level problems among the nodes and edges that did parse.
+
+A document with a `SPARK_DSG_header` (or `layer_ids`) key may be a saved Spark-DSG graph:
+`graph_from_document` leaves it to the caller, who detects the format.
+"""
+
+from __future__ import annotations
+
+import copy
+import re
+from collections.abc import Iterator, Mapping, Sequence
+from functools import lru_cache
+from operator import attrgetter
+from typing import Annotated, Any
+
+import msgspec
+
+from model.graph.checks import check_structure
+from model.graph.errors import GraphTooLargeError, Problem, SceneGraphError
+from model.graph.scene_graph import SceneGraph
+from model.graph.types import Edge, GraphLimits, Layer, Node, Relation, node_type
+
+SPARK_DSG_MARKERS = ("SPARK_DSG_header", "layer_ids")  # top-level keys of saved Spark-DSG files
+_CONTROL = re.compile(r"[\x00-\x1f\x7f-\x9f]")
+_MAX_FLOAT = 1.7976931348623157e308
+_ID = attrgetter("id")
+_LABEL = attrgetter("label")
+_RAW_LABEL = attrgetter("raw_label")
+_METADATA = attrgetter("metadata")
+GRAPH_DESCRIPTION = (
+    "A building → room → (place →) object graph. `contains` edges run parent to child; "
+    "`adjacent` edges join two rooms or two places that a robot can travel between. "
+    "Validated as a whole: every problem is reported, naming the node id or edge."
+)
+
+
+class _Unset:
+    """Marker default: the key is absent."""
+
+
+_UNSET = _Unset()
+_LAYERS = frozenset(v.value for v in Layer)
+_RELATIONS = frozenset(v.value for v in Relation)
+
+
+@lru_cache(maxsize=8)
+def document_type(limits: GraphLimits | None) -> type[msgspec.Struct]:
+    """The struct our graph JSON decodes to under `limits` (None: no limits).
+
+    Fields `nodes`, `edges`, `metadata` (any JSON; only an object is kept), and the Spark-DSG
+    marker keys, which only say whether they are present.
+    """
+    node_list: Any = list[node_type(limits)]  # type: ignore[misc]
+    if limits is not None:
+        node_list = Annotated[node_list, msgspec.Meta(max_length=limits.max_nodes)]
+    markers = [
+        (f"marker_{i}", Any, msgspec.field(default=_UNSET, name=name))
+        for i, name in enumerate(SPARK_DSG_MARKERS)
+    ]
+    return msgspec.defstruct(
+        "SceneGraphDocument",
+        [("nodes", node_list), ("edges", list[Edge], []), ("metadata", Any, None), *markers],
+        module=__name__,
+        gc=False,
+    )
+
+
+def _has_big_int(value: Any) -> bool:
+    """Whether a JSON value holds an integer beyond float range (which orjson, and so the
+    service's strict JSON, refuses as not finite)."""
+    stack = [value]
+    while stack:
+        v = stack.pop()
+        if type(v) is int:
+            if abs(v) > _MAX_FLOAT:
+                return True
+        elif isinstance(v, dict):
+            stack.extend(v.values())
+        elif isinstance(v, list):
+            stack.extend(v)
+    return False
+
+
+def _names_clean(ids: list[str], labels: list[str], raw_labels: list[str]) -> bool:
+    """No control character in any name, and no blank label."""
+    if not all(map(str.strip, labels)):
+        return False
+    text = "".join(ids) + "".join(labels) + "".join(raw_labels)
+    # For ASCII text "printable" is exactly "no U+0000-U+001F or U+007F", and much faster.
+    return text.isprintable() if text.isascii() else _CONTROL.search(text) is None
+
+
+def graph_from_document(doc: Any) -> SceneGraph | None:
+    """The graph of a decoded `document_type` struct, or None when a value needs a closer look
+    (a control character, a blank label, an integer beyond float range) or the document may be
+    Spark-DSG. Raises SceneGraphError for graph-level problems (then the only ones)."""
+    if any(getattr(doc, f"marker_{i}") is not _UNSET for i in range(len(SPARK_DSG_MARKERS))):
+        return None
+    nodes: list[Node] = doc.nodes
+    ids: list[str] = list(map(_ID, nodes))
+    raw_labels = [r for r in map(_RAW_LABEL, nodes) if r]
+    if not _names_clean(ids, list(map(_LABEL, nodes)), raw_labels):
+        return None
+    metadata = doc.metadata if isinstance(doc.metadata, dict) else {}
+    with_metadata = [m for m in map(_METADATA, nodes) if m]
+    if (with_metadata or metadata) and _has_big_int([with_metadata, metadata]):
+        return None
+    structure = check_structure(nodes, doc.edges, ids=ids)
+    return SceneGraph.from_checked(nodes, doc.edges, metadata, structure)
+
+
+def parse_graph_data(data: Any, limits: GraphLimits | None = None) -> SceneGraph:
+    """The graph in parsed JSON `data`. Raises GraphTooLargeError (checked first) or
+    SceneGraphError listing every problem."""
+    if isinstance(data, Mapping):
+        nodes = data.get("nodes")
+        if limits is not None and isinstance(nodes, list) and len(nodes) > limits.max_nodes:
+            raise GraphTooLargeError(len(nodes), limits.max_nodes)
+        doc: Any
+        try:
+            doc = msgspec.convert(_plain(data), document_type(limits))
+        except msgspec.ValidationError:
+            pass
+        else:
+            graph = graph_from_document(doc)
+            if graph is not None:
+                return graph
+    problems = explain(data, limits)
+    if problems:
+        raise SceneGraphError(problems)
+    # Nothing is wrong: only an integer beyond float range in metadata stood in the way, which
+    # Python data may hold (JSON from the service's strict decoder never does).
+    doc = msgspec.convert(_plain(data), document_type(limits))
+    structure = check_structure(doc.nodes, doc.edges)
+    meta = doc.metadata if isinstance(doc.metadata, dict) else {}
+    return SceneGraph.from_checked(doc.nodes, doc.edges, meta, structure)
+
+
+def _plain(data: Mapping[str, Any]) -> Mapping[str, Any]:
+    """`data` without the Spark-DSG markers (our shape ignores them)."""
+    if any(k in data for k in SPARK_DSG_MARKERS):
+        return {k: v for k, v in data.items() if k not in SPARK_DSG_MARKERS}
+    return data
+
+
+# ------------------------------------------------------------------------------ explaining
+def name_problem(kind: str, value: str, limits: GraphLimits | None) -> str | None:
+    """Why a name (id, label, raw label) is over the limits, or None."""
+    if limits is not None and len(value) > limits.max_name_chars:
+        return (
+            f"{kind} is {len(value)} characters long; at most {limits.max_name_chars} are "
+            "accepted (CECI_MAX_NAME_CHARS)"
+        )
+    bad = _CONTROL.search(value)
+    if bad is not None:
+        return (
+            f"{kind} contains the control character U+{ord(bad.group()):04X} at index "
+            f"{bad.start()}; any other Unicode is accepted"
+        )
+    return None
+
+
+def position_problem(position: Sequence[float], limits: GraphLimits | None) -> str | None:
+    """Why 3 numbers are not a usable position (not finite, beyond the cap), or None."""
+    values = [float(v) for v in position]
+    if not all(abs(v) <= _MAX_FLOAT for v in values):
+        return f"position {values} has NaN or infinite coordinates"
+    if limits is not None and any(abs(v) > limits.max_coordinate_m for v in values):
+        return (
+            f"position {values} has a coordinate beyond ±{limits.max_coordinate_m:g} m "
+            "(CECI_MAX_COORDINATE_M)"
+        )
+    return None
+
+
+def _number(v: Any) -> bool:
+    return isinstance(v, int | float) and not isinstance(v, bool)
+
+
+_LIMIT = "value_invalid"  # the error type of values over a limit (the rest: the default)
+
+
+def _node_problems(i: int, raw: Any, limits: GraphLimits | None) -> list[Problem]:
+    """The problems of one node: at its id when the id itself has none, else at its index."""
+    if not isinstance(raw, Mapping):
+        return [Problem(("nodes", i), "node must be an object")]
+    out: list[Problem] = []
+    nid = raw.get("id")
+    if not isinstance(nid, str) or not nid:
+        out.append(Problem(("nodes", i, "id"), "id must be a non-empty string"))
+        usable = None
+    else:
+        msg = name_problem("id", nid, limits)
+        if msg is not None:
+            out.append(Problem(("nodes", i, "id"), msg, _LIMIT))
+        usable = nid if msg is None else None
+    where: str | int = usable if usable is not None else i
+    layer = raw.get("layer")
+    if not isinstance(layer, str) or layer not in _LAYERS:
+        msg = f"unknown layer {layer!r}; expected one of {[v.value for v in Layer]}"
+        out.append(Problem(("nodes", where, "layer"), msg))
+    label = raw.get("label")
+    if not isinstance(label, str) or not label.strip():
+        out.append(Problem(("nodes", where, "label"), "label must be a non-empty string"))
+    elif (msg := name_problem("label", label, limits)) is not None:
+        out.append(Problem(("nodes", where, "label"), msg, _LIMIT))
+    position = raw.get("position")
+    if position is not None:
+        if (
+            not isinstance(position, list | tuple)
+            or len(position) != 3
+            or not all(_number(v) for v in position)
+        ):
+            msg = "position must be 3 numbers [x, y, z]"
+            out.append(Problem(("nodes", where, "position"), msg))
+        elif (msg := position_problem(position, limits)) is not None:
+            kind = None if msg.endswith("infinite coordinates") else _LIMIT
+            out.append(Problem(("nodes", where, "position"), msg, kind))
+    raw_label = raw.get("raw_label")
+    if raw_label is not None:
+        if not isinstance(raw_label, str):
+            out.append(Problem(("nodes", where, "raw_label"), "raw_label must be a string"))
+        elif (msg := name_problem("raw_label", raw_label, limits)) is not None:
+            out.append(Problem(("nodes", where, "raw_label"), msg, _LIMIT))
+    if not isinstance(raw.get("metadata", {}), Mapping):
+        out.append(Problem(("nodes", where, "metadata"), "metadata must be an object"))
+    return out
+
+
+def _edge_problems(j: int, raw: Any) -> list[Problem]:
+    if not isinstance(raw, Mapping):
+        return [Problem(("edges", j), "edge must be an object")]
+    out = [
+        Problem(("edges", j, key), f"{key} must be a non-empty string")
+        for key in ("source", "target")
+        if not isinstance(raw.get(key), str) or not raw.get(key)
+    ]
+    relation = raw.get("relation", "contains")
+    if not isinstance(relation, str) or relation not in _RELATIONS:
+        msg = f"unknown relation {relation!r}; expected one of {[v.value for v in Relation]}"
+        out.append(Problem(("edges", j, "relation"), msg))
+    return out
+
+
+def explain(data: Any, limits: GraphLimits | None = None) -> list[Problem]:
+    """Every problem of graph JSON `data`: field by field, then the graph-level problems among
+    the nodes and edges without one. Edges that touch a node with a problem are left out of
+    the graph-level checks: that node is already reported."""
+    if not isinstance(data, Mapping):
+        return [Problem((), "scene graph must be a JSON object")]
+    data = _plain(data)
+    problems: list[Problem] = []
+    raw_nodes, raw_edges = data.get("nodes"), data.get("edges", [])
+    if not isinstance(raw_nodes, list):
+        problems.append(Problem(("nodes",), "'nodes' must be a list"))
+        raw_nodes = []
+    if not isinstance(raw_edges, list):
+        problems.append(Problem(("edges",), "'edges' must be a list"))
+        raw_edges = []
+    node_t = node_type(limits)
+    good_nodes: list[tuple[int, Node]] = []
+    failed_ids: set[str] = set()
+    for i, raw in enumerate(raw_nodes):
+        found = _node_problems(i, raw, limits)
+        if found:
+            problems += found
+            if isinstance(raw, Mapping) and isinstance(raw.get("id"), str):
+                failed_ids.add(raw["id"])
+        else:
+            good_nodes.append((i, msgspec.convert(raw, node_t)))
+    good_edges: list[tuple[int, Edge]] = []
+    for j, raw in enumerate(raw_edges):
+        found = _edge_problems(j, raw)
+        if found:
+            problems += found
+        elif raw["source"] not in failed_ids and raw["target"] not in failed_ids:
+            good_edges.append((j, msgspec.convert(raw, Edge)))
+    if not problems:
+        return _structural(good_nodes, good_edges) or _leftover(data, limits)
+    if good_nodes:
+        problems += _structural(good_nodes, good_edges)
+    return problems
+
+
+def _structural(nodes: list[tuple[int, Node]], edges: list[tuple[int, Edge]]) -> list[Problem]:
+    """Graph-level problems of a subset of nodes and edges, at their input positions."""
+    try:
+        check_structure([n for _, n in nodes], [e for _, e in edges])
+    except SceneGraphError as exc:
+        out = []
+        for p in exc.problems:
+            loc = p.loc
+            if len(loc) >= 2 and isinstance(loc[1], int):
+                rows = [i for i, _ in (nodes if loc[0] == "nodes" else edges)]
+                loc = (loc[0], rows[loc[1]], *loc[2:])
+            out.append(Problem(loc, p.msg, p.kind))
+        return out
+    return []
+
+
+def _leftover(data: Mapping[str, Any], limits: GraphLimits | None) -> list[Problem]:
+    """A safety net: what the decoder refuses that the field checks above let through."""
+    try:
+        msgspec.convert(data, document_type(limits))
+    except msgspec.ValidationError as exc:
+        return [Problem((), f"invalid scene graph: {exc}")]
+    return []
+
+
+# ------------------------------------------------------------------------------ limits
+def limit_problems(graph: SceneGraph, limits: GraphLimits) -> list[Problem]:
+    """Problems at `nodes.<id or index>.<field>` for node values over `limits` in a graph built
+    in code (e.g. converted from Spark-DSG)."""
+    out: list[Problem] = []
+    for i, node in enumerate(graph.nodes):
+        id_msg = name_problem("id", node.id, limits)
+        if id_msg is not None:
+            out.append(Problem(("nodes", i, "id"), id_msg, _LIMIT))
+        where: str | int = i if id_msg is not None else node.id
+        for field, msg in _value_problems(node, limits):
+            out.append(Problem(("nodes", where, field), msg, _LIMIT))
+    return out
+
+
+def _value_problems(node: Node, limits: GraphLimits) -> Iterator[tuple[str, str]]:
+    for field, value in (("label", node.label), ("raw_label", node.raw_label)):
+        msg = name_problem(field, value, limits) if value is not None else None
+        if msg is not None:
+            yield field, msg
+    if node.position is not None:
+        msg = position_problem(node.position, limits)
+        if msg is not None:
+            yield "position", msg
+
+
+# ------------------------------------------------------------------------------ schema
+def inline_refs(schema: dict[str, Any]) -> dict[str, Any]:
+    """A JSON schema with its `$defs` inlined and tuples of one item type as plain arrays."""
+    defs = schema.get("$defs", {})
+
+    def resolve(v: Any) -> Any:
+        if isinstance(v, dict):
+            ref = v.get("$ref")
+            if isinstance(ref, str) and ref.startswith("#/$defs/"):
+                return resolve(
+                    {
+                        **copy.deepcopy(defs[ref.rsplit("/", 1)[1]]),
+                        **{k: x for k, x in v.items() if k != "$ref"},
+                    }
+                )
+            out = {k: resolve(x) for k, x in v.items() if k != "$defs"}
+            if "prefixItems" in out:  # [x, y, z]: three items of one schema
+                out["items"] = out.pop("prefixItems")[0]
+            return out
+        if isinstance(v, list):
+            return [resolve(x) for x in v]
+        return v
+
+    return dict(resolve(schema))
+
+
+def scene_graph_schema(limits: GraphLimits | None) -> dict[str, Any]:
+    """The JSON schema of our graph document under `limits`, for the OpenAPI document."""
+    node = inline_refs(msgspec.json.schema(node_type(limits)))
+    edge = inline_refs(msgspec.json.schema(Edge))
+    for schema, enum in (
+        (node["properties"]["layer"], Layer),
+        (edge["properties"]["relation"], Relation),
+    ):
+        schema["enum"] = [v.value for v in enum]  # in declared order, not sorted
+    for schema in (node, edge):
+        schema.pop("title", None)
+    nodes: dict[str, Any] = {"type": "array", "minItems": 1, "items": node}
+    if limits is not None:
+        nodes["maxItems"] = limits.max_nodes
+    return {
+        "title": "SceneGraph",
+        "type": "object",
+        "description": GRAPH_DESCRIPTION,
+        "required": ["nodes"],
+        "properties": {
+            "nodes": nodes,
+            "edges": {"type": "array", "items": edge},
+            "metadata": {"type": "object"},
+        },
+    }
