@@ -303,18 +303,45 @@ WHAT = {
 }
 
 
-def _ratio_row(key: str, p50_ms: float, graph: Mapping[str, Any]) -> Row:
-    """The request p50 over one reference GCN forward on the same graph, measured now."""
-    from bench.reference_gcn import forward_time
+def _ratio_row(
+    key: str, srv: Server, body_file: Path, graph: Mapping[str, Any], rounds: int, per_round: int
+) -> Row:
+    """The /affordance p50 over one reference GCN forward's median on the same graph.
 
-    timing, info = forward_time(graph, repeats=30 if len(graph["nodes"]) <= 1_000 else 10)
-    ratio = p50_ms / timing.ms
+    Both are measured in alternating rounds (`per_round` requests, then as many forwards, up to
+    10), so that drift on a shared machine hits both sides alike.
+    """
+    from bench.reference_gcn import prepare
+
+    forward, info = prepare(graph)
+    forward()  # warm-up
+    latencies: list[float] = []
+    forwards: list[float] = []
+    for _ in range(rounds):
+        r = load(srv.port, "/affordance", body_file, requests=per_round, warmup=1, budget_s=20)
+        latencies += [x * 1e3 for x in r["latencies_s"]]
+        for _ in range(min(per_round, 10)):
+            t0 = time.perf_counter()
+            forward()
+            forwards.append((time.perf_counter() - t0) * 1e3)
+    if not latencies:
+        raise BenchServerError("no successful request in the ratio rounds")
+    p50, gcn = percentile(latencies, 50), percentile(forwards, 50)
+    ratio = p50 / gcn
     return Row(
         WHAT[key],
         GOALS[key],
-        f"{ratio:.2f}x ({p50_ms:.2f} ms vs {timing.ms:.2f} ms)",
+        f"{ratio:.2f}x ({p50:.2f} ms vs {gcn:.2f} ms)",
         ratio <= 1.0,
-        {"ratio": ratio, "request_p50_ms": p50_ms, "gcn_forward_ms": timing.ms, **info},
+        {
+            "ratio": ratio,
+            "request_p50_ms": p50,
+            "gcn_forward_median_ms": gcn,
+            "requests": len(latencies),
+            "forwards": len(forwards),
+            "rounds": rounds,
+            **info,
+        },
     )
 
 
@@ -417,8 +444,8 @@ def _run(
                 },
             )
         )
-        rows.append(_ratio_row("ratio200", rows[0].details["p50_ms"], small))
-        rows.append(_ratio_row("ratio10k", p50, big))
+        rows.append(_ratio_row("ratio200", srv, aff_small, small, rounds=6, per_round=50))
+        rows.append(_ratio_row("ratio10k", srv, aff_big, big, rounds=3, per_round=6))
         r = _load(srv, "/affordance", aff_small, requests=4000, concurrency=8, warmup=5, budget_s=8)
         ok = int(r["statuses"].get("200", 0))
         rps = len(r["latencies_s"]) / r["wall_s"]

@@ -9,7 +9,7 @@ this process, with this process's torch threads.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from itertools import pairwise
 from typing import Any
 
@@ -53,13 +53,10 @@ def reference_inputs(
     return x, edge_index
 
 
-def forward_time(
-    graph_json: Mapping[str, Any],
-    repeats: int = 30,
-    budget_s: float = 10.0,
-    vocab: Vocabulary | None = None,
-) -> tuple[Timing, dict[str, Any]]:
-    """Median time of one `PlainGCN` forward on `graph_json`, and what was measured."""
+def prepare(
+    graph_json: Mapping[str, Any], vocab: Vocabulary | None = None
+) -> tuple[Callable[[], None], dict[str, Any]]:
+    """A function running one `PlainGCN` forward on `graph_json`, and what it runs."""
     voc = vocab or vocabulary()
     x, edge_index = reference_inputs(graph_json, voc)
     torch.manual_seed(0)
@@ -69,17 +66,24 @@ def forward_time(
         with torch.inference_mode():
             net(x, edge_index)
 
-    timing = time_median(forward, repeats=repeats, warmup=3, budget_s=budget_s)
     info = {
         "nodes": int(x.shape[0]),
         "edges": int(edge_index.shape[1]),
         "in_channels": int(x.shape[1]),
         "layers": LAYERS,
         "width": WIDTH,
-        "runs": timing.runs,
         "torch_threads": torch.get_num_threads(),
     }
-    return timing, info
+    return forward, info
+
+
+def forward_time(
+    graph_json: Mapping[str, Any], repeats: int = 30, budget_s: float = 10.0
+) -> tuple[Timing, dict[str, Any]]:
+    """Median time of one `PlainGCN` forward on `graph_json`, and what was measured."""
+    forward, info = prepare(graph_json)
+    timing = time_median(forward, repeats=repeats, warmup=3, budget_s=budget_s)
+    return timing, {**info, "runs": timing.runs}
 
 
 if __name__ == "__main__":

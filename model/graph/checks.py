@@ -29,6 +29,7 @@ _LAYER = attrgetter("layer")
 _SOURCE = attrgetter("source")
 _TARGET = attrgetter("target")
 _RELATION = attrgetter("relation")
+_RANK_OF = LAYER_RANK.get
 _ROOM_RANK = LAYER_RANK[Layer.ROOM]
 _PLACE_RANK = LAYER_RANK[Layer.PLACE]
 _OBJECT_RANK = LAYER_RANK[Layer.OBJECT]
@@ -38,15 +39,14 @@ _MAX_DEPTH = max(LAYER_RANK.values())
 
 @dataclass(frozen=True, slots=True)
 class Structure:
-    """What a valid graph's queries read: node index by id, parents and room rows.
-
-    `parent` maps each child id to its `contains` parent, in edge order. `room[i]` is the row
-    of node i's nearest room ancestor, or -1.
-    """
+    """What a valid graph's queries read, by node row: the row of each id, of each node's
+    `contains` parent and of its nearest room ancestor (-1: none), and the rows of the
+    `contains` children in edge order (`child_rows`)."""
 
     index: dict[str, int]
-    parent: dict[str, str]
+    parent: list[int]
     room: list[int]
+    child_rows: list[int]
     warnings: list[str]
 
 
@@ -131,9 +131,7 @@ def check_structure(
     if ids is None:
         ids = list(map(_ID, nodes))
     index = _first_index(ids, node_problems)
-    rank = np.fromiter(
-        (LAYER_RANK.get(layer, -1) for layer in map(_LAYER, nodes)), dtype=np.int8, count=n
-    )
+    rank = np.fromiter(map(_RANK_OF, map(_LAYER, nodes), repeat(-1)), dtype=np.int8, count=n)
     s = np.fromiter(map(index.get, map(_SOURCE, edges), repeat(-1)), dtype=np.int64, count=m)
     t = np.fromiter(map(index.get, map(_TARGET, edges), repeat(-1)), dtype=np.int64, count=m)
     contains = np.fromiter(
@@ -185,16 +183,11 @@ def check_structure(
             msg = _MESSAGES[k](e, nodes, index, ids, winner, cyclic)
             out.append(Problem(("edges", j), msg))
         raise SceneGraphError(out)
-    child_rows, parent_rows = t[down_rows], s[down_rows]
-    parent = dict(
-        zip(
-            map(ids.__getitem__, child_rows.tolist()),
-            map(ids.__getitem__, parent_rows.tolist()),
-            strict=True,
-        )
-    )
-    room, warnings = _rooms(n, rank[:n], child_rows, parent_rows, ids)
-    return Structure(index, parent, room, warnings)
+    child_rows = t[down_rows]
+    parent = np.full(n, -1, dtype=np.int64)
+    parent[child_rows] = s[down_rows]
+    room, warnings = _rooms(rank[:n], parent, ids)
+    return Structure(index, parent.tolist(), room, child_rows.tolist(), warnings)
 
 
 def _unknown(e: Edge, nodes: Sequence[Node], index: dict[str, int], *_: Any) -> str:
@@ -253,13 +246,12 @@ def _second_parent(
 _MESSAGES = (_unknown, _loop, _duplicate, _on_cycle, _bad_adjacent, _climbs, _second_parent)
 
 
-def _rooms(
-    n: int, rank: np.ndarray, child: np.ndarray, parent_of_child: np.ndarray, ids: list[str]
-) -> tuple[list[int], list[str]]:
-    """Row of each node's nearest room ancestor (-1: none), and a warning per object without one."""
-    parent = np.full(n, -1, dtype=np.int64)
-    parent[child] = parent_of_child
-    room = np.full(n, -1, dtype=np.int64)
+def _rooms(rank: np.ndarray, parent: np.ndarray, ids: list[str]) -> tuple[list[int], list[str]]:
+    """Row of each node's nearest room ancestor (-1: none), and a warning per object without one.
+
+    `rank` [N] is each node's layer rank, `parent` [N] its parent row (-1: none).
+    """
+    room = np.full(len(ids), -1, dtype=np.int64)
     cur = parent
     for _ in range(_MAX_DEPTH):
         has = cur >= 0

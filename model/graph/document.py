@@ -20,15 +20,15 @@ from __future__ import annotations
 
 import copy
 import re
-from collections.abc import Iterator, Mapping, Sequence
+from collections.abc import Iterable, Iterator, Mapping, Sequence
 from functools import lru_cache
 from operator import attrgetter
-from typing import Annotated, Any
+from typing import Annotated, Any, TypeVar
 
 import msgspec
 
 from model.graph.checks import check_structure
-from model.graph.errors import GraphTooLargeError, Problem, SceneGraphError
+from model.graph.errors import GraphTooLargeError, Loc, Problem, SceneGraphError
 from model.graph.scene_graph import SceneGraph
 from model.graph.types import Edge, GraphLimits, Layer, Node, Relation, node_type
 
@@ -39,6 +39,7 @@ _ID = attrgetter("id")
 _LABEL = attrgetter("label")
 _RAW_LABEL = attrgetter("raw_label")
 _METADATA = attrgetter("metadata")
+T = TypeVar("T")
 GRAPH_DESCRIPTION = (
     "A building → room → (place →) object graph. `contains` edges run parent to child; "
     "`adjacent` edges join two rooms or two places that a robot can travel between. "
@@ -93,7 +94,7 @@ def _has_big_int(value: Any) -> bool:
     return False
 
 
-def _names_clean(ids: list[str], labels: list[str], raw_labels: list[str]) -> bool:
+def _names_clean(ids: list[str], labels: list[str], raw_labels: Iterable[str]) -> bool:
     """No control character in any name, and no blank label."""
     if not all(map(str.strip, labels)):
         return False
@@ -110,12 +111,12 @@ def graph_from_document(doc: Any) -> SceneGraph | None:
         return None
     nodes: list[Node] = doc.nodes
     ids: list[str] = list(map(_ID, nodes))
-    raw_labels = [r for r in map(_RAW_LABEL, nodes) if r]
-    if not _names_clean(ids, list(map(_LABEL, nodes)), raw_labels):
+    if not _names_clean(ids, list(map(_LABEL, nodes)), filter(None, map(_RAW_LABEL, nodes))):
         return None
     metadata = doc.metadata if isinstance(doc.metadata, dict) else {}
-    with_metadata = [m for m in map(_METADATA, nodes) if m]
-    if (with_metadata or metadata) and _has_big_int([with_metadata, metadata]):
+    if (metadata or any(map(_METADATA, nodes))) and _has_big_int(
+        [metadata, *filter(None, map(_METADATA, nodes))]
+    ):
         return None
     structure = check_structure(nodes, doc.edges, ids=ids)
     return SceneGraph.from_checked(nodes, doc.edges, metadata, structure)
@@ -274,24 +275,38 @@ def explain(data: Any, limits: GraphLimits | None = None) -> list[Problem]:
     failed_ids: set[str] = set()
     for i, raw in enumerate(raw_nodes):
         found = _node_problems(i, raw, limits)
-        if found:
+        node = _converted(raw, node_t, ("nodes", i), found)
+        if node is None:
             problems += found
             if isinstance(raw, Mapping) and isinstance(raw.get("id"), str):
                 failed_ids.add(raw["id"])
         else:
-            good_nodes.append((i, msgspec.convert(raw, node_t)))
+            good_nodes.append((i, node))
     good_edges: list[tuple[int, Edge]] = []
     for j, raw in enumerate(raw_edges):
         found = _edge_problems(j, raw)
-        if found:
+        edge = _converted(raw, Edge, ("edges", j), found)
+        if edge is None:
             problems += found
-        elif raw["source"] not in failed_ids and raw["target"] not in failed_ids:
-            good_edges.append((j, msgspec.convert(raw, Edge)))
+        elif edge.source not in failed_ids and edge.target not in failed_ids:
+            good_edges.append((j, edge))
     if not problems:
         return _structural(good_nodes, good_edges) or _leftover(data, limits)
     if good_nodes:
         problems += _structural(good_nodes, good_edges)
     return problems
+
+
+def _converted(raw: Any, struct: type[T], loc: Loc, found: list[Problem]) -> T | None:
+    """`raw` as `struct` when `found` is empty and the decoder agrees; else None, with the
+    decoder's own message added to `found` if it refuses what the field checks let through."""
+    if found:
+        return None
+    try:
+        return msgspec.convert(raw, struct)
+    except msgspec.ValidationError as exc:
+        found.append(Problem(loc, str(exc)))
+        return None
 
 
 def _structural(nodes: list[tuple[int, Node]], edges: list[tuple[int, Edge]]) -> list[Problem]:
@@ -311,7 +326,7 @@ def _structural(nodes: list[tuple[int, Node]], edges: list[tuple[int, Edge]]) ->
 
 
 def _leftover(data: Mapping[str, Any], limits: GraphLimits | None) -> list[Problem]:
-    """A safety net: what the decoder refuses that the field checks above let through."""
+    """A safety net: what the decoder refuses that the checks above let through."""
     try:
         msgspec.convert(data, document_type(limits))
     except msgspec.ValidationError as exc:

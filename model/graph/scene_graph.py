@@ -37,6 +37,7 @@ class SceneGraph:
     """
 
     __slots__ = (
+        "_child_rows",
         "_children",
         "_index",
         "_parent",
@@ -76,9 +77,10 @@ class SceneGraph:
         self.nodes: tuple[Node, ...] = tuple(nodes)
         self.edges: tuple[Edge, ...] = tuple(edges)
         self.metadata: dict[str, Any] = metadata
-        self._index: dict[str, int] = s.index
-        self._parent: dict[str, str] = s.parent
-        self._room: list[int] = s.room
+        self._index: dict[str, int] = s.index  # id → row
+        self._parent: list[int] = s.parent  # row → parent row, -1: none
+        self._room: list[int] = s.room  # row → nearest room ancestor row, -1: none
+        self._child_rows: list[int] = s.child_rows  # rows with a parent, in edge order
         self._children: dict[str, list[str]] | None = None  # built on first use
         self.warnings: list[str] = list(s.warnings)
 
@@ -98,24 +100,33 @@ class SceneGraph:
 
     def parent(self, node_id: str) -> str | None:
         """The `contains` parent of a node, or None."""
-        return self._parent.get(node_id)
+        i = self._index.get(node_id)
+        if i is None:
+            return None
+        p = self._parent[i]
+        return self.nodes[p].id if p >= 0 else None
 
     def children(self, node_id: str) -> list[str]:
         """The `contains` children of a node, in edge order."""
         if self._children is None:
             kids: dict[str, list[str]] = {}
-            for child, up in self._parent.items():  # `_parent` is in edge order
-                kids.setdefault(up, []).append(child)
+            nodes, parent = self.nodes, self._parent
+            for c in self._child_rows:
+                kids.setdefault(nodes[parent[c]].id, []).append(nodes[c].id)
             self._children = kids
         return list(self._children.get(node_id, ()))
 
     def ancestor(self, node_id: str, layer: Layer) -> str | None:
         """The nearest `contains` ancestor in `layer`, or None."""
-        cur = self._parent.get(node_id)
-        while cur is not None:
-            if self.node(cur).layer is layer:
-                return cur
-            cur = self._parent.get(cur)
+        i = self._index.get(node_id)
+        if i is None:
+            return None
+        nodes, parent = self.nodes, self._parent
+        p = parent[i]
+        while p >= 0:
+            if nodes[p].layer is layer:
+                return nodes[p].id
+            p = parent[p]
         return None
 
     def room_of(self, node_id: str) -> str | None:

@@ -162,13 +162,17 @@ def _fast(raw: bytes, model: type[GraphRequest], limits: GraphLimits) -> GraphRe
             return None
         values: dict[str, Any] = {"graph": graph}
         for name in model.model_fields:
-            value = getattr(body, name) if name != "graph" else None
-            if value is not None and len(value):
+            value = getattr(body, name) if name != "graph" else b""
+            if len(value):  # present
                 values[name] = orjson.loads(value)
         return model.model_validate(values, context={"limits": limits})
-    except (msgspec.MsgspecError, RecursionError, orjson.JSONDecodeError, SceneGraphError):
-        return None
-    except ValidationError:
+    except (
+        msgspec.MsgspecError,
+        RecursionError,
+        orjson.JSONDecodeError,
+        SceneGraphError,
+        ValidationError,
+    ):
         return None
 
 
