@@ -164,7 +164,7 @@ def _fast(raw: bytes, model: type[GraphRequest], limits: GraphLimits) -> GraphRe
         for name in model.model_fields:
             value = getattr(body, name) if name != "graph" else b""
             if len(value):  # present
-                values[name] = orjson.loads(value)
+                values[name] = orjson.loads(memoryview(value))
         return model.model_validate(values, context={"limits": limits})
     except (
         msgspec.MsgspecError,
