@@ -4,8 +4,11 @@ The server runs as `python -m service.cli.main serve --port <free port>` with th
 (or, when it is absent, a random-weight checkpoint written to a temporary folder, marked in the
 results). The load comes from `bench.http_client` in a separate process, over keep-alive
 connections. Rows: /affordance latency at 200 and 10,000 nodes, /plan latency at 200 nodes
-with 8 candidate rooms, throughput with 8 concurrent clients, the server's peak RSS after
-that load (VmHWM) and the cold start (process start until /readyz answers 200).
+with 8 candidate rooms, the /affordance latencies at 200 and 10,000 nodes as ratios to one
+forward pass of a plain torch_geometric 9-layer GCNConv network at width 128 on the same graph
+(`bench.reference_gcn`, timed in this process while the server idles), throughput with 8
+concurrent clients, the server's peak RSS after that load (VmHWM) and the cold start (process
+start until /readyz answers 200).
 """
 
 from __future__ import annotations
@@ -282,6 +285,8 @@ GOALS = {
     "aff200": "p50 <= 4 ms, p99 <= 10 ms",
     "plan200": "p50 <= 6 ms",
     "aff10k": "p50 <= 60 ms",
+    "ratio200": "<= 1.0x",
+    "ratio10k": "<= 1.0x",
     "throughput": ">= 300 req/s, 0 errors",
     "rss": "<= 450 MB",
     "cold": "<= 4 s",
@@ -290,10 +295,54 @@ WHAT = {
     "aff200": "/affordance over HTTP, 200 nodes",
     "plan200": f"/plan over HTTP, 200 nodes, {PLAN_ROOMS} candidate rooms",
     "aff10k": "/affordance over HTTP, 10,000 nodes",
+    "ratio200": "/affordance p50 vs one 9-layer GCNConv forward (width 128), 200 nodes",
+    "ratio10k": "/affordance p50 vs one 9-layer GCNConv forward (width 128), 10,000 nodes",
     "throughput": "/affordance throughput, 200 nodes, 8 concurrent clients",
     "rss": "serving process peak RSS after the load",
     "cold": "cold start (process start to /readyz 200)",
 }
+
+
+def _ratio_row(
+    key: str, srv: Server, body_file: Path, graph: Mapping[str, Any], rounds: int, per_round: int
+) -> Row:
+    """The /affordance p50 over one reference GCN forward's median on the same graph.
+
+    Both are measured in alternating rounds (`per_round` requests, then as many forwards, up to
+    10), so that drift on a shared machine hits both sides alike.
+    """
+    from bench.reference_gcn import prepare
+
+    forward, info = prepare(graph)
+    forward()  # warm-up
+    latencies: list[float] = []
+    forwards: list[float] = []
+    for _ in range(rounds):
+        r = load(srv.port, "/affordance", body_file, requests=per_round, warmup=1, budget_s=20)
+        latencies += [x * 1e3 for x in r["latencies_s"]]
+        for _ in range(min(per_round, 10)):
+            t0 = time.perf_counter()
+            forward()
+            forwards.append((time.perf_counter() - t0) * 1e3)
+    if not latencies:
+        raise BenchServerError("no successful request in the ratio rounds")
+    p50, gcn = percentile(latencies, 50), percentile(forwards, 50)
+    ratio = p50 / gcn
+    return Row(
+        WHAT[key],
+        GOALS[key],
+        f"{ratio:.2f}x ({p50:.2f} ms vs {gcn:.2f} ms)",
+        ratio <= 1.0,
+        {
+            "ratio": ratio,
+            "request_p50_ms": p50,
+            "gcn_forward_median_ms": gcn,
+            "requests": len(latencies),
+            "forwards": len(forwards),
+            "rounds": rounds,
+            **info,
+        },
+    )
 
 
 def run(
@@ -302,8 +351,8 @@ def run(
     launcher: Sequence[str] = SERVICE_CLI,
 ) -> list[Row]:
     """Every HTTP row, in the issue's order; skipped rows say why (e.g. no service yet)."""
-    if not (REPO_ROOT / "service" / "app.py").is_file():
-        return [skipped(WHAT[k], GOALS[k], "service/app.py not present") for k in GOALS]
+    if not (REPO_ROOT / "service" / "api" / "app.py").is_file():
+        return [skipped(WHAT[k], GOALS[k], "service/api/app.py not present") for k in GOALS]
     with tempfile.TemporaryDirectory(prefix="ceci-bench-") as tmp:
         work = Path(tmp)
         try:
@@ -395,6 +444,8 @@ def _run(
                 },
             )
         )
+        rows.append(_ratio_row("ratio200", srv, aff_small, small, rounds=6, per_round=50))
+        rows.append(_ratio_row("ratio10k", srv, aff_big, big, rounds=3, per_round=6))
         r = _load(srv, "/affordance", aff_small, requests=4000, concurrency=8, warmup=5, budget_s=8)
         ok = int(r["statuses"].get("200", 0))
         rps = len(r["latencies_s"]) / r["wall_s"]
@@ -456,6 +507,9 @@ def main(argv: list[str] | None = None) -> int:
         help="run this script instead of `-m service.cli.main` (it must call service.cli.main.main)",
     )
     args = p.parse_args(argv)
+    import torch
+
+    torch.set_num_threads(args.threads or 1)  # the reference GCN's threads, as the server's
     env = {"CECI_TORCH_THREADS": str(args.threads)} if args.threads else None
     launcher = (args.launcher,) if args.launcher else SERVICE_CLI
     for row in run(args.cold_starts, env, launcher):

@@ -7,7 +7,7 @@ from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
 from importlib import metadata
 
-from fastapi import Depends, FastAPI
+from fastapi import FastAPI
 from starlette.concurrency import run_in_threadpool
 from starlette.middleware.authentication import AuthenticationMiddleware
 from starlette.types import ASGIApp
@@ -16,7 +16,6 @@ from model.nn.checkpoint import CheckpointError
 from model.nn.predictor import Predictor
 from service.api import errors
 from service.api.config import Settings
-from service.api.deps import valid_content_length
 from service.api.faults import FaultInjectingPredictor, parse_faults
 from service.api.middleware.auth import BearerTokenBackend, refuse
 from service.api.middleware.concurrency_limit import ConcurrencyLimitMiddleware
@@ -131,11 +130,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     errors.install(app)
     # The body limit (413 while the body streams in, FastAPI's) applies where a body is read.
     for router in (affordance.router, plan.router):
-        app.include_router(
-            router,
-            max_body_size=cfg.max_body_bytes,
-            dependencies=[Depends(valid_content_length)],
-        )
+        app.include_router(router, max_body_size=cfg.max_body_bytes)
     app.include_router(meta.router)
     # Added last = outermost. Outside in: request id and log (`CeciApp`) → Starlette's 500
     # handler → 401 → 503 shedding (before the body is read) → 504 limit → routes.

@@ -1,4 +1,4 @@
-"""FastAPI dependencies: the settings, the loaded predictor, and the Content-Length check.
+"""FastAPI dependencies: the settings and the loaded predictor; and the Content-Length check.
 
 They are `async def` so that FastAPI calls them on the event loop: a plain `def` dependency
 costs a worker-thread round trip per request.
@@ -29,7 +29,7 @@ async def get_predictor(request: Request) -> Predictor:
     return predictor
 
 
-async def valid_content_length(request: Request) -> None:
+def check_content_length(request: Request) -> None:
     """400 for a Content-Length that is not a non-negative integer.
 
     The body limit reads such a header as "no length"; uvicorn refuses it before the app runs,

@@ -10,7 +10,6 @@ closes the pipe (`ceci ... | head`), as Unix tools do. `main` prints every error
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import os
 import subprocess
@@ -20,8 +19,6 @@ from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
-
-from model.graph.scene_graph import SceneGraph, SceneGraphError
 
 if TYPE_CHECKING:  # model.data.dataset is loaded only by the commands that read data
     from model.data.dataset import DatasetConfig, HM3DDataset
@@ -62,26 +59,6 @@ def input_errors(*types: type[BaseException]) -> Iterator[None]:
         yield
     except types as exc:
         raise CliError(str(exc)) from exc
-
-
-def read_graph(path: str | Path) -> SceneGraph:
-    """Read and validate a scene-graph JSON file. Raises CliError listing every problem."""
-    p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise CliError(f"cannot read {str(p)!r}: {exc.strerror or exc}") from exc
-    try:
-        data: Any = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise CliError(
-            f"{str(p)!r} is not valid JSON: {exc.msg} (line {exc.lineno}, column {exc.colno})"
-        ) from exc
-    try:
-        return SceneGraph.from_dict(data)
-    except SceneGraphError as exc:
-        lines = "\n".join(f"  {prob}" for prob in exc.problems)
-        raise CliError(f"{str(p)!r} is not a valid scene graph:\n{lines}") from exc
 
 
 # ---- parsers ----------------------------------------------------------------------------------
