@@ -49,6 +49,10 @@ class Settings(BaseSettings):
     # Time limit of one request (receiving its body and computing the answer) → 504; also the
     # longest a request waits for a slot (→ 503).
     request_timeout_s: float = Field(default=30.0, gt=0.0, allow_inf_nan=False)
+    # Requests whose body has at most this many bytes are parsed and computed on the event loop
+    # (no worker-thread hop, ~1 ms less CPU per request under load); larger ones in a worker
+    # thread, so the loop keeps answering and the time limit can fire. 0: always a thread.
+    inline_max_bytes: int = Field(default=64 * 1024, ge=0)
     # On SIGTERM, requests in flight get this long to finish before they are cancelled.
     shutdown_grace_s: float = Field(default=30.0, gt=0.0, allow_inf_nan=False)
     # When set, every route but /healthz needs `Authorization: Bearer <token>` (else 401).

@@ -18,7 +18,8 @@ handler (which then finds the model instance as the request's JSON and keeps it 
   nesting) takes the full path: strict orjson decoding as above, the pydantic model, and for our
   graph shape `parse_graph_data`, which names every problem.
 
-Bodies over `INLINE_MAX_BYTES` are validated in a worker thread, not on the event loop.
+Bodies over `CECI_INLINE_MAX_BYTES` are validated in a worker thread, not on the event loop
+(`service.api.compute`).
 """
 
 from __future__ import annotations
@@ -41,12 +42,12 @@ from model.graph.document import document_type, graph_from_document, parse_graph
 from model.graph.errors import SceneGraphError
 from model.graph.types import GraphLimits
 from service.api import errors
+from service.api.compute import mark_body_size
 from service.api.deps import check_content_length
 from service.api.schemas import GraphRequest
 from service.pipeline import detect_format, graph_limits
 
 MAX_JSON_DEPTH = 1024  # orjson's nesting limit
-INLINE_MAX_BYTES = 64 * 1024
 _FLOAT_MAX = 1.7976931348623157e308
 Path = tuple[str | int, ...]
 
@@ -231,13 +232,14 @@ class StrictJsonRoute(APIRoute):
             if graph_model is not None and _is_json(strict):
                 raw = await strict.body()
                 if raw:
-                    limits = graph_limits(request.app.state.settings)
-                    if len(raw) > INLINE_MAX_BYTES:
+                    settings = request.app.state.settings
+                    limits = graph_limits(settings)
+                    if mark_body_size(strict, len(raw), settings.inline_max_bytes):
+                        strict._json = parse_graph_body(raw, graph_model, limits)
+                    else:
                         strict._json = await run_in_threadpool(
                             parse_graph_body, raw, graph_model, limits
                         )
-                    else:
-                        strict._json = parse_graph_body(raw, graph_model, limits)
             return await handler(strict)
 
         return strict_handler

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 from typing import Any
 
-from fastapi import APIRouter, Response
-from starlette.concurrency import run_in_threadpool
+from fastapi import APIRouter, Request, Response
 
+from service.api.compute import run_job
 from service.api.deps import PredictorDep, SettingsDep
 from service.api.json_body import StrictJsonRoute
 from service.api.json_response import json_response
@@ -25,7 +25,7 @@ router = APIRouter(tags=["estimation"], route_class=StrictJsonRoute)
     responses=GRAPH_ERRORS,
 )
 async def post_affordance(
-    body: AffordanceRequest, predictor: PredictorDep, settings: SettingsDep
+    request: Request, body: AffordanceRequest, predictor: PredictorDep, settings: SettingsDep
 ) -> Response:
     """Affordance distributions of every object whose class has a category, in input order."""
     limits = graph_limits(settings)
@@ -34,4 +34,4 @@ async def post_affordance(
         graph = parse_graph(body.graph, limits)  # checked already, unless Spark-DSG
         return affordance_body(graph, predictor)
 
-    return json_response(await run_in_threadpool(job))
+    return json_response(await run_job(request, job))

@@ -4,10 +4,10 @@ from __future__ import annotations
 
 from typing import Any
 
-from fastapi import APIRouter, Response
-from starlette.concurrency import run_in_threadpool
+from fastapi import APIRouter, Request, Response
 
 from planner import PlanOptions, StartNode, StartPosition
+from service.api.compute import run_job
 from service.api.deps import PredictorDep, SettingsDep
 from service.api.json_body import StrictJsonRoute
 from service.api.json_response import json_response
@@ -41,7 +41,9 @@ PLAN_ERRORS: dict[int | str, dict[str, Any]] = {
     response_model_exclude_unset=True,  # `task.text` is absent for a {category, affordance} task
     responses=PLAN_ERRORS,
 )
-async def post_plan(body: PlanRequest, predictor: PredictorDep, settings: SettingsDep) -> Response:
+async def post_plan(
+    request: Request, body: PlanRequest, predictor: PredictorDep, settings: SettingsDep
+) -> Response:
     """Rank the objects likely to afford the task and order the rooms to visit from the start."""
     task = body.task if isinstance(body.task, str) else body.task.model_dump()
     start: StartPosition | StartNode
@@ -64,4 +66,4 @@ async def post_plan(body: PlanRequest, predictor: PredictorDep, settings: Settin
         graph = parse_graph(body.graph, limits)  # checked already, unless Spark-DSG
         return plan_body(graph, predictor, task, start, options)
 
-    return json_response(await run_in_threadpool(job))
+    return json_response(await run_job(request, job))

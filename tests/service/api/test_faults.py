@@ -72,7 +72,9 @@ def predictor() -> Predictor:
 
 
 def _client_with(stub: StubPredictor, **settings: Any) -> TestClient:
-    app = create_app(make_settings(**settings))
+    """A client whose predictor is `stub`; its (slow) work runs in worker threads, as a large
+    request's would (CECI_INLINE_MAX_BYTES=0), so that the time limit and shedding can act."""
+    app = create_app(make_settings(**{"inline_max_bytes": 0, **settings}))
     app.dependency_overrides[get_predictor] = lambda: stub
     return TestClient(app)
 
