@@ -7,31 +7,14 @@ from __future__ import annotations
 
 import copy
 import json
-import logging
 from collections.abc import Iterator
-from contextlib import contextmanager
-from pathlib import Path
 from typing import Any
 
 import pytest
 from fastapi.testclient import TestClient
 
-from model.nn.predictor import DEFAULT_CHECKPOINT
 from service.api.app import create_app
-from service.api.config import Settings
-from service.api.middleware.request_log import JsonFormatter
-
-REPO_ROOT = Path(__file__).resolve().parents[2]
-EXAMPLE_GRAPH = REPO_ROOT / "examples" / "office_floor.json"
-CHECKPOINT = DEFAULT_CHECKPOINT
-
-
-def make_settings(**overrides: Any) -> Settings:
-    """Settings with every field given, so the caller's CECI_* environment cannot leak in."""
-    values: dict[str, Any] = {name: f.default for name, f in Settings.model_fields.items()}
-    values.update({"model_path": CHECKPOINT, "max_body_bytes": 1_000_000, "max_nodes": 1_000})
-    values.update(overrides)
-    return Settings(**values)
+from tests.service.support import EXAMPLE_GRAPH, make_settings
 
 
 @pytest.fixture(scope="session")
@@ -52,27 +35,3 @@ def client() -> Iterator[TestClient]:
     """One app with default test settings, lifespan started (model loaded)."""
     with TestClient(create_app(make_settings())) as c:
         yield c
-
-
-class _JsonLines(logging.Handler):
-    """Collects the JSON log lines a logger emits, decoded."""
-
-    def __init__(self) -> None:
-        super().__init__()
-        self.lines: list[dict[str, Any]] = []
-        self.setFormatter(JsonFormatter())
-
-    def emit(self, record: logging.LogRecord) -> None:
-        self.lines.append(json.loads(self.format(record)))
-
-
-@contextmanager
-def captured_json_log(logger_name: str) -> Iterator[list[dict[str, Any]]]:
-    """The decoded JSON lines logged to `logger_name` while the block runs."""
-    handler = _JsonLines()
-    logger = logging.getLogger(logger_name)
-    logger.addHandler(handler)
-    try:
-        yield handler.lines
-    finally:
-        logger.removeHandler(handler)

@@ -11,7 +11,7 @@ from fastapi.testclient import TestClient
 
 from model.graph.scene_graph import Layer
 from model.nn.checkpoint import file_sha256
-from tests.service.conftest import CHECKPOINT
+from tests.service.support import CHECKPOINT
 
 
 def test_affordance_lists_categorised_objects_in_input_order(

@@ -15,7 +15,7 @@ from typing import Any
 import pytest
 from fastapi.testclient import TestClient
 
-from tests.service.conftest import EXAMPLE_GRAPH
+from tests.service.support import EXAMPLE_GRAPH
 
 Json = dict[str, Any]
 PLAN = {"task": "fetch a chair to drag", "start": {"node": "corridor"}}
@@ -449,7 +449,7 @@ def test_limit_defaults_are_the_settings_defaults() -> None:
 
 def test_configured_limits_are_enforced_by_the_body_decoder(graph: Json) -> None:
     from service.api.app import create_app
-    from tests.service.conftest import make_settings
+    from tests.service.support import make_settings
 
     _node(graph, "chair_1")["label"] = "c" * 20
     _node(graph, "kitchen")["position"] = [0.0, 60.0, 0.0]

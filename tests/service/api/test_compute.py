@@ -12,7 +12,7 @@ from fastapi.testclient import TestClient
 from model.graph.scene_graph import SceneGraph
 from model.nn.predictor import Prediction, Predictor
 from service.api.app import create_app
-from tests.service.conftest import make_settings
+from tests.service.support import make_settings
 
 
 class ThreadRecorder:

@@ -11,7 +11,7 @@ import pytest
 from fastapi.testclient import TestClient
 
 from model.graph.scene_graph import Layer, SceneGraph
-from tests.service.conftest import REPO_ROOT
+from tests.service.support import REPO_ROOT
 
 
 def load_client() -> ModuleType:

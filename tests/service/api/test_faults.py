@@ -27,7 +27,7 @@ from model.nn.predictor import Predictor
 from service.api.app import StartupError, create_app
 from service.api.deps import get_predictor
 from service.api.errors import INTERNAL_ERROR_LOGGER as ERROR_LOGGER
-from tests.service.conftest import CHECKPOINT, REPO_ROOT, captured_json_log, make_settings
+from tests.service.support import CHECKPOINT, REPO_ROOT, captured_json_log, make_settings
 
 
 @pytest.fixture

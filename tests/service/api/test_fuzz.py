@@ -17,7 +17,7 @@ from schemathesis.specs.openapi.checks import (
 )
 
 from service.api.app import create_app
-from tests.service.conftest import REPO_ROOT, make_settings
+from tests.service.support import REPO_ROOT, make_settings
 
 COMMITTED = REPO_ROOT / "openapi" / "openapi.json"
 MAX_EXAMPLES = 60

@@ -6,7 +6,7 @@ from fastapi.testclient import TestClient
 
 from model.taxonomy.taxonomy import load_taxonomy
 from service.api.app import create_app
-from tests.service.conftest import make_settings
+from tests.service.support import make_settings
 
 
 def test_healthz_is_ok(client: TestClient) -> None:

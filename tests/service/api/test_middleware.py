@@ -13,7 +13,7 @@ from starlette.types import Message
 
 from service.api.app import create_app
 from service.api.middleware.request_log import REQUEST_LOGGER_NAME
-from tests.service.conftest import captured_json_log, make_settings
+from tests.service.support import captured_json_log, make_settings
 
 
 @pytest.fixture

@@ -8,7 +8,7 @@ import pytest
 
 from service.api.app import create_app
 from service.api.openapi_export import openapi_document, render
-from tests.service.conftest import REPO_ROOT, make_settings
+from tests.service.support import REPO_ROOT, make_settings
 
 COMMITTED = REPO_ROOT / "openapi" / "openapi.json"
 

@@ -20,7 +20,7 @@ from model.nn.predictor import DEFAULT_CHECKPOINT
 from service.api.app import StartupError, create_app
 from service.api.config import Settings
 from service.api.openapi_export import openapi_document
-from tests.service.conftest import CHECKPOINT, make_settings
+from tests.service.support import CHECKPOINT, make_settings
 
 TOKEN = "s3cret-token-with-enough-entropy"
 PLAN_BODY = {"task": "fetch a chair to drag", "start": {"node": "corridor"}}

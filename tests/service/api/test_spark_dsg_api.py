@@ -15,7 +15,7 @@ from fastapi.testclient import TestClient
 
 from service.api.app import create_app
 from service.api.schemas import EXAMPLE_SPARK_DSG_PATH
-from tests.service.conftest import make_settings
+from tests.service.support import make_settings
 
 try:
     import spark_dsg as sd

@@ -12,7 +12,7 @@ from pydantic import ValidationError
 from model.nn.predictor import DEFAULT_CHECKPOINT
 from service.api.app import StartupError, create_app
 from service.api.config import Settings
-from tests.service.conftest import REPO_ROOT, make_settings
+from tests.service.support import REPO_ROOT, make_settings
 
 
 def test_settings_defaults() -> None:

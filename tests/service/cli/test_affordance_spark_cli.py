@@ -15,7 +15,7 @@ import pytest
 from model.taxonomy.taxonomy import load_taxonomy
 from service.cli.main import main
 from tests.service.api.test_spark_dsg_api import OBJECTS, TASKS, category_of, hydra_document
-from tests.service.conftest import CHECKPOINT, EXAMPLE_GRAPH, REPO_ROOT
+from tests.service.support import CHECKPOINT, EXAMPLE_GRAPH, REPO_ROOT
 
 try:
     import spark_dsg as sd

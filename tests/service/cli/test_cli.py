@@ -13,7 +13,7 @@ import pytest
 
 from service.cli.main import main
 from service.cli.plan import parse_start, parse_task_arg
-from tests.service.conftest import CHECKPOINT, EXAMPLE_GRAPH, REPO_ROOT
+from tests.service.support import CHECKPOINT, EXAMPLE_GRAPH, REPO_ROOT
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 

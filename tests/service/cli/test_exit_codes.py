@@ -14,7 +14,7 @@ from model.paths import hm3d_zip
 from service.cli.main import main
 from tests.model.data.hm3d_zip import write_hm3d_zip
 from tests.model.training.tiny_cache import write_tiny_cache
-from tests.service.conftest import CHECKPOINT, EXAMPLE_GRAPH, REPO_ROOT
+from tests.service.support import CHECKPOINT, EXAMPLE_GRAPH, REPO_ROOT
 
 REGIONS = [("00001-AAA", 0, "office chair_1:stool_2:wall_3:towel_4", "Office")]
 
