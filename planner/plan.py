@@ -13,7 +13,8 @@
    another (and rooms of one another). Rooms with P_r = 0 are left out: visiting them cannot
    help. The order minimizing the expected cost Σ_k d(π_{k-1}, π_k)·Π_{j<k}(1 - P_{π_j}) is
    found exactly (Held–Karp) for up to `exact_max_rooms` rooms, heuristically beyond
-   (`planner.visit_order`). `success_probability` = 1 - Π_r(1 - P_r).
+   (`planner.visit_order`). `success_probability` = 1 - Π_r(1 - P_r). Each room's `path` is
+   the route its cost measures, from the previous stop (`TravelCosts.path`).
 
 Replanning: after searching room r without success, plan again from `StartNode(r)` with r added
 to `visited`. Under the independence assumption the other rooms' P_r are unchanged by that
@@ -133,17 +134,21 @@ class PlanOptions:
 
 @dataclass(frozen=True, slots=True)
 class RoomVisit:
-    """One room of the visit order: its success probability and the cost on arriving there."""
+    """One room of the visit order: its success probability, the cost on arriving there and
+    `path`, the nodes travelled from the previous stop (the start's node, or the previous room)
+    to it, both ends included (`TravelCosts.path`)."""
 
     room: str
     probability: float
     arrival_cost: float
+    path: tuple[str, ...] = ()
 
     def to_dict(self) -> dict[str, Any]:
         return {
             "room": self.room,
             "probability": self.probability,
             "arrival_cost": self.arrival_cost,
+            "path": list(self.path),
         }
 
 
@@ -285,9 +290,10 @@ def make_plan(
     else:
         method, order = SolveMethod.HEURISTIC, solve_heuristic(problem)
     arrivals = arrival_costs(order, problem)
+    stops = [start_node, *(rooms[i] for i in order)]
     room_order = tuple(
-        RoomVisit(rooms[i], float(problem.success[i]), a)
-        for i, a in zip(order, arrivals, strict=True)
+        RoomVisit(rooms[i], float(problem.success[i]), a, travel.path(prev, rooms[i]))
+        for i, a, prev in zip(order, arrivals, stops, strict=False)
     )
     success = 0.0
     for r in rooms:

@@ -16,7 +16,8 @@ A room (place) without a position gets the centroid of its positioned objects, w
 An object is reached through its place (in `shortest_path` mode, if its parent is a place) or
 its room, plus the straight leg from there to the object's position (0 if it has none). A start
 position attaches to the nearest room or place (`shortest_path`) or is used directly
-(`straight_line`); `hop_count` cannot place a position and needs a start node id.
+(`straight_line`); `hop_count` cannot place a position and needs a start node id. `path` gives
+the nodes a leg travels through, so that a drawing follows the route the costs measure.
 """
 
 from __future__ import annotations
@@ -250,3 +251,21 @@ class TravelCosts:
         if a_pos is None or o_pos is None:
             return access, 0.0, False
         return access, _dist(a_pos, o_pos), True
+
+    def path(self, source: str | None, target: str) -> tuple[str, ...]:
+        """The nodes travelled from `source` to `target` (rooms or places), both ends included.
+
+        A shortest path over the navigation graph (`shortest_path`, `hop_count`: it may pass
+        places, rooms or, in `hop_count` without adjacency, the building), else the straight leg
+        `(source, target)`. `source` None is a start position used directly: `(target,)`. Empty
+        when `target` cannot be reached.
+        """
+        if source is None or source == target:
+            return (target,)
+        if self._nav is None:
+            return (source, target)
+        try:
+            _, nodes = nx.bidirectional_dijkstra(self._nav, source, target)
+        except (nx.NetworkXNoPath, nx.NodeNotFound):
+            return ()
+        return tuple(nodes)

@@ -386,6 +386,15 @@ class RoomVisitOut(BaseModel):
     room: str = Field(examples=["office"])
     probability: float = Field(description="P(the room holds an object that affords the task).")
     arrival_cost: float = Field(description="Cumulative travel cost on arrival.")
+    path: list[str] = Field(
+        default_factory=list,
+        description="The rooms and places travelled through from the previous stop (the node "
+        "the start attached to, or the previous room) to this room, both ends included: the "
+        "shortest path over `adjacent` edges that the cost measures (hops through the "
+        "containment tree without positions; just `[previous, room]` without `adjacent` edges, "
+        "and `[room]` for the first room from a start position then).",
+        examples=[["corridor", "office"]],
+    )
 
 
 class UnreachableOut(BaseModel):

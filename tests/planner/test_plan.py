@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import json
 import math
 
@@ -116,7 +117,7 @@ def test_to_dict_shape_is_json_ready() -> None:
     ]
     assert d["task"] == {"category": "chair", "affordance": "dragged", "text": DRAG.text}
     assert set(d["targets"][0]) == {"id", "room", "probability", "travel_cost", "score"}
-    assert set(d["room_order"][0]) == {"room", "probability", "arrival_cost"}
+    assert set(d["room_order"][0]) == {"room", "probability", "arrival_cost", "path"}
     json.dumps(d, allow_nan=False)
 
 
@@ -240,3 +241,35 @@ def test_affordance_errors_name_every_node() -> None:
 def test_invalid_task_object_rejected() -> None:
     with pytest.raises(TaskParseError):
         make_plan(house(), P, Task("chair", "poured"), StartNode("r1"), TAX, mapping=MAPPING)
+
+
+def test_room_order_paths_are_the_legs_the_costs_measure() -> None:
+    straight = plan()
+    assert [v.path for v in straight.room_order] == [("r1",), ("r1", "r2"), ("r2", "r4")]
+    # Rooms on a line joined only through places: each leg runs room → place ... place → room,
+    # and its length is the leg's arrival-cost increment.
+    g = build(
+        {"r1": (0, 0, 0), "r2": (10, 0, 0), "r3": (20, 0, 0)},
+        [("c2", "r2", "chair", (10, 1, 0)), ("c3", "r3", "chair", (20, 1, 0))],
+        adjacent=[("p1", "p2"), ("p2", "p3")],
+        places={"p1": ("r1", (0, 2, 0)), "p2": ("r2", (10, 2, 0)), "p3": ("r3", (20, 2, 0))},
+    )
+    result = plan(g, probs({"c2": 0.5, "c3": 0.9}))
+    assert result.cost_mode is CostMode.SHORTEST_PATH
+    assert [v.path for v in result.room_order] == [
+        ("r1", "p1", "p2", "r2"),
+        ("r2", "p2", "p3", "r3"),
+    ]
+    pos = {n.id: n.position for n in g.nodes if n.position is not None}
+    previous = 0.0
+    for visit in result.room_order:
+        length = sum(math.dist(pos[a], pos[b]) for a, b in itertools.pairwise(visit.path))
+        assert visit.arrival_cost - previous == pytest.approx(length)
+        previous = visit.arrival_cost
+
+
+def test_paths_from_a_start_position_and_in_hop_counts() -> None:
+    from_position = plan(start=StartPosition((29.0, 0.0, 0.0)), cost_weight=0.0)
+    assert from_position.room_order[0].path == ("r4",)  # straight from the point
+    hops = plan(build({"r1": None, "r2": None}, [("c2", "r2", "chair", None)]), probs({"c2": 0.7}))
+    assert hops.room_order[0].path == ("r1", "b", "r2")  # the containment tree

@@ -117,3 +117,18 @@ def test_bad_start_position_is_refused_on_construction(position: tuple[float, ..
     with pytest.raises(StartError, match="3 finite numbers") as info:
         StartPosition(position)  # type: ignore[arg-type]
     assert info.value.node_id is None
+
+
+def test_path_follows_adjacency_and_is_empty_when_unreachable() -> None:
+    g = build(
+        {"r1": (0, 0, 0), "r2": (4, 0, 0), "r3": (4, 3, 0), "r4": (1, 0, 0)},
+        [],
+        adjacent=[("r1", "r2"), ("r2", "r3")],
+    )
+    tc = TravelCosts(g)
+    assert tc.path("r1", "r3") == ("r1", "r2", "r3")  # not the straight 5 m line
+    assert tc.path("r1", "r4") == ()
+    assert tc.path("r3", "r3") == ("r3",)
+    straight = TravelCosts(build({"r1": (0, 0, 0), "r2": (3, 4, 0)}, []))
+    assert straight.path("r1", "r2") == ("r1", "r2")
+    assert straight.path(None, "r2") == ("r2",)
