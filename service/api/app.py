@@ -10,6 +10,7 @@ from importlib import metadata
 from fastapi import FastAPI
 from starlette.concurrency import run_in_threadpool
 from starlette.middleware.authentication import AuthenticationMiddleware
+from starlette.routing import Mount, Route
 from starlette.types import ASGIApp
 
 from model.nn.checkpoint import CheckpointError
@@ -17,11 +18,14 @@ from model.nn.predictor import Predictor
 from service.api import errors
 from service.api.config import Settings
 from service.api.faults import FaultInjectingPredictor, parse_faults
-from service.api.middleware.auth import BearerTokenBackend, refuse
-from service.api.middleware.concurrency_limit import ConcurrencyLimitMiddleware
+from service.api.metrics import Metrics, MetricsMiddleware
+from service.api.middleware.auth import PUBLIC_PATHS, BearerTokenBackend, refuse
+from service.api.middleware.concurrency_limit import UNLIMITED_PATHS, ConcurrencyLimitMiddleware
+from service.api.middleware.load_counters import LoadCounters
 from service.api.middleware.request_log import RequestLogMiddleware, configure_logging
 from service.api.middleware.timeouts import RequestTimeoutMiddleware
-from service.api.routes import affordance, meta, plan
+from service.api.routes import affordance, meta, plan, viewer
+from service.api.routes import metrics as metrics_route
 
 DESCRIPTION = (
     "Commonsense affordance estimation (CECI) and task planning on 3D scene graphs. "
@@ -42,11 +46,16 @@ class StartupError(RuntimeError):
 
 
 class CeciApp(FastAPI):
-    """FastAPI with the request id/log as its outermost layer, outside Starlette's 500 handler
-    (ServerErrorMiddleware), so that the 500 too carries `X-Request-ID` and is logged."""
+    """FastAPI with the request id/log as its outermost layer, then the metrics (when on), both
+    outside Starlette's 500 handler (ServerErrorMiddleware), so that the 500 too carries
+    `X-Request-ID`, is logged and is counted."""
 
     def build_middleware_stack(self) -> ASGIApp:
-        return RequestLogMiddleware(super().build_middleware_stack())
+        stack = super().build_middleware_stack()
+        metrics: Metrics | None = getattr(self.state, "metrics", None)
+        if metrics is not None:
+            stack = MetricsMiddleware(stack, metrics)
+        return RequestLogMiddleware(stack)
 
 
 def _version() -> str:
@@ -127,21 +136,47 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     )
     app.state.settings = cfg
     app.state.predictor = None
+    counters = LoadCounters()  # kept by the shedding and time-limit middleware
+    app.state.metrics = (
+        Metrics(counters, lambda: getattr(app.state.predictor, "info", None), _version())
+        if cfg.metrics
+        else None
+    )
     errors.install(app)
     # The body limit (413 while the body streams in, FastAPI's) applies where a body is read.
     for router in (affordance.router, plan.router):
         app.include_router(router, max_body_size=cfg.max_body_bytes)
     app.include_router(meta.router)
-    # Added last = outermost. Outside in: request id and log (`CeciApp`) → Starlette's 500
-    # handler → 401 → 503 shedding (before the body is read) → 504 limit → routes.
-    app.add_middleware(RequestTimeoutMiddleware, timeout_s=cfg.request_timeout_s)
+    routers = [affordance.router, plan.router, meta.router]
+    unlimited, public = set(UNLIMITED_PATHS), set(PUBLIC_PATHS)
+    public_prefixes: tuple[str, ...] = ()
+    if app.state.metrics is not None:
+        app.include_router(metrics_route.router)
+        routers.append(metrics_route.router)
+        unlimited.add("/metrics")  # a scrape still answers while the server sheds load
+    if cfg.viewer_enabled:
+        routers += viewer.install(app, cfg.max_body_bytes)
+        public |= viewer.PUBLIC_PATHS
+        public_prefixes = viewer.PUBLIC_PREFIXES
+    if app.state.metrics is not None:
+        # Each included router's own routes, and the app's (docs, mounts): public objects whose
+        # `matches` names a request that never reached routing.
+        app.state.metrics.routes = [
+            *(r for router in routers for r in router.routes),
+            *(r for r in app.router.routes if isinstance(r, Route | Mount)),
+        ]
+    # Added last = outermost. Outside in: request id and log, metrics (`CeciApp`) → Starlette's
+    # 500 handler → 401 → 503 shedding (before the body is read) → 504 limit → routes.
+    app.add_middleware(RequestTimeoutMiddleware, timeout_s=cfg.request_timeout_s, counters=counters)
     app.add_middleware(
         ConcurrencyLimitMiddleware,
         max_concurrency=cfg.max_concurrency,
         max_queue=cfg.max_queue,
         queue_timeout_s=cfg.request_timeout_s,
+        unlimited_paths=unlimited,
+        counters=counters,
     )
     if cfg.api_token is not None:
-        backend = BearerTokenBackend(cfg.api_token.get_secret_value())
+        backend = BearerTokenBackend(cfg.api_token.get_secret_value(), public, public_prefixes)
         app.add_middleware(AuthenticationMiddleware, backend=backend, on_error=refuse)
     return app

@@ -2,13 +2,14 @@
 
 from __future__ import annotations
 
+import ipaddress
 from pathlib import Path
 from typing import Literal
 
 from pydantic import Field, SecretStr, field_validator
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
-from model.paths import DEFAULT_CHECKPOINT
+from model.paths import DEFAULT_CHECKPOINT, REPO_ROOT
 from service.api.faults import parse_faults
 
 LogLevel = Literal["critical", "error", "warning", "info", "debug"]
@@ -59,9 +60,21 @@ class Settings(BaseSettings):
     api_token: SecretStr | None = None
     # Serve /docs, /redoc and /openapi.json (false → 404).
     docs: bool = True
+    # Serve the browser viewer at /viewer (see `viewer_enabled`). Unset: on when `host` is a
+    # loopback address, off otherwise.
+    viewer: bool | None = None
+    # The example graphs the viewer offers (`*.json`); none when the folder is absent.
+    viewer_examples_dir: Path = REPO_ROOT / "examples"
+    # Serve Prometheus metrics at GET /metrics (false → 404, and nothing is counted).
+    metrics: bool = True
     # Test-only fault injection for the reliability tests (`delay=<s>`, `error`); never set it in
     # production. See service/faults.py.
     fault_injection: str | None = None
+
+    @property
+    def viewer_enabled(self) -> bool:
+        """`viewer` when set, else whether the service binds a loopback interface only."""
+        return self.viewer if self.viewer is not None else is_loopback(self.host)
 
     @field_validator("log_level", mode="before")
     @classmethod
@@ -81,3 +94,13 @@ class Settings(BaseSettings):
         if value is not None:
             parse_faults(value)  # raises ValueError naming the bad item
         return value
+
+
+def is_loopback(host: str) -> bool:
+    """`localhost` or a loopback address (127.0.0.0/8, ::1); not a name or `0.0.0.0`."""
+    if host.strip().lower() == "localhost":
+        return True
+    try:
+        return ipaddress.ip_address(host.strip().strip("[]")).is_loopback
+    except ValueError:
+        return False

@@ -3,7 +3,7 @@
 Starlette's `AuthenticationMiddleware` (added by `service.api.app`) runs `BearerTokenBackend`,
 with `refuse` as its error handler, before anything else reads the
 request, so a missing or wrong token is refused ahead of load shedding and the body. Every HTTP
-route except the public ones (`/healthz`) needs `Authorization: Bearer <token>` (parsed by
+route except the public ones (`/healthz`, and the viewer's page and static files when it is on) needs `Authorization: Bearer <token>` (parsed by
 FastAPI's `HTTPBearer`); a missing or wrong token gets 401 with `WWW-Authenticate: Bearer`.
 Tokens are compared with `hmac.compare_digest`, in time that does not depend on where they
 differ.
@@ -43,15 +43,24 @@ class TokenRefused(AuthenticationError):
 class BearerTokenBackend(AuthenticationBackend):
     """Admit requests that carry the configured bearer token, and those to public paths."""
 
-    def __init__(self, token: str, public_paths: Iterable[str] = PUBLIC_PATHS):
+    def __init__(
+        self,
+        token: str,
+        public_paths: Iterable[str] = PUBLIC_PATHS,
+        public_prefixes: Iterable[str] = (),
+    ):
         if not token:
             raise ValueError("the bearer token must not be empty")
         self._token = token.encode("utf-8")
         self.public_paths = frozenset(public_paths)
+        self.public_prefixes = tuple(public_prefixes)
         self._scheme = HTTPBearer(auto_error=False)
 
     async def authenticate(self, conn: HTTPConnection) -> tuple[AuthCredentials, BaseUser] | None:
-        if conn.scope.get("path") in self.public_paths:
+        path = conn.scope.get("path", "")
+        if path in self.public_paths or (
+            self.public_prefixes and path.startswith(self.public_prefixes)
+        ):
             return None
         if "authorization" not in conn.headers:
             raise TokenRefused("missing Authorization: Bearer <token> header", _REALM)

@@ -1,7 +1,8 @@
 """Load shedding (pure ASGI middleware): at most `max_concurrency` requests run at once and at
 most `max_queue` wait for a slot; any request beyond those gets 503 with `Retry-After` at once,
 before its body is read, instead of piling up until memory runs out. A request that waits longer
-than `queue_timeout_s` for a slot gets the same 503. `/healthz` is never limited.
+than `queue_timeout_s` for a slot gets the same 503. `/healthz` is never limited. The numbers
+running and waiting, and the sheds, are kept in a `LoadCounters` (read by the metrics).
 """
 
 from __future__ import annotations
@@ -13,6 +14,7 @@ from starlette.types import ASGIApp, Receive, Scope, Send
 
 from service.api import errors
 from service.api.middleware.asgi import send_error
+from service.api.middleware.load_counters import LoadCounters
 
 UNLIMITED_PATHS = frozenset({"/healthz"})
 RETRY_AFTER_S = 1
@@ -28,6 +30,7 @@ class ConcurrencyLimitMiddleware:
         max_queue: int,
         queue_timeout_s: float,
         unlimited_paths: Iterable[str] = UNLIMITED_PATHS,
+        counters: LoadCounters | None = None,
     ):
         if max_concurrency < 1 or max_queue < 0:
             raise ValueError("max_concurrency must be >= 1 and max_queue >= 0")
@@ -36,10 +39,18 @@ class ConcurrencyLimitMiddleware:
         self.max_queue = max_queue
         self.queue_timeout_s = queue_timeout_s
         self.unlimited_paths = frozenset(unlimited_paths)
-        self.admitted = 0  # running + waiting
-        self.running = 0
+        self.counters = counters if counters is not None else LoadCounters()
         self._slots: asyncio.Semaphore | None = None
         self._loop: asyncio.AbstractEventLoop | None = None
+
+    @property
+    def running(self) -> int:
+        return self.counters.running
+
+    @property
+    def admitted(self) -> int:
+        """Requests running or waiting."""
+        return self.counters.running + self.counters.waiting
 
     def _semaphore(self) -> asyncio.Semaphore:
         loop = asyncio.get_running_loop()
@@ -51,7 +62,9 @@ class ConcurrencyLimitMiddleware:
         if scope["type"] != "http" or scope.get("path") in self.unlimited_paths:
             await self.app(scope, receive, send)
             return
+        counters = self.counters
         if self.admitted >= self.max_concurrency + self.max_queue:
+            counters.shed_queue_full += 1
             await self._shed(
                 send,
                 f"server busy: {self.running} requests running and "
@@ -59,26 +72,33 @@ class ConcurrencyLimitMiddleware:
                 "(CECI_MAX_CONCURRENCY, CECI_MAX_QUEUE)",
             )
             return
-        self.admitted += 1
+        counters.waiting += 1
+        waiting = True
         try:
             slots = self._semaphore()
             try:
                 await asyncio.wait_for(slots.acquire(), timeout=self.queue_timeout_s)
             except TimeoutError:
+                counters.waiting -= 1
+                waiting = False
+                counters.shed_queue_timeout += 1
                 await self._shed(
                     send,
                     f"server busy: no free slot within {self.queue_timeout_s:g} s "
                     "(CECI_REQUEST_TIMEOUT_S)",
                 )
                 return
-            self.running += 1
+            counters.waiting -= 1
+            waiting = False
+            counters.running += 1
             try:
                 await self.app(scope, receive, send)
             finally:
-                self.running -= 1
+                counters.running -= 1
                 slots.release()
         finally:
-            self.admitted -= 1
+            if waiting:  # cancelled while waiting
+                counters.waiting -= 1
 
     @staticmethod
     async def _shed(send: Send, msg: str) -> None:

@@ -16,6 +16,7 @@ from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
 from service.api import errors
 from service.api.middleware.asgi import ResponseWatch, send_error
+from service.api.middleware.load_counters import LoadCounters
 from service.api.middleware.request_log import current_request_id
 
 LOGGER_NAME = "ceci.timeout"
@@ -24,11 +25,12 @@ LOGGER_NAME = "ceci.timeout"
 class RequestTimeoutMiddleware:
     """Answer 504 when the app has not started its response within `timeout_s` seconds."""
 
-    def __init__(self, app: ASGIApp, timeout_s: float):
+    def __init__(self, app: ASGIApp, timeout_s: float, counters: LoadCounters | None = None):
         if not timeout_s > 0:
             raise ValueError("timeout_s must be > 0")
         self.app = app
         self.timeout_s = timeout_s
+        self.counters = counters if counters is not None else LoadCounters()  # `timed_out`
         self.logger = logging.getLogger(LOGGER_NAME)
 
     async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
@@ -52,6 +54,7 @@ class RequestTimeoutMiddleware:
                 await work
                 return
             watch.muted = True
+            self.counters.timed_out += 1
             await send_error(send, errors.timed_out(self.timeout_s))
             fields = {
                 "request_id": current_request_id(),

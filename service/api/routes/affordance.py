@@ -10,6 +10,7 @@ from service.api.compute import run_job
 from service.api.deps import PredictorDep, SettingsDep
 from service.api.json_body import StrictJsonRoute
 from service.api.json_response import json_response
+from service.api.metrics import record_graph_nodes
 from service.api.routes.responses import GRAPH_ERRORS
 from service.api.schemas import AffordanceRequest, AffordanceResponse
 from service.pipeline import affordance_body, graph_limits, parse_graph
@@ -32,6 +33,7 @@ async def post_affordance(
 
     def job() -> dict[str, Any]:
         graph = parse_graph(body.graph, limits)  # checked already, unless Spark-DSG
+        record_graph_nodes(request, len(graph.nodes))
         return affordance_body(graph, predictor)
 
     return json_response(await run_job(request, job))

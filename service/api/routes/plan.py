@@ -11,6 +11,7 @@ from service.api.compute import run_job
 from service.api.deps import PredictorDep, SettingsDep
 from service.api.json_body import StrictJsonRoute
 from service.api.json_response import json_response
+from service.api.metrics import record_graph_nodes
 from service.api.routes.responses import GRAPH_ERRORS
 from service.api.schemas import PlanRequest, PlanResponse, TaskErrorResponse
 from service.pipeline import graph_limits, parse_graph, plan_body
@@ -64,6 +65,7 @@ async def post_plan(
             excluded=frozenset(opts.excluded),
         )
         graph = parse_graph(body.graph, limits)  # checked already, unless Spark-DSG
+        record_graph_nodes(request, len(graph.nodes))
         return plan_body(graph, predictor, task, start, options)
 
     return json_response(await run_job(request, job))

@@ -1,0 +1,134 @@
+"""GET /viewer: a browser page to draw estimates and plans, served from package data.
+
+The page (`service/api/static/`: HTML, JS and CSS, no build step, nothing from a CDN) calls the
+API itself: `/taxonomy`, `/affordance`, `/plan`, `/viewer/examples` for the example graphs, and
+`POST /viewer/graph`, which reads a graph (ours or Spark-DSG) exactly as the API does and returns
+it in our shape, so that the page draws the nodes and ids the planner saw. Its own files
+are public, since a browser cannot send a bearer token when it navigates: they hold code, no
+data. When the service runs with CECI_API_TOKEN the page asks for the token and sends it as
+`Authorization: Bearer` on every fetch, so every answer with data stays behind the token.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+from functools import lru_cache
+from pathlib import Path
+from typing import Any
+
+from fastapi import APIRouter, FastAPI, HTTPException, Request, Response
+from starlette.staticfiles import StaticFiles
+
+from service.api.compute import run_job
+from service.api.deps import SettingsDep
+from service.api.json_body import StrictJsonRoute
+from service.api.json_response import json_response
+from service.api.metrics import record_graph_nodes
+from service.api.schemas import AffordanceRequest
+from service.pipeline import detect_format, graph_limits, parse_graph
+
+STATIC_DIR = Path(__file__).resolve().parent.parent / "static"
+PAGE_PATH = "/viewer"
+STATIC_PREFIX = "/viewer/static"
+# Paths open without the token: the page and its static files (no data in them).
+PUBLIC_PATHS = frozenset({PAGE_PATH})
+PUBLIC_PREFIXES = (STATIC_PREFIX + "/",)
+# Everything the page loads comes from this origin; no inline scripts or styles.
+PAGE_HEADERS = {
+    "Content-Security-Policy": (
+        "default-src 'self'; img-src 'self' data:; object-src 'none'; base-uri 'none'; "
+        "frame-ancestors 'none'; form-action 'none'"
+    ),
+    "X-Content-Type-Options": "nosniff",
+    "Referrer-Policy": "no-referrer",
+    "Cache-Control": "no-cache",
+}
+_EXAMPLE_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.\-]{0,99}")
+
+router = APIRouter(tags=["viewer"], include_in_schema=False)
+graph_router = APIRouter(tags=["viewer"], include_in_schema=False, route_class=StrictJsonRoute)
+
+
+def install(app: FastAPI, max_body_bytes: int) -> list[APIRouter]:
+    """Add the page, its static files, the examples and the graph reader to `app`; returns the
+    routers included."""
+    app.include_router(router)
+    app.include_router(graph_router, max_body_size=max_body_bytes)
+    app.mount(STATIC_PREFIX, static_files(), name="viewer-static")
+    return [router, graph_router]
+
+
+_TOKEN_MARK = b'data-token-required="false"'
+
+
+@lru_cache(maxsize=2)
+def _page(token_required: bool) -> bytes:
+    """index.html; with a token, marked so that the page asks for it before any fetch."""
+    page = (STATIC_DIR / "index.html").read_bytes()
+    return page.replace(_TOKEN_MARK, b'data-token-required="true"') if token_required else page
+
+
+def static_files() -> StaticFiles:
+    """The page's JS, CSS and icon, for mounting at `STATIC_PREFIX`."""
+    return StaticFiles(directory=STATIC_DIR, check_dir=True)
+
+
+def _examples_dir(request: Request) -> Path:
+    path: Path = request.app.state.settings.viewer_examples_dir
+    return path
+
+
+def list_examples(folder: Path) -> list[dict[str, Any]]:
+    """`[{"name", "format", "nodes"}]` for each readable `*.json` graph in `folder`, by name."""
+    out: list[dict[str, Any]] = []
+    if not folder.is_dir():
+        return out
+    for path in sorted(folder.glob("*.json")):
+        if not _EXAMPLE_NAME.fullmatch(path.stem):
+            continue
+        try:
+            data = json.loads(path.read_bytes())
+        except (OSError, ValueError):
+            continue
+        nodes = data.get("nodes") if isinstance(data, dict) else None
+        if not isinstance(nodes, list):
+            continue
+        out.append({"name": path.stem, "format": detect_format(data), "nodes": len(nodes)})
+    return out
+
+
+@router.get(PAGE_PATH)
+async def viewer_page(settings: SettingsDep) -> Response:
+    """The viewer page."""
+    page = _page(settings.api_token is not None)
+    return Response(page, media_type="text/html; charset=utf-8", headers=PAGE_HEADERS)
+
+
+@router.get(PAGE_PATH + "/examples")
+async def examples(request: Request) -> dict[str, Any]:
+    """The example graphs the page can load (behind the token, like the API)."""
+    return {"examples": list_examples(_examples_dir(request))}
+
+
+@router.get(PAGE_PATH + "/examples/{name}")
+async def example(name: str, request: Request) -> Response:
+    """One example graph, as stored."""
+    folder = _examples_dir(request)
+    known = {e["name"] for e in list_examples(folder)}
+    if name not in known:
+        raise HTTPException(404, f"no example graph {name!r}; GET /viewer/examples lists them")
+    return Response((folder / f"{name}.json").read_bytes(), media_type="application/json")
+
+
+@graph_router.post(PAGE_PATH + "/graph")
+async def read_graph(request: Request, body: AffordanceRequest, settings: SettingsDep) -> Response:
+    """The graph as the API reads it (same limits and errors), in our JSON shape."""
+    limits = graph_limits(settings)
+
+    def job() -> dict[str, Any]:
+        graph = parse_graph(body.graph, limits)
+        record_graph_nodes(request, len(graph.nodes))
+        return {"graph": graph.to_dict(), "warnings": list(graph.warnings)}
+
+    return json_response(await run_job(request, job))
