@@ -39,6 +39,10 @@ ENV PATH=/opt/venv/bin:$PATH \
     CECI_LOG_LEVEL=info
 RUN useradd --create-home --uid 10001 --shell /usr/sbin/nologin ceci
 COPY --from=builder /opt/venv /opt/venv
+# The example graphs the viewer offers (GET /viewer: off here unless CECI_VIEWER=true, since
+# the container binds 0.0.0.0; the page itself is package data, in the venv).
+COPY examples/office_floor.json examples/hydra_office_floor.json /opt/ceci/examples/
+ENV CECI_VIEWER_EXAMPLES_DIR=/opt/ceci/examples
 USER ceci
 WORKDIR /home/ceci
 EXPOSE 8000

@@ -1,8 +1,9 @@
 """`make bench`: run every benchmark, print one table (what, goal, measured, met?) and save JSON.
 
-`python -m bench.run_all [--only model,http,planner,training,profile] [--threads N]
-[--out bench/results.json]`. Rows come from `bench.model_forward`, `bench.http_latency`,
-`bench.planner_bench` and the training epoch below; `bench.request_profile`'s section timings
+`python -m bench.run_all [--only model,http,planner,training,viewer,metrics,profile]
+[--threads N] [--out bench/results.json]`. Rows come from `bench.model_forward`,
+`bench.http_latency`, `bench.planner_bench`, the training epoch below, `bench.viewer_bench` (in
+headless Chromium; skipped, saying why, without one) and `bench.metrics_bench`; `bench.request_profile`'s section timings
 go to the JSON only. A part that fails becomes rows marked "skipped: <reason>", so the table
 always has every row. `--threads` sets torch's threads here and CECI_TORCH_THREADS for the
 server (default: $CECI_TORCH_THREADS, else 1; see DEFAULT_THREADS).
@@ -26,7 +27,7 @@ import torch
 
 from bench.common import REPO_ROOT, RESULTS_PATH, Row, skipped
 
-PARTS = ("model", "http", "planner", "training", "profile")
+PARTS = ("model", "http", "planner", "training", "viewer", "metrics", "profile")
 # One intra-op thread: on a 2-core machine shared by the server, the load client and whatever
 # else runs, a second OpenMP thread stalls at every barrier and makes timings swing by 10x.
 DEFAULT_THREADS = 1
@@ -142,6 +143,18 @@ def training_rows(threads: int | None) -> list[Row]:
     ]
 
 
+def viewer_rows(threads: int | None) -> list[Row]:
+    from bench import viewer_bench
+
+    return viewer_bench.run()
+
+
+def metrics_rows(threads: int | None) -> list[Row]:
+    from bench import metrics_bench
+
+    return metrics_bench.run()
+
+
 def _expected(part: str) -> list[tuple[str, str]]:
     """The rows a part produces, for marking them skipped when it fails."""
     if part == "model":
@@ -154,6 +167,14 @@ def _expected(part: str) -> list[tuple[str, str]]:
         return [(what, f"<= {ms:g} ms") for _, what, ms in PLANNER_ROWS]
     if part == "training":
         return [(TRAINING_WHAT, "report")]
+    if part == "viewer":
+        from bench.viewer_bench import CASES
+
+        return [(what, f"<= {ms:g} ms") for what, ms in CASES.values()]
+    if part == "metrics":
+        from bench.metrics_bench import GOAL, WHAT
+
+        return [(WHAT, GOAL)]
     return []
 
 
@@ -209,6 +230,8 @@ def main(argv: list[str] | None = None) -> int:
         "http": http_rows,
         "planner": planner_rows,
         "training": training_rows,
+        "viewer": viewer_rows,
+        "metrics": metrics_rows,
     }
     rows: list[Row] = []
     timings: dict[str, float] = {}

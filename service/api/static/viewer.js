@@ -339,8 +339,9 @@
       const b = html(
         "button",
         { type: "button", "aria-pressed": String(state.selected === t.id) },
-        `${t.id} in ${t.room}: p ${fmt(t.probability)}, ${fmt(t.travel_cost, 1)} ${unit}, score ${fmt(t.score, 3)}`,
+        `${t.id} · ${t.room} · p ${fmt(t.probability)} · ${fmt(t.travel_cost, 1)} ${unit}`,
       );
+      b.title = `score ${fmt(t.score, 3)} = p / (1 + w · travel cost)`;
       b.addEventListener("click", () => select(t.id, true));
       b.addEventListener("focus", () => select(t.id, false));
       li.appendChild(b);
@@ -348,7 +349,7 @@
     });
     if (!plan.targets.length) targets.appendChild(html("li", {}, "(none)"));
     plan.room_order.forEach((r) => {
-      let text = `${r.room}: p ${fmt(r.probability)}, arrive at ${fmt(r.arrival_cost, 1)} ${unit}`;
+      let text = `${r.room} · p ${fmt(r.probability)} · at ${fmt(r.arrival_cost, 1)} ${unit}`;
       if (r.observed_candidates !== undefined) text += `, observed candidates ${fmtValue(r.observed_candidates)}`;
       rooms.appendChild(html("li", { "data-room": r.room }, text));
     });
@@ -371,7 +372,7 @@
       const row = html("div", { class: "bar" });
       row.appendChild(html("span", { class: "val" }, fmt(p)));
       const fill = html("span", { class: "fill" });
-      fill.style.width = `${Math.round(Math.max(0, Math.min(1, p)) * 120)}px`;
+      fill.style.width = `${Math.round(Math.max(0, Math.min(1, p)) * 90)}px`;
       row.appendChild(fill);
       row.appendChild(html("span", {}, k));
       wrap.appendChild(row);

@@ -1,27 +1,13 @@
-"""examples/: the client talks to the app; the example graph is valid; the Dockerfile is sound."""
+"""examples/: the example graph is valid; the Dockerfile is sound. (The client's tests, against a
+live server, are in tests/examples/test_client.py.)"""
 
 from __future__ import annotations
 
-import importlib.util
 import re
-from types import ModuleType
 from typing import Any
-
-import pytest
-from fastapi.testclient import TestClient
 
 from model.graph.scene_graph import Layer, SceneGraph
 from tests.service.support import REPO_ROOT
-
-
-def load_client() -> ModuleType:
-    spec = importlib.util.spec_from_file_location(
-        "example_client", REPO_ROOT / "examples" / "client.py"
-    )
-    assert spec is not None and spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
 
 
 def test_example_graph_is_an_office_floor_with_kitchen_and_meeting_room(
@@ -33,25 +19,6 @@ def test_example_graph_is_an_office_floor_with_kitchen_and_meeting_room(
     assert {"kitchen", "meeting_room"} <= set(rooms)
     assert all(n.position is not None for n in g.nodes if n.layer is not Layer.BUILDING)
     assert len(g.adjacent_edges()) >= len(rooms) - 1
-
-
-def test_example_client_prints_a_plan(
-    client: TestClient, example_graph_data: dict[str, Any], capsys: pytest.CaptureFixture[str]
-) -> None:
-    mod = load_client()  # TestClient is an httpx.Client, so the client code runs unchanged
-    plan = mod.request_plan(client, example_graph_data, "fetch a chair to drag", "corridor")
-    mod.print_plan(plan)
-    out = capsys.readouterr().out
-    assert out.startswith("task: chair → dragged\ntargets:\n  1. ")
-    assert "room order:" in out and "success probability" in out
-
-
-def test_example_client_reports_refusals(
-    client: TestClient, example_graph_data: dict[str, Any]
-) -> None:
-    mod = load_client()
-    with pytest.raises(mod.PlanRefused, match=r"HTTP 422: body\.start\.node: .*lobby"):
-        mod.request_plan(client, example_graph_data, "fetch a chair to drag", "lobby")
 
 
 def _final_stage(dockerfile: str) -> str:
