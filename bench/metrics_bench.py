@@ -29,10 +29,10 @@ GOAL_RATIO = 1.05
 
 
 def _apps() -> dict[str, Any]:
+    import torch
+
     from service.api.app import create_app
     from service.api.config import Settings
-
-    import torch
 
     torch.set_num_threads(1)  # as the service does (CECI_TORCH_THREADS)
     predictor = Predictor.from_checkpoint(DEFAULT_CHECKPOINT)
