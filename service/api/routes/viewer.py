@@ -114,11 +114,10 @@ async def examples(request: Request) -> dict[str, Any]:
 @router.get(PAGE_PATH + "/examples/{name}")
 async def example(name: str, request: Request) -> Response:
     """One example graph, as stored."""
-    folder = _examples_dir(request)
-    known = {e["name"] for e in list_examples(folder)}
-    if name not in known:
+    path = _examples_dir(request) / f"{name}.json"
+    if not _EXAMPLE_NAME.fullmatch(name) or not path.is_file():
         raise HTTPException(404, f"no example graph {name!r}; GET /viewer/examples lists them")
-    return Response((folder / f"{name}.json").read_bytes(), media_type="application/json")
+    return Response(path.read_bytes(), media_type="application/json")
 
 
 @graph_router.post(PAGE_PATH + "/graph")
