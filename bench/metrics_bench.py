@@ -4,8 +4,11 @@ against the same app with it off, measured in the same run.
 `python -m bench.metrics_bench [--requests N] [--budget-s S]` drives the two ASGI apps in-process
 (no sockets: what is timed is the whole request through the app, the real model included),
 one request to each in turn, the order swapped every round, so that drift on a shared machine
-hits both alike. It prints one JSON object: per app the p50, p25 and p75 of the wall time per
-request in µs, the ratio of the p50s, and the median of the per-round differences (on − off). The metrics' per-request work is the counter and the
+hits both alike. It prints one JSON object: per app the p50, p25 and p75 of the wall time and the
+p50 of the CPU time per request in µs; the ratio of the wall p50s over the whole run (the
+verdict) and per block of consecutive rounds (how much it moves within a run); the CPU p50 ratio
+(other processes barely move it); and the metrics' own work per request timed alone (the
+middleware around a trivial app, plus one graph-size observation), a floor for the difference. The metrics' per-request work is the counter and the
 histogram in `MetricsMiddleware` and the graph-size histogram in the route.
 """
 
@@ -46,7 +49,34 @@ def _apps() -> dict[str, Any]:
     return apps
 
 
-async def _measure(requests: int, budget_s: float) -> dict[str, Any]:
+async def _instrument_us(app: Any, body: bytes, headers: Any, n: int = 2000) -> float:
+    """What the metrics add to one request, timed alone: the middleware around a trivial app
+    (status 200, no body) plus the graph-size observation, in µs per request."""
+    from service.api.metrics import MetricsMiddleware
+
+    metrics = app.state.metrics
+
+    async def trivial(scope: Any, receive: Any, send: Any) -> None:
+        await send({"type": "http.response.start", "status": 200, "headers": []})
+        await send({"type": "http.response.body", "body": b""})
+
+    wrapped = MetricsMiddleware(trivial, metrics)
+    bare_s = wrapped_s = 0.0
+    hist = metrics.graph_nodes.labels("/affordance")
+    for _ in range(3):
+        t0 = time.perf_counter()
+        for _ in range(n):
+            await _call(trivial, "POST", "/affordance", body, headers)
+        t1 = time.perf_counter()
+        for _ in range(n):
+            await _call(wrapped, "POST", "/affordance", body, headers)
+            hist.observe(200)
+        t2 = time.perf_counter()
+        bare_s, wrapped_s = bare_s + (t1 - t0), wrapped_s + (t2 - t1)
+    return (wrapped_s - bare_s) / (3 * n) * 1e6
+
+
+async def _measure(requests: int, budget_s: float, blocks: int = 6) -> dict[str, Any]:
     apps = _apps()
     _quiet_logs()
     body = json.dumps({"graph": building_json(200, seed=1)}).encode()
@@ -56,15 +86,17 @@ async def _measure(requests: int, budget_s: float) -> dict[str, Any]:
             status = await _call(app, "POST", "/affordance", body, headers)
             if status != 200:
                 raise RuntimeError(f"{name}: status {status}")
-    samples: dict[str, list[float]] = {name: [] for name in apps}
+    wall: dict[str, list[float]] = {name: [] for name in apps}
+    cpu: dict[str, list[float]] = {name: [] for name in apps}
     order = list(apps)
     deadline = time.perf_counter() + budget_s
     done = 0
     while done < requests and time.perf_counter() < deadline:
         for name in order:
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             await _call(apps[name], "POST", "/affordance", body, headers)
-            samples[name].append((time.perf_counter() - t0) * 1e6)
+            wall[name].append((time.perf_counter() - t0) * 1e6)
+            cpu[name].append((time.process_time() - c0) * 1e6)
         order.reverse()
         done += 1
     stats = {
@@ -72,37 +104,51 @@ async def _measure(requests: int, budget_s: float) -> dict[str, Any]:
             "p50_us": percentile(v, 50),
             "p25_us": percentile(v, 25),
             "p75_us": percentile(v, 75),
+            "cpu_p50_us": percentile(cpu[name], 50),
             "requests": len(v),
         }
-        for name, v in samples.items()
+        for name, v in wall.items()
     }
     on, off = stats["metrics_on"]["p50_us"], stats["metrics_off"]["p50_us"]
-    # Paired: the two requests of one round ran back to back, under the same load.
-    paired = [a - b for a, b in zip(samples["metrics_on"], samples["metrics_off"], strict=True)]
+    # The p50 ratio in consecutive blocks of rounds: how much it moves within one run.
+    size = max(1, done // blocks)
+    block_ratios = [
+        percentile(wall["metrics_on"][i : i + size], 50)
+        / percentile(wall["metrics_off"][i : i + size], 50)
+        for i in range(0, size * blocks, size)
+        if len(wall["metrics_on"][i : i + size]) == size
+    ]
     return {
         "apps": stats,
         "ratio_p50": on / off,
+        "ratio_p50_median_of_blocks": percentile(block_ratios, 50),
+        "block_ratios": block_ratios,
+        "cpu_ratio_p50": stats["metrics_on"]["cpu_p50_us"] / stats["metrics_off"]["cpu_p50_us"],
         "overhead_p50_us": on - off,
-        "paired_median_difference_us": percentile(paired, 50),
+        "instrument_us_per_request": await _instrument_us(apps["metrics_on"], body, headers),
     }
 
 
-def measure(requests: int = 600, budget_s: float = 60.0) -> dict[str, Any]:
+def measure(requests: int = 1500, budget_s: float = 60.0) -> dict[str, Any]:
     return asyncio.run(_measure(requests, budget_s))
 
 
-def run(requests: int = 600, budget_s: float = 60.0) -> list[Row]:
+def run(requests: int = 1500, budget_s: float = 60.0) -> list[Row]:
     """The bench row."""
     res = measure(requests, budget_s)
     ratio = res["ratio_p50"]
     on, off = res["apps"]["metrics_on"]["p50_us"], res["apps"]["metrics_off"]["p50_us"]
-    measured = f"{(ratio - 1) * 100:+.1f}% ({on / 1e3:.2f} ms vs {off / 1e3:.2f} ms p50)"
+    measured = (
+        f"{(ratio - 1) * 100:+.1f}% (p50 {on / 1e3:.2f} vs {off / 1e3:.2f} ms; CPU p50 "
+        f"{(res['cpu_ratio_p50'] - 1) * 100:+.1f}%; the metrics' own work "
+        f"{res['instrument_us_per_request']:.0f} µs/request)"
+    )
     return [Row(WHAT, GOAL, measured, ratio <= GOAL_RATIO, res)]
 
 
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--requests", type=int, default=600, help="requests to each app")
+    p.add_argument("--requests", type=int, default=1500, help="requests to each app")
     p.add_argument("--budget-s", type=float, default=60.0)
     args = p.parse_args(argv)
     json.dump(measure(args.requests, args.budget_s), sys.stdout, indent=1)
