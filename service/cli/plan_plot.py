@@ -11,7 +11,8 @@ The drawing rules are the viewer's (service/api/static/viewer.js):
   `adjacent` edges that the cost measures), legs numbered, with the arrival cost at each room;
 - labels are placed greedily, most important first (rooms, start, targets, arrival costs, other
   candidates, other objects), each at the first spot around its anchor that overlaps no other
-  label and no marker (the start marker included); a label with no free spot is left out;
+  label, no marker (the start marker included) and no route line; a label with no free spot is
+  left out;
 - axes are in metres.
 """
 
@@ -448,9 +449,18 @@ def _place_labels(
             bbox={"boxstyle": "circle,pad=0.25", "fc": "white", "ec": ROUTE_COLOUR, "lw": 1.2},
         )
 
-    labels: list[
-        tuple[str, str, XY, float, int, dict[str, Any]]
-    ] = []  # text, anchor, xy, r, rings, style
+    # The route's lines, sampled every 8 px: labels keep off them where they can.
+    for pts in legs:
+        px = [tuple(to_px(p)) for p in pts]
+        for (x0, y0), (x1, y1) in itertools.pairwise(px):
+            steps = math.ceil(math.dist((x0, y0), (x1, y1)) / 8.0)
+            for k in range(steps + 1):
+                t = k / steps if steps else 0.0
+                cx, cy = x0 + (x1 - x0) * t, y0 + (y1 - y0) * t
+                placer.add(Box(cx - 2, cy - 2, 4, 4, "route"))
+
+    # (text, anchor, xy, marker radius in points, rings to try, text style)
+    labels: list[tuple[str, str, XY, float, int, dict[str, Any]]] = []
     room_style = {"fontsize": 9.5, "fontweight": "bold", "color": "#1d2733"}
     for r in rooms:
         labels.append((room_name(r), r.id, pos[r.id], 6.0, 4, room_style))

@@ -422,6 +422,9 @@
       if (rank >= 0) {
         const t = plan.targets[rank];
         row("target", `#${rank + 1}: p ${fmt(t.probability)}, travel ${fmt(t.travel_cost, 1)} ${costUnit()}, score ${fmt(t.score, 3)}`);
+        for (const [k, v] of Object.entries(t)) {
+          if (!["id", "room", "probability", "travel_cost", "score"].includes(k)) row(`target ${k}`, fmtValue(v));
+        }
       }
     }
     box.appendChild(table);
@@ -727,6 +730,18 @@
       svg("text", { class: "leg-num-text", x: spot[0], y: spot[1] }, gMarks).textContent = String(i + 1);
     });
 
+    // The route's lines, sampled every 8 px: labels keep off them where they can.
+    for (const { pts } of legs) {
+      for (let i = 1; i < pts.length; i++) {
+        const [x0, y0] = pts[i - 1];
+        const [x1, y1] = pts[i];
+        const steps = Math.ceil(Math.hypot(x1 - x0, y1 - y0) / 8);
+        for (let k = 0; k <= steps; k++) {
+          const t = steps ? k / steps : 0;
+          placer.add({ x: x0 + (x1 - x0) * t - 2, y: y0 + (y1 - y0) * t - 2, w: 4, h: 4, owner: "route" });
+        }
+      }
+    }
     // Labels, most important first: rooms, start, targets, arrival costs, candidates, others.
     const unit = costUnit();
     const labels = [];
