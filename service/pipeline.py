@@ -130,8 +130,9 @@ def merge_warnings(*groups: list[str]) -> list[str]:
 def node_affordances(
     graph: SceneGraph, prediction: Prediction, category: str | None = None
 ) -> list[dict[str, Any]]:
-    """`[{"id", "label", "category", "affordances"}]` in input order, optionally one category."""
-    return [
+    """`[{"id", "label", "category", "affordances"}]` in input order, optionally one category;
+    plus `source` and `explanation` when the prediction has them (use_labels, explain)."""
+    nodes = [
         {
             "id": nid,
             "label": graph.node(nid).label,
@@ -141,15 +142,62 @@ def node_affordances(
         for nid, dist in prediction.affordances.items()
         if category is None or prediction.categories[nid] == category
     ]
+    if prediction.sources or prediction.explanations:
+        add_label_fields(nodes, prediction)
+    return nodes
+
+
+def add_label_fields(nodes: list[dict[str, Any]], prediction: Prediction) -> None:
+    """Add each node's `source` and `explanation` (in place), where the prediction has them."""
+    sources, explanations = prediction.sources, prediction.explanations
+    for item in nodes:
+        nid = item["id"]
+        if nid in sources:
+            item["source"] = sources[nid]
+        if nid in explanations:
+            item["explanation"] = explanations[nid].to_dict()
+
+
+def configure_labels(predictor: Predictor, settings: Any) -> str | None:
+    """Apply the label and explanation settings (`CECI_LABEL_WEIGHT`, `CECI_OPEN_VOCAB_*`,
+    `CECI_EXPLAIN_*`) and load the open vocabulary now; returns why it is unavailable, or None."""
+    from model.nn.explain import ExplainConfig
+    from model.taxonomy.label_evidence import LabelConfig
+
+    layers = predictor.labels
+    layers.label_config = LabelConfig(
+        weight=settings.label_weight, open_vocab_weight=settings.open_vocab_weight
+    )
+    layers.explain_config = ExplainConfig(
+        top_k=settings.explain_top_k, max_nodes=settings.explain_max_nodes
+    )
+    layers.open_vocab_threshold = settings.open_vocab_threshold
+    return layers.warm(predictor.mapping)
 
 
 def model_info(info: ModelInfo) -> dict[str, str]:
     return {"name": info.name, "version": info.version, "sha256": info.sha256}
 
 
-def affordance_body(graph: SceneGraph, predictor: Predictor) -> dict[str, Any]:
-    """The POST /affordance response for a validated graph."""
-    prediction = predictor.predict(graph)
+def _predict(
+    predictor: Predictor,
+    graph: SceneGraph,
+    use_labels: bool,
+    explain: bool,
+    focus: str | None = None,
+) -> Prediction:
+    """`predictor.predict`, called exactly as before issue 13 when neither option is on."""
+    if not (use_labels or explain):
+        return predictor.predict(graph)
+    return predictor.predict(graph, use_labels=use_labels, explain=explain, focus=focus)
+
+
+def affordance_body(
+    graph: SceneGraph, predictor: Predictor, use_labels: bool = True, explain: bool = False
+) -> dict[str, Any]:
+    """The POST /affordance response for a validated graph. With `use_labels` false and no
+    `explain` it is byte for byte the context-only response (no `source` fields)."""
+    prediction = _predict(predictor, graph, use_labels, explain)
     return {
         "nodes": node_affordances(graph, prediction),
         "model": model_info(predictor.info),
@@ -163,10 +211,13 @@ def plan_body(
     task: str | Mapping[str, str],
     start: StartPosition | StartNode,
     options: PlanOptions,
+    use_labels: bool = True,
+    explain: bool = False,
 ) -> dict[str, Any]:
-    """The POST /plan response. Raises TaskParseError, StartError or PlannerError."""
+    """The POST /plan response. Raises TaskParseError, StartError or PlannerError; with
+    `explain`, the reasons of each candidate rank by their effect on the task's affordance."""
     parsed: Task = parse_task(task, predictor.taxonomy)
-    prediction = predictor.predict(graph)
+    prediction = _predict(predictor, graph, use_labels, explain, parsed.affordance)
     plan: Plan = make_plan(
         graph, prediction.affordances, parsed, start, predictor.taxonomy, options
     )

@@ -16,6 +16,7 @@ Lines starting with `#` are comments; the first non-comment line is the header.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from enum import StrEnum
 from functools import lru_cache
@@ -39,6 +40,7 @@ class LabelSource(StrEnum):
     RAW = "raw"  # found in the raw mapping
     DROPPED = "dropped"  # the raw mapping says it is not an object of interest
     UNKNOWN = "unknown"  # not found anywhere
+    OPEN_VOCAB = "open_vocab"  # unknown, but a fallback (an embedding) found a near raw name
 
 
 @dataclass(frozen=True, slots=True)
@@ -49,6 +51,13 @@ class Resolution:
     source: LabelSource
     # Ground-truth distribution over the class's category affordances, or None.
     affordance: tuple[float, ...] | None = None
+    # OPEN_VOCAB (and a DROPPED found by the fallback): the raw name matched and how similar.
+    match: str | None = None
+    similarity: float | None = None
+
+
+# Resolves a label the mapping does not know (`model.taxonomy.open_vocab`), or None.
+Fallback = Callable[[str], Resolution | None]
 
 
 @dataclass(frozen=True, slots=True)
@@ -63,8 +72,11 @@ class RawEntry:
 class RawMapping:
     """Lookup table from raw names to classes and ground-truth affordance vectors."""
 
-    def __init__(self, entries: list[RawEntry], taxonomy: Taxonomy):
+    def __init__(
+        self, entries: list[RawEntry], taxonomy: Taxonomy, fallback: Fallback | None = None
+    ):
         self.taxonomy = taxonomy
+        self.fallback = fallback  # asked only for labels that resolve to nothing (UNKNOWN)
         self.entries: dict[str, RawEntry] = {}
         # label → resolution; the mapping never changes after construction
         self._resolved: dict[str, Resolution] = {}
@@ -79,6 +91,12 @@ class RawMapping:
                     )
                 continue
             self.entries[key] = e
+
+    def with_fallback(self, fallback: Fallback | None) -> RawMapping:
+        """The same entries, with `fallback` asked for unknown labels (its own resolve cache)."""
+        out = RawMapping([], self.taxonomy, fallback)
+        out.entries = self.entries
+        return out
 
     def __contains__(self, raw_name: str) -> bool:
         return label_key(raw_name) in self.entries
@@ -110,6 +128,10 @@ class RawMapping:
             return Resolution(cls, LabelSource.CLASS, None)
         if entry is not None:
             return Resolution(None, LabelSource.DROPPED, None)
+        if self.fallback is not None:
+            found = self.fallback(label)
+            if found is not None:
+                return found
         return Resolution(None, LabelSource.UNKNOWN, None)
 
     def ground_truth(self, entry: RawEntry) -> tuple[float, ...] | None:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import gc
+import logging
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
 from importlib import metadata
@@ -22,6 +23,7 @@ from service.api.middleware.concurrency_limit import ConcurrencyLimitMiddleware
 from service.api.middleware.request_log import RequestLogMiddleware, configure_logging
 from service.api.middleware.timeouts import RequestTimeoutMiddleware
 from service.api.routes import affordance, meta, plan
+from service.pipeline import configure_labels
 
 DESCRIPTION = (
     "Commonsense affordance estimation (CECI) and task planning on 3D scene graphs. "
@@ -67,7 +69,7 @@ def load_predictor(settings: Settings) -> Predictor:
         "`ceci train`."
     )
     try:
-        return Predictor.from_checkpoint(settings.model_path)
+        predictor = Predictor.from_checkpoint(settings.model_path)
     except CheckpointError as exc:
         raise StartupError(f"cannot load the model: {exc}. {hint}") from exc
     except Exception as exc:  # a loader bug or an unreadable file: still say which file
@@ -75,6 +77,11 @@ def load_predictor(settings: Settings) -> Predictor:
             f"cannot load the model: checkpoint {str(settings.model_path)!r} could not be read "
             f"({type(exc).__name__}: {exc}). {hint}"
         ) from exc
+    # Label evidence, open vocabulary (loaded now, not on the first unknown label), explanations.
+    unavailable = configure_labels(predictor, settings)
+    if unavailable is not None:
+        logging.getLogger("ceci.labels").warning(unavailable)
+    return predictor
 
 
 def create_app(settings: Settings | None = None) -> FastAPI:

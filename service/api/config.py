@@ -59,6 +59,16 @@ class Settings(BaseSettings):
     api_token: SecretStr | None = None
     # Serve /docs, /redoc and /openapi.json (false → 404).
     docs: bool = True
+    # Label evidence (issue 13, model/taxonomy/label_evidence.py): the weight of an annotated
+    # label against the context (0: context only, 1: the annotation alone), and of a label
+    # matched by the open vocabulary; labels are read unless a request says "use_labels": false.
+    label_weight: float = Field(default=0.9, ge=0.0, le=1.0)
+    open_vocab_weight: float = Field(default=0.5, ge=0.0, le=1.0)
+    # Cosine similarity at or above which an unknown label takes its nearest raw name's class.
+    open_vocab_threshold: float = Field(default=0.7, ge=0.0, le=1.0)
+    # "explain": true: reasons per estimate, and the largest graph explained (else 422).
+    explain_top_k: int = Field(default=5, ge=1, le=100)
+    explain_max_nodes: int = Field(default=1000, ge=1)
     # Test-only fault injection for the reliability tests (`delay=<s>`, `error`); never set it in
     # production. See service/faults.py.
     fault_injection: str | None = None

@@ -58,7 +58,7 @@ class FaultInjectingPredictor:
         self.faults = faults
         self._logger = logging.getLogger(LOGGER_NAME)
 
-    def predict(self, graph: SceneGraph) -> Any:
+    def predict(self, graph: SceneGraph, **options: Any) -> Any:
         if self.faults.delay_s > 0.0:
             self._logger.warning(
                 "injected delay starts", extra={"fields": {"delay_s": self.faults.delay_s}}
@@ -66,7 +66,7 @@ class FaultInjectingPredictor:
             time.sleep(self.faults.delay_s)
         if self.faults.error:
             raise InjectedFault(f"injected inference fault on a graph of {len(graph)} nodes")
-        return self._inner.predict(graph)
+        return self._inner.predict(graph, **options)
 
     def __getattr__(self, name: str) -> Any:
         return getattr(self._inner, name)

@@ -221,10 +221,35 @@ class GraphRequest(Strict):
         return graph
 
 
+_USE_LABELS = Field(
+    default=True,
+    description=(
+        "Read each object's `label` and `raw_label` beyond its class: a label that names an "
+        "annotated sub-category (`office chair` → dragged, `stool` → carried or stepped) is "
+        "evidence pooled with the context estimate, and a label the raw mapping does not know "
+        "goes through the open vocabulary (nearest raw name by a shipped word embedding, "
+        "named in `warnings`). `false`: the paper's context-only estimate, exactly as before."
+    ),
+)
+_EXPLAIN = Field(
+    default=False,
+    description=(
+        "Add to each estimate its `explanation`: the context nodes whose deletion would change "
+        "it most (leave-one-out, `effect` = estimate with the node − without it), and what the "
+        "label itself changed. Graphs over CECI_EXPLAIN_MAX_NODES nodes get 422."
+    ),
+)
+
+
 class AffordanceRequest(GraphRequest):
     """Body of POST /affordance."""
 
-    model_config = ConfigDict(json_schema_extra=_with_graph_examples({}))
+    model_config = ConfigDict(
+        json_schema_extra=_with_graph_examples({}, {"use_labels": False, "explain": True})
+    )
+
+    use_labels: bool = _USE_LABELS
+    explain: bool = _EXPLAIN
 
 
 class TaskSpec(Strict):
@@ -330,6 +355,8 @@ class PlanRequest(GraphRequest):
     task: TaskIn
     start: StartIn
     options: PlanOptionsIn = Field(default_factory=PlanOptionsIn)
+    use_labels: bool = _USE_LABELS
+    explain: bool = _EXPLAIN
 
 
 # -------------------------------------------------------------------------- responses
@@ -341,6 +368,36 @@ class ModelInfoOut(BaseModel):
     sha256: str = Field(description="SHA-256 of the checkpoint file.")
 
 
+class ReasonOut(BaseModel):
+    """A context node and what deleting it would change."""
+
+    node: str = Field(examples=["desk_1"])
+    label: str = Field(examples=["desk"])
+    effect: dict[str, float] = Field(
+        description="Per affordance: the estimate with the node minus the estimate without it "
+        "(positive: the node raised it).",
+        examples=[{"dragged": 0.12, "carried": -0.1, "stepped": -0.02}],
+    )
+    same: int | None = Field(
+        default=None,
+        description="Other nodes (same label, same parent) with exactly the same effect.",
+    )
+
+
+class ExplanationOut(BaseModel):
+    """Why an estimate is what it is (leave-one-out deletion of context nodes)."""
+
+    reasons: list[ReasonOut] = Field(
+        description="The largest effects first (CECI_EXPLAIN_TOP_K of them); in /plan ranked "
+        "by the effect on the task's affordance."
+    )
+    context_nodes: int = Field(description="Object nodes whose deletion was tried.")
+    label_effect: dict[str, float] | None = Field(
+        default=None,
+        description="What the node's annotated label changed: estimate − context-only estimate.",
+    )
+
+
 class NodeAffordance(BaseModel):
     """One object's affordance distribution (probabilities sum to 1)."""
 
@@ -349,6 +406,15 @@ class NodeAffordance(BaseModel):
     category: str = Field(examples=["chair"])
     affordances: dict[str, float] = Field(
         examples=[{"dragged": 0.62, "carried": 0.27, "stepped": 0.11}]
+    )
+    source: Literal["label", "context", "label+context"] | None = Field(
+        default=None,
+        description="Where the estimate came from, with `use_labels` (absent without): "
+        "`label` (an annotated label naming one affordance), `label+context` (an annotation "
+        "naming several, or an open-vocabulary match, pooled with the context), `context`.",
+    )
+    explanation: ExplanationOut | None = Field(
+        default=None, description="With `explain`: the reasons for this estimate."
     )
 
 

@@ -32,6 +32,6 @@ async def post_affordance(
 
     def job() -> dict[str, Any]:
         graph = parse_graph(body.graph, limits)  # checked already, unless Spark-DSG
-        return affordance_body(graph, predictor)
+        return affordance_body(graph, predictor, body.use_labels, body.explain)
 
     return json_response(await run_job(request, job))

@@ -64,6 +64,6 @@ async def post_plan(
             excluded=frozenset(opts.excluded),
         )
         graph = parse_graph(body.graph, limits)  # checked already, unless Spark-DSG
-        return plan_body(graph, predictor, task, start, options)
+        return plan_body(graph, predictor, task, start, options, body.use_labels, body.explain)
 
     return json_response(await run_job(request, job))

@@ -23,9 +23,9 @@ class ThreadRecorder:
         self.mapping = inner.mapping
         self.threads: list[str] = []
 
-    def predict(self, graph: SceneGraph) -> Prediction:
+    def predict(self, graph: SceneGraph, **options: Any) -> Prediction:
         self.threads.append(threading.current_thread().name)
-        return self.inner.predict(graph)
+        return self.inner.predict(graph, **options)
 
 
 @pytest.fixture(scope="module")

@@ -54,7 +54,7 @@ class StubPredictor:
         self.gate = gate
         self.entered = threading.Semaphore(0)  # released once per predict() call
 
-    def predict(self, graph: SceneGraph) -> Any:
+    def predict(self, graph: SceneGraph, **options: Any) -> Any:
         self.entered.release()
         if self.fail_first:
             self.fail_first = False
@@ -63,7 +63,7 @@ class StubPredictor:
             assert self.gate.wait(timeout=60), "the test never opened the gate"
         if self.sleep_s:
             time.sleep(self.sleep_s)
-        return self.inner.predict(graph)
+        return self.inner.predict(graph, **options)
 
 
 @pytest.fixture(scope="module")

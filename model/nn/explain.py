@@ -1,0 +1,289 @@
+"""Why an estimate is what it is: leave-one-out deletion of context nodes, in one batched forward.
+
+For every object node j of the graph (the context), the graph without j is run through the fast
+path, and a node's reason "j raised affordance a by x" means its estimate of a drops by x when
+j is deleted. All deletions go through the network at once, as one disjoint union of copies of
+the graph, each missing one node.
+
+Objects with the same label and the same parent are interchangeable (the network sees only
+labels and structure): deleting either gives the same graph, so one copy serves the whole group,
+and a reason names one of them with `same`, the number of others that have exactly the same
+effect. A node's own twin (another chair beside a chair) is read off the copy where the node
+itself is deleted, at the twin's row: the two are symmetric.
+
+With label evidence the copies' context estimates are pooled with the same annotations as the
+estimate itself, so a reason is what deleting j does to the answer given; `label_effect` is
+what the label itself changed (the pooled estimate minus the context one).
+
+The work is bounded: graphs with more than `ExplainConfig.max_nodes` nodes are refused
+(`ExplainLimitError`), and each estimate lists its `top_k` reasons by total variation.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+import torch
+
+from model.data.encoding import EncodedGraph
+from model.graph.errors import Problem, SceneGraphError
+from model.graph.scene_graph import Layer, SceneGraph
+from model.nn.fast_inference import aggregation, category_probs
+from model.taxonomy.label_evidence import Evidence, pool
+
+if TYPE_CHECKING:
+    from model.nn.predictor import Predictor
+
+DEFAULT_TOP_K = 5
+DEFAULT_MAX_NODES = 1000
+# Rows per batched forward: bounds the memory of one chunk of copies (~40 MB at width 32).
+CHUNK_ROWS = 200_000
+
+
+class ExplainLimitError(SceneGraphError):
+    """The graph is over the explanation bound; the message gives the numbers and the setting."""
+
+    what = "graph too large to explain"
+
+
+@dataclass(frozen=True, slots=True)
+class ExplainConfig:
+    """How much explaining may cost: reasons per estimate and the largest graph explained."""
+
+    top_k: int = DEFAULT_TOP_K
+    max_nodes: int = DEFAULT_MAX_NODES
+
+    def __post_init__(self) -> None:
+        if self.top_k < 1 or self.max_nodes < 1:
+            raise ValueError(f"ExplainConfig needs top_k >= 1 and max_nodes >= 1, got {self}")
+
+
+@dataclass(frozen=True, slots=True)
+class Reason:
+    """Deleting `node` would change the estimate by minus `effect` (per affordance)."""
+
+    node: str
+    label: str
+    effect: dict[str, float]  # estimate with the node − estimate without it
+    same: int = 0  # other nodes (same label, same parent) with exactly this effect
+
+    @property
+    def size(self) -> float:
+        """Total variation distance of the change (0.5 · Σ|effect|)."""
+        return 0.5 * sum(abs(v) for v in self.effect.values())
+
+    def to_dict(self) -> dict[str, Any]:
+        out: dict[str, Any] = {"node": self.node, "label": self.label, "effect": self.effect}
+        if self.same:
+            out["same"] = self.same
+        return out
+
+
+@dataclass
+class Explanation:
+    """The reasons for one node's estimate, largest first."""
+
+    reasons: list[Reason]
+    context_nodes: int  # object nodes whose deletion was tried (the node itself excluded)
+    label_effect: dict[str, float] | None = None  # pooled − context estimate; None: no label
+
+    def to_dict(self) -> dict[str, Any]:
+        out: dict[str, Any] = {
+            "reasons": [r.to_dict() for r in self.reasons],
+            "context_nodes": self.context_nodes,
+        }
+        if self.label_effect is not None:
+            out["label_effect"] = self.label_effect
+        return out
+
+
+@dataclass
+class Deletions:
+    """The deletion groups of an encoded graph: one representative row per group."""
+
+    rows: np.ndarray  # int64 [G]: the representative (first) row of each group
+    members: list[np.ndarray]  # per group: int64 rows, ascending
+    group_of: np.ndarray  # int64 [N]: group of each row, -1 for non-objects
+
+
+def deletion_groups(enc: EncodedGraph, is_object: np.ndarray) -> Deletions:
+    """Group the object rows by (parent row, label): interchangeable nodes share a group."""
+    n = enc.num_nodes
+    parent = np.full(n, -1, dtype=np.int64)  # [N]
+    parent[enc.edge_index[1]] = enc.edge_index[0]
+    rows = np.flatnonzero(is_object)  # [M]
+    keys = parent[rows] * (int(enc.labels.max(initial=0)) + 1) + enc.labels[rows]  # [M]
+    _, first, inverse = np.unique(keys, return_index=True, return_inverse=True)
+    group_of = np.full(n, -1, dtype=np.int64)
+    group_of[rows] = inverse
+    order = np.argsort(inverse, kind="stable")
+    bounds = np.cumsum(np.bincount(inverse, minlength=len(first)))[:-1]
+    members = np.split(rows[order], bounds)
+    reps = np.asarray([m[0] for m in members], dtype=np.int64)
+    return Deletions(reps, members, group_of)
+
+
+def _copies(enc: EncodedGraph, deleted: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The disjoint union of copies of `enc`, copy c without row deleted[c] (-1: none).
+
+    Returns labels int64 [C·N - D], edges int64 [2, E'] and the row of (c, i) as int64 [C, N]
+    (-1 where deleted), D the number of copies that delete a row.
+    """
+    n = enc.num_nodes
+    c = len(deleted)
+    idx = np.arange(n)[None, :]  # [1, N]
+    gone = idx == deleted[:, None]  # [C, N]
+    keep = ~gone
+    pos = np.cumsum(keep.ravel()) - 1  # [C·N]: row in the union, for kept entries
+    row = np.where(keep.ravel(), pos, -1).reshape(c, n)  # [C, N]
+    labels = np.broadcast_to(enc.labels, (c, n))[keep]  # [C·N - D]
+    src, dst = enc.edge_index  # [E] each
+    s, d = row[:, src], row[:, dst]  # [C, E]
+    ok = (s >= 0) & (d >= 0)
+    edges = np.stack([s[ok], d[ok]])  # [2, E']
+    return labels, edges, row
+
+
+def _context_probs(
+    predictor: Predictor, enc: EncodedGraph, deleted: np.ndarray, targets: np.ndarray
+) -> np.ndarray:
+    """float64 [C, K, A]: per-category distributions of the target rows in each copy.
+
+    A target that copy c deletes is read at its twin's row (`twin[c, k]`, precomputed by the
+    caller into `targets` as int64 [C, K]).
+    """
+    labels, edges, row = _copies(enc, deleted)
+    agg = aggregation(edges, len(labels))
+    predictor._apply_threads()
+    logits = predictor.model.forward_aggregation(torch.from_numpy(labels), agg)  # [R, A]
+    c = np.arange(len(deleted))[:, None]  # [C, 1]
+    # A lone target deleted by its own copy has no row: read row 0, the caller drops it.
+    picked = torch.from_numpy(np.maximum(row[c, targets], 0).ravel())  # [C·K]
+    cats = torch.from_numpy(np.broadcast_to(enc.category[targets[0]], targets.shape).ravel())
+    with torch.inference_mode():
+        probs = category_probs(logits.index_select(0, picked), cats, predictor._cat_mask)
+    return probs.to(torch.float64).numpy().reshape(*targets.shape, -1)  # [C, K, A]
+
+
+def explain(
+    predictor: Predictor,
+    graph: SceneGraph,
+    enc: EncodedGraph,
+    evidence: Mapping[str, Evidence],
+    floor: float,
+    config: ExplainConfig,
+    focus: str | None = None,
+) -> dict[str, Explanation]:
+    """Leave-one-out reasons for every node with a category (see the module docstring).
+
+    Reasons are ranked by total variation, or by |effect| on affordance `focus` for the nodes
+    whose category has it.
+
+    Raises ExplainLimitError when the graph has more than `config.max_nodes` nodes.
+    """
+    n = enc.num_nodes
+    if n > config.max_nodes:
+        raise ExplainLimitError(
+            [
+                Problem(
+                    (),
+                    f"explain: the graph has {n} nodes (places not counted); explanations are "
+                    f"computed for graphs of up to {config.max_nodes} nodes "
+                    "(CECI_EXPLAIN_MAX_NODES): ask without explain, or for a part of the graph",
+                    "explain_too_large",
+                )
+            ]
+        )
+    targets = np.flatnonzero(enc.category >= 0)  # [K]
+    if not targets.size:
+        return {}
+    ids = enc.node_ids
+    node = graph.node
+    is_object = np.fromiter(
+        (node(i).layer is Layer.OBJECT for i in ids), dtype=bool, count=n
+    )  # [N]
+    groups = deletion_groups(enc, is_object)
+    g = len(groups.rows)
+    deleted = np.concatenate([[-1], groups.rows])  # copy 0 deletes nothing
+    # twin[c, k]: where copy c reads target k (its twin when c deletes the target itself).
+    read = np.broadcast_to(targets, (g + 1, len(targets))).copy()  # [C, K]
+    for k, t in enumerate(targets.tolist()):
+        grp = int(groups.group_of[t])
+        if grp >= 0 and groups.rows[grp] == t:
+            members = groups.members[grp]
+            # A lone node deleted: its row is gone and it has no twin; it is left out below.
+            read[grp + 1, k] = members[1] if len(members) > 1 else t
+    probs = np.concatenate(
+        [
+            _context_probs(predictor, enc, deleted[s], read[s])
+            for s in _chunks(g + 1, max(1, CHUNK_ROWS // max(n, 1)))
+        ]
+    )  # [C, K, A]
+    return _explanations(
+        predictor, graph, enc, targets, groups, probs, evidence, floor, config, focus
+    )
+
+
+def _chunks(total: int, size: int) -> list[slice]:
+    return [slice(i, min(i + size, total)) for i in range(0, total, size)]
+
+
+def _explanations(
+    predictor: Predictor,
+    graph: SceneGraph,
+    enc: EncodedGraph,
+    targets: np.ndarray,
+    groups: Deletions,
+    probs: np.ndarray,
+    evidence: Mapping[str, Evidence],
+    floor: float,
+    config: ExplainConfig,
+    focus: str | None,
+) -> dict[str, Explanation]:
+    """Turn the copies' distributions [C, K, A] into each target's top-k reasons."""
+    out: dict[str, Explanation] = {}
+    ids = enc.node_ids
+    for k, t in enumerate(targets.tolist()):
+        cat = int(enc.category[t])
+        names = predictor._cat_affs[cat]
+        start = int(predictor._cat_start[cat])
+        dist = probs[:, k, start : start + len(names)]  # [C, A_c]
+        nid = ids[t]
+        ev = evidence.get(nid)
+        label_effect = None
+        if ev is not None:
+            ctx0 = dist[0]
+            dist = pool(dist, np.asarray(ev.vector), np.full(len(dist), ev.weight), floor)
+            label_effect = dict(zip(names, (dist[0] - ctx0).tolist(), strict=True))
+        effect = dist[0][None, :] - dist[1:]  # [G, A_c]
+        own = int(groups.group_of[t])
+        valid = np.ones(len(effect), dtype=bool)  # [G]
+        if own >= 0 and len(groups.members[own]) == 1:
+            valid[own] = False  # the node alone in its group: nothing like it to delete
+        if focus in names:
+            size = np.abs(effect[:, names.index(focus)])  # [G]
+        else:
+            size = 0.5 * np.abs(effect).sum(axis=1)  # [G]
+        size[~valid] = -1.0
+        top = np.argsort(-size, kind="stable")[: config.top_k]
+        reasons = []
+        for grp in top.tolist():
+            if size[grp] < 0:
+                break
+            members = groups.members[grp]
+            others = [int(m) for m in members if int(m) != t]
+            who = others[0]
+            reasons.append(
+                Reason(
+                    ids[who],
+                    graph.node(ids[who]).label,
+                    dict(zip(names, effect[grp].tolist(), strict=True)),
+                    len(others) - 1,
+                )
+            )
+        context = sum(len(m) for m in groups.members) - (1 if own >= 0 else 0)
+        out[nid] = Explanation(reasons, context, label_effect)
+    return out
