@@ -35,7 +35,7 @@ import os
 import re
 import tempfile
 from collections import Counter
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from types import ModuleType
@@ -514,10 +514,15 @@ def annotate_spark_dsg(
     affordances: Mapping[str, Mapping[str, float]],
     plan: Mapping[str, Any] | None,
     id_map: Mapping[str, int],
+    extra: Mapping[str, Mapping[str, Any]] | None = None,
 ) -> Any:
     """A copy of `dsg` with ``metadata["affordance"] = {name: probability}`` on each listed node
     and the plan under the graph metadata key ``"plan"``. Existing metadata (labelspaces
     included) is kept; earlier ``affordance`` / ``plan`` entries are replaced.
+
+    `extra` adds per node, as ``affordance_<key>``, what else the estimate came with: its
+    ``source`` (label evidence) and ``explanation`` (`extra_metadata` builds it from the
+    POST /affordance items).
 
     Raises `SparkDsgError` listing every unknown node id and non-finite probability.
     """
@@ -541,7 +546,12 @@ def annotate_spark_dsg(
             clean[str(name)] = float(p)
         meta = _json_metadata(dnode.attributes)
         meta[AFFORDANCE_KEY] = clean
-        dnode.attributes.metadata.set(meta)
+        for key, value in (extra or {}).get(nid, {}).items():
+            meta[f"{AFFORDANCE_KEY}_{key}"] = value
+        try:
+            dnode.attributes.metadata.set(meta)
+        except (TypeError, ValueError) as exc:
+            problems.append(f"affordances[{nid!r}]: metadata not JSON-serializable ({exc})")
     if plan is not None:
         meta = _graph_metadata(out)
         meta[PLAN_KEY] = plan
@@ -551,6 +561,19 @@ def annotate_spark_dsg(
             problems.append(f"plan: not JSON-serializable ({exc})")
     if problems:
         raise SparkDsgError(problems)
+    return out
+
+
+EXTRA_KEYS = ("source", "explanation")  # POST /affordance item fields kept in the DSG
+
+
+def extra_metadata(nodes: Sequence[Mapping[str, Any]]) -> dict[str, dict[str, Any]]:
+    """Node id → its `source` and `explanation` (those present) from POST /affordance items."""
+    out: dict[str, dict[str, Any]] = {}
+    for n in nodes:
+        kept = {k: n[k] for k in EXTRA_KEYS if k in n}
+        if kept:
+            out[str(n["id"])] = kept
     return out
 
 

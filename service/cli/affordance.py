@@ -11,6 +11,7 @@ from typing import Any
 from service.cli.common import (
     add_command,
     add_model_path,
+    input_errors,
     load_predictor,
     print_warnings,
 )
@@ -26,8 +27,14 @@ Examples:
   ceci affordance examples/office_floor.json
   ceci affordance examples/office_floor.json --json > affordances.json
   ceci affordance --format spark-dsg examples/hydra_office_floor.json --out annotated.json
+  ceci affordance examples/office_floor.json --no-labels --explain
 
-With --out, each object node of the Spark-DSG copy gets metadata["affordance"] = {name: p}.
+Labels are read by default: an annotated label (office chair, stool, towel) is evidence, and a
+label outside the raw mapping goes through the open vocabulary; --no-labels gives the paper's
+context-only estimate. --explain lists, under each object, the context objects that raised or
+lowered its most probable affordance (leave-one-out deletion).
+With --out, each object node of the Spark-DSG copy gets metadata["affordance"] = {name: p},
+and metadata["affordance_source"] / ["affordance_explanation"] when they are computed.
 """
 
 
@@ -43,32 +50,82 @@ def register(subparsers: Any) -> None:
     )
     p.add_argument("graph", metavar="GRAPH.json", help="scene graph JSON file (see --format)")
     p.add_argument("--json", action="store_true", help="print the POST /affordance JSON body")
+    add_label_args(p)
     add_format_args(p)
     add_model_path(p)
 
 
+def add_label_args(p: argparse.ArgumentParser) -> None:
+    """`--no-labels` and `--explain` (shared with `ceci plan`)."""
+    p.add_argument(
+        "--no-labels",
+        dest="use_labels",
+        action="store_false",
+        help="context only, as in the paper: labels name a class and nothing more "
+        "(default: annotated labels are evidence, unknown ones go through the open vocabulary)",
+    )
+    p.add_argument(
+        "--explain",
+        action="store_true",
+        help="say which context objects raised or lowered each estimate (leave-one-out; "
+        "graphs of up to CECI_EXPLAIN_MAX_NODES nodes, default 1000)",
+    )
+
+
+def top_reasons(explanation: dict[str, Any], affordance: str, limit: int) -> list[dict[str, Any]]:
+    """The `limit` reasons that change `affordance` most (by |effect|, at least 0.0005)."""
+    reasons = [r for r in explanation["reasons"] if abs(r["effect"].get(affordance, 0.0)) >= 5e-4]
+    return sorted(reasons, key=lambda r: -abs(r["effect"][affordance]))[:limit]
+
+
+def format_reasons(node: dict[str, Any], affordance: str | None = None, limit: int = 3) -> str:
+    """`why dragged: +0.12 desk_1 (desk), -0.03 tv_1 (tv)` for the node's `affordance` (default:
+    its most probable), from its `explanation`; "" without one."""
+    explanation = node.get("explanation")
+    if not explanation:
+        return ""
+    aff = affordance or max(node["affordances"].items(), key=lambda kv: kv[1])[0]
+    parts = []
+    for r in top_reasons(explanation, aff, limit):
+        same = f", {r['same']} more alike" if r.get("same") else ""
+        parts.append(f"{r['effect'][aff]:+.3f} {r['node']} ({r['label']}{same})")
+    label = explanation.get("label_effect")
+    if label is not None:
+        parts.insert(0, f"{label.get(aff, 0.0):+.3f} its label")
+    return f"why {aff}: " + (", ".join(parts) if parts else "no context object changes it")
+
+
 def format_table(body: dict[str, Any], rooms: dict[str, str | None]) -> str:
-    """A fixed-width table: id, label, room, category and the distribution, best first."""
-    header = ("id", "label", "room", "category", "affordances (most probable first)")
+    """A fixed-width table: id, label, room, category, source (with labels) and the
+    distribution, best first; with explanations, a `why` line under each object."""
+    with_source = any("source" in n for n in body["nodes"])
+    header = ("id", "label", "room", "category", *(("source",) if with_source else ()))
+    head = (*header, "affordances (most probable first)")
     rows = [
         (
             n["id"],
             n["label"],
             rooms.get(n["id"]) or "-",
             n["category"],
+            *((n.get("source", "-"),) if with_source else ()),
             "  ".join(
                 f"{a} {p:.2f}" for a, p in sorted(n["affordances"].items(), key=lambda kv: -kv[1])
             ),
         )
         for n in body["nodes"]
     ]
-    widths = [max(len(str(r[i])) for r in [header, *rows]) for i in range(4)]
-    lines = [
-        "  ".join(str(cell).ljust(w) for cell, w in zip(row[:4], widths, strict=True))
-        + "  "
-        + str(row[4])
-        for row in [header, *rows]
-    ]
+    cols = len(header)
+    widths = [max(len(str(r[i])) for r in [head, *rows]) for i in range(cols)]
+    lines = []
+    for i, row in enumerate([head, *rows]):
+        lines.append(
+            "  ".join(str(cell).ljust(w) for cell, w in zip(row[:cols], widths, strict=True))
+            + "  "
+            + str(row[cols])
+        )
+        why = format_reasons(body["nodes"][i - 1]) if i else ""
+        if why:
+            lines.append("    " + why)
     model = body["model"]
     lines.append(
         f"{len(rows)} object(s); model {model['name']} v{model['version']} "
@@ -78,13 +135,15 @@ def format_table(body: dict[str, Any], rooms: dict[str, str | None]) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
+    from model.graph.errors import SceneGraphError
     from service.pipeline import affordance_body
 
     source = read_graph_input(args.graph, args.format)
     check_out(source, args.out)
     predictor = load_predictor(args.model_path)
     graph = source.graph
-    body = affordance_body(graph, predictor)
+    with input_errors(SceneGraphError):  # a graph over the explanation bound
+        body = affordance_body(graph, predictor, args.use_labels, args.explain)
     if args.out is not None:
         written = write_annotated(source, args.out, body["nodes"])
         print(f"wrote {written}: affordances of {len(body['nodes'])} object(s)", file=sys.stderr)

@@ -20,6 +20,7 @@ from model.interop.spark_dsg import (
     MissingExtraError,
     SparkDsgError,
     annotate_spark_dsg,
+    extra_metadata,
     save_spark_dsg,
 )
 from service.cli.common import CliError
@@ -145,7 +146,11 @@ def write_annotated(
     affordances = {n["id"]: n["affordances"] for n in nodes}
     try:
         annotated = annotate_spark_dsg(
-            source.spark.dsg, affordances, plan, source.spark.converted.id_map
+            source.spark.dsg,
+            affordances,
+            plan,
+            source.spark.converted.id_map,
+            extra_metadata(nodes),  # source and explanation, when computed
         )
         return save_spark_dsg(annotated, out, include_mesh=True)
     except (SparkDsgError, OSError) as exc:

@@ -10,6 +10,7 @@ from collections.abc import Sequence
 from typing import Any
 
 from planner import PlanOptions
+from service.cli.affordance import add_label_args, format_reasons
 from service.cli.common import (
     NON_NEGATIVE_FLOAT,
     POSITIVE_INT,
@@ -39,6 +40,8 @@ Examples:
       --visited office --excluded chair_1,chair_2
   ceci plan --format spark-dsg examples/hydra_office_floor.json "a cup for hot tea" \
       --start "R(0)" --out annotated.json
+  ceci plan examples/office_floor.json "fetch a chair to drag" --start corridor --explain \
+      --png plan.png
 
 TASK is free text (GET /taxonomy lists the phrases) or CATEGORY:AFFORDANCE.
 --visited and --excluded take one or more comma-separated ids and may be repeated
@@ -46,6 +49,8 @@ TASK is free text (GET /taxonomy lists the phrases) or CATEGORY:AFFORDANCE.
 Travel costs are in metres (hops when the graph has no positions).
 With --out, the Spark-DSG copy gets metadata["affordance"] on the task category's objects and the
 plan (the --json body without `affordances`) under the graph metadata key "plan".
+--no-labels: context-only estimates (the paper's); --explain: each target's top reasons (the
+context objects whose deletion would change its probability most), also drawn with --png.
 """
 
 
@@ -109,6 +114,7 @@ def register(subparsers: Any) -> None:
         "(default: none)",
     )
     p.add_argument("--json", action="store_true", help="print the POST /plan JSON body")
+    add_label_args(p)
     p.add_argument(
         "--png", metavar="FILE", default=None, help="also draw the plan to FILE (default: no)"
     )
@@ -169,6 +175,11 @@ def format_plan(body: dict[str, Any], start: str) -> str:
     ]
     if targets:
         lines += _table(("#", "id", "room", f"p({aff})", "travel cost", "score"), targets)
+        nodes = {n["id"]: n for n in body.get("affordances", [])}
+        for t in body["targets"]:
+            why = format_reasons(nodes.get(t["id"], {}), aff)
+            if why:
+                lines.append(f"  {t['id']}: {why}")
     else:
         lines.append("  (none)")
     lines += ["", "room order:"]
@@ -191,6 +202,7 @@ def format_plan(body: dict[str, Any], start: str) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
+    from model.graph.errors import SceneGraphError
     from planner import PlannerError, StartNode, StartPosition
     from service.pipeline import plan_body
 
@@ -204,7 +216,7 @@ def run(args: argparse.Namespace) -> int:
         if isinstance(start_arg, str)
         else StartPosition(position=start_arg)
     )
-    with input_errors(PlannerError):
+    with input_errors(PlannerError, SceneGraphError):
         options = PlanOptions(
             max_targets=args.max_targets,
             min_probability=args.min_probability,
@@ -212,7 +224,15 @@ def run(args: argparse.Namespace) -> int:
             visited=frozenset(i for ids in args.visited for i in ids),
             excluded=frozenset(i for ids in args.excluded for i in ids),
         )
-        body = plan_body(graph, predictor, parse_task_arg(args.task), start, options)
+        body = plan_body(
+            graph,
+            predictor,
+            parse_task_arg(args.task),
+            start,
+            options,
+            args.use_labels,
+            args.explain,
+        )
     if args.png:
         from service.cli.plan_plot import PlotError, draw_plan
 

@@ -13,6 +13,7 @@ from pathlib import Path
 from typing import Any
 
 from model.graph.scene_graph import Layer, SceneGraph
+from service.cli.plan_reasons import draw_reasons
 
 
 class PlotError(ValueError):
@@ -126,6 +127,8 @@ def draw_plan(
                     fontsize=8,
                     zorder=5,
                 )
+
+    draw_reasons(ax, plan, objects)  # --explain: the top reasons beside each target
 
     route: list[XY] = []
     if isinstance(start, str):

@@ -1,0 +1,49 @@
+"""`ceci plan --png --explain`: each target's top reasons, written beside it on the plot."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+from service.cli.affordance import top_reasons
+
+XY = tuple[float, float]
+REASONS_PER_TARGET = 2
+
+
+def reason_lines(plan: Mapping[str, Any], limit: int = REASONS_PER_TARGET) -> dict[str, str]:
+    """Target id → its top reasons for the task's affordance, one per line (`+0.17 tv_1`)."""
+    aff = str(plan["task"]["affordance"])
+    nodes = {str(n["id"]): n for n in plan.get("affordances", [])}
+    out: dict[str, str] = {}
+    for t in plan["targets"]:
+        explanation = nodes.get(str(t["id"]), {}).get("explanation")
+        if not explanation:
+            continue
+        lines = [
+            f"{r['effect'][aff]:+.2f} {r['label']}" for r in top_reasons(explanation, aff, limit)
+        ]
+        label = explanation.get("label_effect")
+        if label is not None and abs(label.get(aff, 0.0)) >= 5e-3:
+            lines.insert(0, f"{label[aff]:+.2f} label")
+        if lines:
+            out[str(t["id"])] = "\n".join(lines[:limit])
+    return out
+
+
+def draw_reasons(ax: Any, plan: Mapping[str, Any], objects: Mapping[str, XY]) -> int:
+    """Write each explained target's reasons below its rank label; returns how many."""
+    lines = reason_lines(plan)
+    for oid, text in lines.items():
+        if oid in objects:
+            ax.annotate(
+                text,
+                objects[oid],
+                xytext=(5, -4),
+                textcoords="offset points",
+                va="top",
+                fontsize=6.5,
+                color="0.25",
+                zorder=5,
+            )
+    return len(lines)
