@@ -72,11 +72,11 @@ def test_affordance_prints_a_table(runs: Runs) -> None:
     proc = runs.affordance
     assert proc.returncode == 0, proc.stderr
     lines = proc.stdout.splitlines()
-    assert lines[0].split()[:4] == ["id", "label", "room", "category"]
+    assert lines[0].split()[:5] == ["id", "label", "room", "category", "source"]
     rows = {line.split()[0]: line.split() for line in lines[1:-1]}
-    assert rows["chair_1"][1:4] == ["chair", "office", "chair"]
+    assert rows["chair_1"][1:5] == ["chair", "office", "chair", "label"]  # an "office chair"
     assert rows["towel_1"][1:4] == ["fabric", "kitchen", "fabric"]
-    probs = [float(v) for v in rows["chair_1"][5::2]]
+    probs = [float(v) for v in rows["chair_1"][6::2]]
     assert sorted(probs, reverse=True) == probs and sum(probs) == pytest.approx(1.0, abs=0.02)
     assert "desk_1" not in rows  # desks have no affordance category
     assert lines[-1].startswith(f"{len(rows)} object(s); model ")
