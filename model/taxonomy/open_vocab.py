@@ -28,7 +28,7 @@ from typing import Any
 import numpy as np
 
 from model.taxonomy.raw_mapping import DROP, LabelSource, RawEntry, RawMapping, Resolution
-from model.taxonomy.taxonomy import normalize_label
+from model.taxonomy.taxonomy import label_key
 
 EMBEDDING_PACKAGE = "wordllama"
 # Files inside the installed `wordllama` package (pinned in constraints.txt).
@@ -102,7 +102,7 @@ class StaticEmbedding:
 
     def embed(self, texts: Sequence[str]) -> np.ndarray:
         """float32 [n, d] unit vectors (a zero row for a text with no tokens)."""
-        norm = [normalize_label(t) for t in texts]
+        norm = [label_key(t) for t in texts]  # the mapping's own key: last word singular
         heads = [t.rsplit(" ", 1)[-1] for t in norm]
         encode = self.tokenizer.encode_batch
         whole = self._mean(encode(norm, add_special_tokens=False))  # [n, d]
