@@ -98,7 +98,7 @@ def test_apply_pools_only_annotated_nodes_in_place(mapping: RawMapping) -> None:
 
 
 def test_settings_are_checked() -> None:
-    with pytest.raises(LabelEvidenceError, match="weight=1.5"):
+    with pytest.raises(LabelEvidenceError, match=r"weight=1\.5"):
         LabelConfig(weight=1.5)
     with pytest.raises(LabelEvidenceError, match="floor"):
         LabelConfig(floor=0.0)
