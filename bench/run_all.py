@@ -1,6 +1,6 @@
 """`make bench`: run every benchmark, print one table (what, goal, measured, met?) and save JSON.
 
-`python -m bench.run_all [--only model,http,planner,training,profile] [--threads N]
+`python -m bench.run_all [--only model,http,planner,training,profile,explain] [--threads N]
 [--out bench/results.json]`. Rows come from `bench.model_forward`, `bench.http_latency`,
 `bench.planner_bench` and the training epoch below; `bench.request_profile`'s section timings
 go to the JSON only. A part that fails becomes rows marked "skipped: <reason>", so the table
@@ -26,7 +26,7 @@ import torch
 
 from bench.common import REPO_ROOT, RESULTS_PATH, Row, skipped
 
-PARTS = ("model", "http", "planner", "training", "profile")
+PARTS = ("model", "http", "planner", "training", "profile", "explain")
 # One intra-op thread: on a 2-core machine shared by the server, the load client and whatever
 # else runs, a second OpenMP thread stalls at every barrier and makes timings swing by 10x.
 DEFAULT_THREADS = 1
@@ -57,6 +57,12 @@ def http_rows(threads: int | None) -> list[Row]:
 
     env = {"CECI_TORCH_THREADS": str(threads)} if threads is not None else None
     return http_latency.run(env=env)
+
+
+def explain_rows(threads: int | None) -> list[Row]:
+    from bench import explain_bench
+
+    return explain_bench.run(threads)
 
 
 PLANNER_TIMEOUT_S = 150.0
@@ -154,6 +160,10 @@ def _expected(part: str) -> list[tuple[str, str]]:
         return [(what, f"<= {ms:g} ms") for _, what, ms in PLANNER_ROWS]
     if part == "training":
         return [(TRAINING_WHAT, "report")]
+    if part == "explain":
+        from bench.explain_bench import ROWS
+
+        return ROWS
     return []
 
 
@@ -209,6 +219,7 @@ def main(argv: list[str] | None = None) -> int:
         "http": http_rows,
         "planner": planner_rows,
         "training": training_rows,
+        "explain": explain_rows,
     }
     rows: list[Row] = []
     timings: dict[str, float] = {}
