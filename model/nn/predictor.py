@@ -9,23 +9,23 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 import torch
 
 from model.data.encoding import EncodedGraph, encode_graph
-from model.graph.scene_graph import Layer, SceneGraph
+from model.graph.scene_graph import SceneGraph
 from model.nn.checkpoint import CheckpointError, file_sha256, load_checkpoint_state
 from model.nn.fast_inference import FastCECI, FastInferenceError, set_torch_threads
+from model.nn.label_layers import LabelLayers
 from model.paths import DEFAULT_CHECKPOINT
 from model.taxonomy.raw_mapping import RawMapping, load_raw_mapping
 from model.taxonomy.taxonomy import Taxonomy, load_taxonomy
 
 if TYPE_CHECKING:  # the reference network imports torch_geometric; serving never needs it
-    from model.nn.explain import ExplainConfig, Explanation
+    from model.nn.explain import Explanation
     from model.nn.network import CECINet
-    from model.taxonomy.label_evidence import LabelConfig
 
 __all__ = ["DEFAULT_CHECKPOINT", "CheckpointError", "ModelInfo", "Prediction", "Predictor"]
 
@@ -88,7 +88,7 @@ class Predictor:
         self._cat_start = np.asarray([s.start for s in slices], dtype=np.int64)  # [C]
         self._cat_width = np.asarray([s.stop - s.start for s in slices], dtype=np.int64)  # [C]
         self._widest = int(self._cat_width.max(initial=0))
-        self.labels = _LabelLayers()  # label evidence, open vocabulary and explanations
+        self.labels = LabelLayers()  # label evidence, open vocabulary and explanations
 
     @classmethod
     def from_checkpoint(
@@ -185,122 +185,6 @@ class Predictor:
         affordances = dict(zip(row_ids, dists, strict=True))
         categories = dict(zip(row_ids, self._cat_names[cats].tolist(), strict=True))
         return Prediction(affordances, categories, classes, warnings), enc
-
-
-class _LabelLayers:
-    """The predictor's optional layers, set up on first use: the open-vocabulary mapping, the
-    label-evidence and explanation settings (replace `label_config` / `explain_config` to
-    change them)."""
-
-    def __init__(self) -> None:
-        from model.nn.explain import ExplainConfig
-        from model.taxonomy.label_evidence import LabelConfig
-        from model.taxonomy.open_vocab import DEFAULT_THRESHOLD
-
-        self.label_config: LabelConfig = LabelConfig()
-        self.explain_config: ExplainConfig = ExplainConfig()
-        self.open_vocab_threshold = DEFAULT_THRESHOLD
-        self._mapping: RawMapping | None = None
-        self._vocab: Any = None
-
-    def mapping(self, base: RawMapping) -> RawMapping:
-        """`base` with the (lazily loaded) open vocabulary as its fallback."""
-        if self._mapping is None:
-            from model.taxonomy.open_vocab import LazyOpenVocabulary
-
-            self._vocab = LazyOpenVocabulary(base, self.open_vocab_threshold)
-            self._mapping = base.with_fallback(self._vocab)
-        return self._mapping
-
-    def warm(self, base: RawMapping) -> str | None:
-        """Load the open vocabulary now; the reason it is unavailable, or None."""
-        self.mapping(base)
-        self._vocab.load()
-        return self._vocab.error
-
-    def predict(
-        self,
-        predictor: Predictor,
-        graph: SceneGraph,
-        use_labels: bool,
-        explain: bool,
-        focus: str | None = None,
-    ) -> Prediction:
-        from model.taxonomy.label_evidence import apply_label_evidence
-
-        mapping = self.mapping(predictor.mapping) if use_labels else predictor.mapping
-        prediction, enc = predictor._predict(graph, mapping)
-        evidence: dict[str, Any] = {}
-        if use_labels:
-            prediction.warnings.extend(self._open_vocab_notes(graph, mapping, prediction))
-            node = graph.node
-            labels = {
-                nid: (n.label, n.raw_label, prediction.classes[nid])
-                for nid in prediction.affordances
-                for n in (node(nid),)
-            }
-            result = apply_label_evidence(
-                prediction.affordances,
-                labels,
-                mapping,
-                self.label_config,
-                getattr(
-                    prediction, "success", None
-                ),  # per-affordance success, when the model has it
-            )
-            prediction.sources = result.sources
-            evidence = result.evidence
-        if explain:
-            from model.nn.explain import explain as explain_graph
-
-            prediction.explanations = explain_graph(
-                predictor,
-                graph,
-                enc,
-                evidence,
-                self.label_config.floor,
-                self.explain_config,
-                focus,
-            )
-        return prediction
-
-    def _open_vocab_notes(
-        self, graph: SceneGraph, mapping: RawMapping, prediction: Prediction
-    ) -> list[str]:
-        """What the open vocabulary resolved in this graph, and why it could not, if so."""
-        vocab = self._vocab
-        if vocab is None:
-            return []
-        if vocab.error is not None:
-            unknown = [w for w in prediction.warnings if "is unknown" in w]
-            if unknown:
-                return [f"open-vocabulary labels are off: {vocab.error}"]
-            return []
-        if not vocab.used:
-            return []
-        found: dict[str, list[str]] = {}  # label text → the nodes it names, for matched labels
-        known: dict[str | None, bool] = {None: False}
-        resolve = mapping.resolve
-        for n in graph.nodes:
-            if n.layer is not Layer.OBJECT:
-                continue
-            for text in (n.label, n.raw_label):
-                hit = known.get(text)
-                if hit is None:
-                    assert text is not None
-                    hit = known[text] = resolve(text).similarity is not None
-                if hit:
-                    found.setdefault(str(text), []).append(n.id)
-        notes = []
-        for text, nodes in found.items():
-            res = resolve(text)
-            what = res.cls if res.cls is not None else "not an object"
-            shown = ", ".join(repr(i) for i in nodes[:3]) + (" ..." if len(nodes) > 3 else "")
-            notes.append(
-                f"label {text!r} → {what} ({res.match}, similarity {res.similarity:.2f}) by the "
-                f"open vocabulary: node(s) {shown}"
-            )
-        return notes
 
 
 def _objects(items: Sequence[object]) -> np.ndarray:

@@ -82,15 +82,15 @@ def test_explain_over_the_bound_is_a_usage_error(
     capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
 ) -> None:
     from model.nn.explain import ExplainConfig
-    from model.nn.predictor import _LabelLayers
+    from model.nn.label_layers import LabelLayers
 
-    real = _LabelLayers.__init__
+    real = LabelLayers.__init__
 
-    def small(self: _LabelLayers) -> None:
+    def small(self: LabelLayers) -> None:
         real(self)
         self.explain_config = ExplainConfig(max_nodes=5)
 
-    monkeypatch.setattr(_LabelLayers, "__init__", small)
+    monkeypatch.setattr(LabelLayers, "__init__", small)
     code, _, err = ceci(capsys, "affordance", str(EXAMPLE_GRAPH), "--explain")
     assert code == 2
     assert "ceci affordance: error:" in err and "CECI_EXPLAIN_MAX_NODES" in err
