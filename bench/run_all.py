@@ -1,10 +1,10 @@
 """`make bench`: run every benchmark, print one table (what, goal, measured, met?) and save JSON.
 
-`python -m bench.run_all [--only model,http,planner,training,viewer,metrics,profile]
+`python -m bench.run_all [--only model,http,planner,training,viewer,metrics,explain,profile]
 [--threads N] [--out bench/results.json]`. Rows come from `bench.model_forward`,
 `bench.http_latency`, `bench.planner_bench`, the training epoch below, `bench.viewer_bench` (in
-headless Chromium; skipped, saying why, without one) and `bench.metrics_bench`; `bench.request_profile`'s section timings
-go to the JSON only. A part that fails becomes rows marked "skipped: <reason>", so the table
+headless Chromium; skipped, saying why, without one), `bench.metrics_bench` and
+`bench.explain_bench`; `bench.request_profile`'s section timings go to the JSON only. A part that fails becomes rows marked "skipped: <reason>", so the table
 always has every row. `--threads` sets torch's threads here and CECI_TORCH_THREADS for the
 server (default: $CECI_TORCH_THREADS, else 1; see DEFAULT_THREADS).
 """
@@ -27,7 +27,7 @@ import torch
 
 from bench.common import REPO_ROOT, RESULTS_PATH, Row, skipped
 
-PARTS = ("model", "http", "planner", "training", "viewer", "metrics", "profile")
+PARTS = ("model", "http", "planner", "training", "viewer", "metrics", "explain", "profile")
 # One intra-op thread: on a 2-core machine shared by the server, the load client and whatever
 # else runs, a second OpenMP thread stalls at every barrier and makes timings swing by 10x.
 DEFAULT_THREADS = 1
@@ -58,6 +58,12 @@ def http_rows(threads: int | None) -> list[Row]:
 
     env = {"CECI_TORCH_THREADS": str(threads)} if threads is not None else None
     return http_latency.run(env=env)
+
+
+def explain_rows(threads: int | None) -> list[Row]:
+    from bench import explain_bench
+
+    return explain_bench.run(threads)
 
 
 PLANNER_TIMEOUT_S = 150.0
@@ -175,6 +181,10 @@ def _expected(part: str) -> list[tuple[str, str]]:
         from bench.metrics_bench import GOAL, WHAT
 
         return [(WHAT, GOAL)]
+    if part == "explain":
+        from bench.explain_bench import ROWS
+
+        return ROWS
     return []
 
 
@@ -232,6 +242,7 @@ def main(argv: list[str] | None = None) -> int:
         "training": training_rows,
         "viewer": viewer_rows,
         "metrics": metrics_rows,
+        "explain": explain_rows,
     }
     rows: list[Row] = []
     timings: dict[str, float] = {}

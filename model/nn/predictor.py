@@ -18,11 +18,13 @@ from model.data.encoding import EncodedGraph, encode_graph
 from model.graph.scene_graph import SceneGraph
 from model.nn.checkpoint import CheckpointError, file_sha256, load_checkpoint_state
 from model.nn.fast_inference import FastCECI, FastInferenceError, set_torch_threads
+from model.nn.label_layers import LabelLayers
 from model.paths import DEFAULT_CHECKPOINT
 from model.taxonomy.raw_mapping import RawMapping, load_raw_mapping
 from model.taxonomy.taxonomy import Taxonomy, load_taxonomy
 
 if TYPE_CHECKING:  # the reference network imports torch_geometric; serving never needs it
+    from model.nn.explain import Explanation
     from model.nn.network import CECINet
 
 __all__ = ["DEFAULT_CHECKPOINT", "CheckpointError", "ModelInfo", "Prediction", "Predictor"]
@@ -45,6 +47,10 @@ class Prediction:
     categories: dict[str, str]  # node id → category name (same keys as `affordances`)
     classes: dict[str, str]  # node id → resolved class, for every object node with a class
     warnings: list[str] = field(default_factory=list)  # e.g. unknown labels, naming the node
+    # With `use_labels`: node id → "label" | "context" | "label+context" (same keys as affordances)
+    sources: dict[str, str] = field(default_factory=dict)
+    # With `explain`: node id → its leave-one-out reasons (model.nn.explain)
+    explanations: dict[str, Explanation] = field(default_factory=dict)
 
 
 class Predictor:
@@ -82,6 +88,7 @@ class Predictor:
         self._cat_start = np.asarray([s.start for s in slices], dtype=np.int64)  # [C]
         self._cat_width = np.asarray([s.stop - s.start for s in slices], dtype=np.int64)  # [C]
         self._widest = int(self._cat_width.max(initial=0))
+        self.labels = LabelLayers()  # label evidence, open vocabulary and explanations
 
     @classmethod
     def from_checkpoint(
@@ -134,9 +141,27 @@ class Predictor:
         z /= z.sum(axis=1, keepdims=True)
         return z.tolist()  # float32 → Python float exactly
 
-    def predict(self, graph: SceneGraph) -> Prediction:
-        """Affordance distributions for every node whose class has an affordance category."""
-        enc = encode_graph(graph, self.taxonomy, self.mapping, with_targets=False)
+    def predict(
+        self,
+        graph: SceneGraph,
+        use_labels: bool = False,
+        explain: bool = False,
+        focus: str | None = None,
+    ) -> Prediction:
+        """Affordance distributions for every node whose class has an affordance category.
+
+        `use_labels`: labels outside the mapping go through the open vocabulary and annotated
+        labels are evidence (`model.taxonomy.label_evidence`); without it the estimate is the
+        paper's, from class and context alone. `explain`: leave-one-out reasons per node
+        (`model.nn.explain`; raises ExplainLimitError over its node bound), ranked by their
+        effect on affordance `focus` where a node's category has it.
+        """
+        if not (use_labels or explain):
+            return self._predict(graph, self.mapping)[0]
+        return self.labels.predict(self, graph, use_labels, explain, focus)
+
+    def _predict(self, graph: SceneGraph, mapping: RawMapping) -> tuple[Prediction, EncodedGraph]:
+        enc = encode_graph(graph, self.taxonomy, mapping, with_targets=False)
         warnings = [*graph.warnings, *enc.warnings]
         ids = _objects(enc.node_ids)  # [N] str
         # Input labels are the classes, then the structural labels: rows below n_classes are
@@ -151,7 +176,7 @@ class Predictor:
         )
         rows = np.flatnonzero(enc.category >= 0)  # [K] rows with a category, in input order
         if not rows.size:
-            return Prediction({}, {}, classes, warnings)
+            return Prediction({}, {}, classes, warnings), enc
         cats = enc.category[rows]  # [K]
         row_ids = ids[rows].tolist()
         # zip stops at each category's own length: row k's padding never reaches its dict.
@@ -159,7 +184,7 @@ class Predictor:
         dists = map(dict, map(zip, affs, self._distributions(enc, rows)))
         affordances = dict(zip(row_ids, dists, strict=True))
         categories = dict(zip(row_ids, self._cat_names[cats].tolist(), strict=True))
-        return Prediction(affordances, categories, classes, warnings)
+        return Prediction(affordances, categories, classes, warnings), enc
 
 
 def _objects(items: Sequence[object]) -> np.ndarray:

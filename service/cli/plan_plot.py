@@ -26,6 +26,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from model.graph.scene_graph import Layer, Node, SceneGraph
+from service.cli.plan_reasons import reason_lines
 
 if TYPE_CHECKING:
     from matplotlib.axes import Axes
@@ -481,6 +482,10 @@ def _place_labels(
                     {"fontsize": 9, "fontweight": "bold", "color": "#7b1f15"},
                 )
             )
+    reason_style = {"fontsize": 7.5, "color": "#3d4853"}
+    for tid, text in reason_lines(plan).items():  # `--explain`: each target's top reasons
+        if tid in pos:
+            labels.append((text, tid, pos[tid], 7.5, 3, reason_style))
     for k, v in enumerate(plan["room_order"]):
         rid = str(v["room"])
         if rid in pos:

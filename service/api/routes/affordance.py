@@ -34,6 +34,6 @@ async def post_affordance(
     def job() -> dict[str, Any]:
         graph = parse_graph(body.graph, limits)  # checked already, unless Spark-DSG
         record_graph_nodes(request, len(graph.nodes))
-        return affordance_body(graph, predictor)
+        return affordance_body(graph, predictor, body.use_labels, body.explain)
 
     return json_response(await run_job(request, job))

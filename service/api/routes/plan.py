@@ -66,6 +66,6 @@ async def post_plan(
         )
         graph = parse_graph(body.graph, limits)  # checked already, unless Spark-DSG
         record_graph_nodes(request, len(graph.nodes))
-        return plan_body(graph, predictor, task, start, options)
+        return plan_body(graph, predictor, task, start, options, body.use_labels, body.explain)
 
     return json_response(await run_job(request, job))

@@ -112,10 +112,10 @@ class GatedPredictor:
         self.gate = threading.Event()
         self.entered = threading.Semaphore(0)
 
-    def predict(self, graph: SceneGraph) -> Any:
+    def predict(self, graph: SceneGraph, **options: Any) -> Any:
         self.entered.release()
         assert self.gate.wait(timeout=60), "the test never opened the gate"
-        return self.inner.predict(graph)
+        return self.inner.predict(graph, **options)
 
 
 @pytest.fixture(scope="module")

@@ -138,10 +138,12 @@ def test_plan_on_the_example_is_drawn_as_the_api_answers(server: LiveServer, tab
     plan = api_plan(server, graph, "corridor")
     drawn = drawn_plan(page)
     check_against_api(drawn, plan)
-    # The route follows the travel paths: the leg from meeting_room to the kitchen passes the
-    # corridor (no adjacent edge joins them), so its line has three points.
+    # The route follows the travel paths: the leg into the kitchen passes the corridor (no
+    # adjacent edge joins the kitchen to another room), so its line has three points.
+    order = [r["room"] for r in plan["room_order"]]
+    before_kitchen = order[order.index("kitchen") - 1]
     by_room = {leg["room"]: leg for leg in drawn["legs"]}
-    assert by_room["kitchen"]["nodes"] == ["meeting_room", "corridor", "kitchen"]
+    assert by_room["kitchen"]["nodes"] == [before_kitchen, "corridor", "kitchen"]
     assert by_room["kitchen"]["points"] == 3
     # Rooms read "id · label"; arrival costs are drawn with their units.
     assert "office · open office" in drawn["texts"]
