@@ -8,16 +8,23 @@
    silently dropped, and takes no part in what follows.
 3. Targets: the reachable candidates ranked by score = p / (1 + cost_weight·c)
    (`planner.ranking`), the best `max_targets`.
-4. Room order over the rooms holding reachable candidates. Room success probability
-   P_r = 1 - Π_{i in r}(1 - p_i), assuming the candidates succeed independently of one
-   another (and rooms of one another). Rooms with P_r = 0 are left out: visiting them cannot
-   help. The order minimizing the expected cost Σ_k d(π_{k-1}, π_k)·Π_{j<k}(1 - P_{π_j}) is
-   found exactly (Held–Karp) for up to `exact_max_rooms` rooms, heuristically beyond
-   (`planner.visit_order`). `success_probability` = 1 - Π_r(1 - P_r).
+4. Room order. With `room_probabilities` (room id → P_r, the estimator's room-level
+   expectation), the rooms are every reachable room the mapping names, including rooms with
+   no observed candidate (`options.include_unobserved`, default true; else only rooms holding
+   a reachable candidate), less visited and excluded rooms; a room's tried (excluded)
+   candidates condition its P_r (`planner.room_probability`). Without them, P_r is the
+   independence product 1 - Π_{i in r}(1 - p_i) over each room's reachable candidates, and a
+   warning says so. Rooms are treated as independent of one another; rooms with P_r = 0 are
+   left out (visiting them cannot help). The order minimizing the expected cost
+   Σ_k d(π_{k-1}, π_k)·Π_{j<k}(1 - P_{π_j}) is found exactly (Held–Karp) for up to
+   `exact_max_rooms` rooms, heuristically beyond (`planner.visit_order`).
+   `success_probability` = 1 - Π_r(1 - P_r) over the rooms in the order; each `RoomVisit`
+   says how many candidates were observed there (`observed_candidates`).
 
 Replanning: after searching room r without success, plan again from `StartNode(r)` with r added
-to `visited`. Under the independence assumption the other rooms' P_r are unchanged by that
-failure, so the new plan is the correct conditional one.
+to `visited` (and any objects tried there to `excluded`). Rooms being independent, the other
+rooms' P_r are unchanged by that failure, so the new plan is the correct conditional one; a
+graph updated with what the robot saw on the way can be sent instead.
 """
 
 from __future__ import annotations
@@ -37,6 +44,12 @@ from model.taxonomy.taxonomy import Taxonomy
 from planner.candidates import Candidate, find_candidates
 from planner.errors import OptionsError, Problem, StartError
 from planner.ranking import DEFAULT_COST_WEIGHT, Target, rank_targets
+from planner.room_probability import (
+    RoomSource,
+    after_failures,
+    check_room_probabilities,
+    independence_product,
+)
 from planner.task import Task, parse_task
 from planner.travel_cost import CostMode, StartNode, StartPosition, TravelCosts
 from planner.visit_order import (
@@ -84,6 +97,7 @@ class _OptionValues(TypedDict):
     visited: NodeIds
     excluded: NodeIds
     exact_max_rooms: Annotated[ExactMaxRooms, Strict()]
+    include_unobserved: Annotated[bool, Strict()]
 
 
 _OPTION_VALUES = TypeAdapter(_OptionValues)
@@ -99,6 +113,8 @@ class PlanOptions:
     visited: frozenset[str] = frozenset()  # room ids searched without success
     excluded: frozenset[str] = frozenset()  # object, place or room ids not to target
     exact_max_rooms: int = 12  # exact solver up to this many rooms, heuristic beyond; 0..16
+    # with room probabilities: also order rooms where no candidate has been observed
+    include_unobserved: bool = True
 
     def __post_init__(self) -> None:
         try:
@@ -133,17 +149,20 @@ class PlanOptions:
 
 @dataclass(frozen=True, slots=True)
 class RoomVisit:
-    """One room of the visit order: its success probability and the cost on arriving there."""
+    """One room of the visit order: its success probability, the cost on arriving there and how
+    many candidates (reachable, not excluded) were observed in it."""
 
     room: str
     probability: float
     arrival_cost: float
+    observed_candidates: int = 0
 
     def to_dict(self) -> dict[str, Any]:
         return {
             "room": self.room,
             "probability": self.probability,
             "arrival_cost": self.arrival_cost,
+            "observed_candidates": self.observed_candidates,
         }
 
 
@@ -173,6 +192,7 @@ class Plan:
     unreachable: tuple[Unreachable, ...] = ()
     cost_mode: CostMode = CostMode.STRAIGHT_LINE
     start_node: str | None = field(default=None)  # the node the start attached to, if any
+    room_source: RoomSource = RoomSource.INDEPENDENCE_PRODUCT  # where P_r came from
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -182,6 +202,7 @@ class Plan:
             "expected_cost": self.expected_cost,
             "success_probability": self.success_probability,
             "method": self.method.value,
+            "room_probabilities": self.room_source.value,
             "warnings": list(self.warnings),
             "unreachable": [u.to_dict() for u in self.unreachable],
         }
@@ -204,10 +225,21 @@ def make_plan(
     taxonomy: Taxonomy,
     options: PlanOptions | None = None,
     mapping: RawMapping | None = None,
+    room_probabilities: Mapping[str, float] | None = None,
 ) -> Plan:
-    """Plan one task (see the module docstring). Raises PlannerError subclasses on bad input."""
+    """Plan one task (see the module docstring). Raises PlannerError subclasses on bad input.
+
+    `affordances`: object id → {affordance: P(the object affords it)}; `room_probabilities`:
+    room id → P(the room holds an object that affords the task), or None for the independence
+    product of the objects' estimates.
+    """
     opts = options if options is not None else PlanOptions()
     opts.check_against(graph)
+    given = (
+        check_room_probabilities(graph, room_probabilities)
+        if room_probabilities is not None
+        else None
+    )
     parse_task({"category": task.category, "affordance": task.affordance}, taxonomy)  # validates
     raw_mapping = mapping if mapping is not None else load_raw_mapping(taxonomy=taxonomy)
     candidates = find_candidates(graph, affordances, task, taxonomy, raw_mapping)
@@ -270,10 +302,20 @@ def make_plan(
 
     targets = rank_targets(reachable, opts.cost_weight, opts.max_targets, opts.min_probability)
 
-    room_p: dict[str, float] = {}  # P_r = 1 - Π(1 - p_i), accumulated as P + p·(1 - P)
+    observed: dict[str, list[float]] = {}  # room → p of its reachable, eligible candidates
     for _, room, p, _ in reachable:
-        prev = room_p.get(room, 0.0)
-        room_p[room] = prev + p * (1.0 - prev)
+        observed.setdefault(room, []).append(p)
+    if given is None:
+        source = RoomSource.INDEPENDENCE_PRODUCT
+        room_p = {room: independence_product(ps) for room, ps in observed.items()}
+        if observed:
+            warnings.append(
+                "no room probabilities given: each room's success probability is the "
+                "independence product 1 - Π(1 - p_i) of its observed candidates"
+            )
+    else:
+        source = RoomSource.MODEL
+        room_p = _model_rooms(graph, given, observed, candidates, start_costs, opts, warnings)
     rooms = [r for r, pr in room_p.items() if pr > 0.0]
     problem = VisitProblem(
         success=np.asarray([room_p[r] for r in rooms], dtype=np.float64),
@@ -286,12 +328,10 @@ def make_plan(
         method, order = SolveMethod.HEURISTIC, solve_heuristic(problem)
     arrivals = arrival_costs(order, problem)
     room_order = tuple(
-        RoomVisit(rooms[i], float(problem.success[i]), a)
+        RoomVisit(rooms[i], float(problem.success[i]), a, len(observed.get(rooms[i], ())))
         for i, a in zip(order, arrivals, strict=True)
     )
-    success = 0.0
-    for r in rooms:
-        success += room_p[r] * (1.0 - success)
+    success = independence_product(room_p[r] for r in rooms)
     return Plan(
         task=task,
         targets=tuple(targets),
@@ -303,4 +343,50 @@ def make_plan(
         unreachable=tuple(unreachable),
         cost_mode=travel.mode,
         start_node=start_node,
+        room_source=source,
     )
+
+
+def _model_rooms(
+    graph: SceneGraph,
+    given: Mapping[str, float],
+    observed: Mapping[str, list[float]],
+    candidates: list[Candidate],
+    start_costs: Mapping[str, float],
+    opts: PlanOptions,
+    warnings: list[str],
+) -> dict[str, float]:
+    """P_r for the rooms of the order, from the model's room probabilities (graph order)."""
+    tried: dict[str, list[float]] = {}  # room → p of its excluded (already tried) candidates
+    for c in candidates:
+        if c.room is not None and _is_excluded(graph, c.id, opts.excluded):
+            tried.setdefault(c.room, []).append(c.probability)
+    holds_candidates = {c.room for c in candidates}
+    out: dict[str, float] = {}
+    missing: list[str] = []
+    unreachable = 0  # rooms without candidates (those with are listed in Plan.unreachable)
+    for node in graph.nodes_in(Layer.ROOM):
+        r = node.id
+        if r not in observed and not opts.include_unobserved:
+            continue
+        if r in opts.visited or _is_excluded(graph, r, opts.excluded):
+            continue
+        if r not in start_costs or not math.isfinite(start_costs[r]):
+            unreachable += r in given and r not in holds_candidates
+            continue
+        if r in given:
+            out[r] = after_failures(given[r], tried.get(r, ()), observed.get(r, ()))
+        elif r in observed:  # a candidate room the mapping lacks
+            missing.append(r)
+            out[r] = independence_product(observed[r])
+    if missing:
+        warnings.append(
+            f"no room probability for {len(missing)} room(s) with candidates, using the "
+            "independence product of their candidates: " + ", ".join(repr(r) for r in missing[:8])
+        )
+    if unreachable:
+        warnings.append(
+            f"{unreachable} room(s) without observed candidates cannot be reached from the "
+            "start and are not in the room order"
+        )
+    return out

@@ -18,7 +18,7 @@ from typing import Any, Literal
 from model.graph.document import limit_problems, parse_graph_data
 from model.graph.errors import GraphTooLargeError as GraphTooLargeError  # re-exported
 from model.graph.errors import Problem, SceneGraphError
-from model.graph.scene_graph import SceneGraph
+from model.graph.scene_graph import Layer, SceneGraph
 from model.graph.types import GraphLimits
 from model.interop.spark_dsg import (
     ConvertedGraph,
@@ -28,6 +28,7 @@ from model.interop.spark_dsg import (
     read_spark_dsg,
 )
 from model.nn.predictor import ModelInfo, Prediction, Predictor
+from model.taxonomy.taxonomy import Taxonomy
 from planner import (
     Plan,
     PlanOptions,
@@ -127,19 +128,69 @@ def merge_warnings(*groups: list[str]) -> list[str]:
     return list(dict.fromkeys(w for group in groups for w in group))
 
 
+Estimates = dict[str, dict[str, float]]  # object id → {affordance: probability}
+RoomEstimates = dict[str, dict[str, dict[str, float]]]  # room id → {category: {affordance: P}}
+
+
+def success_estimates(prediction: Prediction) -> Estimates:
+    """Per object, P(it affords a) for each affordance of its category: the model's `success`;
+    a model with distributions only (v1) answers with its distribution values."""
+    success: Estimates | None = getattr(prediction, "success", None)
+    return success if success is not None else prediction.affordances
+
+
+def room_estimates(graph: SceneGraph, prediction: Prediction, taxonomy: Taxonomy) -> RoomEstimates:
+    """Per room of the graph, P(it holds an object of category c that affords a): the model's
+    `rooms`; a model without them (v1) answers with the independence product 1 − Π(1 − p_i)
+    over the room's objects of the category (0 where it has none)."""
+    rooms: RoomEstimates | None = getattr(prediction, "rooms", None)
+    if rooms is not None:
+        return rooms
+    success = success_estimates(prediction)
+    survival: dict[str, dict[str, dict[str, float]]] = {
+        node.id: {
+            name: dict.fromkeys(cat.affordances, 1.0) for name, cat in taxonomy.categories.items()
+        }
+        for node in graph.nodes_in(Layer.ROOM)
+    }  # room → category → affordance → Π(1 − p_i)
+    for nid, probs in success.items():
+        room = graph.room_of(nid)
+        if room is None:
+            continue
+        per_aff = survival[room][prediction.categories[nid]]
+        for a, p in probs.items():
+            per_aff[a] *= 1.0 - p
+    return {
+        room: {c: {a: 1.0 - q for a, q in affs.items()} for c, affs in cats.items()}
+        for room, cats in survival.items()
+    }
+
+
 def node_affordances(
     graph: SceneGraph, prediction: Prediction, category: str | None = None
 ) -> list[dict[str, Any]]:
-    """`[{"id", "label", "category", "affordances"}]` in input order, optionally one category."""
+    """`[{"id", "label", "category", "affordances", "success"}]` in input order, optionally one
+    category: the distribution and the success probabilities of each object."""
+    success = success_estimates(prediction)
     return [
         {
             "id": nid,
             "label": graph.node(nid).label,
             "category": prediction.categories[nid],
             "affordances": dict(dist),
+            "success": dict(success[nid]),
         }
         for nid, dist in prediction.affordances.items()
         if category is None or prediction.categories[nid] == category
+    ]
+
+
+def room_list(graph: SceneGraph, rooms: RoomEstimates) -> list[dict[str, Any]]:
+    """`[{"id", "label", "success"}]` for every room, in graph order."""
+    return [
+        {"id": node.id, "label": node.label, "success": rooms[node.id]}
+        for node in graph.nodes_in(Layer.ROOM)
+        if node.id in rooms
     ]
 
 
@@ -152,6 +203,7 @@ def affordance_body(graph: SceneGraph, predictor: Predictor) -> dict[str, Any]:
     prediction = predictor.predict(graph)
     return {
         "nodes": node_affordances(graph, prediction),
+        "rooms": room_list(graph, room_estimates(graph, prediction, predictor.taxonomy)),
         "model": model_info(predictor.info),
         "warnings": merge_warnings(prediction.warnings),
     }
@@ -167,8 +219,18 @@ def plan_body(
     """The POST /plan response. Raises TaskParseError, StartError or PlannerError."""
     parsed: Task = parse_task(task, predictor.taxonomy)
     prediction = predictor.predict(graph)
+    # A model without room-level estimates (v1) leaves the planner its independence product.
+    rooms: RoomEstimates | None = getattr(prediction, "rooms", None)
     plan: Plan = make_plan(
-        graph, prediction.affordances, parsed, start, predictor.taxonomy, options
+        graph,
+        success_estimates(prediction),
+        parsed,
+        start,
+        predictor.taxonomy,
+        options,
+        room_probabilities=None
+        if rooms is None
+        else {r: cats[parsed.category][parsed.affordance] for r, cats in rooms.items()},
     )
     body = plan.to_dict()
     body["warnings"] = merge_warnings(list(body.get("warnings", [])), prediction.warnings)

@@ -21,6 +21,7 @@ from pydantic import (
     Discriminator,
     Field,
     PlainValidator,
+    StrictBool,
     Tag,
     ValidationInfo,
     WithJsonSchema,
@@ -309,7 +310,13 @@ class PlanOptionsIn(Strict):
     excluded: list[NodeId] = Field(
         default_factory=list,
         max_length=10_000,
-        description="Objects already tried: never targets.",
+        description="Objects already tried: never targets; their rooms' probabilities are "
+        "conditioned on their failure.",
+    )
+    include_unobserved: StrictBool = Field(
+        default=_PLANNER_DEFAULTS.include_unobserved,
+        description="Also order rooms where no candidate object has been observed, by the "
+        "model's room-level expectation (such rooms have `observed_candidates` 0).",
     )
 
 
@@ -342,20 +349,42 @@ class ModelInfoOut(BaseModel):
 
 
 class NodeAffordance(BaseModel):
-    """One object's affordance distribution (probabilities sum to 1)."""
+    """One object's estimates: the affordance distribution and the success probabilities."""
 
     id: str = Field(examples=["chair_1"])
     label: str = Field(description="The node's label as sent.", examples=["chair"])
     category: str = Field(examples=["chair"])
     affordances: dict[str, float] = Field(
-        examples=[{"dragged": 0.62, "carried": 0.27, "stepped": 0.11}]
+        description="The paper's per-category distribution over the category's affordances "
+        "(sums to 1): how the object's use divides among them.",
+        examples=[{"dragged": 0.62, "carried": 0.27, "stepped": 0.11}],
+    )
+    success: dict[str, float] = Field(
+        description="Per affordance, P(this object affords it): independent probabilities, "
+        "not a distribution (a stool can be both carried and stepped on). The planner ranks "
+        "targets by these.",
+        examples=[{"dragged": 0.71, "carried": 0.24, "stepped": 0.05}],
+    )
+
+
+class RoomEstimate(BaseModel):
+    """One room's room-level expectation."""
+
+    id: str = Field(examples=["office"])
+    label: str = Field(examples=["room"])
+    success: dict[str, dict[str, float]] = Field(
+        description="{category: {affordance: P(the room holds at least one object of the "
+        "category that affords it)}}, also where no such object has been observed. The "
+        "planner orders rooms by these.",
+        examples=[{"chair": {"dragged": 0.83, "carried": 0.41, "stepped": 0.12}}],
     )
 
 
 class AffordanceResponse(BaseModel):
-    """Affordances of every object whose class has a category, in input order."""
+    """Estimates for every object whose class has a category (input order) and every room."""
 
     nodes: list[NodeAffordance]
+    rooms: list[RoomEstimate] = Field(description="Every room of the graph, in graph order.")
     model: ModelInfoOut
     warnings: list[str] = Field(description="Non-fatal findings, e.g. unknown labels.")
 
@@ -384,8 +413,16 @@ class RoomVisitOut(BaseModel):
     """One room in the visit order."""
 
     room: str = Field(examples=["office"])
-    probability: float = Field(description="P(the room holds an object that affords the task).")
+    probability: float = Field(
+        description="P(the room holds an object that affords the task): the model's room-level "
+        "expectation, conditioned on the excluded objects that lie in it."
+    )
     arrival_cost: float = Field(description="Cumulative travel cost on arrival.")
+    observed_candidates: int = Field(
+        description="Candidate objects observed in the room (reachable, not excluded); 0 for a "
+        "room ordered on the expectation of unseen objects.",
+        examples=[2],
+    )
 
 
 class UnreachableOut(BaseModel):
@@ -407,6 +444,11 @@ class PlanResponse(BaseModel):
     )
     success_probability: float = Field(description="P(at least one visited object affords it).")
     method: str = Field(description="Room-order solver: exact or heuristic.", examples=["exact"])
+    room_probabilities: Literal["model", "independence_product"] = Field(
+        description="Where the rooms' probabilities came from: the model's room-level "
+        "expectation, or the independence product 1 − Π(1 − p_i) of each room's candidates.",
+        examples=["model"],
+    )
     warnings: list[str]
     unreachable: list[UnreachableOut] = Field(
         description="Candidates with no path from the start (never silently dropped)."

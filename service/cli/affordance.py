@@ -36,8 +36,10 @@ def register(subparsers: Any) -> None:
         subparsers,
         "affordance",
         help="estimate per-object affordances for a scene graph",
-        description="Print each object's affordance distribution (objects whose class has an "
-        "affordance category, in input order), most probable first.",
+        description="Print each object's affordance distribution and its success "
+        "probabilities P(affords a) (objects whose class has an affordance category, in input "
+        "order; the distribution most probable first, the success probabilities in the same "
+        "order).",
         examples=EPILOG,
         func=run,
     )
@@ -47,26 +49,29 @@ def register(subparsers: Any) -> None:
     add_model_path(p)
 
 
+def _row(node: dict[str, Any], room: str) -> tuple[str, ...]:
+    order = sorted(node["affordances"].items(), key=lambda kv: -kv[1])
+    success = node.get("success", {})
+    return (
+        node["id"],
+        node["label"],
+        room,
+        node["category"],
+        "  ".join(f"{a} {p:.2f}" for a, p in order),
+        "  ".join(f"{a} {success[a]:.2f}" for a, _ in order if a in success),
+    )
+
+
 def format_table(body: dict[str, Any], rooms: dict[str, str | None]) -> str:
-    """A fixed-width table: id, label, room, category and the distribution, best first."""
-    header = ("id", "label", "room", "category", "affordances (most probable first)")
-    rows = [
-        (
-            n["id"],
-            n["label"],
-            rooms.get(n["id"]) or "-",
-            n["category"],
-            "  ".join(
-                f"{a} {p:.2f}" for a, p in sorted(n["affordances"].items(), key=lambda kv: -kv[1])
-            ),
-        )
-        for n in body["nodes"]
-    ]
-    widths = [max(len(str(r[i])) for r in [header, *rows]) for i in range(4)]
+    """A fixed-width table: id, label, room, category, the distribution (best first) and the
+    success probabilities P(affords a), in the same order."""
+    header = ("id", "label", "room", "category", "distribution", "P(affords)")
+    rows = [_row(n, rooms.get(n["id"]) or "-") for n in body["nodes"]]
+    widths = [max(len(str(r[i])) for r in [header, *rows]) for i in range(5)]
     lines = [
-        "  ".join(str(cell).ljust(w) for cell, w in zip(row[:4], widths, strict=True))
+        "  ".join(str(cell).ljust(w) for cell, w in zip(row[:5], widths, strict=True))
         + "  "
-        + str(row[4])
+        + str(row[5])
         for row in [header, *rows]
     ]
     model = body["model"]

@@ -108,6 +108,12 @@ def register(subparsers: Any) -> None:
         help="objects (or places, rooms) not to target, e.g. ones already tried; repeatable "
         "(default: none)",
     )
+    p.add_argument(
+        "--observed-only",
+        action="store_true",
+        help="order only rooms where a candidate has been observed (default: also rooms with "
+        "none, by the model's room-level expectation)",
+    )
     p.add_argument("--json", action="store_true", help="print the POST /plan JSON body")
     p.add_argument(
         "--png", metavar="FILE", default=None, help="also draw the plan to FILE (default: no)"
@@ -173,17 +179,28 @@ def format_plan(body: dict[str, Any], start: str) -> str:
         lines.append("  (none)")
     lines += ["", "room order:"]
     rooms = [
-        (str(i + 1), v["room"] or "-", f"{v['probability']:.2f}", _cost(v["arrival_cost"]))
+        (
+            str(i + 1),
+            v["room"] or "-",
+            f"{v['probability']:.2f}",
+            _cost(v["arrival_cost"]),
+            str(v.get("observed_candidates", "-")),
+        )
         for i, v in enumerate(body["room_order"])
     ]
     if rooms:
-        lines += _table(("#", "room", "p(room)", "arrival cost"), rooms)
+        lines += _table(("#", "room", "p(room)", "arrival cost", "observed candidates"), rooms)
     else:
         lines.append("  (none)")
     lines += [
         "",
         f"expected cost: {_cost(body['expected_cost'])}   "
-        f"success probability: {body['success_probability']:.2f}   method: {body['method']}",
+        f"success probability: {body['success_probability']:.2f}   method: {body['method']}"
+        + (
+            f"   room probabilities: {body['room_probabilities']}"
+            if "room_probabilities" in body
+            else ""
+        ),
     ]
     if body.get("unreachable"):
         lines.append("unreachable: " + ", ".join(map(str, body["unreachable"])))
@@ -211,6 +228,7 @@ def run(args: argparse.Namespace) -> int:
             cost_weight=args.cost_weight,
             visited=frozenset(i for ids in args.visited for i in ids),
             excluded=frozenset(i for ids in args.excluded for i in ids),
+            include_unobserved=not args.observed_only,
         )
         body = plan_body(graph, predictor, parse_task_arg(args.task), start, options)
     if args.png:

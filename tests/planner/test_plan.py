@@ -111,12 +111,19 @@ def test_to_dict_shape_is_json_ready() -> None:
         "expected_cost",
         "success_probability",
         "method",
+        "room_probabilities",
         "warnings",
         "unreachable",
     ]
     assert d["task"] == {"category": "chair", "affordance": "dragged", "text": DRAG.text}
     assert set(d["targets"][0]) == {"id", "room", "probability", "travel_cost", "score"}
-    assert set(d["room_order"][0]) == {"room", "probability", "arrival_cost"}
+    assert set(d["room_order"][0]) == {
+        "room",
+        "probability",
+        "arrival_cost",
+        "observed_candidates",
+    }
+    assert d["room_probabilities"] == "independence_product"
     json.dumps(d, allow_nan=False)
 
 

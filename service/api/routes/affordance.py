@@ -27,7 +27,8 @@ router = APIRouter(tags=["estimation"], route_class=StrictJsonRoute)
 async def post_affordance(
     request: Request, body: AffordanceRequest, predictor: PredictorDep, settings: SettingsDep
 ) -> Response:
-    """Affordance distributions of every object whose class has a category, in input order."""
+    """Each object's affordance distribution and success probabilities (objects whose class has
+    a category, in input order) and each room's probability of holding a suitable object."""
     limits = graph_limits(settings)
 
     def job() -> dict[str, Any]:

@@ -62,6 +62,7 @@ async def post_plan(
             cost_weight=opts.cost_weight,
             visited=frozenset(opts.visited),
             excluded=frozenset(opts.excluded),
+            include_unobserved=opts.include_unobserved,
         )
         graph = parse_graph(body.graph, limits)  # checked already, unless Spark-DSG
         return plan_body(graph, predictor, task, start, options)

@@ -35,6 +35,29 @@ def test_affordance_lists_categorised_objects_in_input_order(
         assert list(node["affordances"]) == list(cat.affordances)
         assert math.isclose(sum(node["affordances"].values()), 1.0, abs_tol=1e-6)
         assert all(0.0 <= p <= 1.0 for p in node["affordances"].values())
+        assert list(node["success"]) == list(cat.affordances)
+        assert all(0.0 <= p <= 1.0 for p in node["success"].values())
+
+
+def test_affordance_gives_every_room_its_expectation(
+    client: TestClient, graph: dict[str, Any]
+) -> None:
+    body = client.post("/affordance", json={"graph": graph}).json()
+    tax = client.app.state.predictor.taxonomy  # type: ignore[attr-defined]
+    rooms = [n["id"] for n in graph["nodes"] if n["layer"] == Layer.ROOM.value]
+    assert [r["id"] for r in body["rooms"]] == rooms
+    for room in body["rooms"]:
+        assert list(room["success"]) == list(tax.categories)
+        for name, cat in tax.categories.items():
+            assert list(room["success"][name]) == list(cat.affordances)
+            assert all(0.0 <= p <= 1.0 for p in room["success"][name].values())
+    # A room's chance of holding a suitable object is at least that of each object in it.
+    room_of = {e["target"]: e["source"] for e in graph["edges"]}
+    by_room = {r["id"]: r["success"] for r in body["rooms"]}
+    for node in body["nodes"]:
+        room = by_room[room_of[node["id"]]][node["category"]]
+        for a, p in node["success"].items():
+            assert room[a] >= p - 0.05
 
 
 def test_affordance_reports_the_model_that_answered(

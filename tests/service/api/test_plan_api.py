@@ -8,6 +8,13 @@ from typing import Any
 import pytest
 from fastapi.testclient import TestClient
 
+from model.graph.scene_graph import SceneGraph
+
+
+def _graph(data: dict[str, Any]) -> SceneGraph:
+    return SceneGraph.from_dict(data)
+
+
 CHAIRS = ["chair_1", "chair_2", "stool_1", "chair_3", "chair_4", "chair_5"]
 
 
@@ -30,11 +37,8 @@ def test_plan_from_free_text_ranks_chairs(client: TestClient, graph: dict[str, A
     assert 1 <= len(ids) <= 5 and set(ids) <= set(CHAIRS)
     scores = [t["score"] for t in body["targets"]]
     assert scores == sorted(scores, reverse=True)
-    assert body["room_order"] and {r["room"] for r in body["room_order"]} <= {
-        "office",
-        "kitchen",
-        "meeting_room",
-    }
+    observed = {r["room"] for r in body["room_order"] if r["observed_candidates"] > 0}
+    assert observed == {"office", "kitchen", "meeting_room"}  # the rooms holding chairs
     arrivals = [r["arrival_cost"] for r in body["room_order"]]
     assert arrivals == sorted(arrivals)
     assert 0.0 < body["success_probability"] <= 1.0
@@ -45,7 +49,7 @@ def test_plan_from_free_text_ranks_chairs(client: TestClient, graph: dict[str, A
 def test_plan_carries_the_candidates_affordances(client: TestClient, graph: dict[str, Any]) -> None:
     body = plan(client, graph).json()
     assert [n["id"] for n in body["affordances"]] == CHAIRS
-    by_id = {n["id"]: n["affordances"]["dragged"] for n in body["affordances"]}
+    by_id = {n["id"]: n["success"]["dragged"] for n in body["affordances"]}
     for t in body["targets"]:
         assert t["probability"] == pytest.approx(by_id[t["id"]])
     direct = client.post("/affordance", json={"graph": graph}).json()["nodes"]
@@ -167,3 +171,45 @@ def test_malformed_task_is_422(client: TestClient, graph: dict[str, Any], task: 
     resp = plan(client, graph, task=task)
     assert resp.status_code == 422
     assert all(d["loc"][:2] == ["body", "task"] for d in resp.json()["detail"])
+
+
+def test_room_order_uses_the_room_level_expectation(
+    client: TestClient, graph: dict[str, Any]
+) -> None:
+    body = plan(client, graph).json()
+    has_rooms = hasattr(client.app.state.predictor.predict(_graph(graph)), "rooms")  # type: ignore[attr-defined]
+    assert body["room_probabilities"] == ("model" if has_rooms else "independence_product")
+    rooms = client.post("/affordance", json={"graph": graph}).json()["rooms"]
+    expected = {r["id"]: r["success"]["chair"]["dragged"] for r in rooms}
+    for visit in body["room_order"]:
+        assert visit["probability"] == pytest.approx(expected[visit["room"]])
+    in_room: dict[str, int] = {}
+    for e in graph["edges"]:
+        if e["target"] in CHAIRS:
+            in_room[e["source"]] = in_room.get(e["source"], 0) + 1
+    assert {v["room"]: v["observed_candidates"] for v in body["room_order"]} == {
+        v["room"]: in_room.get(v["room"], 0) for v in body["room_order"]
+    }
+    left = 1.0
+    for v in body["room_order"]:
+        left *= 1.0 - v["probability"]
+    assert body["success_probability"] == pytest.approx(1.0 - left)
+
+
+def test_include_unobserved_option(client: TestClient, graph: dict[str, Any]) -> None:
+    body = plan(client, graph, options={"include_unobserved": False}).json()
+    assert body["room_order"] and all(v["observed_candidates"] > 0 for v in body["room_order"])
+    resp = plan(client, graph, options={"include_unobserved": "yes"})
+    assert resp.status_code == 422
+    assert resp.json()["detail"][0]["loc"] == ["body", "options", "include_unobserved"]
+
+
+def test_excluded_objects_condition_their_room(client: TestClient, graph: dict[str, Any]) -> None:
+    full = plan(client, graph).json()
+    tried = plan(client, graph, options={"excluded": ["chair_1"]}).json()
+    before = {v["room"]: v for v in full["room_order"]}
+    after = {v["room"]: v for v in tried["room_order"]}
+    room = next(e["source"] for e in graph["edges"] if e["target"] == "chair_1")
+    assert after.get(room, {"probability": 0.0})["probability"] <= before[room]["probability"]
+    if room in after:
+        assert after[room]["observed_candidates"] == before[room]["observed_candidates"] - 1

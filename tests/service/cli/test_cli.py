@@ -76,8 +76,10 @@ def test_affordance_prints_a_table(runs: Runs) -> None:
     rows = {line.split()[0]: line.split() for line in lines[1:-1]}
     assert rows["chair_1"][1:4] == ["chair", "office", "chair"]
     assert rows["towel_1"][1:4] == ["fabric", "kitchen", "fabric"]
-    probs = [float(v) for v in rows["chair_1"][5::2]]
+    probs = [float(v) for v in rows["chair_1"][5:10:2]]  # the distribution, best first
     assert sorted(probs, reverse=True) == probs and sum(probs) == pytest.approx(1.0, abs=0.02)
+    success = rows["chair_1"][10::2], [float(v) for v in rows["chair_1"][11::2]]
+    assert success[0] == rows["chair_1"][4:10:2] and all(0 <= p <= 1 for p in success[1])
     assert "desk_1" not in rows  # desks have no affordance category
     assert lines[-1].startswith(f"{len(rows)} object(s); model ")
 
@@ -93,7 +95,7 @@ def test_affordance_json_is_the_http_body(capsys: pytest.CaptureFixture[str]) ->
     code, out, _ = run_in_process(capsys, "affordance", str(EXAMPLE_GRAPH), "--json")
     assert code == 0
     body = json.loads(out)
-    assert set(body) == {"nodes", "model", "warnings"}
+    assert set(body) == {"nodes", "rooms", "model", "warnings"}
     assert [n["id"] for n in body["nodes"]][:3] == ["chair_1", "chair_2", "bin_1"]
 
 

@@ -1,0 +1,83 @@
+"""Room success probabilities P_r = P(room r holds an object that affords the task | graph).
+
+Two sources (`RoomSource`):
+
+- `model`: the estimator's room-level expectation, given to `make_plan` as room id → P. It
+  covers rooms where no candidate has been observed (the expectation of unseen objects).
+- `independence_product`: without it, P_r = 1 − Π_{i in r}(1 − p_i) over the room's observed
+  candidates, as if they succeeded independently; a room with none gets 0.
+
+Objects already tried (`excluded`) are known failures. With a model P_r, the room's probability
+given that they failed is, by Bayes (a tried object affording the task implies the room holds
+one): P'_r = (P_r − q) / (1 − q), q = 1 − Π_{tried i}(1 − p_i), floored at the largest p_i of
+the room's remaining candidates (the room holds a suitable object whenever one of them is) and
+at 0 (also when q = 1). The independence product simply leaves the tried objects out, which is
+the same rule under its assumption.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable, Mapping
+from enum import StrEnum
+
+from model.graph.scene_graph import Layer, SceneGraph
+from planner.errors import AffordanceError, Problem
+
+
+class RoomSource(StrEnum):
+    """Where the plan's room success probabilities came from."""
+
+    MODEL = "model"
+    INDEPENDENCE_PRODUCT = "independence_product"
+
+
+def check_room_probabilities(graph: SceneGraph, rooms: Mapping[str, float]) -> dict[str, float]:
+    """The room probabilities as floats; `AffordanceError` naming every id that is not a room of
+    the graph and every value that is not a number in [0, 1]."""
+    if not isinstance(rooms, Mapping):
+        raise AffordanceError(
+            [Problem(("room_probabilities",), "must map room id → probability in [0, 1]")]
+        )
+    problems: list[Problem] = []
+    out: dict[str, float] = {}
+    for rid, p in rooms.items():
+        loc = ("room_probabilities", str(rid))
+        if rid not in graph:
+            problems.append(Problem(loc, "node is not in the graph"))
+        elif graph.node(rid).layer is not Layer.ROOM:
+            problems.append(
+                Problem(loc, f"is in the {graph.node(rid).layer.value} layer, not a room")
+            )
+        elif (
+            not isinstance(p, int | float)
+            or isinstance(p, bool)
+            or not math.isfinite(p)
+            or not 0.0 <= p <= 1.0
+        ):
+            problems.append(Problem(loc, f"probability {p!r} is not a number in [0, 1]"))
+        else:
+            out[rid] = float(p)
+    if problems:
+        raise AffordanceError(problems)
+    return out
+
+
+def independence_product(probabilities: Iterable[float]) -> float:
+    """1 − Π(1 − p_i), accumulated as P + p·(1 − P) (exact at p = 1)."""
+    total = 0.0
+    for p in probabilities:
+        total += p * (1.0 - total)
+    return total
+
+
+def after_failures(p_room: float, tried: Iterable[float], remaining: Iterable[float] = ()) -> float:
+    """P(room holds a suitable object | the tried objects, with estimates `tried`, failed);
+    `remaining`: the estimates of the room's candidates not tried yet (a lower bound)."""
+    q = independence_product(tried)
+    if q <= 0.0:
+        return p_room
+    floor = max(remaining, default=0.0)
+    if q >= 1.0:
+        return floor
+    return max(floor, (p_room - q) / (1.0 - q))
