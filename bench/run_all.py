@@ -1,8 +1,9 @@
 """`make bench`: run every benchmark, print one table (what, goal, measured, met?) and save JSON.
 
-`python -m bench.run_all [--only model,http,planner,training,profile] [--threads N]
+`python -m bench.run_all [--only model,http,planner,missions,training,profile] [--threads N]
 [--out bench/results.json]`. Rows come from `bench.model_forward`, `bench.http_latency`,
-`bench.planner_bench` and the training epoch below; `bench.request_profile`'s section timings
+`bench.planner_bench`, `bench.fetch_missions` (simulated fetch missions on the HM3D test
+scenes; skipped without the data) and the training epoch below; `bench.request_profile`'s section timings
 go to the JSON only. A part that fails becomes rows marked "skipped: <reason>", so the table
 always has every row. `--threads` sets torch's threads here and CECI_TORCH_THREADS for the
 server (default: $CECI_TORCH_THREADS, else 1; see DEFAULT_THREADS).
@@ -26,7 +27,7 @@ import torch
 
 from bench.common import REPO_ROOT, RESULTS_PATH, Row, skipped
 
-PARTS = ("model", "http", "planner", "training", "profile")
+PARTS = ("model", "http", "planner", "missions", "training", "profile")
 # One intra-op thread: on a 2-core machine shared by the server, the load client and whatever
 # else runs, a second OpenMP thread stalls at every barrier and makes timings swing by 10x.
 DEFAULT_THREADS = 1
@@ -44,6 +45,18 @@ PLANNER_ROWS = [
     ("heuristic_1000_rooms_s", "planner: heuristic, 1,000 rooms", 300.0),
 ]
 TRAINING_WHAT = "training: one epoch of the HM3D train set"
+MISSION_ROWS = [
+    ("fetch missions: walk vs nearest-room-first, all 12 tasks", "<= 0.80x"),
+    *(
+        (f"fetch missions: {c}/{a}, walk vs nearest-first / vs previous model", "< 1x and < 1x")
+        for c, a in (
+            ("chair", "dragged"),
+            ("fabric", "wet_surface"),
+            ("container_solids", "garbage"),
+            ("container_liquids", "non_drinkable"),
+        )
+    ),
+]
 
 
 def model_rows(threads: int | None) -> list[Row]:
@@ -91,6 +104,42 @@ def planner_rows(threads: int | None) -> list[Row]:
     extra = {k: v for k, v in res.items() if isinstance(v, int | float | str | bool)}
     rows[-1].details["planner_bench"] = extra
     return rows
+
+
+MISSIONS_TIMEOUT_S = 600.0
+MISSIONS_SNIPPET = (
+    "import json; from bench import fetch_missions as m\n"
+    "try:\n    r = m.run()\nexcept FileNotFoundError as e:\n    r = {'skipped': str(e)}\n"
+    "print(json.dumps(r))"
+)
+
+
+def mission_rows(threads: int | None) -> list[Row]:
+    """`bench.fetch_missions.run()` in a subprocess, bounded by MISSIONS_TIMEOUT_S."""
+    try:
+        out = subprocess.run(
+            [sys.executable, "-c", MISSIONS_SNIPPET],
+            capture_output=True,
+            timeout=MISSIONS_TIMEOUT_S,
+            check=True,
+            cwd=REPO_ROOT,
+        )
+    except subprocess.TimeoutExpired:
+        why = f"fetch_missions.run() took over {MISSIONS_TIMEOUT_S:.0f} s"
+        return [skipped(what, goal, why) for what, goal in MISSION_ROWS]
+    except subprocess.CalledProcessError as exc:
+        raise RuntimeError(f"fetch_missions failed: {exc.stderr.decode()[-500:]}") from exc
+    res: dict[str, Any] = json.loads(out.stdout.decode().strip().splitlines()[-1])
+    if "skipped" in res:
+        return [skipped(what, goal, res["skipped"]) for what, goal in MISSION_ROWS]
+    from bench.fetch_missions import rows
+
+    found = [Row(*r) for r in rows(res)]
+    found[0].details["run"] = {k: res[k] for k in ("model", "estimator", "previous", "scenes")}
+    found[0].details["run"] |= {k: res[k] for k in ("fractions", "draws", "seed", "layout")}
+    found[0].details["tasks"] = res["tasks"]
+    found[0].details["left_out"] = res["left_out"]
+    return found
 
 
 def training_rows(threads: int | None) -> list[Row]:
@@ -152,6 +201,8 @@ def _expected(part: str) -> list[tuple[str, str]]:
         return [(WHAT[k], GOALS[k]) for k in GOALS]
     if part == "planner":
         return [(what, f"<= {ms:g} ms") for _, what, ms in PLANNER_ROWS]
+    if part == "missions":
+        return MISSION_ROWS
     if part == "training":
         return [(TRAINING_WHAT, "report")]
     return []
@@ -208,6 +259,7 @@ def main(argv: list[str] | None = None) -> int:
         "model": model_rows,
         "http": http_rows,
         "planner": planner_rows,
+        "missions": mission_rows,
         "training": training_rows,
     }
     rows: list[Row] = []

@@ -1,13 +1,19 @@
 """Reference estimators the CECI network is measured against, fitted on training graphs only.
 
 Every estimator maps an `EncodedGraph` to float64 [N, A] per-category distributions (rows of
-nodes without a category are 0), the same form `Predictor.forward_probs` returns.
+nodes without a category are 0), the same form `Predictor.forward_probs` returns
+(`predict_graph`), and to success probabilities P(the object affords a) in the same layout
+(`success_graph`; see `model.training.estimators`), fitted on the binary annotations.
 
-- `ClassPrior`: the mean ground-truth vector of each class.
+- `ClassPrior`: the mean ground-truth vector of each class; success: the frequency of each
+  affordance among the class's labelled training objects.
 - `RoomContext`: per category, a multinomial softmax regression on log(1 + count) of each of
-  the 45 classes in the node's room, trained on soft targets (cross-entropy, L2). No graph network.
-- `RoomTypeReference`: the mean ground truth per (class, HM3D room-type vote of the node's room),
-  falling back to the class prior. It uses room types, which the model never sees.
+  the 45 classes in the node's room, trained on soft targets (cross-entropy, L2); success: one
+  logistic regression per affordance on the same features (binary cross-entropy, L2). No graph
+  network.
+- `RoomTypeReference`: the mean ground truth (success: the affordance frequency) per (class,
+  HM3D room-type vote of the node's room), falling back to the class prior. It uses room
+  types, which the model never sees.
 """
 
 from __future__ import annotations
@@ -66,24 +72,60 @@ def room_types_of(enc: EncodedGraph) -> list[str]:
     return [enc.room_type[r] if r >= 0 else "" for r in enc.room.tolist()]
 
 
-class ClassPrior:
-    """The mean ground-truth vector of each input label over the training nodes."""
+def _binary(target: np.ndarray) -> np.ndarray:
+    return (target > 0).astype(np.float64)
 
-    def __init__(self, taxonomy: Taxonomy, means: dict[int, np.ndarray]):
+
+def _category_rates(enc: EncodedGraph, taxonomy: Taxonomy, rates: np.ndarray) -> np.ndarray:
+    """float64 [N, A]: each category row gets its category's slice of `rates` [A]."""
+    mask = np.zeros((enc.num_nodes, taxonomy.num_outputs))
+    for c, s in enumerate(taxonomy.output_slices.values()):
+        mask[enc.category == c, s] = 1.0
+    return mask * rates[None, :]
+
+
+class ClassPrior:
+    """The mean ground-truth vector, and the affordance frequencies, of each input label over
+    the training nodes."""
+
+    def __init__(
+        self,
+        taxonomy: Taxonomy,
+        means: dict[int, np.ndarray],
+        rates: dict[int, np.ndarray] | None = None,
+        base: np.ndarray | None = None,
+    ):
         self.taxonomy = taxonomy
-        self.means = means  # label index → float64 [A]
+        self.means = means  # label index → float64 [A]: mean distribution
+        self.rates = rates or {}  # label index → float64 [A]: P(affords a | class)
+        self.base = base if base is not None else np.zeros(taxonomy.num_outputs)  # [A]: overall
 
     @classmethod
     def fit(cls, graphs: Sequence[EncodedGraph], taxonomy: Taxonomy) -> ClassPrior:
         sums: dict[int, np.ndarray] = {}
+        hits: dict[int, np.ndarray] = {}
         counts: dict[int, int] = defaultdict(int)
+        slices = list(taxonomy.output_slices.values())
+        total_hits = np.zeros(taxonomy.num_outputs)  # [A]
+        per_column = np.zeros(taxonomy.num_outputs)  # [A]: labelled nodes of the column's category
         for g in graphs:
             assert g.target is not None
             for i in _labelled(g).tolist():
                 lab = int(g.labels[i])
                 sums[lab] = sums.get(lab, np.zeros(taxonomy.num_outputs)) + g.target[i]
+                hits[lab] = hits.get(lab, np.zeros(taxonomy.num_outputs)) + _binary(g.target[i])
                 counts[lab] += 1
-        return cls(taxonomy, {lab: s / counts[lab] for lab, s in sums.items()})
+                total_hits += _binary(g.target[i])
+                per_column[slices[int(g.category[i])]] += 1
+        base = np.divide(
+            total_hits, per_column, out=np.zeros_like(total_hits), where=per_column > 0
+        )
+        return cls(
+            taxonomy,
+            {lab: s / counts[lab] for lab, s in sums.items()},
+            {lab: h / counts[lab] for lab, h in hits.items()},
+            base,
+        )
 
     def predict_graph(self, enc: EncodedGraph) -> np.ndarray:
         out = uniform_rows(enc, self.taxonomy)  # fallback for classes never labelled in training
@@ -92,18 +134,61 @@ class ClassPrior:
                 out[i] = self.means[lab]
         return out
 
+    def success_graph(self, enc: EncodedGraph) -> np.ndarray:
+        """float64 [N, A]: P(affords a | class); the overall rate for unseen classes."""
+        out = _category_rates(enc, self.taxonomy, self.base)
+        for i, lab in enumerate(enc.labels.tolist()):
+            if enc.category[i] >= 0 and lab in self.rates:
+                out[i] = self.rates[lab]
+        return out
+
 
 @dataclass
 class _SoftmaxRegression:
     weight: np.ndarray  # float64 [num_classes + 1, k]: last row is the bias
 
 
+def fit_logistic(
+    x: np.ndarray, y: np.ndarray, l2: float = 1e-3, steps: int = 300, seed: int = 0
+) -> np.ndarray:
+    """Independent logistic regressions, one per column of y [M, K] in {0, 1}, on x [M, F]
+    (last column the constant 1, not penalized): weights float64 [F, K] (BCE + L2, LBFGS)."""
+    gen = torch.Generator().manual_seed(seed)
+    xt = torch.as_tensor(x, dtype=torch.float64)  # [M, F]
+    yt = torch.as_tensor(y, dtype=torch.float64)  # [M, K]
+    w = 0.01 * torch.randn(x.shape[1], y.shape[1], generator=gen, dtype=torch.float64)
+    w.requires_grad_(True)
+    opt = torch.optim.LBFGS([w], lr=1.0, max_iter=steps, line_search_fn="strong_wolfe")
+    bce = torch.nn.BCEWithLogitsLoss(reduction="sum")
+
+    def closure() -> torch.Tensor:
+        opt.zero_grad()
+        loss = bce(xt @ w, yt) / xt.shape[0] + l2 * (w[:-1] ** 2).sum()
+        loss.backward()
+        return loss
+
+    opt.step(closure)
+    return w.detach().numpy().copy()
+
+
+def sigmoid(z: np.ndarray) -> np.ndarray:
+    """1 / (1 + e^(−z)), overflow-free."""
+    out: np.ndarray = 0.5 * (1.0 + np.tanh(0.5 * z))
+    return out
+
+
 class RoomContext:
     """Per-category softmax regression on log(1 + room class counts)."""
 
-    def __init__(self, taxonomy: Taxonomy, models: dict[int, _SoftmaxRegression]):
+    def __init__(
+        self,
+        taxonomy: Taxonomy,
+        models: dict[int, _SoftmaxRegression],
+        logistic: dict[int, np.ndarray] | None = None,
+    ):
         self.taxonomy = taxonomy
         self.models = models  # category index → regression
+        self.logistic = logistic or {}  # category index → float64 [classes + 1, k] weights
 
     @staticmethod
     def features(enc: EncodedGraph, num_classes: int) -> np.ndarray:
@@ -157,7 +242,11 @@ class RoomContext:
 
             opt.step(closure)
             models[c] = _SoftmaxRegression(w.detach().numpy().copy())
-        return cls(taxonomy, models)
+        logistic = {
+            c: fit_logistic(np.vstack(feats[c]), _binary(np.vstack(targets[c])), l2, steps, seed)
+            for c in feats
+        }
+        return cls(taxonomy, models, logistic)
 
     def predict_graph(self, enc: EncodedGraph) -> np.ndarray:
         out = uniform_rows(enc, self.taxonomy)
@@ -172,20 +261,37 @@ class RoomContext:
                 out[rows, slices[c]] = p / p.sum(axis=1, keepdims=True)
         return out
 
+    def success_graph(self, enc: EncodedGraph) -> np.ndarray:
+        """float64 [N, A]: the per-affordance logistic regressions."""
+        out = np.zeros((enc.num_nodes, self.taxonomy.num_outputs))
+        slices = list(self.taxonomy.output_slices.values())
+        f = self.features(enc, len(self.taxonomy.classes))  # [N, classes + 1]
+        for c, w in self.logistic.items():
+            rows = np.flatnonzero(enc.category == c)
+            if rows.size:
+                out[rows, slices[c]] = sigmoid(f[rows] @ w)  # [R, k]
+        return out
+
 
 class RoomTypeReference:
     """Mean ground truth per (label, room-type vote); the class prior where a pair is unseen."""
 
     def __init__(
-        self, prior: ClassPrior, means: dict[tuple[int, str], np.ndarray], min_count: int = 1
+        self,
+        prior: ClassPrior,
+        means: dict[tuple[int, str], np.ndarray],
+        min_count: int = 1,
+        rates: dict[tuple[int, str], np.ndarray] | None = None,
     ):
         self.prior = prior
         self.means = means  # (label index, room type) → float64 [A]
         self.min_count = min_count
+        self.rates = rates or {}  # (label index, room type) → float64 [A]: P(affords a)
 
     @classmethod
     def fit(cls, graphs: Sequence[EncodedGraph], taxonomy: Taxonomy) -> RoomTypeReference:
         sums: dict[tuple[int, str], np.ndarray] = {}
+        hits: dict[tuple[int, str], np.ndarray] = {}
         counts: dict[tuple[int, str], int] = defaultdict(int)
         for g in graphs:
             assert g.target is not None
@@ -193,9 +299,11 @@ class RoomTypeReference:
             for i in _labelled(g).tolist():
                 key = (int(g.labels[i]), types[i])
                 sums[key] = sums.get(key, np.zeros(taxonomy.num_outputs)) + g.target[i]
+                hits[key] = hits.get(key, np.zeros(taxonomy.num_outputs)) + _binary(g.target[i])
                 counts[key] += 1
         means = {k: s / counts[k] for k, s in sums.items() if k[1]}
-        return cls(ClassPrior.fit(graphs, taxonomy), means)
+        rates = {k: h / counts[k] for k, h in hits.items() if k[1]}
+        return cls(ClassPrior.fit(graphs, taxonomy), means, rates=rates)
 
     def predict_graph(self, enc: EncodedGraph) -> np.ndarray:
         out = self.prior.predict_graph(enc)
@@ -204,4 +312,14 @@ class RoomTypeReference:
             key = (lab, types[i])
             if enc.category[i] >= 0 and key in self.means:
                 out[i] = self.means[key]
+        return out
+
+    def success_graph(self, enc: EncodedGraph) -> np.ndarray:
+        """float64 [N, A]: P(affords a | class, room type); the class prior where unseen."""
+        out = self.prior.success_graph(enc)
+        types = room_types_of(enc)
+        for i, lab in enumerate(enc.labels.tolist()):
+            key = (lab, types[i])
+            if enc.category[i] >= 0 and key in self.rates:
+                out[i] = self.rates[key]
         return out

@@ -13,7 +13,6 @@ class present in every or no room, or a constant prediction) counts as 0.
 
 from __future__ import annotations
 
-import json
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -167,6 +166,11 @@ def evaluate_estimator(
         sel = nodes.category == c
         per_cat[name] = {
             "nodes": int(sel.sum()),
+            "brier_distribution": (
+                float(((nodes.pred[sel] - nodes.truth[sel]) ** 2).sum(axis=1).mean())
+                if sel.any()
+                else None
+            ),
             **{
                 f"{m}_{r}_mean": _finite(float(dist[r][m][sel].mean())) if sel.any() else None
                 for r in READINGS
@@ -206,208 +210,6 @@ def targets(results: Mapping[str, Mapping[str, Any]], model: str = "ceci") -> di
     return checks
 
 
-def _jsonable(x: Any) -> Any:
-    if isinstance(x, dict):
-        return {k: _jsonable(v) for k, v in x.items()}
-    if isinstance(x, list | tuple):
-        return [_jsonable(v) for v in x]
-    if isinstance(x, np.ndarray):
-        return [_jsonable(v) for v in x.tolist()]
-    if isinstance(x, float | np.floating):
-        return _finite(float(x))
-    if isinstance(x, np.integer | np.bool_):
-        return x.item()
-    return x
-
-
-def report_json(report: Mapping[str, Any]) -> str:
-    """The report as JSON (NaN → null)."""
-    return json.dumps(_jsonable(dict(report)), indent=2, sort_keys=False) + "\n"
-
-
-def save_heatmaps(
-    table_ii: Mapping[str, Mapping[str, Any]], taxonomy: Taxonomy, out_dir: Path, prefix: str
-) -> list[Path]:
-    """The paper's Fig. 2: per category, predicted (top) and GT (bottom) correlation heatmaps."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    out_dir.mkdir(parents=True, exist_ok=True)
-    paths: list[Path] = []
-    for name, entry in table_ii.items():
-        if entry.get("frobenius") is None:
-            continue
-        affs = taxonomy.categories[name].affordances
-        fig, axes = plt.subplots(2, 1, figsize=(12, 3.4), sharex=True, constrained_layout=True)
-        im = None
-        for ax, key, title in (
-            (axes[0], "pred_corr", "predicted"),
-            (axes[1], "true_corr", "ground truth"),
-        ):
-            m = np.nan_to_num(np.asarray(entry[key], dtype=np.float64))
-            im = ax.imshow(m, cmap="coolwarm", vmin=-1, vmax=1, aspect="auto")
-            ax.set_yticks(range(len(affs)), affs, fontsize=7)
-            ax.set_title(f"{name}: {title}", fontsize=8)
-        axes[1].set_xticks(range(len(taxonomy.classes)), taxonomy.classes, rotation=90, fontsize=6)
-        assert im is not None
-        fig.colorbar(im, ax=axes, shrink=0.8, label="Pearson r")
-        p = out_dir / f"{prefix}_{name}.png"
-        fig.savefig(p, dpi=90)
-        plt.close(fig)
-        paths.append(p)
-    return paths
-
-
-def _fmt(x: Any, digits: int = 4) -> str:
-    if x is None:
-        return "n/a"
-    if isinstance(x, bool):
-        return "yes" if x else "no"
-    if isinstance(x, int):
-        return str(x)
-    return f"{x:.{digits}f}"
-
-
-def _sweep_runs(doc: Mapping[str, Any], stage: str = "") -> list[tuple[str, Mapping[str, Any]]]:
-    runs = [(stage, r) for r in doc.get("runs", []) if isinstance(r, Mapping)]
-    for key, value in doc.items():
-        if isinstance(value, Mapping) and key != "chosen":
-            runs += _sweep_runs(value, key)
-    return runs
-
-
-def sweep_table(doc: Mapping[str, Any]) -> list[str]:
-    """Markdown rows for every run in a sweep document (runs may sit in named stages)."""
-    lines = [
-        "| stage | hidden | dropout | val loss | best epoch | epochs run |",
-        "|---|---|---|---|---|---|",
-    ]
-    for stage, r in _sweep_runs(doc):
-        lines.append(
-            f"| {stage or '-'} | {r.get('hidden')} | {r.get('dropout')} | "
-            f"{_fmt(r.get('val_loss'), 5)} | {r.get('best_epoch')} | {r.get('epochs_run')} |"
-        )
-    if isinstance(doc.get("chosen"), Mapping):
-        lines += ["", f"Chosen: {dict(doc['chosen'])}."]
-    return lines
-
-
-def report_markdown(report: Mapping[str, Any], taxonomy: Taxonomy) -> str:
-    """A human-readable report: Tables I and II for every estimator, targets and paper figures."""
-    res = report["results"]
-    names = report["estimator_names"]
-    lines = [
-        "# CECI evaluation report",
-        "",
-        f"Checkpoint: `{report['checkpoint']['name']}` version {report['checkpoint']['version']}"
-        f" (sha256 `{report['checkpoint']['sha256'][:16]}…`).",
-        f"Evaluated on {report['test_graphs']} held-out test graphs; {res['ceci']['nodes']}"
-        " labelled nodes. Baselines are fitted on the training graphs only.",
-        "",
-    ]
-    for note in report.get("notes", []):
-        lines.append(f"- {note}")
-    lines += ["", "## Table I: statistical distance (pooled over all labelled nodes)", ""]
-    for r, desc in READINGS.items():
-        lines += [
-            f"### Reading {desc}",
-            "",
-            "| estimator | metric | mean | variance | skewness | kurtosis |",
-            "|---|---|---|---|---|---|",
-        ]
-        for key, label in names.items():
-            for m in ("wasserstein", "energy"):
-                s = res[key]["table_i"][r][m]
-                lines.append(
-                    f"| {label} | {m} | {_fmt(s['mean'])} | {_fmt(s['variance'], 5)} | "
-                    f"{_fmt(s['skewness'])} | {_fmt(s['kurtosis'])} |"
-                )
-        lines.append("")
-    lines += [
-        "Paper (Table I; a different dataset build, their own mapping and split, reading unknown):",
-        "",
-        "| metric | mean | variance | skewness | kurtosis |",
-        "|---|---|---|---|---|",
-    ]
-    for m, s in PAPER_TABLE_I.items():
-        lines.append(f"| {m} | {s['mean']} | {s['variance']} | {s['skewness']} | {s['kurtosis']} |")
-    lines += ["", "## Per category: mean distances and node counts", ""]
-    cats = list(taxonomy.categories)
-    lines += [
-        "| estimator | category | nodes | W (a) | E (a) | W (b) | E (b) |",
-        "|---|---|---|---|---|---|---|",
-    ]
-    for key, label in names.items():
-        for c in cats:
-            pc = res[key]["per_category"][c]
-            lines.append(
-                f"| {label} | {c} | {pc['nodes']} | {_fmt(pc['wasserstein_indexed_mean'])} | "
-                f"{_fmt(pc['energy_indexed_mean'])} | {_fmt(pc['wasserstein_samples_mean'])} | "
-                f"{_fmt(pc['energy_samples_mean'])} |"
-            )
-    lines += [
-        "",
-        "Mean Wasserstein (a) averaged over the 4 categories: "
-        + ", ".join(
-            f"{label} {_fmt(res[key]['wasserstein_indexed_category_mean'])}"
-            for key, label in names.items()
-        )
-        + ".",
-        "",
-        "## Table II: Frobenius norm of (predicted − ground-truth) room-presence correlations",
-        "",
-        "| category | " + " | ".join(names.values()) + " | paper |",
-        "|---|" + "---|" * (len(names) + 1),
-    ]
-    for c in cats:
-        row = [_fmt(res[k]["table_ii"][c]["frobenius"]) for k in names]
-        lines.append(f"| {c} | " + " | ".join(row) + f" | {PAPER_TABLE_II.get(c, 'n/a')} |")
-    lines += [
-        "",
-        "Correlations are Pearson r between each affordance probability and the presence (0/1) of "
-        "each of the 45 classes in the node's room, over the labelled test nodes of the category; "
-        "undefined entries (constant columns) count as 0. The paper's figures come from a "
-        "different dataset build.",
-        "",
-    ]
-    for p in report.get("heatmaps", []):
-        lines.append(f"![{Path(p).stem}]({Path(p).name})")
-    lines += ["", "## Targets (mean Wasserstein (a), averaged over the 4 categories)", ""]
-    lines += ["| target | CECI | reference | ratio | met |", "|---|---|---|---|---|"]
-    for t in report["targets"].values():
-        lines.append(
-            f"| {t['rule']} | {_fmt(t['ceci'])} | {_fmt(t['reference'])} | "
-            f"{_fmt(t['ratio'], 3)} | {_fmt(bool(t['met']))} |"
-        )
-    if report.get("sweep"):
-        lines += ["", "## Hidden/dropout sweep (validation loss, masked MSE)", ""]
-        lines += sweep_table(report["sweep"])
-    for title, key in (("Training", "training"), ("Sweep details", "sweep")):
-        if report.get(key):
-            lines += [
-                "",
-                f"## {title}",
-                "",
-                "```json",
-                json.dumps(_jsonable(report[key]), indent=2),
-                "```",
-            ]
-    return "\n".join(lines) + "\n"
-
-
-def write_report(report: Mapping[str, Any], taxonomy: Taxonomy, out_dir: str | Path) -> list[Path]:
-    """Write report.json, report.md and the CECI heatmaps into `out_dir`."""
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    heatmaps = save_heatmaps(report["results"]["ceci"]["table_ii"], taxonomy, out, "fig2_ceci")
-    full = {**report, "heatmaps": [p.name for p in heatmaps]}
-    (out / "report.json").write_text(report_json(full), encoding="utf-8")
-    (out / "report.md").write_text(report_markdown(full, taxonomy), encoding="utf-8")
-    return [out / "report.json", out / "report.md", *heatmaps]
-
-
 class PredictorEstimator:
     """Adapts a Predictor (anything with `forward_probs`) to the Estimator protocol."""
 
@@ -418,12 +220,68 @@ class PredictorEstimator:
         return np.asarray(self.predictor.forward_probs(enc), dtype=np.float64)
 
 
+class ConstantFirst:
+    """Puts all mass on each category's first affordance, for every node: a gaming check."""
+
+    def __init__(self, taxonomy: Taxonomy):
+        self.taxonomy = taxonomy
+
+    def predict_graph(self, enc: EncodedGraph) -> np.ndarray:
+        out = np.zeros((enc.num_nodes, self.taxonomy.num_outputs))
+        for c, s in enumerate(self.taxonomy.output_slices.values()):
+            out[enc.category == c, s.start] = 1.0
+        return out
+
+
+class ArgmaxOneHot:
+    """An estimator's most probable affordance as a one-hot vector: a gaming check."""
+
+    def __init__(self, inner: Estimator, taxonomy: Taxonomy):
+        self.inner = inner
+        self.taxonomy = taxonomy
+
+    def predict_graph(self, enc: EncodedGraph) -> np.ndarray:
+        p = self.inner.predict_graph(enc)  # [N, A]
+        out = np.zeros_like(p)
+        for c, s in enumerate(self.taxonomy.output_slices.values()):
+            rows = np.flatnonzero(enc.category == c)
+            out[rows, s.start + p[rows, s].argmax(axis=1)] = 1.0
+        return out
+
+
 ESTIMATOR_NAMES = {
-    "ceci": "CECI (GCN)",
+    "ceci": "CECI (evaluated checkpoint)",
+    "previous": "previous shipped model (v1)",
     "class_prior": "class prior",
     "room_context": "room context (softmax regression)",
     "room_type": "room-type reference",
 }
+OBJECT_NAMES = {
+    "ceci": "CECI (evaluated checkpoint)",
+    "previous": "previous shipped model (v1)",
+    "class_prior": "class prior",
+    "room_context": "room context (logistic regression)",
+    "room_type": "room-type reference",
+}
+ROOM_NAMES = {
+    "ceci": "CECI room-level expectation",
+    "ceci_independence": "CECI success, independence product",
+    "previous": "previous model (v1), independence product",
+    "class_prior": "class prior, independence product",
+    "room_context": "room context (logistic regression)",
+    "room_type": "room-type base rate",
+    "base_rate": "constant base rate",
+    "observed_base_rate": "base rate given an observed candidate",
+}
+GAMING_NAMES = {
+    "constant_first": "constant [1, 0, 0] for every node",
+    "ceci_argmax": "CECI argmax as a one-hot vector",
+    "previous_argmax": "previous model argmax as a one-hot vector",
+}
+
+
+def _checkpoint(info: Any) -> dict[str, str]:
+    return {"name": info.name, "version": info.version, "sha256": info.sha256}
 
 
 def evaluate_all(
@@ -431,24 +289,96 @@ def evaluate_all(
     train_graphs: Sequence[EncodedGraph],
     test_graphs: Sequence[EncodedGraph],
     taxonomy: Taxonomy,
+    previous: Any | None = None,
+    *,
+    draws: int = 1000,
+    seed: int = 0,
 ) -> dict[str, Any]:
-    """Fit the baselines on `train_graphs`, evaluate them and the predictor on `test_graphs`."""
+    """Fit the baselines on `train_graphs`; evaluate them, the predictor and the `previous`
+    predictor (default: the predictor itself) on `test_graphs`: proper scores of the success
+    probabilities (objects and rooms, with scene-bootstrap intervals of the differences to
+    the predictor; `model.training.proper_eval`) and Tables I/II of the distributions."""
     from model.training.baselines import ClassPrior, RoomContext, RoomTypeReference
+    from model.training.estimators import (
+        DistributionSuccess,
+        IndependenceRooms,
+        checkpoint_estimator,
+        full_graphs,
+    )
+    from model.training.proper_eval import proper_scores
+    from model.training.room_baselines import (
+        BaseRate,
+        ObservedBaseRate,
+        RoomContextRooms,
+        RoomTypeRate,
+    )
 
-    estimators: dict[str, Estimator] = {
+    prev = previous if previous is not None else predictor
+    class_prior = ClassPrior.fit(train_graphs, taxonomy)
+    room_context = RoomContext.fit(train_graphs, taxonomy)
+    room_type = RoomTypeReference.fit(train_graphs, taxonomy)
+    distributions: dict[str, Estimator] = {
         "ceci": PredictorEstimator(predictor),
-        "class_prior": ClassPrior.fit(train_graphs, taxonomy),
-        "room_context": RoomContext.fit(train_graphs, taxonomy),
-        "room_type": RoomTypeReference.fit(train_graphs, taxonomy),
+        "previous": PredictorEstimator(prev),
+        "class_prior": class_prior,
+        "room_context": room_context,
+        "room_type": room_type,
     }
-    results = {k: evaluate_estimator(e, test_graphs, taxonomy) for k, e in estimators.items()}
-    info = predictor.info
+    results = {k: evaluate_estimator(e, test_graphs, taxonomy) for k, e in distributions.items()}
+    gaming_estimators: dict[str, Estimator] = {
+        "constant_first": ConstantFirst(taxonomy),
+        "ceci_argmax": ArgmaxOneHot(distributions["ceci"], taxonomy),
+        "previous_argmax": ArgmaxOneHot(distributions["previous"], taxonomy),
+    }
+    gaming = {}
+    for k, e in gaming_estimators.items():
+        r = evaluate_estimator(e, test_graphs, taxonomy)
+        gaming[k] = {
+            "table_i": r["table_i"],
+            "per_category": r["per_category"],
+            "wasserstein_indexed_category_mean": r["wasserstein_indexed_category_mean"],
+        }
+
+    model = checkpoint_estimator(predictor)
+    previous_model = DistributionSuccess(prev)
+    full_train = full_graphs(train_graphs)
+    proper = proper_scores(
+        {
+            "ceci": model,
+            "previous": previous_model,
+            "class_prior": class_prior,
+            "room_context": room_context,
+            "room_type": room_type,
+        },
+        {
+            "ceci": model,
+            "ceci_independence": IndependenceRooms(model),
+            "previous": previous_model,
+            "class_prior": IndependenceRooms(class_prior),
+            "room_context": RoomContextRooms.fit(full_train, taxonomy, seed=seed),
+            "room_type": RoomTypeRate.fit(full_train, taxonomy),
+            "base_rate": BaseRate.fit(full_train, taxonomy),
+            "observed_base_rate": ObservedBaseRate.fit(full_train, taxonomy, seed=seed),
+        },
+        test_graphs,
+        taxonomy,
+        draws=draws,
+        seed=seed,
+    )
     return {
-        "checkpoint": {"name": info.name, "version": info.version, "sha256": info.sha256},
+        "checkpoint": _checkpoint(predictor.info),
+        "previous_checkpoint": _checkpoint(prev.info),
+        "estimator": type(model).__name__,
         "test_graphs": len(test_graphs),
         "estimator_names": dict(ESTIMATOR_NAMES),
+        "object_names": dict(OBJECT_NAMES),
+        "room_names": dict(ROOM_NAMES),
+        "gaming_names": dict(GAMING_NAMES),
+        "proper_scores": proper,
+        "goals": proper_goals(proper),
         "readings": dict(READINGS),
         "results": results,
+        "gaming": gaming,
         "targets": targets(results),
         "paper": {
             "note": "published figures; a different dataset build",
@@ -456,3 +386,60 @@ def evaluate_all(
             "table_ii_frobenius": PAPER_TABLE_II,
         },
     }
+
+
+def proper_goals(proper: Mapping[str, Any]) -> dict[str, Any]:
+    """Issue 12's goals on the proper scores, each with the figures it was judged on."""
+    obj = proper["objects"]["scores"]
+    cats = [c for c in obj["ceci"] if c != "mean"]
+    goals: dict[str, Any] = {
+        "object_brier": {
+            "rule": "mean object Brier <= 0.85 x the previous model's",
+            "ceci": obj["ceci"]["mean"]["brier"],
+            "reference": obj["previous"]["mean"]["brier"],
+            "met": obj["ceci"]["mean"]["brier"] <= 0.85 * obj["previous"]["mean"]["brier"],
+        },
+        "object_ece": {
+            "rule": "object ECE <= 0.03 in every category",
+            "ceci": {c: obj["ceci"][c]["ece"] for c in cats},
+            "met": all(obj["ceci"][c]["ece"] <= 0.03 for c in cats),
+        },
+        "object_vs_room_type": {
+            "rule": "object Brier no worse than the room-type reference in any category",
+            "ceci": {c: obj["ceci"][c]["brier"] for c in cats},
+            "reference": {c: obj["room_type"][c]["brier"] for c in cats},
+            "met": all(obj["ceci"][c]["brier"] <= obj["room_type"][c]["brier"] for c in cats),
+        },
+    }
+    room_brier, room_base = {}, {}
+    for level, entry in proper["rooms"].items():
+        sc = entry["all"]["scores"]
+        room_brier[level] = {
+            "ceci": sc["ceci"]["mean"]["brier"],
+            "reference": sc["previous"]["mean"]["brier"],
+            "met": sc["ceci"]["mean"]["brier"] <= 0.8 * sc["previous"]["mean"]["brier"],
+        }
+        room_base[level] = {
+            "ceci": {c: sc["ceci"][c]["brier"] for c in cats},
+            "reference": {c: sc["base_rate"][c]["brier"] for c in cats},
+            "met": all(sc["ceci"][c]["brier"] < sc["base_rate"][c]["brier"] for c in cats),
+        }
+    goals["room_brier"] = {
+        "rule": "mean room Brier <= 0.8 x the independence product of the previous model, "
+        "at every deletion level",
+        "levels": room_brier,
+        "met": all(v["met"] for v in room_brier.values()),
+    }
+    goals["room_vs_constant"] = {
+        "rule": "room Brier below the constant base rate in every category, at every level",
+        "levels": room_base,
+        "met": all(v["met"] for v in room_base.values()),
+    }
+    return goals
+
+
+def write_report(report: Mapping[str, Any], taxonomy: Taxonomy, out_dir: str | Path) -> list[Path]:
+    """Write report.json, report.md and the figures into `out_dir` (`model.training.report`)."""
+    from model.training.report import write_report as write
+
+    return write(report, taxonomy, out_dir)

@@ -1,4 +1,6 @@
-"""`ceci evaluate`: Tables I and II for a checkpoint and the baselines on the HM3D test scenes."""
+"""`ceci evaluate`: proper scores (objects and rooms, with scene-bootstrap intervals) and
+Tables I and II for a checkpoint, the previous shipped model and the baselines on the HM3D
+test scenes."""
 
 from __future__ import annotations
 
@@ -9,6 +11,8 @@ from pathlib import Path
 from typing import Any
 
 from service.cli.common import (
+    NON_NEGATIVE_INT,
+    POSITIVE_INT,
     CliError,
     add_alias,
     add_command,
@@ -21,6 +25,7 @@ from service.cli.common import (
 )
 
 DEFAULT_OUT = Path("runs") / "report"
+DEFAULT_DRAWS = 1000
 EXAMPLE = """\
 Example:
   ceci evaluate --data ../shared/data --out reports
@@ -38,17 +43,42 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
         "evaluate",
         help="evaluate a checkpoint and the baselines on the held-out test scenes",
         description=(
-            "Fit the baselines (class prior, room context, room-type reference) on the train "
-            "scenes, evaluate them and the checkpoint on the test scenes, and write report.md, "
-            "report.json and the correlation heatmaps into --out. The report is regenerated "
-            "whole: the training summary comes from the checkpoint, the sweep table from "
-            "--sweep."
+            "Fit the baselines (class prior, room context, room-type reference; room-level base "
+            "rates) on the train scenes; evaluate them, the checkpoint and the previous shipped "
+            "model on the test scenes: Brier, log loss and ECE of the object and room success "
+            "probabilities with scene-bootstrap intervals of the differences, and Tables I/II "
+            "of the paper. Writes report.md, report.json, reliability diagrams and the "
+            "correlation heatmaps into --out. The report is regenerated whole: the training "
+            "summary comes from the checkpoint, the sweep table from --sweep."
         ),
         examples=EXAMPLE,
         func=run,
     )
     add_model_path(parser)
     add_alias(parser, "--checkpoint", "--model-path", metavar="PT")
+    parser.add_argument(
+        "--previous-model-path",
+        type=Path,
+        default=None,
+        metavar="PT",
+        help="the previous shipped model to compare against (default: "
+        "model/weights/ceci_v1.pt when it exists, else the shipped default)",
+    )
+    parser.add_argument(
+        "--bootstrap",
+        type=POSITIVE_INT,
+        default=DEFAULT_DRAWS,
+        metavar="N",
+        help="bootstrap draws over the test scenes (default: %(default)s)",
+    )
+    parser.add_argument(
+        "--seed",
+        type=NON_NEGATIVE_INT,
+        default=0,
+        metavar="N",
+        help="seeds the bootstrap and the deleted objects of the room-level evaluation "
+        "(default: %(default)s)",
+    )
     add_data_options(parser, cache=True)
     parser.add_argument(
         "--out",
@@ -80,13 +110,23 @@ def run(args: argparse.Namespace) -> int:
     sweep = _read_sweep(sweep_path) if args.sweep is not None or sweep_path.is_file() else None
     check_outputs([args.out / "report.md"], force=True)
     checkpoint = model_path(args.model_path)
+    previous_path = args.previous_model_path or previous_default()
     taxonomy = load_taxonomy()
     with input_errors(CheckpointError):
         predictor = Predictor.from_checkpoint(checkpoint, taxonomy=taxonomy)
+        previous = Predictor.from_checkpoint(previous_path, taxonomy=taxonomy)
         ckpt = load_checkpoint(checkpoint, taxonomy)
     ds = load_data(args, progress=not args.quiet)
     with input_errors(ValueError):
-        report: dict[str, Any] = evaluate_all(predictor, ds.train, ds.test, taxonomy)
+        report: dict[str, Any] = evaluate_all(
+            predictor,
+            ds.train,
+            ds.test,
+            taxonomy,
+            previous,
+            draws=args.bootstrap,
+            seed=args.seed,
+        )
     summary = ds.summary.to_dict()
     scenes = ", ".join(f"{k} {v}" for k, v in summary["scenes"].items())
     labelled = ", ".join(f"{k} {v}" for k, v in summary["labelled_nodes"]["test"].items())
@@ -112,9 +152,17 @@ def run(args: argparse.Namespace) -> int:
         report["sweep"] = sweep
     for path in write_report(report, taxonomy, args.out):
         print(f"wrote {path}")
-    for t in report["targets"].values():
-        print(f"{t['rule']}: CECI {t['ceci']:.4f} vs {t['reference']:.4f} met={t['met']}")
+    for g in report["goals"].values():
+        print(f"{g['rule']}: met={g['met']}")
     return 0
+
+
+def previous_default() -> Path:
+    """The previous shipped model: `ceci_v1.pt` beside the default checkpoint when present."""
+    from model.paths import DEFAULT_CHECKPOINT
+
+    v1 = DEFAULT_CHECKPOINT.with_name("ceci_v1.pt")
+    return v1 if v1.is_file() else DEFAULT_CHECKPOINT
 
 
 def _read_sweep(path: Path) -> Any:

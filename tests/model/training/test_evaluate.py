@@ -12,6 +12,9 @@ from scipy import stats
 from model.nn.predictor import Predictor
 from model.training.baselines import ClassPrior, RoomContext, RoomTypeReference, room_class_counts
 from model.training.evaluate import (
+    ArgmaxOneHot,
+    ConstantFirst,
+    PredictorEstimator,
     collect,
     distances,
     evaluate_all,
@@ -119,12 +122,54 @@ def test_report_files_and_targets(tmp_path: Path) -> None:
     paths = write_report(report, tax, tmp_path / "rep")
     names = {p.name for p in paths}
     assert {"report.json", "report.md", "fig2_ceci_chair.png", "fig2_ceci_fabric.png"} <= names
+    assert {"reliability_objects.png", "reliability_rooms.png"} <= names
     doc = json.loads((tmp_path / "rep" / "report.json").read_text())
-    assert set(doc["results"]) == {"ceci", "class_prior", "room_context", "room_type"}
+    assert set(doc["results"]) == {"ceci", "previous", "class_prior", "room_context", "room_type"}
     assert doc["targets"]["beats_class_prior"]["met"] is True
+    proper = doc["proper_scores"]
+    assert set(proper["objects"]["scores"]) == set(doc["object_names"])
+    assert set(proper["rooms"]) == {"0", "0.2", "0.5"}
+    assert set(proper["rooms"]["0.2"]["all"]["scores"]) == set(doc["room_names"])
+    assert proper["bootstrap"] == {"draws": 1000, "seed": 0, "scenes": 6, "level": 0.95}
+    # the previous model is the same checkpoint here: every difference is exactly 0
+    same = proper["objects"]["differences"]["previous"]["mean"]["brier"]
+    assert same == {"difference": 0.0, "low": 0.0, "high": 0.0}
+    # the trained model beats the class prior on context data, with an interval below 0
+    vs_prior = proper["objects"]["differences"]["class_prior"]["mean"]["brier"]
+    assert vs_prior["high"] < 0 and vs_prior["low"] <= vs_prior["difference"] <= vs_prior["high"]
+    assert set(doc["goals"]) == {
+        "object_brier",
+        "object_ece",
+        "object_vs_room_type",
+        "room_brier",
+        "room_vs_constant",
+    }
     md = (tmp_path / "rep" / "report.md").read_text()
+    assert md.index("## Headline: proper scores") < md.index("## Comparison with the paper")
     assert "(a) support = affordance index" in md and "(b) probability vectors" in md
     assert "0.1517" in md and "0.2062" in md  # the paper's figures sit next to ours
+    assert "### Why Tables I and II cannot be the headline" in md
+    assert "![object reliability](reliability_objects.png)" in md
+
+
+def test_the_gaming_checks_win_the_improper_readings(tmp_path: Path) -> None:
+    """A constant one-hot vector wins reading (b); an argmax one-hot beats its own
+    distribution under reading (a) when the model is sharp enough to be right."""
+    tax = fx.taxonomy()
+    mapping = fx.raw_mapping(tax)
+    test = fx.graphs(6, 3, tax, mapping)
+    predictor = Predictor.from_checkpoint(
+        fx.train_tiny(tmp_path / "t.pt", epochs=20), taxonomy=tax, mapping=mapping
+    )
+    model = PredictorEstimator(predictor)
+    const = evaluate_estimator(ConstantFirst(tax), test, tax)
+    ours = evaluate_estimator(model, test, tax)
+    argmax = evaluate_estimator(ArgmaxOneHot(model, tax), test, tax)
+    w_b = "samples"
+    assert (
+        const["table_i"][w_b]["wasserstein"]["mean"] < ours["table_i"][w_b]["wasserstein"]["mean"]
+    )
+    assert argmax["wasserstein_indexed_category_mean"] <= ours["wasserstein_indexed_category_mean"]
 
 
 def test_cli_train_then_evaluate_on_a_tiny_cache(tmp_path: Path) -> None:
