@@ -310,8 +310,9 @@ def make_plan(
         room_p = {room: independence_product(ps) for room, ps in observed.items()}
         if observed:
             warnings.append(
-                "no room probabilities given: each room's success probability is the "
-                "independence product 1 - Π(1 - p_i) of its observed candidates"
+                "no room-level estimates: each room's success probability is the independence "
+                "product 1 - Π(1 - p_i) of its observed candidates (rooms without one are not "
+                "ordered)"
             )
     else:
         source = RoomSource.MODEL

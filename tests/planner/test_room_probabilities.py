@@ -74,7 +74,7 @@ def test_without_room_probabilities_the_independence_product_is_used_and_said() 
     visits = {v.room: v.probability for v in result.room_order}
     assert visits == pytest.approx({"r1": 0.2, "r2": 1 - 0.5 * 0.6})
     assert result.room_source == "independence_product"
-    assert any("no room probabilities given" in w for w in result.warnings)
+    assert any("no room-level estimates" in w for w in result.warnings)
 
 
 def test_tried_objects_condition_their_room_by_bayes() -> None:
