@@ -15,6 +15,8 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any, Literal
 
+import numpy as np
+
 from model.graph.document import limit_problems, parse_graph_data
 from model.graph.errors import GraphTooLargeError as GraphTooLargeError  # re-exported
 from model.graph.errors import Problem, SceneGraphError
@@ -147,22 +149,27 @@ def room_estimates(graph: SceneGraph, prediction: Prediction, taxonomy: Taxonomy
     if rooms is not None:
         return rooms
     success = success_estimates(prediction)
-    survival: dict[str, dict[str, dict[str, float]]] = {
-        node.id: {
-            name: dict.fromkeys(cat.affordances, 1.0) for name, cat in taxonomy.categories.items()
-        }
-        for node in graph.nodes_in(Layer.ROOM)
-    }  # room → category → affordance → Π(1 − p_i)
+    rooms_list = [node.id for node in graph.nodes if node.layer is Layer.ROOM]
+    index = {r: i for i, r in enumerate(rooms_list)}
+    room_of, categories = graph.room_of, prediction.categories
+    by_cat: dict[str, tuple[list[int], list[list[float]]]] = {}
     for nid, probs in success.items():
-        room = graph.room_of(nid)
-        if room is None:
-            continue
-        per_aff = survival[room][prediction.categories[nid]]
-        for a, p in probs.items():
-            per_aff[a] *= 1.0 - p
+        r = index.get(room_of(nid))  # type: ignore[arg-type]
+        if r is not None:
+            rows, values = by_cat.setdefault(categories[nid], ([], []))
+            rows.append(r)
+            values.append(list(probs.values()))  # in the category's affordance order
+    columns: list[tuple[str, tuple[str, ...], list[list[float]]]] = []
+    for name, cat in taxonomy.categories.items():
+        log_q = np.zeros((len(rooms_list), len(cat.affordances)))  # [R, k]: Σ log(1 − p_i)
+        if name in by_cat:
+            rows, values = by_cat[name]
+            with np.errstate(divide="ignore"):  # p = 1 gives log 0 = -inf, P_r = 1
+                np.add.at(log_q, np.asarray(rows), np.log1p(-np.asarray(values)))  # [K, k]
+        columns.append((name, tuple(cat.affordances), (1.0 - np.exp(log_q)).tolist()))
     return {
-        room: {c: {a: 1.0 - q for a, q in affs.items()} for c, affs in cats.items()}
-        for room, cats in survival.items()
+        r: {name: dict(zip(affs, p[i])) for name, affs, p in columns}  # noqa: B905 (same k)
+        for i, r in enumerate(rooms_list)
     }
 
 
@@ -178,7 +185,7 @@ def node_affordances(
             "label": graph.node(nid).label,
             "category": prediction.categories[nid],
             "affordances": dict(dist),
-            "success": dict(success[nid]),
+            "success": success[nid],  # read-only from here on: no copy
         }
         for nid, dist in prediction.affordances.items()
         if category is None or prediction.categories[nid] == category
@@ -186,12 +193,9 @@ def node_affordances(
 
 
 def room_list(graph: SceneGraph, rooms: RoomEstimates) -> list[dict[str, Any]]:
-    """`[{"id", "label", "success"}]` for every room, in graph order."""
-    return [
-        {"id": node.id, "label": node.label, "success": rooms[node.id]}
-        for node in graph.nodes_in(Layer.ROOM)
-        if node.id in rooms
-    ]
+    """`[{"id", "label", "success"}]` for every room of `rooms` (graph order)."""
+    node = graph.node
+    return [{"id": r, "label": node(r).label, "success": cats} for r, cats in rooms.items()]
 
 
 def model_info(info: ModelInfo) -> dict[str, str]:
