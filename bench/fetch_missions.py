@@ -13,7 +13,10 @@ The distance walked is the sum of shortest-path lengths (metres) over the adjace
 Strategies: `ceci` (the planner with the evaluated model's success probabilities and room
 probabilities), `previous` (the planner with the previous model's distribution and its
 independence product: the shipped behaviour before issue 12), `class_prior` (the planner with
-the class-prior success, independence product), `nearest_first` (the nearest room holding an
+the class-prior success, independence product), `room_context` (a reference: the planner with
+the previous model's success and the room-level logistic regression on the room's observed
+class counts, `model.training.room_baselines.RoomContextRooms`, fitted on the training
+scenes), `nearest_first` (the nearest room holding an
 observed candidate of the category, repeatedly, then the rest nearest-first),
 `most_probable_first` (rooms by the evaluated model's room probability, nearer first on ties)
 and `oracle` (straight to the nearest room holding a true target). Missions without a true
@@ -63,8 +66,16 @@ JITTER_M = 1.0  # room positions move up to this far from their cell centre
 EXTRA_DOOR = 0.3  # chance a grid-neighbour pair off the spanning tree also gets a door
 SEED = 12
 BOOTSTRAP = 1000
-STRATEGIES = ("ceci", "previous", "class_prior", "nearest_first", "most_probable_first", "oracle")
-PLANNED = ("ceci", "previous", "class_prior")  # the strategies that call the planner
+STRATEGIES = (
+    "ceci",
+    "previous",
+    "class_prior",
+    "room_context",
+    "nearest_first",
+    "most_probable_first",
+    "oracle",
+)
+PLANNED = ("ceci", "previous", "class_prior", "room_context")  # strategies that call the planner
 GOAL_OVERALL = 0.80  # ceci walks at most this share of nearest-first's distance, overall
 
 
@@ -169,10 +180,13 @@ def observe(
     model: Any,
     previous: ObjectSuccess,
     class_prior: ObjectSuccess,
+    room_context: Any = None,
     seed: int = SEED,
 ) -> Observed:
     """The building `full` on its seeded layout, observed with `fraction` deleted (draw
-    `draw`), a seeded start room, and the predictions of every planned strategy."""
+    `draw`), a seeded start room, and the predictions of every planned strategy
+    (`room_context`: room estimates for the previous model's objects; None: the previous
+    model's independence product)."""
     rooms_full = room_rows(full, taxonomy)
     layout = synthetic_layout(len(rooms_full), seed * 100_003 + scene)
     part = observed(full, taxonomy, fraction, seed, draw)
@@ -187,6 +201,10 @@ def observe(
         "previous": _object_dicts(part, previous.success_graph(part), taxonomy),
         "class_prior": _object_dicts(part, class_prior.success_graph(part), taxonomy),
     }
+    success["room_context"] = success["previous"]
+    room_p = {"ceci": model.room_graph(part)[rooms_part]}
+    if room_context is not None:
+        room_p["room_context"] = room_context.room_graph(part)[rooms_part]
     return Observed(
         scene=scene,
         fraction=fraction,
@@ -197,7 +215,7 @@ def observe(
         truth=truth_full[rooms_full],
         candidates=candidates[rooms_part],
         success=success,
-        room_p={"ceci": model.room_graph(part)[rooms_part]},
+        room_p=room_p,
     )
 
 
@@ -352,7 +370,8 @@ def run(
     from model.paths import DEFAULT_CHECKPOINT, data_dir
     from model.taxonomy.taxonomy import load_taxonomy
     from model.training.baselines import ClassPrior
-    from model.training.estimators import DistributionSuccess, checkpoint_estimator
+    from model.training.estimators import DistributionSuccess, checkpoint_estimator, full_graphs
+    from model.training.room_baselines import RoomContextRooms
 
     root = data_dir(data)
     if root is None or not (root / "hm3dsem" / "HM3DSem-v0.2.zip").is_file():
@@ -366,10 +385,11 @@ def run(
     model = checkpoint_estimator(Predictor.from_checkpoint(model_file, taxonomy=tax))
     previous = DistributionSuccess(Predictor.from_checkpoint(prev_file, taxonomy=tax))
     prior = ClassPrior.fit(ds.train, tax)
+    room_context = RoomContextRooms.fit(full_graphs(ds.train), tax)
     load_s = time.perf_counter() - t0
     t0 = time.perf_counter()
     observations = [
-        observe(g, s, f, k, tax, model, previous, prior)
+        observe(g, s, f, k, tax, model, previous, prior, room_context)
         for s, g in enumerate(ds.test)
         for f in fractions
         for k in range(draws)
