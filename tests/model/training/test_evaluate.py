@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 from scipy import stats
 
+from model.nn.checkpoint import file_sha256
 from model.nn.predictor import Predictor
 from model.training.baselines import ClassPrior, RoomContext, RoomTypeReference, room_class_counts
 from model.training.evaluate import (
@@ -181,8 +182,31 @@ def test_cli_train_then_evaluate_on_a_tiny_cache(tmp_path: Path) -> None:
     args = ["--dataset", str(cache), "--quiet"]
     assert main(["train", *args, "--out", str(ckpt), "--epochs", "3", "--hidden", "8"]) == 0
     out = tmp_path / "r"
-    assert main(["evaluate", *args, "--model-path", str(ckpt), "--out", str(out)]) == 0
+    previous = fx.train_tiny(tmp_path / "prev.pt", epochs=2)
+    assert (
+        main(
+            [
+                "evaluate",
+                *args,
+                "--model-path",
+                str(ckpt),
+                "--previous-model-path",
+                str(previous),
+                "--bootstrap",
+                "200",
+                "--seed",
+                "3",
+                "--out",
+                str(out),
+            ]
+        )
+        == 0
+    )
     doc = json.loads((out / "report.json").read_text())
+    assert doc["proper_scores"]["bootstrap"]["draws"] == 200
+    assert doc["proper_scores"]["bootstrap"]["seed"] == 3
+    assert doc["previous_checkpoint"]["sha256"] == file_sha256(previous)
+    assert doc["checkpoint"]["sha256"] == file_sha256(ckpt)
     assert doc["training"]["val_metrics"]["epochs_run"] == 3
     best = doc["training"]["val_metrics"]["best_epoch"]
     assert doc["training"]["stopped"] == f"ran all 3 epochs (best {best})"
