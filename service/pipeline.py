@@ -159,18 +159,20 @@ def room_estimates(graph: SceneGraph, prediction: Prediction, taxonomy: Taxonomy
             rows, values = by_cat.setdefault(categories[nid], ([], []))
             rows.append(r)
             values.append(list(probs.values()))  # in the category's affordance order
-    columns: list[tuple[str, tuple[str, ...], list[list[float]]]] = []
+    columns: list[tuple[str, list[dict[str, float]]]] = []
     for name, cat in taxonomy.categories.items():
-        log_q = np.zeros((len(rooms_list), len(cat.affordances)))  # [R, k]: Σ log(1 − p_i)
+        zero = dict.fromkeys(cat.affordances, 0.0)  # shared by the rooms with none (read-only)
+        per_room = [zero] * len(rooms_list)
         if name in by_cat:
             rows, values = by_cat[name]
+            held = np.unique(rows)  # [H] rooms holding an object of the category
+            log_q = np.zeros((len(rooms_list), len(cat.affordances)))  # [R, k]: Σ log(1 − p_i)
             with np.errstate(divide="ignore"):  # p = 1 gives log 0 = -inf, P_r = 1
                 np.add.at(log_q, np.asarray(rows), np.log1p(-np.asarray(values)))  # [K, k]
-        columns.append((name, tuple(cat.affordances), (1.0 - np.exp(log_q)).tolist()))
-    return {
-        r: {name: dict(zip(affs, p[i])) for name, affs, p in columns}  # noqa: B905 (same k)
-        for i, r in enumerate(rooms_list)
-    }
+            for r, p in zip(held.tolist(), (1.0 - np.exp(log_q[held])).tolist(), strict=True):
+                per_room[r] = dict(zip(cat.affordances, p, strict=True))
+        columns.append((name, per_room))
+    return {r: {name: d[i] for name, d in columns} for i, r in enumerate(rooms_list)}
 
 
 def node_affordances(
