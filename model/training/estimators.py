@@ -18,6 +18,7 @@ distribution values, rooms = the independence product 1 − Π(1 − p_i) of its
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Sequence
 from typing import Any, Protocol
 
@@ -119,6 +120,33 @@ class PredictorSuccess:
 
     def room_graph(self, enc: EncodedGraph) -> np.ndarray:
         return np.asarray(self.predictor.forward_rooms(enc), dtype=np.float64)  # [N, A]
+
+
+def has_room_types(graphs: Sequence[EncodedGraph]) -> bool:
+    """Whether any graph gives a room its type as a model input (`room_label` >= 0)."""
+    labels = [getattr(g, "room_label", None) for g in graphs]
+    return any(lab is not None and bool((np.asarray(lab) >= 0).any()) for lab in labels)
+
+
+def without_room_types(enc: EncodedGraph) -> EncodedGraph:
+    """A copy of `enc` whose rooms carry no type input (`room_label` all -1), if it has any."""
+    if getattr(enc, "room_label", None) is None:
+        return enc
+    withheld: dict[str, Any] = {"room_label": np.full(enc.num_nodes, -1, dtype=np.int64)}  # [N]
+    return dataclasses.replace(enc, **withheld)
+
+
+class WithoutRoomTypes:
+    """An estimator run on graphs whose room types are withheld."""
+
+    def __init__(self, inner: Any):
+        self.inner = inner
+
+    def success_graph(self, enc: EncodedGraph) -> np.ndarray:
+        return np.asarray(self.inner.success_graph(without_room_types(enc)))
+
+    def room_graph(self, enc: EncodedGraph) -> np.ndarray:
+        return np.asarray(self.inner.room_graph(without_room_types(enc)))
 
 
 def checkpoint_estimator(predictor: Any) -> DistributionSuccess | PredictorSuccess:

@@ -258,6 +258,7 @@ ESTIMATOR_NAMES = {
 }
 OBJECT_NAMES = {
     "ceci": "CECI (evaluated checkpoint)",
+    "ceci_no_room_types": "CECI, room types withheld",
     "previous": "previous shipped model (v1)",
     "class_prior": "class prior",
     "room_context": "room context (logistic regression)",
@@ -265,6 +266,7 @@ OBJECT_NAMES = {
 }
 ROOM_NAMES = {
     "ceci": "CECI room-level expectation",
+    "ceci_no_room_types": "CECI room-level expectation, room types withheld",
     "ceci_independence": "CECI success, independence product",
     "previous": "previous model (v1), independence product",
     "class_prior": "class prior, independence product",
@@ -273,6 +275,7 @@ ROOM_NAMES = {
     "base_rate": "constant base rate",
     "observed_base_rate": "base rate given an observed candidate",
 }
+_UNTYPED = ("ceci_no_room_types",)  # rows only when the test graphs carry room types
 GAMING_NAMES = {
     "constant_first": "constant [1, 0, 0] for every node",
     "ceci_argmax": "CECI argmax as a one-hot vector",
@@ -302,8 +305,10 @@ def evaluate_all(
     from model.training.estimators import (
         DistributionSuccess,
         IndependenceRooms,
+        WithoutRoomTypes,
         checkpoint_estimator,
         full_graphs,
+        has_room_types,
     )
     from model.training.proper_eval import proper_scores
     from model.training.room_baselines import (
@@ -342,9 +347,13 @@ def evaluate_all(
     model = checkpoint_estimator(predictor)
     previous_model = DistributionSuccess(prev)
     full_train = full_graphs(train_graphs)
+    # Both settings when the test graphs give the model room types as input.
+    typed = has_room_types(test_graphs)
+    untyped = {"ceci_no_room_types": WithoutRoomTypes(model)} if typed else {}
     proper = proper_scores(
         {
             "ceci": model,
+            **untyped,
             "previous": previous_model,
             "class_prior": class_prior,
             "room_context": room_context,
@@ -352,6 +361,7 @@ def evaluate_all(
         },
         {
             "ceci": model,
+            **untyped,
             "ceci_independence": IndependenceRooms(model),
             "previous": previous_model,
             "class_prior": IndependenceRooms(class_prior),
@@ -369,10 +379,11 @@ def evaluate_all(
         "checkpoint": _checkpoint(predictor.info),
         "previous_checkpoint": _checkpoint(prev.info),
         "estimator": type(model).__name__,
+        "room_types_input": typed,
         "test_graphs": len(test_graphs),
         "estimator_names": dict(ESTIMATOR_NAMES),
-        "object_names": dict(OBJECT_NAMES),
-        "room_names": dict(ROOM_NAMES),
+        "object_names": {k: v for k, v in OBJECT_NAMES.items() if typed or k not in _UNTYPED},
+        "room_names": {k: v for k, v in ROOM_NAMES.items() if typed or k not in _UNTYPED},
         "gaming_names": dict(GAMING_NAMES),
         "proper_scores": proper,
         "goals": proper_goals(proper),

@@ -151,7 +151,13 @@ def proper_markdown(report: Mapping[str, Any], taxonomy: Taxonomy) -> list[str]:
         f"{boot['scenes']} test scenes with replacement, the same draws for every estimator; "
         "the mean over categories is recomputed per draw.",
         "",
-        f"Evaluated estimator: `{report['estimator']}`.",
+        f"Evaluated estimator: `{report['estimator']}`. "
+        + (
+            "The test graphs give the model each room's type (its HM3D region vote) as input; "
+            "the rows 'room types withheld' run it on the same graphs without them."
+            if report.get("room_types_input")
+            else "The test graphs give the model no room types (one setting only)."
+        ),
         "",
         "### Object level",
         "",

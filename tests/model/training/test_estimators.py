@@ -8,14 +8,17 @@ import pytest
 
 from model.training.estimators import (
     DistributionSuccess,
+    WithoutRoomTypes,
     checkpoint_estimator,
     full_graphs,
+    has_room_types,
     independence_rooms,
     object_truth,
     observed,
     room_rows,
     room_truth,
     rows_by_id,
+    without_room_types,
 )
 from tests.model import tiny_scenes as fx
 
@@ -93,3 +96,26 @@ def test_a_distribution_only_predictor_uses_the_v1_definitions() -> None:
     assert isinstance(est, DistributionSuccess)
     assert np.array_equal(est.success_graph(enc), V1().forward_probs(enc))
     assert np.allclose(est.room_graph(enc), independence_rooms(enc, V1().forward_probs(enc)))
+
+
+def test_room_types_are_withheld_only_where_present() -> None:
+    import dataclasses
+
+    enc = office_and_bathroom()
+    assert not has_room_types([enc])
+    assert without_room_types(enc) is enc
+    if "room_label" in {f.name for f in dataclasses.fields(enc)}:  # encodings with room types
+        typed = dataclasses.replace(enc, room_label=np.arange(enc.num_nodes))
+        assert has_room_types([typed])
+        assert (without_room_types(typed).room_label == -1).all()
+
+    class Spy:
+        def success_graph(self, g):
+            self.seen = g
+            return np.zeros((g.num_nodes, TAX.num_outputs))
+
+        room_graph = success_graph
+
+    spy = Spy()
+    WithoutRoomTypes(spy).room_graph(enc)
+    assert not has_room_types([spy.seen])
