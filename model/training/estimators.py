@@ -130,7 +130,7 @@ def has_room_types(graphs: Sequence[EncodedGraph]) -> bool:
 
 def without_room_types(enc: EncodedGraph) -> EncodedGraph:
     """A copy of `enc` whose rooms carry no type input (`room_label` all -1), if it has any."""
-    if getattr(enc, "room_label", None) is None:
+    if not has_room_types([enc]):
         return enc
     withheld: dict[str, Any] = {"room_label": np.full(enc.num_nodes, -1, dtype=np.int64)}  # [N]
     return dataclasses.replace(enc, **withheld)

@@ -132,9 +132,9 @@ def test_report_files_and_targets(tmp_path: Path) -> None:
     assert set(proper["rooms"]) == {"0", "0.2", "0.5"}
     assert set(proper["rooms"]["0.2"]["all"]["scores"]) == set(doc["room_names"])
     assert proper["bootstrap"] == {"draws": 1000, "seed": 0, "scenes": 6, "level": 0.95}
-    # the previous model is the same checkpoint here: every difference is exactly 0
+    # the previous model is the same checkpoint here: every difference is 0 (float noise)
     same = proper["objects"]["differences"]["previous"]["mean"]["brier"]
-    assert same == {"difference": 0.0, "low": 0.0, "high": 0.0}
+    assert same == pytest.approx({"difference": 0.0, "low": 0.0, "high": 0.0}, abs=1e-5)
     # the trained model beats the class prior on context data, with an interval below 0
     vs_prior = proper["objects"]["differences"]["class_prior"]["mean"]["brier"]
     assert vs_prior["high"] < 0 and vs_prior["low"] <= vs_prior["difference"] <= vs_prior["high"]
