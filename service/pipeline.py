@@ -15,10 +15,12 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any, Literal
 
+import numpy as np
+
 from model.graph.document import limit_problems, parse_graph_data
 from model.graph.errors import GraphTooLargeError as GraphTooLargeError  # re-exported
 from model.graph.errors import Problem, SceneGraphError
-from model.graph.scene_graph import SceneGraph
+from model.graph.scene_graph import Layer, SceneGraph
 from model.graph.types import GraphLimits
 from model.interop.spark_dsg import (
     ConvertedGraph,
@@ -28,6 +30,7 @@ from model.interop.spark_dsg import (
     read_spark_dsg,
 )
 from model.nn.predictor import ModelInfo, Prediction, Predictor
+from model.taxonomy.taxonomy import Taxonomy
 from planner import (
     Plan,
     PlanOptions,
@@ -127,17 +130,65 @@ def merge_warnings(*groups: list[str]) -> list[str]:
     return list(dict.fromkeys(w for group in groups for w in group))
 
 
+Estimates = dict[str, dict[str, float]]  # object id → {affordance: probability}
+RoomEstimates = dict[str, dict[str, dict[str, float]]]  # room id → {category: {affordance: P}}
+
+
+def success_estimates(prediction: Prediction) -> Estimates:
+    """Per object, P(it affords a) for each affordance of its category: the model's `success`;
+    a model with distributions only (v1) answers with its distribution values."""
+    success: Estimates | None = getattr(prediction, "success", None)
+    return success if success is not None else prediction.affordances
+
+
+def room_estimates(graph: SceneGraph, prediction: Prediction, taxonomy: Taxonomy) -> RoomEstimates:
+    """Per room of the graph, P(it holds an object of category c that affords a): the model's
+    `rooms`; a model without them (v1) answers with the independence product 1 − Π(1 − p_i)
+    over the room's objects of the category (0 where it has none)."""
+    rooms: RoomEstimates | None = getattr(prediction, "rooms", None)
+    if rooms is not None:
+        return rooms
+    success = success_estimates(prediction)
+    rooms_list = [node.id for node in graph.nodes if node.layer is Layer.ROOM]
+    index = {r: i for i, r in enumerate(rooms_list)}
+    room_of, categories = graph.room_of, prediction.categories
+    by_cat: dict[str, tuple[list[int], list[list[float]]]] = {}
+    for nid, probs in success.items():
+        r = index.get(room_of(nid))  # type: ignore[arg-type]
+        if r is not None:
+            rows, values = by_cat.setdefault(categories[nid], ([], []))
+            rows.append(r)
+            values.append(list(probs.values()))  # in the category's affordance order
+    columns: list[tuple[str, list[dict[str, float]]]] = []
+    for name, cat in taxonomy.categories.items():
+        zero = dict.fromkeys(cat.affordances, 0.0)  # shared by the rooms with none (read-only)
+        per_room = [zero] * len(rooms_list)
+        if name in by_cat:
+            rows, values = by_cat[name]
+            held = np.unique(rows)  # [H] rooms holding an object of the category
+            log_q = np.zeros((len(rooms_list), len(cat.affordances)))  # [R, k]: Σ log(1 − p_i)
+            with np.errstate(divide="ignore"):  # p = 1 gives log 0 = -inf, P_r = 1
+                np.add.at(log_q, np.asarray(rows), np.log1p(-np.asarray(values)))  # [K, k]
+            for r, p in zip(held.tolist(), (1.0 - np.exp(log_q[held])).tolist(), strict=True):
+                per_room[r] = dict(zip(cat.affordances, p, strict=True))
+        columns.append((name, per_room))
+    return {r: {name: d[i] for name, d in columns} for i, r in enumerate(rooms_list)}
+
+
 def node_affordances(
     graph: SceneGraph, prediction: Prediction, category: str | None = None
 ) -> list[dict[str, Any]]:
-    """`[{"id", "label", "category", "affordances"}]` in input order, optionally one category;
-    plus `source` and `explanation` when the prediction has them (use_labels, explain)."""
+    """`[{"id", "label", "category", "affordances", "success"}]` in input order, optionally one
+    category: the distribution and the success probabilities of each object; plus `source` and
+    `explanation` when the prediction has them (use_labels, explain)."""
+    success = success_estimates(prediction)
     nodes = [
         {
             "id": nid,
             "label": graph.node(nid).label,
             "category": prediction.categories[nid],
             "affordances": dict(dist),
+            "success": success[nid],  # read-only from here on: no copy
         }
         for nid, dist in prediction.affordances.items()
         if category is None or prediction.categories[nid] == category
@@ -175,6 +226,12 @@ def configure_labels(predictor: Predictor, settings: Any) -> str | None:
     return layers.warm(predictor.mapping)
 
 
+def room_list(graph: SceneGraph, rooms: RoomEstimates) -> list[dict[str, Any]]:
+    """`[{"id", "label", "success"}]` for every room of `rooms` (graph order)."""
+    node = graph.node
+    return [{"id": r, "label": node(r).label, "success": cats} for r, cats in rooms.items()]
+
+
 def model_info(info: ModelInfo) -> dict[str, str]:
     return {"name": info.name, "version": info.version, "sha256": info.sha256}
 
@@ -200,6 +257,7 @@ def affordance_body(
     prediction = _predict(predictor, graph, use_labels, explain)
     return {
         "nodes": node_affordances(graph, prediction),
+        "rooms": room_list(graph, room_estimates(graph, prediction, predictor.taxonomy)),
         "model": model_info(predictor.info),
         "warnings": merge_warnings(prediction.warnings),
     }
@@ -218,8 +276,18 @@ def plan_body(
     `explain`, the reasons of each candidate rank by their effect on the task's affordance."""
     parsed: Task = parse_task(task, predictor.taxonomy)
     prediction = _predict(predictor, graph, use_labels, explain, parsed.affordance)
+    # A model without room-level estimates (v1) leaves the planner its independence product.
+    rooms: RoomEstimates | None = getattr(prediction, "rooms", None)
     plan: Plan = make_plan(
-        graph, prediction.affordances, parsed, start, predictor.taxonomy, options
+        graph,
+        success_estimates(prediction),
+        parsed,
+        start,
+        predictor.taxonomy,
+        options,
+        room_probabilities=None
+        if rooms is None
+        else {r: cats[parsed.category][parsed.affordance] for r, cats in rooms.items()},
     )
     body = plan.to_dict()
     body["warnings"] = merge_warnings(list(body.get("warnings", [])), prediction.warnings)

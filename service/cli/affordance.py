@@ -43,8 +43,10 @@ def register(subparsers: Any) -> None:
         subparsers,
         "affordance",
         help="estimate per-object affordances for a scene graph",
-        description="Print each object's affordance distribution (objects whose class has an "
-        "affordance category, in input order), most probable first.",
+        description="Print each object's affordance distribution and its success "
+        "probabilities P(affords a) (objects whose class has an affordance category, in input "
+        "order; the distribution most probable first, the success probabilities in the same "
+        "order).",
         examples=EPILOG,
         func=run,
     )
@@ -95,29 +97,39 @@ def format_reasons(node: dict[str, Any], affordance: str | None = None, limit: i
     return f"why {aff}: " + (", ".join(parts) if parts else "no context object changes it")
 
 
+def _row(node: dict[str, Any], room: str, with_source: bool) -> tuple[str, ...]:
+    order = sorted(node["affordances"].items(), key=lambda kv: -kv[1])
+    success = node.get("success", {})
+    return (
+        node["id"],
+        node["label"],
+        room,
+        node["category"],
+        *((node.get("source", "-"),) if with_source else ()),
+        "  ".join(f"{a} {p:.2f}" for a, p in order),
+        "  ".join(f"{a} {success[a]:.2f}" for a, _ in order if a in success),
+    )
+
+
 def format_table(body: dict[str, Any], rooms: dict[str, str | None]) -> str:
-    """A fixed-width table: id, label, room, category, source (with labels) and the
-    distribution, best first; with explanations, a `why` line under each object."""
+    """A fixed-width table: id, label, room, category, source (with labels), the distribution
+    (best first) and the success probabilities P(affords a) in the same order; with
+    explanations, a `why` line under each object."""
     with_source = any("source" in n for n in body["nodes"])
-    header = ("id", "label", "room", "category", *(("source",) if with_source else ()))
-    head = (*header, "affordances (most probable first)")
-    rows = [
-        (
-            n["id"],
-            n["label"],
-            rooms.get(n["id"]) or "-",
-            n["category"],
-            *((n.get("source", "-"),) if with_source else ()),
-            "  ".join(
-                f"{a} {p:.2f}" for a, p in sorted(n["affordances"].items(), key=lambda kv: -kv[1])
-            ),
-        )
-        for n in body["nodes"]
-    ]
-    cols = len(header)
-    widths = [max(len(str(r[i])) for r in [head, *rows]) for i in range(cols)]
+    header = (
+        "id",
+        "label",
+        "room",
+        "category",
+        *(("source",) if with_source else ()),
+        "distribution",
+        "P(affords)",
+    )
+    rows = [_row(n, rooms.get(n["id"]) or "-", with_source) for n in body["nodes"]]
+    cols = len(header) - 1
+    widths = [max(len(str(r[i])) for r in [header, *rows]) for i in range(cols)]
     lines = []
-    for i, row in enumerate([head, *rows]):
+    for i, row in enumerate([header, *rows]):
         lines.append(
             "  ".join(str(cell).ljust(w) for cell, w in zip(row[:cols], widths, strict=True))
             + "  "

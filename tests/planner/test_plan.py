@@ -112,12 +112,20 @@ def test_to_dict_shape_is_json_ready() -> None:
         "expected_cost",
         "success_probability",
         "method",
+        "room_probabilities",
         "warnings",
         "unreachable",
     ]
     assert d["task"] == {"category": "chair", "affordance": "dragged", "text": DRAG.text}
     assert set(d["targets"][0]) == {"id", "room", "probability", "travel_cost", "score"}
-    assert set(d["room_order"][0]) == {"room", "probability", "arrival_cost", "path"}
+    assert set(d["room_order"][0]) == {
+        "room",
+        "probability",
+        "arrival_cost",
+        "observed_candidates",
+        "path",
+    }
+    assert d["room_probabilities"] == "independence_product"
     json.dumps(d, allow_nan=False)
 
 

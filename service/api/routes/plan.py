@@ -63,6 +63,7 @@ async def post_plan(
             cost_weight=opts.cost_weight,
             visited=frozenset(opts.visited),
             excluded=frozenset(opts.excluded),
+            include_unobserved=opts.include_unobserved,
         )
         graph = parse_graph(body.graph, limits)  # checked already, unless Spark-DSG
         record_graph_nodes(request, len(graph.nodes))

@@ -11,7 +11,13 @@ from fastapi.testclient import TestClient
 
 from model.graph.scene_graph import SceneGraph
 from service.api.app import create_app
-from service.pipeline import merge_warnings, model_info, node_affordances
+from service.pipeline import (
+    merge_warnings,
+    model_info,
+    node_affordances,
+    room_estimates,
+    room_list,
+)
 from tests.service.support import make_settings
 
 PLAN = {"task": "fetch a chair to drag", "start": {"node": "corridor"}}
@@ -37,6 +43,7 @@ def test_use_labels_false_is_the_context_only_response_byte_for_byte(
     prediction = predictor.predict(g)  # the paper's path, as before issue 13
     expected = {
         "nodes": node_affordances(g, prediction),
+        "rooms": room_list(g, room_estimates(g, prediction, predictor.taxonomy)),
         "model": model_info(predictor.info),
         "warnings": merge_warnings(prediction.warnings),
     }
