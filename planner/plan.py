@@ -18,6 +18,12 @@
 Replanning: after searching room r without success, plan again from `StartNode(r)` with r added
 to `visited`. Under the independence assumption the other rooms' P_r are unchanged by that
 failure, so the new plan is the correct conditional one.
+
+Work bounds (`planner.limits`): a plan whose room order would hold more than
+`MAX_ORDER_ROOMS` rooms, or whose shortest paths would exceed `MAX_PATH_WORK`, is refused with
+`PlanTooLargeError` before either is computed; an optional `WorkBudget` stops the travel-cost
+and room-order loops (`WorkCancelled`). The input order never decides the answer: candidates
+and rooms are taken in id order, and ties in the ranking go to the lower cost, then the id.
 """
 
 from __future__ import annotations
@@ -35,7 +41,8 @@ from model.graph.scene_graph import Layer, SceneGraph
 from model.taxonomy.raw_mapping import RawMapping, load_raw_mapping
 from model.taxonomy.taxonomy import Taxonomy
 from planner.candidates import Candidate, find_candidates
-from planner.errors import OptionsError, Problem, StartError
+from planner.errors import OptionsError, PlannerError, Problem, StartError
+from planner.limits import WorkBudget, check_order_rooms, check_path_work
 from planner.ranking import DEFAULT_COST_WEIGHT, Target, rank_targets
 from planner.task import Task, parse_task
 from planner.travel_cost import CostMode, StartNode, StartPosition, TravelCosts
@@ -204,24 +211,29 @@ def make_plan(
     taxonomy: Taxonomy,
     options: PlanOptions | None = None,
     mapping: RawMapping | None = None,
+    budget: WorkBudget | None = None,
 ) -> Plan:
-    """Plan one task (see the module docstring). Raises PlannerError subclasses on bad input."""
+    """Plan one task (see the module docstring). Raises PlannerError subclasses on bad input
+    (PlanTooLargeError over the work limits), WorkCancelled when `budget` stops it."""
     opts = options if options is not None else PlanOptions()
     opts.check_against(graph)
     parse_task({"category": task.category, "affordance": task.affordance}, taxonomy)  # validates
     raw_mapping = mapping if mapping is not None else load_raw_mapping(taxonomy=taxonomy)
     candidates = find_candidates(graph, affordances, task, taxonomy, raw_mapping)
-    travel = TravelCosts(graph)
+    travel = TravelCosts(graph, budget)
     start_costs, start_node = travel.from_start(start)
     warnings = list(travel.warnings)
 
-    eligible: list[Candidate] = [
-        c
-        for c in candidates
-        if not _is_excluded(graph, c.id, opts.excluded)
-        and c.room not in opts.visited
-        and c.probability >= opts.min_probability
-    ]
+    eligible: list[Candidate] = sorted(
+        (
+            c
+            for c in candidates
+            if not _is_excluded(graph, c.id, opts.excluded)
+            and c.room not in opts.visited
+            and c.probability >= opts.min_probability
+        ),
+        key=lambda c: c.id,
+    )
     if not candidates:
         warnings.append(f"the graph has no object of category {task.category!r}")
     elif not eligible:
@@ -274,16 +286,27 @@ def make_plan(
     for _, room, p, _ in reachable:
         prev = room_p.get(room, 0.0)
         room_p[room] = prev + p * (1.0 - prev)
-    rooms = [r for r, pr in room_p.items() if pr > 0.0]
+    rooms = sorted(r for r, pr in room_p.items() if pr > 0.0)
+    check_order_rooms(len(rooms))
+    if travel.nav_size != (0, 0):
+        check_path_work(len(rooms), *travel.nav_size)
     problem = VisitProblem(
         success=np.asarray([room_p[r] for r in rooms], dtype=np.float64),
         start_cost=np.asarray([start_costs[r] for r in rooms], dtype=np.float64),
         dist=travel.between_rooms(rooms),
     )
+    reach = float(problem.start_cost.max(initial=0.0)) + float(problem.dist.max(initial=0.0))
+    if not math.isfinite(reach * (len(rooms) + 1)):  # arrival costs sum up to n legs
+        raise PlannerError(
+            "travel costs this large (coordinates near the float limit) give no finite "
+            "arrival cost over the room order"
+        )
     if len(rooms) <= opts.exact_max_rooms:
         method, order = SolveMethod.EXACT, solve_exact(problem)
     else:
-        method, order = SolveMethod.HEURISTIC, solve_heuristic(problem)
+        method, order = SolveMethod.HEURISTIC, solve_heuristic(problem, budget=budget)
+    if sorted(order) != list(range(len(rooms))):  # the solvers' contract, kept visible
+        raise RuntimeError(f"the {method.value} solver returned no permutation of the rooms")
     arrivals = arrival_costs(order, problem)
     room_order = tuple(
         RoomVisit(rooms[i], float(problem.success[i]), a)

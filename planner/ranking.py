@@ -4,8 +4,12 @@
 
 p is the probability of the task's affordance and c the travel cost from the start (metres,
 or hops under the hop-count fallback). `cost_weight` is per cost unit: at the default 0.1 an
-object 10 m away scores half its probability; 0 ranks by probability alone. Ranking is by
-score, then lower cost, then node id.
+object 10 m away scores half its probability; 0 ranks by probability alone.
+
+Ranking is by score (higher first), then travel cost (lower first), then node id (Unicode
+code-point order), so that the input order never decides. Scores and costs equal to 12
+significant digits count as tied: sums of the same distances taken along different paths differ
+in their last bits.
 """
 
 from __future__ import annotations
@@ -52,5 +56,10 @@ def rank_targets(
         for i, room, p, c in reachable
         if p >= min_probability
     ]
-    targets.sort(key=lambda t: (-t.score, t.travel_cost, t.id))
+    targets.sort(key=lambda t: (-tie_key(t.score), tie_key(t.travel_cost), t.id))
     return targets[:max_targets]
+
+
+def tie_key(value: float) -> float:
+    """`value` to 12 significant digits: values that differ only in rounding compare equal."""
+    return float(f"{value:.12g}")

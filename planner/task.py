@@ -15,6 +15,10 @@ category `nouns` ("cup", "towel") and per-affordance `phrases` ("hot tea", "drag
   ("get a container"), two affordances ("tea or juice"), one phrase in two categories and no
   noun to choose, nouns of different categories ("a chair and a towel"), or an affordance of a
   category the noun excludes ("a chair to dry the floor"). The parser never guesses.
+- Text it cannot read faithfully is rejected as not understood, before any match counts: a
+  negation outside a matched phrase ("I don't want a chair to drag", "never fetch ...", "a mug
+  that is not for hot tea"; "not for drinking" is itself a phrase), and letters outside a–z
+  (a task in another language or script: the vocabulary is English).
 """
 
 from __future__ import annotations
@@ -30,6 +34,44 @@ from planner.errors import TaskParseError
 
 _TOKEN = re.compile(r"[a-z0-9]+")
 _VOWELS = frozenset("aeiou")
+# Tokens that negate what follows (or precede it: "a chair, not to drag"). "n't" splits into a
+# token ending in "n" and "t" (don't → don, t), caught in `_negations`.
+_NEGATIONS = frozenset(
+    [
+        "not",
+        "no",
+        "never",
+        "none",
+        "nothing",
+        "nobody",
+        "nowhere",
+        "neither",
+        "nor",
+        "without",
+        "except",
+        "unless",
+        "non",
+        "cannot",
+        "dont",
+        "doesnt",
+        "didnt",
+        "isnt",
+        "arent",
+        "wasnt",
+        "werent",
+        "wont",
+        "cant",
+        "couldnt",
+        "shouldnt",
+        "wouldnt",
+        "mustnt",
+        "avoid",
+        "avoiding",
+        "exclude",
+        "excluding",
+        "instead",
+    ]
+)
 
 
 @dataclass(frozen=True, slots=True)
@@ -124,6 +166,11 @@ def _matches_at(tokens: tuple[str, ...], start: int, words: tuple[str, ...]) -> 
     return all(tokens[start + j] in inflections(w) for j, w in enumerate(words))
 
 
+def _shown(text: str, limit: int = 80) -> str:
+    """`text` quoted for a message, cut at `limit` characters."""
+    return repr(text if len(text) <= limit else text[:limit] + "...")
+
+
 def supported_tasks(taxonomy: Taxonomy) -> dict[str, dict[str, list[str]]]:
     """{category: {affordance: [example phrases]}} from the taxonomy."""
     return {
@@ -173,6 +220,24 @@ def _parse_structured(task: Mapping[str, Any], taxonomy: Taxonomy) -> Task:
     return Task(category, affordance, None)
 
 
+def _negations(tokens: tuple[str, ...], taken: list[bool]) -> list[str]:
+    """The negating words among the tokens no phrase matched ("don't" as written back)."""
+    found = []
+    for i, tok in enumerate(tokens):
+        if taken[i]:
+            continue
+        if tok in _NEGATIONS:
+            found.append(tok)
+        elif tok == "t" and i > 0 and tokens[i - 1].endswith("n"):
+            found.append(f"{tokens[i - 1]}'t")
+    return found
+
+
+def _foreign_words(text: str) -> list[str]:
+    """Words of `text` holding letters outside a-z (other languages, other scripts)."""
+    return [w for w in text.split() if any(c.isalpha() and not c.isascii() for c in w)]
+
+
 def _parse_text(text: str, taxonomy: Taxonomy) -> Task:
     supported = supported_tasks(taxonomy)
     tokens = tokenize(text)
@@ -212,8 +277,26 @@ def _parse_text(text: str, taxonomy: Taxonomy) -> Task:
     def reject(reason: str) -> TaskParseError:
         return TaskParseError(reason, understood, supported)
 
-    if not tokens:
+    if not text.strip():
         raise reject("task text is empty")
+    foreign = _foreign_words(text)
+    if foreign:
+        understood["not_understood"] = foreign[:20]
+        raise reject(
+            f"task {_shown(text)} is not understood: {_shown(foreign[0])} has letters outside "
+            "a-z, and the task vocabulary is English; write the task in English or give "
+            "{category, affordance}"
+        )
+    negated = _negations(tokens, taken)
+    if negated:
+        understood["not_understood"] = negated
+        raise reject(
+            f"task {_shown(text)} is not understood: it says {_shown(negated[0])}, and the "
+            "parser cannot read negated tasks (it would plan the opposite); say what to look "
+            "for, e.g. 'a chair to carry', or give {category, affordance}"
+        )
+    if not tokens:
+        raise reject(f"task {_shown(text)} names no known object category or affordance")
     if nouns and not candidates:
         clash = ", ".join(f"{m['text']!r} ({'/'.join(m['categories'])})" for m in nouns)
         raise reject(f"task {text!r} names objects of different categories: {clash}")

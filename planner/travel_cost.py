@@ -5,7 +5,8 @@ Three modes, chosen from the graph (`CostMode`):
 - `shortest_path`: the graph has `adjacent` edges (room–room and/or place–place). The
   navigation graph holds rooms and places; its edges are the `adjacent` edges plus a link from
   each place to its room. Edge weight = Euclidean distance between the two nodes' positions;
-  costs are networkx Dijkstra shortest paths. A room in another component is unreachable.
+  costs are Dijkstra shortest paths (scipy's `csgraph`, over a sparse matrix). A room in
+  another component is unreachable.
 - `straight_line`: no `adjacent` edges. Start → room is the Euclidean distance to the room
   position, room → room likewise.
 - `hop_count`: some room (or, in `shortest_path`, place) has no position even after the
@@ -17,6 +18,10 @@ An object is reached through its place (in `shortest_path` mode, if its parent i
 its room, plus the straight leg from there to the object's position (0 if it has none). A start
 position attaches to the nearest room or place (`shortest_path`) or is used directly
 (`straight_line`); `hop_count` cannot place a position and needs a start node id.
+
+Every cost is finite: a distance that overflows (coordinates near ±1e308) is a PlannerError
+naming the nodes, never an infinite or NaN cost. Room-to-room costs run one Dijkstra per room,
+in batches, checking the optional `WorkBudget` between batches (`planner.limits`).
 """
 
 from __future__ import annotations
@@ -25,11 +30,16 @@ import math
 from dataclasses import dataclass
 from enum import StrEnum
 
-import networkx as nx
 import numpy as np
+from scipy.sparse import csr_matrix
+from scipy.sparse.csgraph import dijkstra
 
 from model.graph.scene_graph import Layer, Position, Relation, SceneGraph
-from planner.errors import StartError
+from planner.errors import PlannerError, StartError
+from planner.limits import WorkBudget
+
+# Sources per Dijkstra call between budget checks (each call returns [batch, V] costs).
+_BATCH = 32
 
 
 class CostMode(StrEnum):
@@ -69,8 +79,23 @@ class StartNode:
 Start = StartPosition | StartNode
 
 
-def _dist(a: Position, b: Position) -> float:
-    return math.dist(a, b)
+def _dist(a: Position, b: Position, what: str) -> float:
+    d = math.dist(a, b)
+    if not math.isfinite(d):
+        raise PlannerError(
+            f"the distance between {what} overflows: coordinates this large "
+            f"({list(a)}, {list(b)}) give no finite travel cost"
+        )
+    return d
+
+
+def _norms(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Euclidean distances between points a and b [..., 3] (broadcast), by hypot: no overflow
+    in the squares; inf where the difference itself overflows."""
+    with np.errstate(over="ignore", invalid="ignore"):
+        diff = a - b
+        out: np.ndarray = np.hypot(np.hypot(diff[..., 0], diff[..., 1]), diff[..., 2])
+    return out
 
 
 def _centroid(points: list[Position]) -> Position:
@@ -84,11 +109,28 @@ def _few(ids: list[str], k: int = 8) -> str:
     return shown + (f" and {len(ids) - k} more" if len(ids) > k else "")
 
 
+@dataclass(frozen=True, slots=True)
+class _Nav:
+    """The navigation graph as a symmetric sparse matrix [V, V] (one entry per edge and
+    direction, the smallest weight where an edge repeats)."""
+
+    ids: list[str]
+    index: dict[str, int]
+    matrix: csr_matrix
+    edges: int  # undirected edges
+
+    def lengths(self, sources: list[int]) -> np.ndarray:
+        """Shortest-path costs [len(sources), V]; inf where unreachable."""
+        out: np.ndarray = dijkstra(self.matrix, directed=True, indices=sources)
+        return out.reshape(len(sources), -1)
+
+
 class TravelCosts:
     """Travel costs over one scene graph; `warnings` lists the fallbacks taken."""
 
-    def __init__(self, graph: SceneGraph):
+    def __init__(self, graph: SceneGraph, budget: WorkBudget | None = None):
         self.graph = graph
+        self.budget = budget
         self.warnings: list[str] = []
         self.positions: dict[str, Position] = {
             n.id: n.position for n in graph.nodes if n.position is not None
@@ -104,7 +146,7 @@ class TravelCosts:
             self.mode = CostMode.STRAIGHT_LINE
             required = rooms
         missing = [i for i in required if i not in self.positions]
-        self._nav: nx.Graph | None = None
+        self._nav: _Nav | None = None
         if missing:
             self.mode = CostMode.HOP_COUNT
             self.warnings.append(
@@ -115,15 +157,23 @@ class TravelCosts:
         elif self.mode is CostMode.SHORTEST_PATH:
             self._nav = self._metric_graph()
 
+    @property
+    def nav_size(self) -> tuple[int, int]:
+        """(nodes, undirected edges) of the navigation graph; (0, 0) in straight-line mode."""
+        if self._nav is None:
+            return 0, 0
+        return len(self._nav.ids), self._nav.edges
+
     # ------------------------------------------------------------------ building
     def _fill_centroids(self) -> None:
         g = self.graph
+        by_room = g.objects_by_room()
         for layer in (Layer.ROOM, Layer.PLACE):
             for node in g.nodes_in(layer):
                 if node.id in self.positions:
                     continue
                 if layer is Layer.ROOM:
-                    objs = g.objects_in_room(node.id)
+                    objs = by_room.get(node.id, [])
                 else:
                     objs = [c for c in g.children(node.id) if g.node(c).layer is Layer.OBJECT]
                 pts = [self.positions[o] for o in objs if o in self.positions]
@@ -143,24 +193,54 @@ class TravelCosts:
                 edges.append((room, place.id))
         return edges
 
-    def _metric_graph(self) -> nx.Graph:
-        nav = nx.Graph()
-        nav.add_nodes_from(n.id for n in self.graph.nodes if n.layer in (Layer.ROOM, Layer.PLACE))
-        for u, v in self._nav_edges():
-            nav.add_edge(u, v, weight=_dist(self.positions[u], self.positions[v]))
-        return nav
+    @staticmethod
+    def _sparse(ids: list[str], pairs: list[tuple[str, str]], weights: np.ndarray) -> _Nav:
+        index = {nid: i for i, nid in enumerate(ids)}
+        n = len(ids)
+        u = np.fromiter((index[a] for a, _ in pairs), dtype=np.int64, count=len(pairs))
+        v = np.fromiter((index[b] for _, b in pairs), dtype=np.int64, count=len(pairs))
+        rows, cols, w = np.concatenate((u, v)), np.concatenate((v, u)), np.tile(weights, 2)
+        # One entry per (row, col), the smallest weight: a sparse matrix would add repeats.
+        order = np.lexsort((w, cols, rows))
+        rows, cols, w = rows[order], cols[order], w[order]
+        first = np.ones(len(rows), dtype=bool)
+        first[1:] = (rows[1:] != rows[:-1]) | (cols[1:] != cols[:-1])
+        matrix = csr_matrix((w[first], (rows[first], cols[first])), shape=(n, n))
+        return _Nav(ids, index, matrix, int(first.sum()) // 2)
 
-    def _hop_graph(self, adjacency: bool) -> nx.Graph:
-        nav = nx.Graph()
+    def _metric_graph(self) -> _Nav:
+        ids = [n.id for n in self.graph.nodes if n.layer in (Layer.ROOM, Layer.PLACE)]
+        pairs = self._nav_edges()
+        pos = self.positions
+        a = np.asarray([pos[x] for x, _ in pairs], dtype=np.float64).reshape(-1, 3)  # [E, 3]
+        b = np.asarray([pos[y] for _, y in pairs], dtype=np.float64).reshape(-1, 3)  # [E, 3]
+        weights = _norms(a, b)  # [E]
+        bad = np.flatnonzero(~np.isfinite(weights))
+        if bad.size:
+            x, y = pairs[int(bad[0])]
+            _dist(pos[x], pos[y], f"{x!r} and {y!r}")  # raises, naming them
+        if weights.size and not math.isfinite(float(weights.max()) * (len(ids) + 1)):
+            # a path of up to V edges could overflow, and an infinite cost reads as "no path"
+            raise PlannerError(
+                f"the navigation graph's longest edge is {float(weights.max()):.3g}: over "
+                f"{len(ids)} nodes its paths could overflow; coordinates this large give no "
+                "finite travel cost"
+            )
+        return self._sparse(ids, pairs, weights)
+
+    def _hop_graph(self, adjacency: bool) -> _Nav:
         g = self.graph
-        nav.add_nodes_from(n.id for n in g.nodes if n.layer in (Layer.ROOM, Layer.PLACE))
+        ids = [n.id for n in g.nodes if n.layer in (Layer.ROOM, Layer.PLACE)]
         if adjacency:
-            nav.add_edges_from(self._nav_edges(), weight=1.0)
+            pairs = self._nav_edges()
         else:
-            for e in g.edges:
-                if e.relation is Relation.CONTAINS and g.node(e.target).layer is not Layer.OBJECT:
-                    nav.add_edge(e.source, e.target, weight=1.0)
-        return nav
+            pairs = [
+                (e.source, e.target)
+                for e in g.edges
+                if e.relation is Relation.CONTAINS and g.node(e.target).layer is not Layer.OBJECT
+            ]
+            ids += [n.id for n in g.nodes_in(Layer.BUILDING)]
+        return self._sparse(ids, pairs, np.ones(len(pairs)))
 
     # ------------------------------------------------------------------ start
     def from_start(self, start: Start) -> tuple[dict[str, float], str | None]:
@@ -170,6 +250,13 @@ class TravelCosts:
         if isinstance(start, StartPosition):
             return self._from_position(start.position)
         raise StartError(f"start must be StartPosition or StartNode, got {type(start).__name__}")
+
+    def _reachable(self, source: int, offset: float = 0.0) -> dict[str, float]:
+        assert self._nav is not None
+        row = self._nav.lengths([source])[0]  # [V]
+        found = np.flatnonzero(np.isfinite(row))
+        ids = self._nav.ids
+        return {ids[i]: float(row[i]) + offset for i in found.tolist()}
 
     def _from_node(self, node_id: str) -> tuple[dict[str, float], str]:
         g = self.graph
@@ -185,7 +272,7 @@ class TravelCosts:
                 node_id,
             )
         if self._nav is not None:
-            return dict(nx.single_source_dijkstra_path_length(self._nav, node_id)), node_id
+            return self._reachable(self._nav.index[node_id]), node_id
         pos = self.positions.get(node_id)
         if pos is None:  # a place with no position in straight-line mode: use its room
             room = g.room_of(node_id)
@@ -195,7 +282,7 @@ class TravelCosts:
                     node_id,
                 )
             pos = self.positions[room]
-        return self._straight_from(pos), node_id
+        return self._straight_from(pos, f"start node {node_id!r}"), node_id
 
     def _from_position(self, pos: Position) -> tuple[dict[str, float], str | None]:
         if self.mode is CostMode.HOP_COUNT:
@@ -204,31 +291,42 @@ class TravelCosts:
                 "(hop-count fallback); give a start room or place id instead"
             )
         if self.mode is CostMode.STRAIGHT_LINE:
-            return self._straight_from(pos), None
+            return self._straight_from(pos, "the start position"), None
         assert self._nav is not None
-        nearest = min(self._nav.nodes, key=lambda n: _dist(pos, self.positions[n]))
-        offset = _dist(pos, self.positions[nearest])
-        costs = nx.single_source_dijkstra_path_length(self._nav, nearest)
-        return {k: v + offset for k, v in costs.items()}, nearest
+        ids = self._nav.ids
+        points = np.asarray([self.positions[n] for n in ids], dtype=np.float64)  # [V, 3]
+        d = _norms(points, np.asarray(pos))  # [V]
+        nearest = ids[int(np.argmin(np.where(np.isfinite(d), d, np.inf)))]
+        offset = _dist(pos, self.positions[nearest], f"the start position and {nearest!r}")
+        return self._reachable(self._nav.index[nearest], offset), nearest
 
-    def _straight_from(self, pos: Position) -> dict[str, float]:
-        return {n.id: _dist(pos, self.positions[n.id]) for n in self.graph.nodes_in(Layer.ROOM)}
+    def _straight_from(self, pos: Position, what: str) -> dict[str, float]:
+        return {
+            n.id: _dist(pos, self.positions[n.id], f"{what} and room {n.id!r}")
+            for n in self.graph.nodes_in(Layer.ROOM)
+        }
 
     # ------------------------------------------------------------------ rooms, objects
     def between_rooms(self, rooms: list[str]) -> np.ndarray:
         """Symmetric travel-cost matrix [len(rooms), len(rooms)]; inf where unreachable."""
         n = len(rooms)
-        out = np.zeros((n, n), dtype=np.float64)  # [n, n]
         if self._nav is None:
-            for i in range(n):
-                for j in range(i + 1, n):
-                    out[i, j] = out[j, i] = _dist(
-                        self.positions[rooms[i]], self.positions[rooms[j]]
-                    )
+            pts = np.asarray([self.positions[r] for r in rooms], dtype=np.float64).reshape(n, 3)
+            out = _norms(pts[:, None, :], pts[None, :, :])  # [n, n]
+            bad = np.argwhere(~np.isfinite(out))
+            if bad.size:
+                i, j = (int(k) for k in bad[0])
+                _dist(pts[i], pts[j], f"rooms {rooms[i]!r} and {rooms[j]!r}")  # raises
+            np.fill_diagonal(out, 0.0)
             return out
-        for i, r in enumerate(rooms):
-            lengths = nx.single_source_dijkstra_path_length(self._nav, r)
-            out[i] = [lengths.get(t, math.inf) for t in rooms]
+        index = self._nav.index
+        cols = np.asarray([index[r] for r in rooms], dtype=np.int64)  # [n]
+        out = np.empty((n, n), dtype=np.float64)  # [n, n]
+        for lo in range(0, n, _BATCH):
+            if self.budget is not None:
+                self.budget.check()
+            batch = cols[lo : lo + _BATCH].tolist()
+            out[lo : lo + len(batch)] = self._nav.lengths(batch)[:, cols]
         return np.minimum(out, out.T)
 
     def object_access(self, obj_id: str) -> tuple[str | None, float, bool]:
@@ -249,4 +347,4 @@ class TravelCosts:
         a_pos, o_pos = self.positions.get(access), self.positions.get(obj_id)
         if a_pos is None or o_pos is None:
             return access, 0.0, False
-        return access, _dist(a_pos, o_pos), True
+        return access, _dist(a_pos, o_pos, f"{access!r} and object {obj_id!r}"), True

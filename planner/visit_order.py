@@ -36,6 +36,8 @@ from functools import lru_cache
 
 import numpy as np
 
+from planner.limits import WorkBudget
+
 # Survival factors (1 - P) are clamped to at least this inside the local search, so the
 # ratios it takes stay finite when some P = 1; reported costs use the exact P.
 _MIN_SURVIVAL = 1e-12
@@ -55,11 +57,28 @@ class SolveMethod(StrEnum):
 
 @dataclass(frozen=True, slots=True)
 class VisitProblem:
-    """Room success probabilities [n], start costs [n] and room-to-room costs [n, n]."""
+    """Room success probabilities [n], start costs [n] and room-to-room costs [n, n].
+
+    ValueError on construction unless the shapes agree, P lies in [0, 1] and every cost is
+    finite and ≥ 0: the solvers return a permutation only for such input.
+    """
 
     success: np.ndarray  # float64 [n], in [0, 1]
     start_cost: np.ndarray  # float64 [n], finite, ≥ 0
     dist: np.ndarray  # float64 [n, n], finite, symmetric, zero diagonal
+
+    def __post_init__(self) -> None:
+        n = self.success.shape[0] if self.success.ndim == 1 else -1
+        if self.start_cost.shape != (n,) or self.dist.shape != (n, n):
+            raise ValueError(
+                f"VisitProblem shapes disagree: success {self.success.shape}, start_cost "
+                f"{self.start_cost.shape}, dist {self.dist.shape}"
+            )
+        if not np.all((self.success >= 0.0) & (self.success <= 1.0)):
+            raise ValueError("VisitProblem success probabilities must lie in [0, 1]")
+        for name, costs in (("start_cost", self.start_cost), ("dist", self.dist)):
+            if not np.all(np.isfinite(costs) & (costs >= 0.0)):
+                raise ValueError(f"VisitProblem {name} must be finite and >= 0")
 
     @property
     def size(self) -> int:
@@ -223,17 +242,19 @@ def solve_heuristic(
     max_rounds: int = 100,
     kicks: int = 0,
     settings: HeuristicSettings = _DEFAULT_SETTINGS,
+    budget: WorkBudget | None = None,
 ) -> list[int]:
     """Best of several constructions after local search, then seeded kicks (see module doc).
 
     `max_rounds` caps the sweeps of each local search. `kicks` (default 0): seeded
     double-bridge perturbations of the best order, each followed by local search and kept if
-    better; slower, helps most on 30–200 rooms with low P. Deterministic.
+    better; slower, helps most on 30–200 rooms with low P. Deterministic. `budget` is checked
+    before every sweep (WorkCancelled once it is spent).
     """
     n = problem.size
     if n <= 1:
         return list(range(n))
-    search = _Search(problem, settings)
+    search = _Search(problem, settings, budget)
     starts = [ratio_first(problem), nearest_first(problem), most_probable_first(problem)]
     rng = np.random.default_rng(n)
     if n <= settings.small_up_to:  # small: local search is cheap, so start from more places
@@ -316,10 +337,16 @@ class _Search:
     [lo, hi): g..a+L or a..g for a run moved back or forward, a..g+1 for a reversal.
     """
 
-    def __init__(self, problem: VisitProblem, settings: HeuristicSettings):
+    def __init__(
+        self,
+        problem: VisitProblem,
+        settings: HeuristicSettings,
+        budget: WorkBudget | None = None,
+    ):
         n = problem.size
         self.p = problem
         self.s = settings
+        self.budget = budget
         self.q = np.maximum(1.0 - problem.success, _MIN_SURVIVAL)  # [n] clamped survival
         dxz = np.zeros((n + 1, n + 1))  # [n+1, n+1]: row n = from the start, column n = to nothing
         dxz[:n, :n] = problem.dist
@@ -347,6 +374,8 @@ class _Search:
         n = len(full)
         use_windows = True
         for _ in range(max_rounds):
+            if self.budget is not None:
+                self.budget.check()
             movable = self.movable(full)
             m = min(n, movable + 1)  # one fixed sink after the movable part, if any
             seq, tail = full[:m], full[m:]

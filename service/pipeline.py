@@ -25,7 +25,7 @@ from model.interop.spark_dsg import (
     SparkDsgError,
     from_spark_dsg,
     is_spark_dsg_document,
-    read_spark_dsg,
+    load_spark_dsg,
 )
 from model.nn.predictor import ModelInfo, Prediction, Predictor
 from planner import (
@@ -37,6 +37,7 @@ from planner import (
     make_plan,
     parse_task,
 )
+from planner.limits import WorkBudget
 
 GraphFormat = Literal["scene_graph", "spark_dsg"]
 GRAPH_FORMATS: tuple[GraphFormat, ...] = ("scene_graph", "spark_dsg")
@@ -102,8 +103,9 @@ def read_spark_dsg_input(
     GraphTooLargeError (on the converted graph) or MissingExtraError.
     """
     try:
-        dsg = read_spark_dsg(source)
-        converted = from_spark_dsg(dsg)
+        loaded = load_spark_dsg(source)
+        dsg = loaded.dsg
+        converted = from_spark_dsg(dsg, load_warnings=loaded.warnings)
     except SceneGraphError:
         raise
     except SparkDsgError as exc:
@@ -163,12 +165,14 @@ def plan_body(
     task: str | Mapping[str, str],
     start: StartPosition | StartNode,
     options: PlanOptions,
+    budget: WorkBudget | None = None,
 ) -> dict[str, Any]:
-    """The POST /plan response. Raises TaskParseError, StartError or PlannerError."""
+    """The POST /plan response. Raises TaskParseError, StartError or PlannerError (and
+    WorkCancelled when `budget` stops the planner)."""
     parsed: Task = parse_task(task, predictor.taxonomy)
     prediction = predictor.predict(graph)
     plan: Plan = make_plan(
-        graph, prediction.affordances, parsed, start, predictor.taxonomy, options
+        graph, prediction.affordances, parsed, start, predictor.taxonomy, options, budget=budget
     )
     body = plan.to_dict()
     body["warnings"] = merge_warnings(list(body.get("warnings", [])), prediction.warnings)

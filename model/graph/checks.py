@@ -21,10 +21,17 @@ from typing import Any
 
 import numpy as np
 
-from model.graph.errors import Problem, SceneGraphError
+from model.graph.errors import MAX_PROBLEMS, Problem, SceneGraphError
+from model.graph.names import normalization_clashes
 from model.graph.types import LAYER_RANK, Edge, Layer, Node, Relation
+from model.taxonomy.taxonomy import label_key
+
+# Labels that name a layer the model reads (the taxonomy's structural labels), after
+# `label_key` normalization; on an object they are a mistake, never a layer change.
+RESERVED_LABELS = frozenset({"room", "building"})
 
 _ID = attrgetter("id")
+_LABEL_OF = attrgetter("label")
 _LAYER = attrgetter("layer")
 _SOURCE = attrgetter("source")
 _TARGET = attrgetter("target")
@@ -86,16 +93,21 @@ def _first_index(ids: list[str], problems: list[tuple[int, Problem]]) -> dict[st
         index = dict(zip(ids, range(len(ids)), strict=True))
     except TypeError:  # an unhashable id, built in code and already reported
         index = {}
-    if len(index) == len(ids):
-        return index
-    index = {}
-    for i, nid in enumerate(ids):
-        if not isinstance(nid, str):
-            continue
-        if nid in index:
-            problems.append((i, Problem(("nodes", i, "id"), f"duplicate node id {nid!r}")))
-        else:
-            index[nid] = i
+    if len(index) != len(ids):
+        index = {}
+        for i, nid in enumerate(ids):
+            if not isinstance(nid, str):
+                continue
+            if nid in index:
+                problems.append((i, Problem(("nodes", i, "id"), f"duplicate node id {nid!r}")))
+            else:
+                index[nid] = i
+    for i, first in normalization_clashes(ids, index):
+        msg = (
+            f"duplicate node id {ids[i]!r}: the same text as node id {ids[first]!r} (row "
+            f"{first}) in another Unicode normalization form; ids must differ in more than that"
+        )
+        problems.append((i, Problem(("nodes", i, "id"), msg)))
     return index
 
 
@@ -176,18 +188,42 @@ def check_structure(
         out = [p for _, p in node_problems]
         if n == 0:
             out.insert(0, Problem(("nodes",), "graph is empty: at least one node is required"))
+        # The reasons are disjoint: each bad edge has one. Messages are built for the first
+        # ones only (an error lists at most MAX_PROBLEMS); the rest are counted.
+        stacked = np.vstack(reasons)  # [7, m]
+        bad = np.flatnonzero(stacked.any(axis=0))
+        shown = bad[: max(0, MAX_PROBLEMS - len(out))]
         winner = {int(t[j]): int(s[j]) for j in down_rows[~second[down_rows]].tolist()}
-        found = [(j, k) for k, mask in enumerate(reasons) for j in np.flatnonzero(mask).tolist()]
-        for j, k in sorted(found):
+        for j, k in zip(shown.tolist(), stacked[:, shown].argmax(axis=0).tolist(), strict=True):
             e = edges[j]
             msg = _MESSAGES[k](e, nodes, index, ids, winner, cyclic)
             out.append(Problem(("edges", j), msg))
-        raise SceneGraphError(out)
+        raise SceneGraphError(out, omitted=len(bad) - len(shown))
     child_rows = t[down_rows]
     parent = np.full(n, -1, dtype=np.int64)
     parent[child_rows] = s[down_rows]
     room, warnings = _rooms(rank[:n], parent, ids)
+    warnings += reserved_label_warnings(nodes, rank[:n])
     return Structure(index, parent.tolist(), room, child_rows.tolist(), warnings)
+
+
+def reserved_label_warnings(nodes: Sequence[Node], rank: np.ndarray) -> list[str]:
+    """A warning per object labelled with a reserved layer word (`room`, `Rooms`, `BUILDING`):
+    such a label never makes a node a room or building; the object is classified by its
+    raw_label, else as unknown (`RawMapping.resolve_object`). `rank` [N]: each node's rank."""
+    reserved = {x for x in set(map(_LABEL_OF, nodes)) if label_key(x) in RESERVED_LABELS}
+    if not reserved:
+        return []
+    out = []
+    for i in np.flatnonzero(rank == _OBJECT_RANK).tolist():
+        node = nodes[i]
+        if node.label in reserved:
+            out.append(
+                f"object {node.id!r} is labelled {node.label!r}, a word reserved for the "
+                f"{label_key(node.label)} layer: it stays an object, classified by its raw_label "
+                "when that names a class, else as unknown"
+            )
+    return out
 
 
 def _unknown(e: Edge, nodes: Sequence[Node], index: dict[str, int], *_: Any) -> str:

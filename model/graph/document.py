@@ -28,7 +28,8 @@ from typing import Annotated, Any, TypeVar
 import msgspec
 
 from model.graph.checks import check_structure
-from model.graph.errors import GraphTooLargeError, Loc, Problem, SceneGraphError
+from model.graph.errors import MAX_PROBLEMS, GraphTooLargeError, Loc, Problem, SceneGraphError
+from model.graph.names import ids_visible, invisible_problem
 from model.graph.scene_graph import SceneGraph
 from model.graph.types import Edge, GraphLimits, Layer, Node, Relation, node_type
 
@@ -95,8 +96,8 @@ def _has_big_int(value: Any) -> bool:
 
 
 def _names_clean(ids: list[str], labels: list[str], raw_labels: Iterable[str]) -> bool:
-    """No control character in any name, and no blank label."""
-    if not all(map(str.strip, labels)):
+    """No control character in any name, no invisible character in an id, no blank label."""
+    if not all(map(str.strip, labels)) or not ids_visible(ids):
         return False
     text = "".join(ids) + "".join(labels) + "".join(raw_labels)
     # For ASCII text "printable" is exactly "no U+0000-U+001F or U+007F", and much faster.
@@ -138,9 +139,9 @@ def parse_graph_data(data: Any, limits: GraphLimits | None = None) -> SceneGraph
             graph = graph_from_document(doc)
             if graph is not None:
                 return graph
-    problems = explain(data, limits)
+    problems, omitted = explain_counted(data, limits)
     if problems:
-        raise SceneGraphError(problems)
+        raise SceneGraphError(problems, omitted)
     # Nothing is wrong: only an integer beyond float range in metadata stood in the way, which
     # Python data may hold (JSON from the service's strict decoder never does).
     doc = msgspec.convert(_plain(data), document_type(limits))
@@ -169,7 +170,10 @@ def name_problem(kind: str, value: str, limits: GraphLimits | None) -> str | Non
         return (
             f"{kind} contains the control character U+{ord(bad.group()):04X} at index "
             f"{bad.start()}; any other Unicode is accepted"
+            + (" but invisible format characters" if kind == "id" else "")
         )
+    if kind == "id":
+        return invisible_problem(value)
     return None
 
 
@@ -256,13 +260,24 @@ def _edge_problems(j: int, raw: Any) -> list[Problem]:
 
 
 def explain(data: Any, limits: GraphLimits | None = None) -> list[Problem]:
-    """Every problem of graph JSON `data`: field by field, then the graph-level problems among
-    the nodes and edges without one. Edges that touch a node with a problem are left out of
-    the graph-level checks: that node is already reported."""
+    """The problems of graph JSON `data` (at most MAX_PROBLEMS; see `explain_counted`)."""
+    return explain_counted(data, limits)[0]
+
+
+def explain_counted(data: Any, limits: GraphLimits | None = None) -> tuple[list[Problem], int]:
+    """The problems of graph JSON `data`, field by field, then the graph-level problems among
+    the nodes and edges without one, and how many more were found than listed.
+
+    At most MAX_PROBLEMS are built; beyond that they are only counted, a node or edge that is
+    not even an object counting one without a message, so that the work stays linear in the
+    input and the error small. Edges that touch a node with a problem are left out of the
+    graph-level checks: that node is already reported.
+    """
     if not isinstance(data, Mapping):
-        return [Problem((), "scene graph must be a JSON object")]
+        return [Problem((), "scene graph must be a JSON object")], 0
     data = _plain(data)
     problems: list[Problem] = []
+    omitted = 0
     raw_nodes, raw_edges = data.get("nodes"), data.get("edges", [])
     if not isinstance(raw_nodes, list):
         problems.append(Problem(("nodes",), "'nodes' must be a list"))
@@ -274,27 +289,43 @@ def explain(data: Any, limits: GraphLimits | None = None) -> list[Problem]:
     good_nodes: list[tuple[int, Node]] = []
     failed_ids: set[str] = set()
     for i, raw in enumerate(raw_nodes):
+        if len(problems) >= MAX_PROBLEMS and not isinstance(raw, Mapping):
+            omitted += 1  # "node must be an object", counted only
+            continue
         found = _node_problems(i, raw, limits)
         node = _converted(raw, node_t, ("nodes", i), found)
         if node is None:
-            problems += found
+            omitted += _add(problems, found)
             if isinstance(raw, Mapping) and isinstance(raw.get("id"), str):
                 failed_ids.add(raw["id"])
         else:
             good_nodes.append((i, node))
     good_edges: list[tuple[int, Edge]] = []
     for j, raw in enumerate(raw_edges):
+        if len(problems) >= MAX_PROBLEMS and not isinstance(raw, Mapping):
+            omitted += 1  # "edge must be an object", counted only
+            continue
         found = _edge_problems(j, raw)
         edge = _converted(raw, Edge, ("edges", j), found)
         if edge is None:
-            problems += found
+            omitted += _add(problems, found)
         elif edge.source not in failed_ids and edge.target not in failed_ids:
             good_edges.append((j, edge))
     if not problems:
-        return _structural(good_nodes, good_edges) or _leftover(data, limits)
+        structural, more = _structural(good_nodes, good_edges)
+        return (structural, more) if structural else (_leftover(data, limits), 0)
     if good_nodes:
-        problems += _structural(good_nodes, good_edges)
-    return problems
+        structural, more = _structural(good_nodes, good_edges)
+        omitted += _add(problems, structural) + more
+    return problems, omitted
+
+
+def _add(problems: list[Problem], found: list[Problem]) -> int:
+    """Append `found` while `problems` holds fewer than MAX_PROBLEMS; return how many did not
+    fit."""
+    room = max(0, MAX_PROBLEMS - len(problems))
+    problems += found[:room]
+    return max(0, len(found) - room)
 
 
 def _converted(raw: Any, struct: type[T], loc: Loc, found: list[Problem]) -> T | None:
@@ -309,20 +340,23 @@ def _converted(raw: Any, struct: type[T], loc: Loc, found: list[Problem]) -> T |
         return None
 
 
-def _structural(nodes: list[tuple[int, Node]], edges: list[tuple[int, Edge]]) -> list[Problem]:
-    """Graph-level problems of a subset of nodes and edges, at their input positions."""
+def _structural(
+    nodes: list[tuple[int, Node]], edges: list[tuple[int, Edge]]
+) -> tuple[list[Problem], int]:
+    """Graph-level problems of a subset of nodes and edges, at their input positions, and how
+    many more were counted."""
     try:
         check_structure([n for _, n in nodes], [e for _, e in edges])
     except SceneGraphError as exc:
+        rows = {"nodes": [i for i, _ in nodes], "edges": [j for j, _ in edges]}
         out = []
         for p in exc.problems:
             loc = p.loc
-            if len(loc) >= 2 and isinstance(loc[1], int):
-                rows = [i for i, _ in (nodes if loc[0] == "nodes" else edges)]
-                loc = (loc[0], rows[loc[1]], *loc[2:])
+            if len(loc) >= 2 and isinstance(loc[1], int) and isinstance(loc[0], str):
+                loc = (loc[0], rows[loc[0]][loc[1]], *loc[2:])
             out.append(Problem(loc, p.msg, p.kind))
-        return out
-    return []
+        return out, exc.omitted
+    return [], 0
 
 
 def _leftover(data: Mapping[str, Any], limits: GraphLimits | None) -> list[Problem]:

@@ -23,18 +23,39 @@ class Problem:
         return f"{'.'.join(str(p) for p in self.loc)}: {self.msg}"
 
 
+# An error lists at most this many problems; the rest are counted (`ProblemsError.omitted`).
+MAX_PROBLEMS = 100
+
+
 class ProblemsError(ValueError):
-    """An error listing every problem found, raised once; `what` says what was invalid."""
+    """An error listing the problems found, raised once; `what` says what was invalid.
+
+    At most MAX_PROBLEMS are kept, in the order given; `omitted` counts the others (plus any
+    the producer counted without building them), so an error stays small however bad the input.
+    """
 
     what = "invalid input"
 
-    def __init__(self, problems: Iterable[Problem]):
-        self.problems: list[Problem] = list(problems)
+    def __init__(self, problems: Iterable[Problem], omitted: int = 0):
+        kept: list[Problem] = []
+        for p in problems:
+            if len(kept) < MAX_PROBLEMS:
+                kept.append(p)
+            else:
+                omitted += 1
+        self.problems: list[Problem] = kept
+        self.omitted = omitted
+        total = len(kept) + omitted
         super().__init__(
-            f"{self.what} ({len(self.problems)} problem(s)): "
-            + "; ".join(str(p) for p in self.problems[:20])
-            + (" ..." if len(self.problems) > 20 else "")
+            f"{self.what} ({total} problem(s)): "
+            + "; ".join(str(p) for p in kept[:20])
+            + (" ..." if total > 20 else "")
         )
+
+    @property
+    def total(self) -> int:
+        """Problems found: those listed and those omitted."""
+        return len(self.problems) + self.omitted
 
 
 class SceneGraphError(ProblemsError):

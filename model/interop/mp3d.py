@@ -29,7 +29,7 @@ from functools import lru_cache
 from pathlib import Path
 from typing import Any
 
-from model.graph.scene_graph import Edge, Layer, Node, Relation, SceneGraph
+from model.graph.scene_graph import Edge, Layer, Node, Relation, SceneGraph, SceneGraphError
 from model.interop.spark_dsg import import_spark_dsg
 from model.taxonomy.raw_mapping import LabelSource, RawMapping, load_raw_mapping
 
@@ -84,17 +84,84 @@ def _region_labels_cached(path: str) -> tuple[tuple[str, str], ...]:
     return tuple(rows)
 
 
+# The header's counts, in order after `H name label` (Matterport3D's house file format).
+HEADER_COUNTS = (
+    "images",
+    "panoramas",
+    "vertices",
+    "surfaces",
+    "segments",
+    "objects",
+    "categories",
+    "regions",
+    "portals",
+    "levels",
+)
+# The records the import reads, checked against the header: record type → header count.
+CHECKED_RECORDS = {"R": "regions", "C": "categories", "O": "objects", "L": "levels"}
+# The fields each record the import reads needs (after its type letter).
+_MIN_FIELDS = {"R": 15, "C": 5, "O": 15}
+
+
 def read_mp3d_info(path: str | os.PathLike[str]) -> dict[str, list[dict[str, Any]]]:
-    """The parsed house file, as `spark_dsg.mp3d.load_mp3d_info` returns it."""
+    """The parsed house file, as `spark_dsg.mp3d.load_mp3d_info` returns it, after checking
+    that it holds as many region, category, object and level records as its `H` header
+    declares (a truncated file does not). Raises Mp3dHouseError naming the file and the count."""
     mp3d = import_spark_dsg("reading Matterport3D house files", "spark_dsg.mp3d")
     p = Path(path)
     if not p.is_file():
         raise Mp3dHouseError(f"{p}: no such house file")
+    check_house_counts(p)
     try:
         info: dict[str, list[dict[str, Any]]] = mp3d.load_mp3d_info(str(p))
     except (ValueError, IndexError, UnicodeDecodeError) as exc:
         raise Mp3dHouseError(f"{p}: not a readable ASCII .house file ({exc})") from exc
     return info
+
+
+def check_house_counts(path: Path) -> dict[str, int]:
+    """The header's counts, once the record counts match them. Raises Mp3dHouseError."""
+    try:
+        text = path.read_text(encoding="ascii")
+    except UnicodeDecodeError as exc:
+        raise Mp3dHouseError(
+            f"{path}: not an ASCII .house file (byte {exc.start} is not ASCII)"
+        ) from exc
+    except OSError as exc:
+        raise Mp3dHouseError(f"{path}: cannot read ({exc.strerror or exc})") from exc
+    header: dict[str, int] | None = None
+    found: Counter[str] = Counter()
+    for number, line in enumerate(text.splitlines(), start=1):
+        kind = line[:1]
+        need = _MIN_FIELDS.get(kind)
+        if need is not None and len(line.split()) - 1 < need:
+            raise Mp3dHouseError(
+                f"{path}:{number}: a short {kind} record ({len(line.split()) - 1} fields, "
+                f"{need} needed): the file is cut or damaged"
+            )
+        if kind == "H" and header is None:
+            fields = line.split()[3 : 3 + len(HEADER_COUNTS)]
+            if len(fields) != len(HEADER_COUNTS) or not all(f.isdigit() for f in fields):
+                raise Mp3dHouseError(
+                    f"{path}: malformed header line (expected 'H name label' and "
+                    f"{len(HEADER_COUNTS)} counts): {line[:120]!r}"
+                )
+            header = dict(zip(HEADER_COUNTS, map(int, fields), strict=True))
+        elif kind in CHECKED_RECORDS:
+            found[kind] += 1
+    if header is None:
+        what = "the file is empty" if not text.strip() else "it has no 'H' header line"
+        raise Mp3dHouseError(f"{path}: not a Matterport3D .house file ({what})")
+    wrong = [
+        f"{header[name]} {name} ({kind} lines) but holds {found[kind]}"
+        for kind, name in CHECKED_RECORDS.items()
+        if found[kind] != header[name]
+    ]
+    if wrong:
+        raise Mp3dHouseError(
+            f"{path}: truncated or damaged: its header declares " + "; ".join(wrong)
+        )
+    return header
 
 
 def load_mp3d_house(
@@ -104,7 +171,14 @@ def load_mp3d_house(
 ) -> SceneGraph:
     """Read a Matterport3D `.house` file into our graph (rules in the module docstring)."""
     info = read_mp3d_info(path)
-    return mp3d_info_to_graph(info, config, mapping, source=Path(path).name)
+    try:
+        return mp3d_info_to_graph(info, config, mapping, source=Path(path).name)
+    except (IndexError, KeyError, TypeError, ValueError) as exc:  # a short or garbled record
+        if isinstance(exc, SceneGraphError):
+            raise
+        raise Mp3dHouseError(
+            f"{path}: a malformed record ({type(exc).__name__}: {str(exc)[:200]})"
+        ) from exc
 
 
 def mp3d_info_to_graph(

@@ -24,22 +24,37 @@ Mapping (Spark-DSG → ours):
 `to_spark_dsg` writes the reserved node-metadata key ``"ceci"`` (our id when it is not a
 NodeSymbol string, label, raw_label, missing position) so that `from_spark_dsg` gives back the same
 graph. Saved JSON documents start with the top-level key ``"SPARK_DSG_header"``.
+
+Reading (`load_spark_dsg`) checks a JSON document before Spark-DSG sees it: an empty `nodes`
+list, and layer, partition and node ids outside the library's unsigned ranges (which it would
+wrap: a partition of -5 becomes 4294967291), are errors; a header version this library does not
+know (newer than it, or malformed) is a warning. What the library prints while it loads (its
+version notice echoes the header's `project_name`) is captured from file descriptor 1 and
+returned as escaped warnings, so that nothing a document holds reaches the service's output
+raw.
 """
 
 from __future__ import annotations
 
+import contextlib
+import ctypes
 import importlib
 import json
 import math
 import os
 import re
+import sys
 import tempfile
+import threading
 from collections import Counter
-from collections.abc import Mapping
+from collections.abc import Iterator, Mapping, Sequence
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 from types import ModuleType
 from typing import Any
+
+import orjson
 
 from model.graph.scene_graph import LAYER_RANK, Edge, Layer, Node, Relation, SceneGraph
 from model.taxonomy.raw_mapping import RawMapping, load_raw_mapping
@@ -129,22 +144,30 @@ def is_spark_dsg_document(data: Any) -> bool:
 
 
 # --------------------------------------------------------------------------- reading
+@dataclass(slots=True)
+class LoadedDsg:
+    """A `DynamicSceneGraph` as read, and the warnings of reading it (header, library output)."""
+
+    dsg: Any
+    warnings: list[str] = field(default_factory=list)
+
+
 def read_spark_dsg(source: str | os.PathLike[str] | bytes | Mapping[str, Any]) -> Any:
-    """A `DynamicSceneGraph` from a file path, JSON text, a parsed JSON document or binary bytes."""
+    """A `DynamicSceneGraph` from a file path, JSON text, a parsed JSON document or binary bytes
+    (`load_spark_dsg` without its warnings)."""
+    return load_spark_dsg(source).dsg
+
+
+def load_spark_dsg(source: str | os.PathLike[str] | bytes | Mapping[str, Any]) -> LoadedDsg:
+    """Read a Spark-DSG graph (see the module docstring for the checks). Raises SparkDsgError."""
     sd = import_spark_dsg("reading a Spark-DSG graph")
     if isinstance(source, bytes):
-        try:
-            return sd.DynamicSceneGraph.from_binary(source)
-        except (RuntimeError, ValueError) as exc:
-            raise SparkDsgError([f"binary Spark-DSG graph: {exc}"]) from exc
+        return _library_load(lambda: sd.DynamicSceneGraph.from_binary(source), "binary graph", [])
     if isinstance(source, Mapping):
-        return _load_document(sd, source, "JSON document")
+        return _load_document(sd, source, "Spark-DSG document")
     if isinstance(source, str) and source.lstrip().startswith("{"):
-        try:
-            doc = json.loads(source)
-        except json.JSONDecodeError as exc:
-            raise SparkDsgError([f"JSON text: not valid JSON ({exc})"]) from exc
-        return _load_document(sd, doc, "JSON text")
+        text = _json(source.encode("utf-8"), "Spark-DSG JSON text")
+        return _load_document(sd, text, "Spark-DSG JSON text")
     path = Path(source)
     if not path.is_file():
         raise SparkDsgError([f"{path}: no such file"])
@@ -152,14 +175,35 @@ def read_spark_dsg(source: str | os.PathLike[str] | bytes | Mapping[str, Any]) -
         raise SparkDsgError(
             [f"{path}: unsupported extension {path.suffix!r}; expected one of {SAVE_SUFFIXES}"]
         )
+    if path.suffix == ".json":  # checked as a document, like one sent over HTTP
+        try:
+            raw = path.read_bytes()
+        except OSError as exc:
+            raise SparkDsgError([f"{path}: cannot read ({exc.strerror or exc})"]) from exc
+        return _load_document(sd, _json(raw, str(path)), f"Spark-DSG file {str(path)!r}")
+    return _library_load(lambda: sd.DynamicSceneGraph.load(str(path)), str(path), [])
+
+
+def _json(raw: bytes, what: str) -> Any:
+    """Strict JSON (orjson: RFC 8259, nested at most 1024 deep); SparkDsgError saying where."""
     try:
-        return sd.DynamicSceneGraph.load(str(path))
-    except RuntimeError as exc:
-        raise SparkDsgError([f"{path}: not a readable Spark-DSG graph ({exc})"]) from exc
+        raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise SparkDsgError([f"{what}: not UTF-8 text (byte {exc.start})"]) from exc
+    try:
+        return orjson.loads(raw)
+    except orjson.JSONDecodeError as exc:
+        reason = str(exc.msg)[:200]
+        if "depth limit" in reason:
+            reason = "nested deeper than 1024 levels"
+        raise SparkDsgError(
+            [f"{what}: not valid JSON: {reason} (line {exc.lineno}, column {exc.colno})"]
+        ) from exc
 
 
-def _load_document(sd: ModuleType, doc: Any, what: str) -> Any:
-    """Load a parsed JSON document through a temporary file (Spark-DSG only loads from paths)."""
+def _load_document(sd: ModuleType, doc: Any, what: str) -> LoadedDsg:
+    """Check a parsed JSON document, then load it through a temporary file (Spark-DSG only
+    loads from paths)."""
     if not is_spark_dsg_document(doc):
         raise SparkDsgError(
             [
@@ -167,20 +211,141 @@ def _load_document(sd: ModuleType, doc: Any, what: str) -> Any:
                 f"{SPARK_DSG_HEADER!r} key (as DynamicSceneGraph.save writes) and a 'nodes' list"
             ]
         )
+    warnings = _header_warnings(sd, doc.get(SPARK_DSG_HEADER), what)
+    problems = _range_problems(doc)
+    if problems:
+        raise SparkDsgError([f"{what}: {p}" for p in problems])
     with tempfile.TemporaryDirectory(prefix="ceci-dsg-") as tmp:
         path = Path(tmp) / "graph.json"
         path.write_text(json.dumps(doc), encoding="utf-8")
+        return _library_load(lambda: sd.DynamicSceneGraph.load(str(path)), what, warnings)
+
+
+def _library_load(load: Any, what: str, warnings: list[str]) -> LoadedDsg:
+    """Run Spark-DSG's loader with its stdout captured (as warnings)."""
+    with library_output() as printed:
         try:
-            return sd.DynamicSceneGraph.load(str(path))
-        except RuntimeError as exc:
-            raise SparkDsgError([f"{what}: not a readable Spark-DSG graph ({exc})"]) from exc
+            dsg = load()
+        except (RuntimeError, ValueError) as exc:
+            raise SparkDsgError(
+                [f"{what}: not a readable Spark-DSG graph ({_printable(str(exc))})"]
+            ) from exc
+    return LoadedDsg(dsg, warnings + [f"Spark-DSG said: {line}" for line in printed])
+
+
+_UINT32 = (1 << 32) - 1
+_UINT64 = (1 << 64) - 1
+_MAX_RANGE_PROBLEMS = 20
+
+
+def _range_problems(doc: Mapping[str, Any]) -> list[str]:
+    """An empty `nodes` list, and layers, partitions and ids Spark-DSG would wrap around."""
+    nodes = doc.get("nodes")
+    if isinstance(nodes, list) and not nodes:
+        return ["graph is empty: 'nodes' is an empty list; at least one node is required"]
+    out: list[str] = []
+
+    def check(value: Any, limit: int, where: str) -> None:
+        if len(out) < _MAX_RANGE_PROBLEMS and (
+            isinstance(value, bool) or not isinstance(value, int) or not 0 <= value <= limit
+        ):
+            shown = repr(value)[:40]
+            out.append(f"{where} is {shown}; expected an integer in [0, {limit}]")
+
+    for i, node in enumerate(nodes if isinstance(nodes, list) else []):
+        if isinstance(node, Mapping):
+            check(node.get("layer", 0), _UINT32, f"nodes[{i}].layer")
+            check(node.get("partition", 0), _UINT32, f"nodes[{i}].partition")
+            check(node.get("id", 0), _UINT64, f"nodes[{i}].id")
+    for i, key in enumerate(doc.get("layer_keys") or []):
+        if isinstance(key, Mapping):
+            check(key.get("layer", 0), _UINT32, f"layer_keys[{i}].layer")
+            check(key.get("partition", 0), _UINT32, f"layer_keys[{i}].partition")
+    edges = doc.get("edges")
+    for i, edge in enumerate(edges if isinstance(edges, list) else []):
+        if isinstance(edge, Mapping):
+            check(edge.get("source", 0), _UINT64, f"edges[{i}].source")
+            check(edge.get("target", 0), _UINT64, f"edges[{i}].target")
+        if len(out) >= _MAX_RANGE_PROBLEMS:
+            break
+    return out
+
+
+def _version_tuple(value: Any) -> tuple[int, int, int] | None:
+    if not isinstance(value, Mapping):
+        return None
+    parts = [value.get(k) for k in ("major", "minor", "patch")]
+    if not all(isinstance(v, int) and not isinstance(v, bool) and v >= 0 for v in parts):
+        return None
+    return (parts[0], parts[1], parts[2])  # type: ignore[return-value]
+
+
+def _header_warnings(sd: ModuleType, header: Any, what: str) -> list[str]:
+    """A warning when the header's version is malformed or newer than this Spark-DSG."""
+    if not isinstance(header, Mapping):
+        return []
+    library = str(sd.version())
+    ours = tuple(int(p) for p in re.findall(r"\d+", library)[:3])
+    given = _version_tuple(header.get("version"))
+    if given is None:
+        return [
+            f"{what}: the {SPARK_DSG_HEADER} version is not {{major, minor, patch}} integers "
+            f"({_printable(repr(header.get('version')))}); read as Spark-DSG {library} reads it"
+        ]
+    if given > ours:
+        shown = ".".join(map(str, given))
+        return [
+            f"{what}: written by Spark-DSG {shown}, newer than this server's {library}; "
+            "what the newer encoding adds may be misread or dropped"
+        ]
+    return []
+
+
+_CAPTURE_LOCK = threading.Lock()
+_MAX_CAPTURED = 16 * 1024
+
+
+def _flush_c_stdout() -> None:
+    with contextlib.suppress(OSError, AttributeError):  # no C library to ask
+        ctypes.CDLL(None).fflush(None)
+
+
+@contextmanager
+def library_output() -> Iterator[list[str]]:
+    """The lines a C/C++ library writes to stdout (file descriptor 1) in the block, escaped
+    (control characters as \\xNN, at most 10 lines of 300 characters), instead of letting them
+    reach the process's output. Serialized by a lock: fd 1 is process-wide."""
+    lines: list[str] = []
+    with _CAPTURE_LOCK, tempfile.TemporaryFile() as tmp:
+        sys.stdout.flush()
+        _flush_c_stdout()
+        saved = os.dup(1)
+        os.dup2(tmp.fileno(), 1)
+        try:
+            yield lines
+        finally:
+            _flush_c_stdout()
+            os.dup2(saved, 1)
+            os.close(saved)
+            tmp.seek(0)
+            text = tmp.read(_MAX_CAPTURED).decode("utf-8", "replace")
+            kept = [_printable(line.strip())[:300] for line in text.splitlines() if line.strip()]
+            lines.extend(kept[:10])
+
+
+def _printable(text: str) -> str:
+    """`text` with control characters written as escapes (one line, nothing raw)."""
+    return "".join(
+        c if c.isprintable() else c.encode("unicode_escape").decode("ascii") for c in text
+    )
 
 
 def load_spark_dsg_json(
     source: str | os.PathLike[str] | Mapping[str, Any], mapping: RawMapping | None = None
 ) -> ConvertedGraph:
     """Read a saved Spark-DSG graph (path, JSON text or parsed document) into our graph."""
-    return from_spark_dsg(read_spark_dsg(source), mapping)
+    loaded = load_spark_dsg(source)
+    return from_spark_dsg(loaded.dsg, mapping, load_warnings=loaded.warnings)
 
 
 # --------------------------------------------------------------------------- Spark-DSG → ours
@@ -192,14 +357,19 @@ class _Imported:
     node: Node
 
 
-def from_spark_dsg(dsg: Any, mapping: RawMapping | None = None) -> ConvertedGraph:
-    """Convert a `DynamicSceneGraph` into our graph (see the module docstring for the rules)."""
+def from_spark_dsg(
+    dsg: Any, mapping: RawMapping | None = None, load_warnings: Sequence[str] = ()
+) -> ConvertedGraph:
+    """Convert a `DynamicSceneGraph` into our graph (see the module docstring for the rules).
+
+    `load_warnings` (from `load_spark_dsg`) come first in the result's warnings. Raises
+    SparkDsgError when no node is in a layer this model reads."""
     sd = import_spark_dsg("Spark-DSG conversion")
     raw_mapping = mapping or load_raw_mapping()
     layer_of = _layer_table(sd, dsg)
     names_of = _layer_names(dsg)
     labelspaces: dict[tuple[int, int], Any] = {}
-    warnings: list[str] = []
+    warnings: list[str] = list(load_warnings)
     skipped: Counter[str] = Counter()
     unnamed_labels: Counter[str] = Counter()
     bad_positions: list[str] = []
@@ -236,6 +406,14 @@ def from_spark_dsg(dsg: Any, mapping: RawMapping | None = None) -> ConvertedGrap
         node = Node(our_id, layer, label, position, raw_label, meta)
         imported.append(_Imported(int(dnode.id.value), symbol, layer, node))
 
+    if not imported:
+        found = ", ".join(f"{n} in {where}" for where, n in sorted(skipped.items())) or "none"
+        raise SparkDsgError(
+            [
+                f"graph has no node in a layer this model reads (objects, places, rooms, "
+                f"buildings; found: {found})"
+            ]
+        )
     _resolve_id_collisions(imported, warnings)
     by_value = {imp.value: imp for imp in imported}
 

@@ -164,12 +164,39 @@ def _metadata_dict(raw: Any, where: str) -> dict[str, Any]:
     return dict(raw)
 
 
+def weight_problem(state: dict[str, Tensor]) -> str | None:
+    """What makes a state dict unusable, naming the first tensor at fault, or None.
+
+    Generic over the network: every floating-point tensor must be finite, and every batch-norm
+    variance (`*running_var`) > 0 (the normalization divides by its square root).
+    """
+    for name, tensor in state.items():
+        if not tensor.is_floating_point():
+            continue  # e.g. num_batches_tracked
+        values = tensor.detach()
+        finite = torch.isfinite(values)
+        if not bool(finite.all()):
+            count = int((~finite).sum())
+            return (
+                f"tensor {name!r} {tuple(values.shape)} holds {count} non-finite value(s) "
+                "(NaN or infinity)"
+            )
+        if name.endswith("running_var") and not bool((values > 0).all()):
+            count = int((values <= 0).sum())
+            return (
+                f"batch-norm variance {name!r} {tuple(values.shape)} holds {count} value(s) "
+                "<= 0 (a variance must be > 0)"
+            )
+    return None
+
+
 def load_checkpoint_state(path: str | Path, taxonomy: Taxonomy) -> CheckpointState:
     """Read and check a checkpoint, returning its weights as a state dict; builds no network.
 
     Raises CheckpointError when the file is missing or corrupt, keys are missing, the
-    taxonomy hash or label vocabulary differs, or the config or weights are malformed. (That
-    the weights fit the config is checked by whoever builds a network from them.)
+    taxonomy hash or label vocabulary differs, the config or weights are malformed, or a weight
+    is not finite or a batch-norm variance not positive (`weight_problem`). (That the weights
+    fit the config is checked by whoever builds a network from them.)
     """
     p = Path(path)
     where = f"checkpoint {str(p)!r}"
@@ -222,6 +249,9 @@ def load_checkpoint_state(path: str | Path, taxonomy: Taxonomy) -> CheckpointSta
             f"{where}: weights do not fit its config: 'model' must map parameter names to "
             f"tensors, got {type(state).__name__}"
         )
+    bad = weight_problem(state)
+    if bad is not None:
+        raise CheckpointError(f"{where}: {bad}; the weights are unusable, retrain or restore them")
     return CheckpointState(
         state=state,  # as loaded (an OrderedDict keeps its `_metadata` for load_state_dict)
         config=config,

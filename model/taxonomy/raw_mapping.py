@@ -93,11 +93,18 @@ class RawMapping:
         return hit
 
     def resolve_object(self, label: str, raw_label: str | None) -> tuple[str | None, LabelSource]:
-        """The class of an object node: its label, else its raw label, and where it came from."""
+        """The class of an object node: its label, else its raw label, and where it came from.
+
+        A structural label (`room`, `Rooms`, `BUILDING`) never classifies an object: it would
+        make the object a room or building input. Such a label counts as unknown.
+        """
         res = self.resolve(label)
+        structural = self.taxonomy.structural_labels
+        if res.cls in structural:
+            res = Resolution(None, LabelSource.UNKNOWN, None)
         if res.cls is None and raw_label:
             raw_res = self.resolve(raw_label)
-            if raw_res.cls is not None:
+            if raw_res.cls is not None and raw_res.cls not in structural:
                 return raw_res.cls, raw_res.source
         return res.cls, res.source
 

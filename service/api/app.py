@@ -18,7 +18,9 @@ from service.api import errors
 from service.api.config import Settings
 from service.api.faults import FaultInjectingPredictor, parse_faults
 from service.api.middleware.auth import BearerTokenBackend, refuse
+from service.api.middleware.body import ReceiveBodyMiddleware
 from service.api.middleware.concurrency_limit import ConcurrencyLimitMiddleware
+from service.api.middleware.hosts import HostPolicyMiddleware
 from service.api.middleware.request_log import RequestLogMiddleware, configure_logging
 from service.api.middleware.timeouts import RequestTimeoutMiddleware
 from service.api.routes import affordance, meta, plan
@@ -132,8 +134,9 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     for router in (affordance.router, plan.router):
         app.include_router(router, max_body_size=cfg.max_body_bytes)
     app.include_router(meta.router)
-    # Added last = outermost. Outside in: request id and log (`CeciApp`) → Starlette's 500
-    # handler → 401 → 503 shedding (before the body is read) → 504 limit → routes.
+    # Added last = outermost. Outside in: request id and log (`CeciApp`; 503 on shutdown) →
+    # Starlette's 500 handler → Host policy (400) → 401 → the body, received whole (408, 413)
+    # → 503 shedding → 504 limit → routes.
     app.add_middleware(RequestTimeoutMiddleware, timeout_s=cfg.request_timeout_s)
     app.add_middleware(
         ConcurrencyLimitMiddleware,
@@ -141,7 +144,14 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         max_queue=cfg.max_queue,
         queue_timeout_s=cfg.request_timeout_s,
     )
+    app.add_middleware(
+        ReceiveBodyMiddleware,
+        max_bytes=cfg.max_body_bytes,
+        timeout_s=cfg.body_timeout_s,
+        max_receiving=cfg.max_receiving,
+    )
     if cfg.api_token is not None:
         backend = BearerTokenBackend(cfg.api_token.get_secret_value())
         app.add_middleware(AuthenticationMiddleware, backend=backend, on_error=refuse)
+    app.add_middleware(HostPolicyMiddleware, allowed_hosts=cfg.trusted_hosts())
     return app

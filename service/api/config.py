@@ -2,16 +2,28 @@
 
 from __future__ import annotations
 
+import ipaddress
 from pathlib import Path
-from typing import Literal
+from typing import Annotated, Literal
 
 from pydantic import Field, SecretStr, field_validator
-from pydantic_settings import BaseSettings, SettingsConfigDict
+from pydantic_settings import BaseSettings, NoDecode, SettingsConfigDict
 
 from model.paths import DEFAULT_CHECKPOINT
 from service.api.faults import parse_faults
 
 LogLevel = Literal["critical", "error", "warning", "info", "debug"]
+LOOPBACK_HOSTS = ("localhost", "127.0.0.1", "[::1]")  # as Host carries them (IPv6 in brackets)
+
+
+def is_loopback(host: str) -> bool:
+    """Whether an interface to bind (`CECI_HOST`) is a loopback one."""
+    if host.lower() in ("localhost", "localhost."):
+        return True
+    try:
+        return ipaddress.ip_address(host.strip("[]")).is_loopback
+    except ValueError:
+        return False
 
 
 class Settings(BaseSettings):
@@ -53,8 +65,27 @@ class Settings(BaseSettings):
     # (no worker-thread hop, ~1 ms less CPU per request under load); larger ones in a worker
     # thread, so the loop keeps answering and the time limit can fire. 0: always a thread.
     inline_max_bytes: int = Field(default=64 * 1024, ge=0)
-    # On SIGTERM, requests in flight get this long to finish before they are cancelled.
+    # The body must arrive within this long after the headers (→ 408). A request takes a
+    # concurrency slot only once its body is here.
+    body_timeout_s: float = Field(default=10.0, gt=0.0, allow_inf_nan=False)
+    # Requests that may be receiving their body at once; any beyond get 503 with Retry-After.
+    max_receiving: int = Field(default=64, ge=1)
+    # A connection must send a request's headers within this long of opening or of starting
+    # that request (else it is closed; partial headers get 408); also the longest a new
+    # connection may stay silent.
+    header_timeout_s: float = Field(default=10.0, gt=0.0, allow_inf_nan=False)
+    # Request headers larger than this many bytes get 431 and the connection closes.
+    max_header_bytes: int = Field(default=64 * 1024, ge=1024)
+    # An idle keep-alive connection is closed after this long (uvicorn's timeout_keep_alive).
+    keep_alive_s: float = Field(default=5.0, gt=0.0, allow_inf_nan=False)
+    # On SIGTERM, requests in flight get this long to finish; then they get 503 and their work
+    # is told to stop.
     shutdown_grace_s: float = Field(default=30.0, gt=0.0, allow_inf_nan=False)
+    # Host header values (names or addresses, without the port; "*" any, "*.example.com" a
+    # domain; IPv6 with or without brackets) the service answers; others get 400, against DNS
+    # rebinding. Comma-separated.
+    # Unset: the loopback names when `host` is a loopback address, else any.
+    allowed_hosts: Annotated[list[str] | None, NoDecode] = None
     # When set, every route but /healthz needs `Authorization: Bearer <token>` (else 401).
     api_token: SecretStr | None = None
     # Serve /docs, /redoc and /openapi.json (false → 404).
@@ -74,6 +105,37 @@ class Settings(BaseSettings):
         if value is not None and not value.get_secret_value().strip():
             raise ValueError("the API token must not be empty; unset CECI_API_TOKEN instead")
         return value
+
+    @field_validator("allowed_hosts", mode="before")
+    @classmethod
+    def _split_hosts(cls, value: object) -> object:
+        if isinstance(value, str):
+            return [h.strip() for h in value.split(",") if h.strip()]
+        return value
+
+    @field_validator("allowed_hosts")
+    @classmethod
+    def _hosts_valid(cls, value: list[str] | None) -> list[str] | None:
+        if value is None:
+            return None
+        if not value:
+            raise ValueError("give at least one host, or unset CECI_ALLOWED_HOSTS")
+        for host in value:
+            if "*" in host[1:] or (host.startswith("*") and host != "*" and host[:2] != "*."):
+                raise ValueError(f"host pattern {host!r}: use '*' or '*.domain'")
+        # an IPv6 address arrives in brackets ("[::1]:8000"): compare it so
+        return [
+            f"[{h}]" if ":" in h and not h.startswith("[") else h for h in map(str.lower, value)
+        ]
+
+    def trusted_hosts(self) -> list[str]:
+        """The Host values answered: `allowed_hosts`, else loopback names when bound to a
+        loopback address, else any ("*")."""
+        if self.allowed_hosts is not None:
+            return list(self.allowed_hosts)
+        if is_loopback(self.host):
+            return list(LOOPBACK_HOSTS)
+        return ["*"]
 
     @field_validator("fault_injection")
     @classmethod

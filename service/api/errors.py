@@ -4,6 +4,12 @@ Every error response, from a route, a handler or a middleware, is an `ApiError` 
 `error_body`. `install` registers, once, the handlers that map each domain exception to its
 status and items, reshape FastAPI's own errors alike, and answer any other exception with a
 500 that carries the request id (its traceback is logged under that id).
+
+Errors are bounded: a body lists at most MAX_ERROR_ITEMS items, each message and location
+part cut to a fixed length, and only as many as fit in the larger of the request's size and
+MIN_ERROR_BYTES; one last item of type `more_problems` counts the rest. The domain errors
+arrive already capped (`model.graph.errors.MAX_PROBLEMS`), so building one is cheap wherever it
+runs.
 """
 
 from __future__ import annotations
@@ -21,11 +27,17 @@ from starlette.middleware.body_limit import MAX_BODY_SIZE_SCOPE_KEY
 from model.graph.scene_graph import SceneGraphError
 from model.interop.spark_dsg import MissingExtraError
 from planner import AffordanceError, OptionsError, PlannerError, StartError, TaskParseError
+from planner.limits import PlanTooLargeError, WorkCancelled
 from service.api.middleware.request_log import current_request_id
 from service.pipeline import GraphTooLargeError
 
 Loc = Sequence[str | int]
 INTERNAL_ERROR_LOGGER = "ceci.error"
+MAX_ERROR_ITEMS = 100  # items listed in one error body; the rest are counted
+MIN_ERROR_BYTES = 16 * 1024  # the items may take this many bytes, or the request's size if larger
+MAX_MSG_CHARS = 1000
+MAX_LOC_CHARS = 200
+BODY_BYTES_KEY = "ceci.body_bytes"  # scope key: the request body's size, once received
 
 
 def error_item(loc: Loc, msg: str, kind: str) -> dict[str, Any]:
@@ -33,13 +45,57 @@ def error_item(loc: Loc, msg: str, kind: str) -> dict[str, Any]:
     return {"loc": list(loc), "msg": msg, "type": kind}
 
 
-def error_body(items: Sequence[Mapping[str, Any]], extra: Mapping[str, Any] | None = None) -> bytes:
-    """The JSON bytes of every error response: `{"detail": items, **extra}`."""
-    return orjson.dumps({"detail": list(items), **(extra or {})})
+def _clip(text: str, limit: int) -> str:
+    return text if len(text) <= limit else text[:limit] + f"... ({len(text) - limit} more chars)"
+
+
+def _clipped(item: Mapping[str, Any]) -> dict[str, Any]:
+    loc = [p if not isinstance(p, str) else _clip(p, MAX_LOC_CHARS) for p in item["loc"]]
+    return {**item, "loc": loc[:16], "msg": _clip(str(item["msg"]), MAX_MSG_CHARS)}
+
+
+def bounded_items(
+    items: Sequence[Mapping[str, Any]], omitted: int = 0, budget_bytes: int = MIN_ERROR_BYTES
+) -> list[dict[str, Any]]:
+    """The first items that fit (at most MAX_ERROR_ITEMS, within `budget_bytes` of JSON), each
+    clipped, then one `more_problems` item counting the rest (`omitted` more than `items`)."""
+    out: list[dict[str, Any]] = []
+    size = 0
+    for item in items:
+        clipped = _clipped(item)
+        n = len(orjson.dumps(clipped)) + 1
+        if len(out) >= MAX_ERROR_ITEMS or (out and size + n > budget_bytes):
+            break
+        out.append(clipped)
+        size += n
+    rest = len(items) - len(out) + omitted
+    if rest > 0:
+        out.append(
+            error_item(
+                (),
+                f"{rest} more problem(s) not listed: an error lists at most {MAX_ERROR_ITEMS}, "
+                "within the size of the request; fix these and send it again",
+                "more_problems",
+            )
+        )
+    return out
+
+
+def error_body(
+    items: Sequence[Mapping[str, Any]],
+    extra: Mapping[str, Any] | None = None,
+    omitted: int = 0,
+    budget_bytes: int = MIN_ERROR_BYTES,
+) -> bytes:
+    """The JSON bytes of every error response: `{"detail": items, **extra}`, bounded."""
+    detail = bounded_items(items, omitted, budget_bytes)
+    return orjson.dumps({"detail": detail, **(extra or {})})
 
 
 class ApiError(HTTPException):
-    """An HTTP error whose body is `{"detail": items, **extra}`, with optional headers."""
+    """An HTTP error whose body is `{"detail": items, **extra}`, with optional headers.
+
+    `omitted` counts problems found but not in `items`."""
 
     def __init__(
         self,
@@ -47,36 +103,55 @@ class ApiError(HTTPException):
         items: list[dict[str, Any]],
         extra: Mapping[str, Any] | None = None,
         headers: Mapping[str, str] | None = None,
+        omitted: int = 0,
     ):
         super().__init__(
-            status_code, detail="; ".join(str(i["msg"]) for i in items), headers=headers
+            status_code, detail="; ".join(str(i["msg"]) for i in items[:20]), headers=headers
         )
         self.items = items
         self.extra = dict(extra or {})
+        self.omitted = omitted
 
-    def body(self) -> bytes:
-        return error_body(self.items, self.extra)
+    def body(self, budget_bytes: int = MIN_ERROR_BYTES) -> bytes:
+        return error_body(self.items, self.extra, self.omitted, budget_bytes)
 
 
-def error_response(exc: ApiError, close: bool = False) -> Response:
-    """`exc` as a response. `close`: answer with `Connection: close` (the body may be unread)."""
+def error_budget(request: Request | None) -> int:
+    """How many bytes an error's items may take: the request body's size, at least
+    MIN_ERROR_BYTES (so a bad request never gets back more than it sent, beyond that floor)."""
+    if request is None:
+        return MIN_ERROR_BYTES
+    size = request.scope.get(BODY_BYTES_KEY)
+    if not isinstance(size, int):
+        declared = request.headers.get("content-length", "")
+        size = int(declared) if declared.isdigit() else 0
+    return max(MIN_ERROR_BYTES, size)
+
+
+def error_response(exc: ApiError, close: bool = False, request: Request | None = None) -> Response:
+    """`exc` as a response. `close`: answer with `Connection: close` (the body may be unread).
+    `request`: the request answered, whose size bounds the error's items."""
     headers = dict(exc.headers or {})
     if close:
         headers["Connection"] = "close"
     return Response(
-        exc.body(), status_code=exc.status_code, headers=headers, media_type="application/json"
+        exc.body(error_budget(request)),
+        status_code=exc.status_code,
+        headers=headers,
+        media_type="application/json",
     )
 
 
 # ------------------------------------------------------------------------- the errors
 def invalid_graph(exc: SceneGraphError) -> ApiError:
-    """422 listing every scene-graph problem under `body.graph`."""
+    """422 listing the scene-graph problems under `body.graph` (and counting the rest)."""
     return ApiError(
         422,
         [
             error_item(("body", "graph", *p.loc), p.msg, p.kind or "graph_invalid")
             for p in exc.problems
         ],
+        omitted=exc.omitted,
     )
 
 
@@ -107,7 +182,9 @@ def invalid_start(exc: StartError) -> ApiError:
 def invalid_options(exc: OptionsError) -> ApiError:
     """422 per problem, e.g. `body.options.visited.<id>` for a node not in the graph."""
     return ApiError(
-        422, [error_item(("body", *p.loc), p.msg, "options_invalid") for p in exc.problems]
+        422,
+        [error_item(("body", *p.loc), p.msg, "options_invalid") for p in exc.problems],
+        omitted=exc.omitted,
     )
 
 
@@ -121,9 +198,20 @@ def missing_extra(exc: MissingExtraError) -> ApiError:
     return ApiError(422, [error_item(("body", "graph"), str(exc), "missing_extra")])
 
 
-def invalid_body(items: list[dict[str, Any]]) -> ApiError:
+def invalid_body(items: list[dict[str, Any]], omitted: int = 0) -> ApiError:
     """422 for body values the JSON decoder or the input limits refuse (items name the field)."""
-    return ApiError(422, items)
+    return ApiError(422, items, omitted=omitted)
+
+
+def plan_too_large(exc: PlanTooLargeError) -> ApiError:
+    """413: planning this request would exceed a documented work limit (`planner.limits`)."""
+    return ApiError(413, [error_item(("body", "graph"), str(exc), "plan_too_large")])
+
+
+def work_stopped(exc: WorkCancelled) -> ApiError:
+    """504 for work stopped by its time limit (its client usually has the 504 already)."""
+    msg = f"the request was stopped before it finished ({exc})"
+    return ApiError(504, [error_item((), msg, "timeout")])
 
 
 def not_ready() -> ApiError:
@@ -174,6 +262,41 @@ def bad_content_length(value: str) -> ApiError:
     )
 
 
+def shutting_down(request_id: str | None, retry_after_s: int) -> ApiError:
+    """503 for a request still running when the shutdown grace (CECI_SHUTDOWN_GRACE_S) ends."""
+    msg = (
+        f"the server is shutting down and stopped this request (request id {request_id}); "
+        f"retry after {retry_after_s} s, on this server once it is back or on another"
+    )
+    return ApiError(
+        503,
+        [error_item((), msg, "shutting_down")],
+        {"request_id": request_id},
+        headers={"Retry-After": str(retry_after_s)},
+    )
+
+
+def body_timeout(limit_s: float) -> ApiError:
+    """408 for a body that did not arrive within CECI_BODY_TIMEOUT_S; the connection closes."""
+    msg = (
+        f"the request body did not arrive within {limit_s:g} s (CECI_BODY_TIMEOUT_S); "
+        "send it at once, after the headers"
+    )
+    return ApiError(
+        408, [error_item(("body",), msg, "body_timeout")], headers={"Connection": "close"}
+    )
+
+
+def bad_host(host: str | None, allowed: Sequence[str]) -> ApiError:
+    """400 for a Host header outside CECI_ALLOWED_HOSTS (DNS-rebinding protection)."""
+    shown = repr(_clip(host, 100)) if host is not None else "none"
+    msg = (
+        f"Host header {shown} is not one this service answers to (CECI_ALLOWED_HOSTS: "
+        f"{', '.join(allowed)})"
+    )
+    return ApiError(400, [error_item(("header", "host"), msg, "bad_host")])
+
+
 def internal_error(request_id: str | None) -> ApiError:
     """500 for an unexpected server fault; the request id finds its logged traceback."""
     msg = (
@@ -192,6 +315,8 @@ DOMAIN_ERRORS: dict[type[Exception], Callable[[Any], ApiError]] = {
     OptionsError: invalid_options,
     PlannerError: plan_failed,  # any other planner input error (AffordanceError excepted)
     MissingExtraError: missing_extra,
+    PlanTooLargeError: plan_too_large,
+    WorkCancelled: work_stopped,
 }
 
 
@@ -199,14 +324,14 @@ def _domain_handler(
     mapping: Callable[[Any], ApiError],
 ) -> Callable[[Request, Exception], Awaitable[Response]]:
     async def handle(request: Request, exc: Exception) -> Response:
-        return error_response(mapping(exc))
+        return error_response(mapping(exc), request=request)
 
     return handle
 
 
 async def _handle_api_error(request: Request, exc: Exception) -> Response:
     assert isinstance(exc, ApiError)
-    return error_response(exc)
+    return error_response(exc, request=request)
 
 
 async def _handle_internal_error(request: Request, exc: Exception) -> Response:
@@ -241,9 +366,17 @@ def _is_json(request: Request) -> bool:
     return media == "application/json" or media.endswith("+json")
 
 
+def validation_error(errors: Sequence[Mapping[str, Any]]) -> ApiError:
+    """422 for pydantic's (or FastAPI's) validation errors: the first MAX_ERROR_ITEMS reshaped,
+    the rest counted."""
+    items = [_validation_item(dict(e)) for e in errors[:MAX_ERROR_ITEMS]]
+    return ApiError(422, items, omitted=max(0, len(errors) - MAX_ERROR_ITEMS))
+
+
 async def _handle_validation_error(request: Request, exc: Exception) -> Response:
     assert isinstance(exc, RequestValidationError)
-    items = [_validation_item(dict(e)) for e in exc.errors()]
+    error = validation_error(exc.errors())
+    items = error.items
     if not _is_json(request) and any(i["loc"] == ["body"] for i in items):
         media = request.headers.get("content-type") or "none"
         items = [
@@ -253,7 +386,8 @@ async def _handle_validation_error(request: Request, exc: Exception) -> Response
                 "content_type",
             )
         ]
-    return error_response(ApiError(422, items))
+        error = ApiError(422, items)
+    return error_response(error, request=request)
 
 
 async def _handle_http_error(request: Request, exc: Exception) -> Response:
@@ -270,7 +404,7 @@ async def _handle_http_error(request: Request, exc: Exception) -> Response:
         msg = f"malformed JSON: the body is not UTF-8 text (byte {exc.__cause__.start})"
         return error_response(invalid_body([error_item(("body",), msg, "json_invalid")]))
     items = [error_item((), str(exc.detail), "http_error")]
-    return error_response(ApiError(exc.status_code, items, headers=exc.headers))
+    return error_response(ApiError(exc.status_code, items, headers=exc.headers), request=request)
 
 
 def install(app: FastAPI) -> None:

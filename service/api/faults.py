@@ -63,7 +63,14 @@ class FaultInjectingPredictor:
             self._logger.warning(
                 "injected delay starts", extra={"fields": {"delay_s": self.faults.delay_s}}
             )
-            time.sleep(self.faults.delay_s)
+            from service.api.middleware.timeouts import current_work_budget
+
+            budget = current_work_budget()  # the request's: a 504 or a shutdown ends the wait
+            if budget is not None and budget.cancel is not None:
+                if budget.cancel.wait(self.faults.delay_s):
+                    self._logger.warning("injected delay stopped: the request was cancelled")
+            else:
+                time.sleep(self.faults.delay_s)
         if self.faults.error:
             raise InjectedFault(f"injected inference fault on a graph of {len(graph)} nodes")
         return self._inner.predict(graph)

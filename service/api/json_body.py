@@ -25,6 +25,7 @@ Bodies over `CECI_INLINE_MAX_BYTES` are validated in a worker thread, not on the
 from __future__ import annotations
 
 import functools
+import itertools
 import json
 import math
 from collections.abc import Callable, Coroutine, Iterator
@@ -103,19 +104,21 @@ def _explain(body: bytes, exc: orjson.JSONDecodeError) -> errors.ApiError | None
         )
     except (ValueError, RecursionError):
         return None
-    found = list(_non_finite(data))
-    if not found:
+    found = _non_finite(data)
+    first = list(itertools.islice(found, errors.MAX_ERROR_ITEMS))
+    if not first:
         return None
     return errors.invalid_body(
         [
             errors.error_item(
                 ("body", *path),
-                f"{text} is not a finite number; JSON numbers must be finite "
+                f"{text[:40]} is not a finite number; JSON numbers must be finite "
                 f"(at most {_FLOAT_MAX:.4g} in magnitude)",
                 "number_not_finite",
             )
-            for path, text in found
-        ]
+            for path, text in first
+        ],
+        omitted=sum(1 for _ in found),
     )
 
 
@@ -187,9 +190,8 @@ def _full(raw: bytes, model: type[GraphRequest], limits: GraphLimits) -> GraphRe
     try:
         body = model.model_validate(data, context={"limits": limits})
     except ValidationError as exc:
-        raise RequestValidationError(
-            [{**e, "loc": ("body", *e["loc"])} for e in exc.errors(include_url=False)]
-        ) from exc
+        found = exc.errors(include_url=False, include_input=False)
+        raise errors.validation_error([{**e, "loc": ("body", *e["loc"])} for e in found]) from exc
     if isinstance(body.graph, dict) and detect_format(body.graph) == "scene_graph":
         body.graph = parse_graph_data(body.graph, limits)  # errors: the registered handlers
     return body

@@ -162,7 +162,8 @@ def _graph_value(value: Any) -> SceneGraph | dict[str, Any]:
 GraphJson = Annotated[
     SceneGraph | dict[str, Any], PlainValidator(_graph_value), WithJsonSchema(GRAPH_SCHEMA)
 ]
-FiniteFloat = Annotated[float, Field(allow_inf_nan=False)]
+# Numbers are strict: JSON `true` is not 1 and "0.1" is not 0.1 (an integer is a float).
+FiniteFloat = Annotated[float, Field(allow_inf_nan=False, strict=True)]
 NodeId = Annotated[str, Field(min_length=1, max_length=256)]
 
 _PLANNER_DEFAULTS = PlanOptions()
@@ -298,9 +299,11 @@ TaskIn = Annotated[
 class PlanOptionsIn(Strict):
     """Planner options; each omitted field takes the planner's default."""
 
-    max_targets: Annotated[MaxTargets, Field(le=100)] = _PLANNER_DEFAULTS.max_targets
-    min_probability: MinProbability = _PLANNER_DEFAULTS.min_probability
-    cost_weight: CostWeight = _PLANNER_DEFAULTS.cost_weight
+    max_targets: Annotated[MaxTargets, Field(le=100, strict=True)] = _PLANNER_DEFAULTS.max_targets
+    min_probability: Annotated[MinProbability, Field(strict=True)] = (
+        _PLANNER_DEFAULTS.min_probability
+    )
+    cost_weight: Annotated[CostWeight, Field(strict=True)] = _PLANNER_DEFAULTS.cost_weight
     visited: list[NodeId] = Field(
         default_factory=list,
         max_length=10_000,

@@ -13,6 +13,7 @@ from service.cli.common import (
     add_model_path,
     load_predictor,
     print_warnings,
+    terminal_safe,
 )
 from service.cli.graph_input import (
     add_format_args,
@@ -87,11 +88,12 @@ def run(args: argparse.Namespace) -> int:
     body = affordance_body(graph, predictor)
     if args.out is not None:
         written = write_annotated(source, args.out, body["nodes"])
-        print(f"wrote {written}: affordances of {len(body['nodes'])} object(s)", file=sys.stderr)
+        message = f"wrote {written}: affordances of {len(body['nodes'])} object(s)"
+        print(terminal_safe(message), file=sys.stderr)
     if args.json:
-        print(json.dumps(body, indent=2))
+        print(json.dumps(body, indent=2))  # ASCII: json escapes every control character
     else:
         rooms = {n["id"]: graph.room_of(n["id"]) for n in body["nodes"]}
-        print(format_table(body, rooms))
+        print(terminal_safe(format_table(body, rooms)))
         print_warnings(body["warnings"])
     return 0

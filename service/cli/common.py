@@ -12,6 +12,7 @@ from __future__ import annotations
 import argparse
 import math
 import os
+import re
 import subprocess
 import sys
 import textwrap
@@ -48,7 +49,7 @@ def error_line(prog: str, message: object) -> str:
 
 def fail(command: str, exc: BaseException) -> int:
     """Print `exc` as `ceci <command>: error: ...` to stderr; return its exit code (2 by default)."""
-    print(error_line(f"ceci {command}", exc), file=sys.stderr)
+    print(terminal_safe(error_line(f"ceci {command}", exc)), file=sys.stderr)
     return int(getattr(exc, "exit_code", EXIT_USAGE))
 
 
@@ -353,4 +354,78 @@ def check_outputs(paths: list[Path], *, force: bool | None) -> None:
 
 def print_warnings(warnings: list[str]) -> None:
     for w in warnings:
-        print(f"warning: {w}", file=sys.stderr)
+        print(terminal_safe(f"warning: {w}"), file=sys.stderr)
+
+
+def check_written(path: Path, before: float | None = None) -> Path:
+    """Raise CliFailure unless `path` is a file that was written (non-empty, and modified at or
+    after `before`, a `time.time()` value): some writers report success and write nothing."""
+    try:
+        info = path.stat()
+    except OSError as exc:
+        raise CliFailure(f"{str(path)!r} was not written ({exc.strerror or exc})") from exc
+    if not path.is_file() or info.st_size == 0:
+        raise CliFailure(f"{str(path)!r} was not written (it is empty or not a file)")
+    if before is not None and info.st_mtime < before - 2.0:  # coarse file-system clocks
+        raise CliFailure(f"{str(path)!r} was not written (it is older than this run)")
+    return path
+
+
+def prepare_output(path: str | Path, *, force: bool | None = None) -> Path:
+    """`check_outputs` for one path, then create its missing parent folders. Raises CliError
+    (a tracked file) or CliFailure (a folder, an unwritable place)."""
+    p = Path(path)
+    check_outputs([p], force=force)
+    try:
+        p.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise CliFailure(f"cannot write {str(p)!r}: {exc.strerror or exc}") from exc
+    return p
+
+
+# ---- input files --------------------------------------------------------------------------------
+
+MAX_JSON_DEPTH = 1024  # orjson's nesting limit, as for the service's request bodies
+
+
+def read_json(path: str | Path) -> Any:
+    """A JSON file, decoded strictly as the service decodes request bodies (orjson: RFC 8259,
+    no NaN or Infinity, nested at most 1024 deep). Raises CliError in one line: the file
+    cannot be read, is not UTF-8, or is not valid JSON (and where)."""
+    import orjson
+
+    p = Path(path)
+    try:
+        raw = p.read_bytes()
+    except OSError as exc:
+        raise CliError(f"cannot read {str(p)!r}: {exc.strerror or exc}") from exc
+    try:
+        raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise CliError(f"{str(p)!r} is not UTF-8 text (byte {exc.start})") from exc
+    try:
+        return orjson.loads(raw)
+    except orjson.JSONDecodeError as exc:
+        reason = str(exc.msg)
+        if "depth limit" in reason:
+            reason = f"nested deeper than {MAX_JSON_DEPTH} levels"
+        elif "infinity" in reason:
+            reason = "a number too large to be finite (at most 1.8e308 in magnitude)"
+        raise CliError(
+            f"{str(p)!r} is not valid JSON: {reason[:200]} (line {exc.lineno}, column {exc.colno})"
+        ) from exc
+
+
+# ---- terminal output ---------------------------------------------------------------------------
+
+# C0 and C1 controls (but newline and tab), DEL, and the invisible format characters that can
+# reorder or hide text on a terminal (bidirectional overrides, zero-width characters).
+_UNSAFE = re.compile(
+    r"[\x00-\x08\x0b-\x1f\x7f-\x9f\u00ad\u061c\u180e\u200b-\u200f\u202a-\u202e\u2060-\u2064\u2066-\u206f\ufeff]"
+)
+
+
+def terminal_safe(text: str) -> str:
+    """`text` with control and invisible format characters written as escapes (`\\x1b`,
+    `\\u202e`), so that ids and labels from a file cannot drive or spoof the terminal."""
+    return _UNSAFE.sub(lambda m: m.group().encode("unicode_escape").decode("ascii"), text)

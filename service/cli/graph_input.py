@@ -8,7 +8,7 @@ and the same limits (`GraphLimits` from the service's Settings, so `CECI_MAX_NOD
 
 from __future__ import annotations
 
-import json
+import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -20,9 +20,10 @@ from model.interop.spark_dsg import (
     MissingExtraError,
     SparkDsgError,
     annotate_spark_dsg,
+    library_output,
     save_spark_dsg,
 )
-from service.cli.common import CliError
+from service.cli.common import CliError, check_written, prepare_output, read_json
 
 if TYPE_CHECKING:  # service.pipeline imports torch: loaded only when a command runs
     from service.pipeline import SparkDsgInput
@@ -64,29 +65,25 @@ def cli_limits() -> GraphLimits:
     return GraphLimits.from_settings(Settings())
 
 
+def problem_lines(exc: SceneGraphError) -> str:
+    """The problems of `exc`, one indented line each (at most MAX_PROBLEMS, then a count)."""
+    lines = [f"  {prob.msg}" if not prob.loc else f"  {prob}" for prob in exc.problems]
+    if exc.omitted:
+        lines.append(f"  ... and {exc.omitted} more problem(s)")
+    return "\n".join(lines)
+
+
 def read_graph(path: str | Path, limits: GraphLimits | None = None) -> SceneGraph:
     """Read and validate a scene-graph JSON file (default limits: `cli_limits()`). Raises
-    CliError listing every problem."""
+    CliError listing the problems."""
     p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise CliError(f"cannot read {str(p)!r}: {exc.strerror or exc}") from exc
-    except UnicodeDecodeError as exc:
-        raise CliError(f"{str(p)!r} is not UTF-8 text (byte {exc.start})") from exc
-    try:
-        data: Any = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise CliError(
-            f"{str(p)!r} is not valid JSON: {exc.msg} (line {exc.lineno}, column {exc.colno})"
-        ) from exc
+    data: Any = read_json(p)
     try:
         return SceneGraph.from_dict(data, limits if limits is not None else cli_limits())
     except GraphTooLargeError as exc:
         raise CliError(f"{str(p)!r}: {exc}") from exc
     except SceneGraphError as exc:
-        lines = "\n".join(f"  {prob}" for prob in exc.problems)
-        raise CliError(f"{str(p)!r} is not a valid scene graph:\n{lines}") from exc
+        raise CliError(f"{str(p)!r} is not a valid scene graph:\n{problem_lines(exc)}") from exc
 
 
 def read_graph_input(path: str | Path, fmt: str) -> GraphInput:
@@ -106,8 +103,9 @@ def read_graph_input(path: str | Path, fmt: str) -> GraphInput:
     except MissingExtraError as exc:
         raise CliError(str(exc)) from exc
     except SceneGraphError as exc:
-        lines = "\n".join(f"  {prob.msg}" if not prob.loc else f"  {prob}" for prob in exc.problems)
-        raise CliError(f"{str(p)!r} is not a usable Spark-DSG graph:\n{lines}") from exc
+        raise CliError(
+            f"{str(p)!r} is not a usable Spark-DSG graph:\n{problem_lines(exc)}"
+        ) from exc
     return GraphInput(spark.converted.graph, spark)
 
 
@@ -117,19 +115,23 @@ def _looks_like_spark_dsg(path: Path) -> bool:
     from service.pipeline import detect_format
 
     try:
-        data = json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError):
+        data = read_json(path)
+    except CliError:
         return False
     return detect_format(data) == "spark_dsg"
 
 
 def check_out(source: GraphInput, out: str | None) -> None:
-    """`--out` needs Spark-DSG input. Raises CliError."""
-    if out is not None and source.spark is None:
+    """`--out` needs Spark-DSG input, and a place that can be written (checked before any
+    work; missing folders are created). Raises CliError or CliFailure."""
+    if out is None:
+        return
+    if source.spark is None:
         raise CliError(
             f"--out {out!r} writes an annotated Spark-DSG copy, but the input is our scene-graph "
             "JSON; use --format spark-dsg with a Spark-DSG file"
         )
+    prepare_output(out)
 
 
 def write_annotated(
@@ -143,10 +145,13 @@ def write_annotated(
     if source.spark is None:
         raise CliError("--out needs Spark-DSG input")
     affordances = {n["id"]: n["affordances"] for n in nodes}
+    started = time.time()
     try:
         annotated = annotate_spark_dsg(
             source.spark.dsg, affordances, plan, source.spark.converted.id_map
         )
-        return save_spark_dsg(annotated, out, include_mesh=True)
+        with library_output():  # Spark-DSG prints its save errors instead of raising them
+            written = save_spark_dsg(annotated, out, include_mesh=True)
     except (SparkDsgError, OSError) as exc:
         raise CliError(f"--out {str(out)!r}: {exc}") from exc
+    return check_written(written, started)

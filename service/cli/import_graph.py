@@ -4,15 +4,29 @@ from __future__ import annotations
 
 import argparse
 import json
+import time
 from pathlib import Path
 from typing import Any
 
+from model.graph.document import limit_problems
+from model.graph.errors import GraphTooLargeError
 from model.graph.node_link import NodeLinkError, from_node_link
 from model.graph.scene_graph import Layer, SceneGraph, SceneGraphError
 from model.interop.mp3d import Mp3dHouseError, Mp3dImportConfig, load_mp3d_house
 from model.interop.spark_dsg import MissingExtraError, SparkDsgError, load_spark_dsg_json
 from model.taxonomy.raw_mapping import RawMapping, RawMappingError, load_raw_mapping
-from service.cli.common import NON_NEGATIVE_FLOAT, CliError, add_command, add_mapping, input_errors
+from service.cli.common import (
+    NON_NEGATIVE_FLOAT,
+    CliError,
+    add_command,
+    add_mapping,
+    check_written,
+    input_errors,
+    prepare_output,
+    read_json,
+    terminal_safe,
+)
+from service.cli.graph_input import cli_limits, problem_lines
 
 FORMATS = ("mp3d", "spark-dsg", "node-link")
 EXAMPLE = (
@@ -59,26 +73,44 @@ def register(subparsers: Any) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    """Convert, write `--out`, print counts."""
+    """Convert, check the graph against the service's limits, write `--out`, print counts."""
+    out = prepare_output(args.out)  # before the work: not a folder, writable
     with input_errors(
         MissingExtraError,
         SparkDsgError,
         Mp3dHouseError,
         NodeLinkError,
-        SceneGraphError,
         RawMappingError,
     ):
         mapping = load_raw_mapping(args.mapping) if args.mapping else None
         try:
             graph, summary = _convert(args, mapping)
-        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        except (OSError, UnicodeDecodeError) as exc:
             raise CliError(f"{args.input}: {exc}") from exc
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps(graph.to_dict(), indent=2) + "\n", encoding="utf-8")
-    print(f"wrote {args.out}: " + ", ".join(f"{k} {v}" for k, v in summary.items()))
+        except SceneGraphError as exc:
+            raise CliError(f"{args.input}: not a valid scene graph:\n{problem_lines(exc)}") from exc
+    _check_limits(args.input, graph)
+    started = time.time()
+    out.write_text(json.dumps(graph.to_dict(), indent=2) + "\n", encoding="utf-8")
+    check_written(out, started)
+    print(terminal_safe(f"wrote {out}: " + ", ".join(f"{k} {v}" for k, v in summary.items())))
     for warning in graph.metadata.get("import_warnings", []):
-        print(f"warning: {warning}")
+        print(terminal_safe(f"warning: {warning}"))
     return 0
+
+
+def _check_limits(source: Path, graph: SceneGraph) -> None:
+    """The converted graph must be one the service accepts (CECI_MAX_NODES, names,
+    coordinates). Raises CliError."""
+    limits = cli_limits()
+    if len(graph.nodes) > limits.max_nodes:
+        raise CliError(f"{source}: {GraphTooLargeError(len(graph.nodes), limits.max_nodes)}")
+    problems = limit_problems(graph, limits)
+    if problems:
+        exc = SceneGraphError(problems)
+        raise CliError(
+            f"{source}: the converted graph is over the service's limits:\n{problem_lines(exc)}"
+        )
 
 
 def _convert(
@@ -100,7 +132,7 @@ def _convert(
     if args.source_format == "spark-dsg":
         graph = load_spark_dsg_json(args.input, mapping).graph
     else:
-        graph = from_node_link(json.loads(args.input.read_text(encoding="utf-8")))
+        graph = from_node_link(read_json(args.input))
     summary = {layer.value + "s": len(graph.nodes_in(layer)) for layer in Layer}
     summary["adjacency edges"] = len(graph.adjacent_edges())
     return graph, summary

@@ -17,6 +17,7 @@ from service.cli.common import (
     CliError,
     HelpFormatter,
     error_line,
+    terminal_safe,
 )
 
 # Each module exports `register(subparsers)`, which adds its parser (`common.add_command`).
@@ -60,18 +61,19 @@ def main(argv: Sequence[str] | None = None) -> int:
     except BrokenPipeError:
         return _stdout_closed()
     except CliError as exc:
-        print(error_line(prog, exc), file=sys.stderr)
+        print(terminal_safe(error_line(prog, exc)), file=sys.stderr)
         return exc.exit_code
     except KeyboardInterrupt:
         print(error_line(prog, "interrupted"), file=sys.stderr)
         return EXIT_INTERRUPTED
     except OSError as exc:  # an output that cannot be written, a full disk...
         where = f"{exc.filename}: " if exc.filename else ""
-        print(error_line(prog, f"{where}{exc.strerror or exc}"), file=sys.stderr)
+        print(terminal_safe(error_line(prog, f"{where}{exc.strerror or exc}")), file=sys.stderr)
         return EXIT_FAILURE
     except Exception as exc:  # a bug: keep the traceback, then the one error line
         traceback.print_exc()
-        print(error_line(prog, f"unexpected {type(exc).__name__}: {exc}"), file=sys.stderr)
+        message = f"unexpected {type(exc).__name__}: {str(exc)[:500]}"
+        print(terminal_safe(error_line(prog, message)), file=sys.stderr)
         return EXIT_FAILURE
 
 

@@ -6,9 +6,12 @@ import argparse
 import json
 import math
 import sys
+import time
 from collections.abc import Sequence
 from typing import Any
 
+from model.graph.document import position_problem
+from model.graph.types import GraphLimits
 from planner import PlanOptions
 from service.cli.common import (
     NON_NEGATIVE_FLOAT,
@@ -18,14 +21,18 @@ from service.cli.common import (
     CliFailure,
     add_command,
     add_model_path,
+    check_written,
     comma_list,
     input_errors,
     load_predictor,
+    prepare_output,
     print_warnings,
+    terminal_safe,
 )
 from service.cli.graph_input import (
     add_format_args,
     check_out,
+    cli_limits,
     read_graph_input,
     write_annotated,
 )
@@ -116,8 +123,9 @@ def register(subparsers: Any) -> None:
     add_model_path(p)
 
 
-def parse_start(text: str) -> tuple[float, float, float] | str:
-    """`x,y,z` → a position; anything else is a node id."""
+def parse_start(text: str, limits: GraphLimits | None = None) -> tuple[float, float, float] | str:
+    """`x,y,z` → a position (finite, and within the coordinate limit when given); anything else
+    is a node id."""
     parts = text.split(",")
     if len(parts) == 3:
         try:
@@ -126,6 +134,9 @@ def parse_start(text: str) -> tuple[float, float, float] | str:
             return text
         if not all(math.isfinite(v) for v in xyz):
             raise CliError(f"--start {text!r}: coordinates must be finite numbers")
+        problem = position_problem(xyz, limits) if limits is not None else None
+        if problem is not None:
+            raise CliError(f"--start {text!r}: {problem}")
         return (xyz[0], xyz[1], xyz[2])
     return text
 
@@ -194,9 +205,10 @@ def run(args: argparse.Namespace) -> int:
     from planner import PlannerError, StartNode, StartPosition
     from service.pipeline import plan_body
 
-    start_arg = parse_start(args.start)
+    start_arg = parse_start(args.start, cli_limits())
     source = read_graph_input(args.graph, args.format)
     check_out(source, args.out)
+    png = prepare_output(args.png) if args.png else None
     graph = source.graph
     predictor = load_predictor(args.model_path)
     start = (
@@ -213,24 +225,27 @@ def run(args: argparse.Namespace) -> int:
             excluded=frozenset(i for ids in args.excluded for i in ids),
         )
         body = plan_body(graph, predictor, parse_task_arg(args.task), start, options)
-    if args.png:
+    if png is not None:
         from service.cli.plan_plot import PlotError, draw_plan
 
+        started = time.time()
         try:
-            draw_plan(graph, body, start_arg, args.png)
+            draw_plan(graph, body, start_arg, png)
         except PlotError as exc:
             raise CliError(f"--png {args.png!r}: {exc}") from exc
         except OSError as exc:
             raise CliFailure(f"--png {args.png!r}: {exc.strerror or exc}") from exc
+        check_written(png, started)
     if args.out is not None:
         plan = {k: v for k, v in body.items() if k != "affordances"}
         written = write_annotated(source, args.out, body["affordances"], plan)
-        print(f"wrote {written}: plan and {len(body['affordances'])} object(s)", file=sys.stderr)
+        message = f"wrote {written}: plan and {len(body['affordances'])} object(s)"
+        print(terminal_safe(message), file=sys.stderr)
     if args.json:
-        print(json.dumps(body, indent=2))
+        print(json.dumps(body, indent=2))  # ASCII: json escapes every control character
     else:
-        print(format_plan(body, args.start))
+        print(terminal_safe(format_plan(body, args.start)))
         if args.png:
-            print(f"wrote {args.png}")
+            print(terminal_safe(f"wrote {args.png}"))
         print_warnings(body["warnings"])
     return 0

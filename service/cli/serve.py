@@ -105,11 +105,13 @@ def run(args: argparse.Namespace) -> int:
         return _run_workers(settings, {k: v for k, v in given.items() if v is not None})
 
     from service.api.app import create_app
+    from service.api.http_protocol import configured
 
     config = uvicorn.Config(
         _without_startup_traceback(create_app(settings)),
         lifespan="on",
         workers=1,
+        http=configured(settings.header_timeout_s, settings.max_header_bytes),
         **_server_options(settings),
     )
     server = uvicorn.Server(config)
@@ -129,13 +131,14 @@ def _startup_failed() -> int:
 
 
 def _server_options(settings: Settings) -> dict[str, Any]:
-    """The uvicorn options every worker count shares."""
+    """The uvicorn options every worker count shares (the HTTP protocol is set per case)."""
     return {
         "host": settings.host,
         "port": settings.port,
         "log_level": settings.log_level,
         "access_log": False,  # the app logs one JSON line per request itself
-        "timeout_graceful_shutdown": max(1, round(settings.shutdown_grace_s)),
+        "timeout_graceful_shutdown": settings.shutdown_grace_s,
+        "timeout_keep_alive": settings.keep_alive_s,
     }
 
 
@@ -147,11 +150,14 @@ def _run_workers(settings: Settings, given: dict[str, Any]) -> int:
 
     for name, value in given.items():  # the flags reach the workers through their environment
         os.environ[f"CECI_{name.upper()}"] = str(value)
+    from service.api.http_protocol import PROTOCOL_PATH
+
     config = uvicorn.Config(
         WORKER_APP,
         factory=True,
         lifespan="on",
         workers=settings.workers,
+        http=PROTOCOL_PATH,  # imported by each worker, its limits read from CECI_*
         **_server_options(settings),
     )
     try:

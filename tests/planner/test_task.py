@@ -69,6 +69,18 @@ REJECTED = [
     ("dragon", "no known object"),
     ("", "empty"),
     ("   ", "empty"),
+    # text the parser cannot read faithfully: never planned as the positive task
+    ("I don't want a chair to drag", "cannot read negated tasks"),
+    ("never fetch a chair to drag", "cannot read negated tasks"),
+    ("a mug that is not for hot tea", "cannot read negated tasks"),
+    ("a chair, but not one to drag", "cannot read negated tasks"),
+    ("fetch a chair without dragging it", "cannot read negated tasks"),
+    ("no chair to drag", "cannot read negated tasks"),
+    ("a cup for anything except hot tea", "cannot read negated tasks"),
+    ("椅子を持ってきて", "letters outside a-z"),
+    ("une chaise à traîner", "letters outside a-z"),
+    ("ein Stuhl zum Ziehen für mich", "letters outside a-z"),
+    ("???", "no known object"),
 ]
 
 
@@ -186,3 +198,28 @@ def test_structured_task_rejected(task: dict[str, str], fragment: str) -> None:
 def test_non_text_task_rejected() -> None:
     with pytest.raises(TaskParseError, match="must be text"):
         parse_task(42, TAX)  # type: ignore[arg-type]
+
+
+def test_a_negation_inside_a_phrase_is_the_phrase() -> None:
+    """ "not for drinking" is itself a non_drinkable phrase: only a negation outside every
+    matched phrase makes a task unreadable."""
+    assert parse_task("a bottle not for drinking", TAX).affordance == "non_drinkable"
+
+
+@pytest.mark.parametrize(
+    ("text", "word"),
+    [("I don't want a chair to drag", "don't"), ("a mug that is not for hot tea", "not")],
+)
+def test_not_understood_names_the_word(text: str, word: str) -> None:
+    with pytest.raises(TaskParseError) as info:
+        parse_task(text, TAX)
+    assert info.value.understood["not_understood"] == [word]
+    assert "not understood" in info.value.reason
+    assert set(info.value.supported) == set(TAX.categories)
+
+
+def test_a_task_in_another_script_is_not_understood_rather_than_empty() -> None:
+    with pytest.raises(TaskParseError) as info:
+        parse_task("椅子を持ってきて", TAX)
+    assert "empty" not in info.value.reason
+    assert info.value.understood["not_understood"] == ["椅子を持ってきて"]

@@ -21,7 +21,14 @@ CHECKPOINT = DEFAULT_CHECKPOINT
 def make_settings(**overrides: Any) -> Settings:
     """Settings with every field given, so the caller's CECI_* environment cannot leak in."""
     values: dict[str, Any] = {name: f.default for name, f in Settings.model_fields.items()}
-    values.update({"model_path": CHECKPOINT, "max_body_bytes": 1_000_000, "max_nodes": 1_000})
+    values.update(
+        {
+            "model_path": CHECKPOINT,
+            "max_body_bytes": 1_000_000,
+            "max_nodes": 1_000,
+            "allowed_hosts": ["testserver", "127.0.0.1", "localhost"],  # TestClient's Host
+        }
+    )
     values.update(overrides)
     return Settings(**values)
 

@@ -66,7 +66,9 @@ async def send_error(send: Send, error: ApiError, close: bool = True) -> None:
     if close:
         headers.append((b"connection", b"close"))
     headers += [
-        (k.lower().encode("latin-1"), v.encode("latin-1")) for k, v in (error.headers or {}).items()
+        (k.lower().encode("latin-1"), v.encode("latin-1"))
+        for k, v in (error.headers or {}).items()
+        if not (close and k.lower() == "connection")
     ]
     await send({"type": "http.response.start", "status": error.status_code, "headers": headers})
     await send({"type": "http.response.body", "body": body})

@@ -8,6 +8,7 @@ included) and logs one line per request once the response is sent.
 
 from __future__ import annotations
 
+import asyncio
 import logging
 import re
 import sys
@@ -27,6 +28,7 @@ REQUEST_ID_HEADER = b"x-request-id"
 # An incoming id is echoed only when it is short and plain; otherwise a fresh one is made.
 _VALID_REQUEST_ID = re.compile(r"[A-Za-z0-9._:\-]{1,128}")
 _HANDLER_MARK = "_ceci_json_handler"
+SHUTDOWN_RETRY_AFTER_S = 5
 _REQUEST_ID: ContextVar[str | None] = ContextVar("ceci_request_id", default=None)
 
 
@@ -80,6 +82,10 @@ class RequestLogMiddleware:
     An exception that escapes after the response was sent whole (Starlette's 500 handler sent it
     and logged the traceback under the request id) ends here, so that the server neither logs it
     a second time nor drops the keep-alive connection; any other exception propagates.
+
+    A request the server cancels before it has answered (uvicorn does so when the shutdown
+    grace is over) gets a JSON 503 with `Retry-After` and its request id here, instead of the
+    server's plain-text 500; its work was told to stop (`RequestTimeoutMiddleware`).
     """
 
     def __init__(self, app: ASGIApp):
@@ -96,6 +102,13 @@ class RequestLogMiddleware:
         watch = ResponseWatch(send, [(REQUEST_ID_HEADER, request_id.encode("latin-1"))])
         try:
             await self.app(scope, receive, watch)
+        except asyncio.CancelledError:
+            if watch.started:
+                raise
+            from service.api import errors  # the errors module imports this one
+            from service.api.middleware.asgi import send_error
+
+            await send_error(watch, errors.shutting_down(request_id, SHUTDOWN_RETRY_AFTER_S))
         except Exception:
             if not watch.complete:
                 raise

@@ -1,24 +1,46 @@
 """The per-request time limit (pure ASGI middleware): a request not answered within
-`timeout_s` gets 504.
+`timeout_s` gets 504, and its work is told to stop.
 
-Inference runs in a worker thread, which cannot be interrupted. So after the 504 the work is left
-to finish, its late response is dropped, and this middleware returns only then: the request keeps
-its concurrency slot (see `service.api.middleware.concurrency_limit`) while its thread still computes. A request
-whose body has not fully arrived by the deadline is cancelled outright (nothing is computing yet).
+The body has arrived before this layer runs (`service.api.middleware.body`), so the limit is on
+computing the answer. Work in a worker thread cannot be interrupted; instead each request gets a
+`WorkBudget` (a deadline and a cancel event, `work_budget(request)`) that the planner checks in
+its loops, and the fault injector honours. On the 504 the event is set and the late response is
+dropped; the work ends within one of its batches, and only then does this middleware return
+(the request keeps its concurrency slot until its thread is free). When the server cancels the
+request (the shutdown grace is over), the event is set too and the cancellation goes on to
+`RequestLogMiddleware`, which answers 503.
 """
 
 from __future__ import annotations
 
 import asyncio
 import logging
+import threading
+import time
+from contextvars import ContextVar
 
-from starlette.types import ASGIApp, Message, Receive, Scope, Send
+from starlette.requests import Request
+from starlette.types import ASGIApp, Receive, Scope, Send
 
+from planner.limits import WorkBudget
 from service.api import errors
 from service.api.middleware.asgi import ResponseWatch, send_error
 from service.api.middleware.request_log import current_request_id
 
 LOGGER_NAME = "ceci.timeout"
+_BUDGET_KEY = "ceci.work_budget"
+_BUDGET: ContextVar[WorkBudget | None] = ContextVar("ceci_work_budget", default=None)
+
+
+def work_budget(request: Request) -> WorkBudget | None:
+    """The budget of this request's work (None outside this middleware, e.g. in unit tests)."""
+    budget = request.scope.get(_BUDGET_KEY)
+    return budget if isinstance(budget, WorkBudget) else None
+
+
+def current_work_budget() -> WorkBudget | None:
+    """The budget of the request whose work runs in this context (threads included)."""
+    return _BUDGET.get()
 
 
 class RequestTimeoutMiddleware:
@@ -35,23 +57,22 @@ class RequestTimeoutMiddleware:
         if scope["type"] != "http":
             await self.app(scope, receive, send)
             return
-        body_received = False
-
-        async def watched_receive() -> Message:
-            nonlocal body_received
-            message = await receive()
-            if message["type"] != "http.request" or not message.get("more_body", False):
-                body_received = True
-            return message
-
-        watch = ResponseWatch(send)  # muted once the client has its 504
-        work = asyncio.ensure_future(self.app(scope, watched_receive, watch))
+        budget = WorkBudget(time.monotonic() + self.timeout_s, threading.Event())
+        scope[_BUDGET_KEY] = budget
+        watch = ResponseWatch(send)  # muted once the client has another answer
+        token = _BUDGET.set(budget)  # the work task below copies this context
+        try:
+            work = asyncio.ensure_future(self.app(scope, receive, watch))
+        finally:
+            _BUDGET.reset(token)
         try:
             done, _ = await asyncio.wait({work}, timeout=self.timeout_s)
             if done or watch.started:
                 await work
                 return
             watch.muted = True
+            assert budget.cancel is not None
+            budget.cancel.set()
             await send_error(send, errors.timed_out(self.timeout_s))
             fields = {
                 "request_id": current_request_id(),
@@ -59,11 +80,12 @@ class RequestTimeoutMiddleware:
                 "limit_s": self.timeout_s,
             }
             self.logger.warning("request timed out", extra={"fields": fields})
-            if not body_received:
-                work.cancel()
             await asyncio.wait({work})
             if not work.cancelled() and work.exception() is not None:
                 raise work.exception()  # type: ignore[misc]
         except asyncio.CancelledError:
+            watch.muted = True
+            if budget.cancel is not None:
+                budget.cancel.set()
             work.cancel()
             raise

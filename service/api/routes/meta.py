@@ -1,4 +1,4 @@
-"""GET /healthz, /readyz and /taxonomy."""
+"""GET (and HEAD) /healthz and /readyz, and GET /taxonomy."""
 
 from __future__ import annotations
 
@@ -24,6 +24,11 @@ async def healthz() -> dict[str, str]:
     return {"status": "ok"}
 
 
+# HEAD answers like GET, without the body (uvicorn drops it): for probes that only look at
+# the status. Left out of the OpenAPI document (one operation per route).
+router.add_api_route("/healthz", healthz, methods=["HEAD"], include_in_schema=False)
+
+
 @router.get(
     "/readyz",
     operation_id="getReadyz",
@@ -34,6 +39,9 @@ async def healthz() -> dict[str, str]:
 async def readyz(predictor: PredictorDep) -> dict[str, Any]:
     """The model is loaded and serving; 503 before that."""
     return {"status": "ready", "model": model_info(predictor.info)}
+
+
+router.add_api_route("/readyz", readyz, methods=["HEAD"], include_in_schema=False)
 
 
 @router.get(

@@ -11,6 +11,7 @@ from service.api.compute import run_job
 from service.api.deps import PredictorDep, SettingsDep
 from service.api.json_body import StrictJsonRoute
 from service.api.json_response import json_response
+from service.api.middleware.timeouts import work_budget
 from service.api.routes.responses import GRAPH_ERRORS
 from service.api.schemas import PlanRequest, PlanResponse, TaskErrorResponse
 from service.pipeline import graph_limits, parse_graph, plan_body
@@ -54,6 +55,7 @@ async def post_plan(
         start = StartNode(node_id=str(body.start.node))
     opts = body.options
     limits = graph_limits(settings)
+    budget = work_budget(request)  # stops the planner on a 504 or at shutdown
 
     def job() -> dict[str, Any]:
         options = PlanOptions(
@@ -64,6 +66,6 @@ async def post_plan(
             excluded=frozenset(opts.excluded),
         )
         graph = parse_graph(body.graph, limits)  # checked already, unless Spark-DSG
-        return plan_body(graph, predictor, task, start, options)
+        return plan_body(graph, predictor, task, start, options, budget)
 
     return json_response(await run_job(request, job))

@@ -50,8 +50,15 @@ def write_house(path: Path, gap: float) -> Path:
         "O  5 7 0  9 9 0.5  1 0 0  0 1 0  0.3 0.3 0.5  0 0 0 0 0 0 0 0",
         "O  6 0 -1  2 2 0.5  1 0 0  0 1 0  0.3 0.3 0.5  0 0 0 0 0 0 0 0",
     ]
-    path.write_text("\n".join(lines) + "\n")
+    path.write_text("\n".join([lines[0], house_header(lines[1:]), *lines[1:]]) + "\n")
     return path
+
+
+def house_header(records: list[str]) -> str:
+    """The `H` line declaring the counts of `records` (images ... levels, the house format)."""
+    n = Counter(line[:1] for line in records)
+    counts = (0, 0, n["V"], n["S"], n["E"], n["O"], n["C"], n["R"], n["P"], n["L"])
+    return "H  -  -  " + " ".join(map(str, counts)) + "  0 0 0 0 0  0 0 0 1 1 1  0 0 0 0 0"
 
 
 @requires_dsg
@@ -117,7 +124,8 @@ def test_unreadable_house_raises_mp3d_error(tmp_path: Path) -> None:
     with pytest.raises(Mp3dHouseError, match="no such house file"):
         load_mp3d_house(tmp_path / "missing.house")
     bad = tmp_path / "bad.house"
-    bad.write_text("R  zero 0 0 0 a\n")
+    region_line = "R  zero 0 0 0 a  1 1 1  0 0 0  2 2 2  2  0 0 0 0"
+    bad.write_text("ASCII 1.1\n" + house_header([region_line]) + "\n" + region_line + "\n")
     with pytest.raises(Mp3dHouseError, match="not a readable"):
         load_mp3d_house(bad)
 
@@ -191,3 +199,40 @@ def test_real_house_rooms_form_one_connected_group() -> None:
 def test_real_house_json_round_trips(tmp_path: Path) -> None:
     g = load_mp3d_house(real_house())
     assert SceneGraph.from_dict(g.to_dict()).to_dict() == g.to_dict()
+
+
+@requires_dsg
+@pytest.mark.parametrize(
+    ("cut", "says"),
+    [
+        (lambda lines: lines[:-3], r"7 objects \(O lines\) but holds 4"),
+        (lambda lines: [], r"the file is empty"),
+        (lambda lines: lines[:1], r"no 'H' header line"),
+        (lambda lines: [lines[0], *lines[2:]], r"no 'H' header line"),
+        (lambda lines: [lines[0], "H - - 1 2 3", *lines[2:]], r"malformed header line"),
+        (lambda lines: [*lines[:-1], lines[-1][:12]], r":17: a short O record"),
+    ],
+    ids=["truncated", "empty", "header-only-line", "no-header", "short-header", "cut-mid-line"],
+)
+def test_truncated_or_damaged_house_files_are_refused(
+    tmp_path: Path, cut: object, says: str
+) -> None:
+    full = write_house(tmp_path / "full.house", 0.05).read_text().splitlines()
+    damaged = tmp_path / "damaged.house"
+    damaged.write_text("\n".join(cut(full)) + ("\n" if cut(full) else ""))  # type: ignore[operator]
+    with pytest.raises(Mp3dHouseError, match=says) as info:
+        load_mp3d_house(damaged, mapping=small_mapping())
+    assert "damaged.house" in str(info.value)
+
+
+@requires_dsg
+def test_the_example_house_matches_its_header() -> None:
+    house = mp3d_example_house(data_dir())
+    if house is None or not house.is_file():
+        pytest.skip("the Matterport3D example house is not in the data directory")
+    from model.interop.mp3d import check_house_counts
+
+    counts = check_house_counts(house)
+    graph = load_mp3d_house(house)
+    assert graph.metadata["mp3d_counts"]["objects_total"] == counts["objects"]
+    assert graph.metadata["mp3d_counts"]["rooms"] == counts["regions"]

@@ -83,7 +83,8 @@ def test_body_without_content_length_over_limit_is_413(
     )
     assert resp.status_code == 413
     assert resp.json()["detail"][0]["type"] == "body_too_large"
-    assert log_lines[-1]["status"] == 413 and log_lines[-1]["route"] == "/affordance"
+    # refused while the body arrives, before routing: the log names the path
+    assert log_lines[-1]["status"] == 413 and log_lines[-1]["path"] == "/affordance"
 
 
 def test_streamed_body_is_refused_before_it_is_all_received() -> None:
@@ -108,7 +109,7 @@ def test_streamed_body_is_refused_before_it_is_all_received() -> None:
         "raw_path": b"/plan",
         "root_path": "",
         "query_string": b"",
-        "headers": [(b"host", b"test"), (b"content-type", b"application/json")],
+        "headers": [(b"host", b"testserver"), (b"content-type", b"application/json")],
         "client": ("127.0.0.1", 50000),
         "server": ("127.0.0.1", 8000),
         "state": {},
@@ -117,7 +118,9 @@ def test_streamed_body_is_refused_before_it_is_all_received() -> None:
     asyncio.run(app(scope, receive, send))
     assert sent[0]["status"] == 413  # not 503 (not ready): the route never ran
     assert json.loads(sent[1]["body"])["detail"][0]["type"] == "body_too_large"
-    assert received == 5  # stopped at the first chunk past 4 KiB
+    # read on (and discarded) while within twice the limit, so that a plain client sees the
+    # 413; stopped at the first chunk past 8 KiB, not at the end of the 100 KiB
+    assert received == 9
 
 
 @pytest.mark.parametrize(

@@ -249,7 +249,7 @@ def _header_only(d: dict[str, Any]) -> None:
     ("breaks", "needle"),
     [
         (_drop_edges, "'edges' not found"),
-        (_string_id, "must be number"),
+        (_string_id, "nodes[0].id is 'O(0)'; expected an integer"),
         (_short_position, "[3, 1] from 2 values"),
         (_dangling_edge, "12345"),
         (_metadata_not_object, "TypeError"),

@@ -38,7 +38,8 @@ def test_worker_app_reads_its_settings_when_called(monkeypatch: pytest.MonkeyPat
     monkeypatch.setenv("CECI_MAX_NODES", "12")
     monkeypatch.setenv("CECI_MODEL_PATH", str(DEFAULT_CHECKPOINT))
     tiny = {"nodes": [{"id": f"n{i}", "layer": "room", "label": "room"} for i in range(13)]}
-    with TestClient(worker_app()) as client:
+    # Host 127.0.0.1: the default Host policy of a loopback-bound service answers it
+    with TestClient(worker_app(), base_url="http://127.0.0.1") as client:
         resp = client.post("/affordance", json={"graph": tiny})
     assert resp.status_code == 413
     assert "at most 12" in resp.json()["detail"][0]["msg"]

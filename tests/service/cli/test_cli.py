@@ -178,11 +178,13 @@ def test_cli_errors_exit_2_naming_the_problem(
 def test_plan_png_that_cannot_be_written_is_a_failure_exit_1(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    png = tmp_path / "no" / "such" / "dir" / "p.png"
+    blocker = tmp_path / "a-file"
+    blocker.write_text("not a folder")
+    png = blocker / "p.png"  # its folder cannot be created: a file is in the way
     args = ["plan", str(EXAMPLE_GRAPH), "drag a chair", "--start", "corridor", "--png", str(png)]
     code, _, err = run_in_process(capsys, *args)
     assert code == 1
-    assert err.startswith("ceci plan: error: --png ") and "No such file or directory" in err
+    assert err.startswith("ceci plan: error: cannot write ") and "is not a folder" in err
 
 
 def _plan_json(capsys: pytest.CaptureFixture[str], *extra: str) -> dict[str, Any]:

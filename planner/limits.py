@@ -1,0 +1,93 @@
+"""How much work one plan may do, and how a caller stops it.
+
+Measured (`bench/plan_bounds.py`) the planner's cost grows with
+
+- n, the rooms of the visit order (rooms holding a reachable candidate with P > 0): the
+  heuristic holds a few dense n × n float64 matrices (≈ 5 · 8n² bytes: 160 MB at 2,000 rooms)
+  and runs in O(n²) per sweep;
+- the shortest paths between those rooms: one Dijkstra per room over the navigation graph
+  (rooms and places, joined by `adjacent` edges and place → room links), each
+  O(V + E log V): n · (V + 2E) is the work it does.
+
+So a plan is refused (`PlanTooLargeError`, before either is computed) when n exceeds
+`MAX_ORDER_ROOMS` or n · (V + 2E) exceeds `MAX_PATH_WORK`; both are far above real buildings
+(tens of rooms, a few thousand places). At the limits a plan takes a few seconds and under 1 GB
+(README, "Reliability").
+
+`WorkBudget` stops a plan from outside: its `check()`, called between Dijkstra batches and
+local-search sweeps, raises `WorkCancelled` once its deadline has passed or its event is set
+(the service sets it when it answers 504 or shuts down), so abandoned work ends within one
+batch or sweep instead of running on.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from dataclasses import dataclass, field
+
+from planner.errors import PlannerError
+
+MAX_ORDER_ROOMS = 2_000
+MAX_PATH_WORK = 100_000_000
+
+
+class PlanTooLargeError(PlannerError):
+    """Planning would exceed a documented work limit; `limit` names it, `value` is the request's."""
+
+    def __init__(self, what: str, value: int, limit: int, hint: str):
+        self.what = what
+        self.value = value
+        self.limit = limit
+        super().__init__(f"{what} is {value:,}; at most {limit:,} are planned ({hint})")
+
+
+class WorkCancelled(Exception):
+    """The caller stopped the work: its deadline passed or its cancel event was set."""
+
+
+@dataclass(slots=True)
+class WorkBudget:
+    """A deadline (a `time.monotonic()` value) and/or an event that stop the work when set.
+
+    `checks` counts the `check()` calls, so tests can see that long loops consult it.
+    """
+
+    deadline: float | None = None
+    cancel: threading.Event | None = None
+    checks: int = field(default=0)
+
+    def check(self) -> None:
+        """Raise WorkCancelled if the work must stop."""
+        self.checks += 1
+        if self.cancel is not None and self.cancel.is_set():
+            raise WorkCancelled("the work was cancelled")
+        if self.deadline is not None and time.monotonic() >= self.deadline:
+            raise WorkCancelled("the work ran past its deadline")
+
+
+def check_order_rooms(rooms: int) -> None:
+    """PlanTooLargeError when the visit order would hold more than MAX_ORDER_ROOMS rooms."""
+    if rooms > MAX_ORDER_ROOMS:
+        raise PlanTooLargeError(
+            "the number of candidate rooms (rooms holding an eligible object of the task's "
+            "category)",
+            rooms,
+            MAX_ORDER_ROOMS,
+            "raise options.min_probability, or list searched rooms in options.visited",
+        )
+
+
+def check_path_work(rooms: int, nav_nodes: int, nav_edges: int) -> None:
+    """PlanTooLargeError when the shortest paths between `rooms` rooms would do more than
+    MAX_PATH_WORK steps on a navigation graph of `nav_nodes` nodes and `nav_edges` edges."""
+    work = rooms * (nav_nodes + 2 * nav_edges)
+    if work > MAX_PATH_WORK:
+        raise PlanTooLargeError(
+            f"the shortest-path work, candidate rooms × (navigation nodes + 2 × navigation "
+            f"edges) = {rooms:,} × ({nav_nodes:,} + 2 × {nav_edges:,}),",
+            work,
+            MAX_PATH_WORK,
+            "raise options.min_probability, list searched rooms in options.visited, or send "
+            "fewer places and adjacent edges",
+        )
