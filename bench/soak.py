@@ -6,8 +6,12 @@ Starts the service as a subprocess on a free 127.0.0.1 port (bench/live_server.p
 client thread sends a seeded random mix over keep-alive connections: POST /affordance (the
 example graph and a 210-node building), POST /plan (text and {category, affordance} tasks) and
 bad requests that must get their 4xx (malformed JSON, NaN, 1e308 coordinates, an extra field,
-an unknown start node, an unsupported task). It stops by itself after the warm-up plus
-`--seconds`, or after `--max-requests`, then sends SIGTERM and waits for exit code 0.
+an unknown start node, an unsupported task). Besides them, `--oversized-clients` (default 1)
+send an oversized plan back to back (9,999 rooms with a chair each, within every input limit:
+413 `plan_too_large`, counted with the bad requests), and `--slow-senders` (default 4)
+connections trickle a body a byte a second (bench/slow_clients.py), getting 408 and
+reconnecting. It stops by itself after the warm-up plus `--seconds`, or after
+`--max-requests`, then sends SIGTERM and waits for exit code 0.
 
 Reported (and written to bench/soak_results.json): requests, errors of valid requests (any
 status but 200, or a transport error; must be 0), bad requests that got another status than
@@ -20,6 +24,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import random
 import sys
 import threading
@@ -130,6 +135,34 @@ def request_mix() -> list[Request]:
     ]
 
 
+def oversized_plan() -> Request:
+    """A plan within every input limit (9,999 rooms with a chair each, ~20,000 nodes, 1.4 MB)
+    that the planner's room limit refuses: 413 `plan_too_large`."""
+    body = {
+        "graph": _grid_of_chairs(9_999),
+        "task": {"category": "chair", "affordance": "dragged"},
+        "start": {"node": "r0"},
+    }
+    return Request("bad_plan_too_large", "/plan", json.dumps(body).encode(), 413, 1)
+
+
+def _grid_of_chairs(rooms: int) -> dict[str, Any]:
+    """`rooms` rooms on a grid of `adjacent` edges, one chair each: ~2·rooms nodes."""
+    side = math.ceil(math.sqrt(rooms))
+    nodes: list[dict[str, Any]] = [{"id": "b", "layer": "building", "label": "building"}]
+    edges: list[dict[str, Any]] = []
+    for r in range(rooms):
+        x, y = 4.0 * (r % side), 4.0 * (r // side)
+        nodes.append({"id": f"r{r}", "layer": "room", "label": "room", "position": [x, y, 0]})
+        nodes.append({"id": f"c{r}", "layer": "object", "label": "chair", "position": [x, y, 1]})
+        edges += [{"source": "b", "target": f"r{r}"}, {"source": f"r{r}", "target": f"c{r}"}]
+        if r % side:
+            edges.append({"source": f"r{r - 1}", "target": f"r{r}", "relation": "adjacent"})
+        if r >= side:
+            edges.append({"source": f"r{r - side}", "target": f"r{r}", "relation": "adjacent"})
+    return {"nodes": nodes, "edges": edges}
+
+
 @dataclass
 class Tally:
     """What the clients saw in the measured phase (guarded by `lock`)."""
@@ -181,6 +214,28 @@ def _client(
                     tally.latencies_ms.setdefault(req.name, []).append(elapsed_ms)
 
 
+def _oversized_client(
+    base_url: str, req: Request, measure_from: float, stop_at: float, tally: Tally
+) -> None:
+    """One client sending the oversized plan back to back, counted with the bad requests."""
+    headers = {"content-type": "application/json"}
+    with httpx.Client(base_url=base_url, timeout=60.0) as http:
+        while time.monotonic() < stop_at:
+            try:
+                status: int | str = http.post(
+                    req.path, content=req.content, headers=headers
+                ).status_code
+            except httpx.HTTPError as exc:
+                status = type(exc).__name__
+            if time.monotonic() < measure_from:
+                continue
+            with tally.lock:
+                tally.sent[req.name] += 1
+                tally.statuses[f"{req.name}:{status}"] += 1
+                if status != req.expect:
+                    tally.unexpected.append(f"{req.name}: {status}")
+
+
 def percentile(values: Sequence[float], q: float) -> float:
     """Nearest-rank percentile (q in 0..100) of a non-empty sequence."""
     ordered = sorted(values)
@@ -188,12 +243,25 @@ def percentile(values: Sequence[float], q: float) -> float:
     return ordered[rank - 1]
 
 
-def run(seconds: float, clients: int, warmup_s: float, max_requests: int) -> dict[str, Any]:
+def run(
+    seconds: float,
+    clients: int,
+    warmup_s: float,
+    max_requests: int,
+    slow_senders: int = 4,
+    oversized_clients: int = 1,
+) -> dict[str, Any]:
     """Run the soak and return the results (see the module docstring)."""
+    from bench.slow_clients import SlowSender
+
     mix = request_mix()
     tally = Tally()
     rss_samples: list[tuple[float, int]] = []
+    stop_senders = threading.Event()
     with LiveServer(env={"CECI_LOG_LEVEL": "warning"}) as server:
+        senders = [SlowSender(server.port, stop_senders) for _ in range(slow_senders)]
+        for sender in senders:
+            sender.start()
         t0 = time.monotonic()
         measure_from, stop_at = t0 + warmup_s, t0 + warmup_s + seconds
         threads = [
@@ -203,6 +271,15 @@ def run(seconds: float, clients: int, warmup_s: float, max_requests: int) -> dic
                 daemon=True,
             )
             for i in range(clients)
+        ]
+        big = oversized_plan()
+        threads += [
+            threading.Thread(
+                target=_oversized_client,
+                args=(server.base_url, big, measure_from, stop_at, tally),
+                daemon=True,
+            )
+            for _ in range(oversized_clients)
         ]
         for t in threads:
             t.start()
@@ -214,6 +291,9 @@ def run(seconds: float, clients: int, warmup_s: float, max_requests: int) -> dic
         rss_end = server.rss_kb()
         for t in threads:
             t.join(timeout=120)
+        stop_senders.set()
+        for sender in senders:
+            sender.join(timeout=10)
         server.terminate()
         exit_code = server.wait(timeout_s=60)
     all_ms = [x for v in tally.latencies_ms.values() for x in v]
@@ -225,7 +305,11 @@ def run(seconds: float, clients: int, warmup_s: float, max_requests: int) -> dic
             "clients": clients,
             "max_requests": max_requests,
             "server": "ceci serve, 127.0.0.1, one uvicorn worker, default settings",
+            "slow_senders": slow_senders,
+            "oversized_plan_clients": oversized_clients,
         },
+        "slow_sender_connections": sum(s.connections for s in senders),
+        "slow_sender_408s": sum(s.timeouts for s in senders),
         "requests": tally.total,
         "throughput_rps": round(tally.total / seconds, 1),
         "valid_requests": sum(len(v) for v in tally.latencies_ms.values())
@@ -270,12 +354,27 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--warmup-seconds", type=float, default=10.0, help="unmeasured warm-up")
     parser.add_argument("--max-requests", type=int, default=1_000_000, help="stop after this many")
     parser.add_argument("--out", type=Path, default=RESULTS, help="results JSON")
+    parser.add_argument(
+        "--slow-senders", type=int, default=4, help="connections trickling a body (0..16)"
+    )
+    parser.add_argument(
+        "--oversized-clients", type=int, default=1, help="clients sending the 413 plan (0..4)"
+    )
     args = parser.parse_args(argv)
+    if not 0 <= args.slow_senders <= 16 or not 0 <= args.oversized_clients <= 4:
+        parser.error("--slow-senders must be 0..16 and --oversized-clients 0..4")
     if not CLIENTS_RANGE[0] <= args.clients <= CLIENTS_RANGE[1]:
         parser.error(f"--clients must be {CLIENTS_RANGE[0]}..{CLIENTS_RANGE[1]}")
     if not 0 < args.seconds <= 600 or not 0 <= args.warmup_seconds <= 120:
         parser.error("--seconds must be in (0, 600] and --warmup-seconds in [0, 120]")
-    results = run(args.seconds, args.clients, args.warmup_seconds, args.max_requests)
+    results = run(
+        args.seconds,
+        args.clients,
+        args.warmup_seconds,
+        args.max_requests,
+        args.slow_senders,
+        args.oversized_clients,
+    )
     args.out.write_text(json.dumps(results, indent=2) + "\n", encoding="utf-8")
     lat = results["latency_ms"]["all_valid"]
     rss = results["rss_kib"]
@@ -284,6 +383,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         f"({results['throughput_rps']} req/s); valid errors {results['valid_errors']}, "
         f"bad with unexpected status {results['bad_unexpected_status']}, "
         f"shed {results['shed_503']}; p50 {lat.get('p50')} ms, p99 {lat.get('p99')} ms; "
+        f"slow senders: {results['slow_sender_connections']} connections, "
+        f"{results['slow_sender_408s']} got 408; "
         f"RSS {rss['start'] / 1024:.1f} → {rss['end'] / 1024:.1f} MiB "
         f"({100 * results['rss_growth']:+.1f}%); server exit {results['server_exit_code']}"
     )

@@ -25,30 +25,26 @@ Mapping (Spark-DSG → ours):
 NodeSymbol string, label, raw_label, missing position) so that `from_spark_dsg` gives back the same
 graph. Saved JSON documents start with the top-level key ``"SPARK_DSG_header"``.
 
-Reading (`load_spark_dsg`) checks a JSON document before Spark-DSG sees it: an empty `nodes`
-list, and layer, partition and node ids outside the library's unsigned ranges (which it would
-wrap: a partition of -5 becomes 4294967291), are errors; a header version this library does not
-know (newer than it, or malformed) is a warning. What the library prints while it loads (its
-version notice echoes the header's `project_name`) is captured from file descriptor 1 and
-returned as escaped warnings, so that nothing a document holds reaches the service's output
-raw.
+Reading (`load_spark_dsg`) checks a JSON document before Spark-DSG sees it
+(`model.interop.spark_dsg_checks`): an empty `nodes` list, and layer, partition and node ids
+outside the library's unsigned ranges (which it would wrap: a partition of -5 becomes
+4294967291), are errors; a header version this library does not know (newer than it, or
+malformed) is a warning. What the library prints while it loads (its version notice echoes the
+header's `project_name`) is captured from file descriptor 1
+(`model.interop.captured_output`) and returned as escaped warnings, so that nothing a document
+holds reaches the service's output raw.
 """
 
 from __future__ import annotations
 
-import contextlib
-import ctypes
 import importlib
 import json
 import math
 import os
 import re
-import sys
 import tempfile
-import threading
 from collections import Counter
-from collections.abc import Iterator, Mapping, Sequence
-from contextlib import contextmanager
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from types import ModuleType
@@ -57,6 +53,8 @@ from typing import Any
 import orjson
 
 from model.graph.scene_graph import LAYER_RANK, Edge, Layer, Node, Relation, SceneGraph
+from model.interop.captured_output import library_output, printable
+from model.interop.spark_dsg_checks import header_warnings, range_problems
 from model.taxonomy.raw_mapping import RawMapping, load_raw_mapping
 
 HYDRA_EXTRA = "ceci-planner[hydra]"
@@ -211,8 +209,8 @@ def _load_document(sd: ModuleType, doc: Any, what: str) -> LoadedDsg:
                 f"{SPARK_DSG_HEADER!r} key (as DynamicSceneGraph.save writes) and a 'nodes' list"
             ]
         )
-    warnings = _header_warnings(sd, doc.get(SPARK_DSG_HEADER), what)
-    problems = _range_problems(doc)
+    warnings = header_warnings(doc.get(SPARK_DSG_HEADER), str(sd.version()), what, SPARK_DSG_HEADER)
+    problems = range_problems(doc)
     if problems:
         raise SparkDsgError([f"{what}: {p}" for p in problems])
     with tempfile.TemporaryDirectory(prefix="ceci-dsg-") as tmp:
@@ -228,116 +226,9 @@ def _library_load(load: Any, what: str, warnings: list[str]) -> LoadedDsg:
             dsg = load()
         except (RuntimeError, ValueError) as exc:
             raise SparkDsgError(
-                [f"{what}: not a readable Spark-DSG graph ({_printable(str(exc))})"]
+                [f"{what}: not a readable Spark-DSG graph ({printable(str(exc))})"]
             ) from exc
     return LoadedDsg(dsg, warnings + [f"Spark-DSG said: {line}" for line in printed])
-
-
-_UINT32 = (1 << 32) - 1
-_UINT64 = (1 << 64) - 1
-_MAX_RANGE_PROBLEMS = 20
-
-
-def _range_problems(doc: Mapping[str, Any]) -> list[str]:
-    """An empty `nodes` list, and layers, partitions and ids Spark-DSG would wrap around."""
-    nodes = doc.get("nodes")
-    if isinstance(nodes, list) and not nodes:
-        return ["graph is empty: 'nodes' is an empty list; at least one node is required"]
-    out: list[str] = []
-
-    def check(value: Any, limit: int, where: str) -> None:
-        if len(out) < _MAX_RANGE_PROBLEMS and (
-            isinstance(value, bool) or not isinstance(value, int) or not 0 <= value <= limit
-        ):
-            shown = repr(value)[:40]
-            out.append(f"{where} is {shown}; expected an integer in [0, {limit}]")
-
-    for i, node in enumerate(nodes if isinstance(nodes, list) else []):
-        if isinstance(node, Mapping):
-            check(node.get("layer", 0), _UINT32, f"nodes[{i}].layer")
-            check(node.get("partition", 0), _UINT32, f"nodes[{i}].partition")
-            check(node.get("id", 0), _UINT64, f"nodes[{i}].id")
-    for i, key in enumerate(doc.get("layer_keys") or []):
-        if isinstance(key, Mapping):
-            check(key.get("layer", 0), _UINT32, f"layer_keys[{i}].layer")
-            check(key.get("partition", 0), _UINT32, f"layer_keys[{i}].partition")
-    edges = doc.get("edges")
-    for i, edge in enumerate(edges if isinstance(edges, list) else []):
-        if isinstance(edge, Mapping):
-            check(edge.get("source", 0), _UINT64, f"edges[{i}].source")
-            check(edge.get("target", 0), _UINT64, f"edges[{i}].target")
-        if len(out) >= _MAX_RANGE_PROBLEMS:
-            break
-    return out
-
-
-def _version_tuple(value: Any) -> tuple[int, int, int] | None:
-    if not isinstance(value, Mapping):
-        return None
-    parts = [value.get(k) for k in ("major", "minor", "patch")]
-    if not all(isinstance(v, int) and not isinstance(v, bool) and v >= 0 for v in parts):
-        return None
-    return (parts[0], parts[1], parts[2])  # type: ignore[return-value]
-
-
-def _header_warnings(sd: ModuleType, header: Any, what: str) -> list[str]:
-    """A warning when the header's version is malformed or newer than this Spark-DSG."""
-    if not isinstance(header, Mapping):
-        return []
-    library = str(sd.version())
-    ours = tuple(int(p) for p in re.findall(r"\d+", library)[:3])
-    given = _version_tuple(header.get("version"))
-    if given is None:
-        return [
-            f"{what}: the {SPARK_DSG_HEADER} version is not {{major, minor, patch}} integers "
-            f"({_printable(repr(header.get('version')))}); read as Spark-DSG {library} reads it"
-        ]
-    if given > ours:
-        shown = ".".join(map(str, given))
-        return [
-            f"{what}: written by Spark-DSG {shown}, newer than this server's {library}; "
-            "what the newer encoding adds may be misread or dropped"
-        ]
-    return []
-
-
-_CAPTURE_LOCK = threading.Lock()
-_MAX_CAPTURED = 16 * 1024
-
-
-def _flush_c_stdout() -> None:
-    with contextlib.suppress(OSError, AttributeError):  # no C library to ask
-        ctypes.CDLL(None).fflush(None)
-
-
-@contextmanager
-def library_output() -> Iterator[list[str]]:
-    """The lines a C/C++ library writes to stdout (file descriptor 1) in the block, escaped
-    (control characters as \\xNN, at most 10 lines of 300 characters), instead of letting them
-    reach the process's output. Serialized by a lock: fd 1 is process-wide."""
-    lines: list[str] = []
-    with _CAPTURE_LOCK, tempfile.TemporaryFile() as tmp:
-        sys.stdout.flush()
-        _flush_c_stdout()
-        saved = os.dup(1)
-        os.dup2(tmp.fileno(), 1)
-        try:
-            yield lines
-        finally:
-            _flush_c_stdout()
-            os.dup2(saved, 1)
-            os.close(saved)
-            tmp.seek(0)
-            text = tmp.read(_MAX_CAPTURED).decode("utf-8", "replace")
-            kept = [_printable(line.strip())[:300] for line in text.splitlines() if line.strip()]
-            lines.extend(kept[:10])
-
-
-def _printable(text: str) -> str:
-    """`text` with control characters written as escapes (one line, nothing raw)."""
-    return "".join(
-        c if c.isprintable() else c.encode("unicode_escape").decode("ascii") for c in text
-    )
 
 
 def load_spark_dsg_json(
@@ -739,10 +630,13 @@ def save_spark_dsg(dsg: Any, path: str | os.PathLike[str], include_mesh: bool = 
         raise SparkDsgError(
             [f"{p}: unsupported extension {p.suffix!r}; expected one of {SAVE_SUFFIXES}"]
         )
-    try:
-        dsg.save(str(p), include_mesh)
-    except RuntimeError as exc:
-        raise SparkDsgError([f"{p}: could not save ({exc})"]) from exc
+    with library_output() as printed:  # it prints some failures instead of raising them
+        try:
+            dsg.save(str(p), include_mesh)
+        except RuntimeError as exc:
+            raise SparkDsgError([f"{p}: could not save ({printable(str(exc))})"]) from exc
+    if printed and not p.is_file():
+        raise SparkDsgError([f"{p}: could not save ({'; '.join(printed)})"])
     return p
 
 

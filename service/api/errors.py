@@ -244,7 +244,8 @@ def timed_out(limit_s: float) -> ApiError:
 
 
 def body_too_large(limit: int) -> ApiError:
-    """413 for a body over CECI_MAX_BODY_BYTES; the connection closes (the body is unread)."""
+    """413 for a body over CECI_MAX_BODY_BYTES; the connection closes (the rest of the body
+    may be unread)."""
     msg = f"request body is larger than {limit} bytes (CECI_MAX_BODY_BYTES)"
     return ApiError(
         413, [error_item(("body",), msg, "body_too_large")], headers={"Connection": "close"}

@@ -20,7 +20,6 @@ from model.interop.spark_dsg import (
     MissingExtraError,
     SparkDsgError,
     annotate_spark_dsg,
-    library_output,
     save_spark_dsg,
 )
 from service.cli.common import CliError, check_written, prepare_output, read_json
@@ -150,8 +149,7 @@ def write_annotated(
         annotated = annotate_spark_dsg(
             source.spark.dsg, affordances, plan, source.spark.converted.id_map
         )
-        with library_output():  # Spark-DSG prints its save errors instead of raising them
-            written = save_spark_dsg(annotated, out, include_mesh=True)
+        written = save_spark_dsg(annotated, out, include_mesh=True)  # its output captured
     except (SparkDsgError, OSError) as exc:
         raise CliError(f"--out {str(out)!r}: {exc}") from exc
     return check_written(written, started)

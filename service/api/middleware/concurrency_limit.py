@@ -1,7 +1,8 @@
 """Load shedding (pure ASGI middleware): at most `max_concurrency` requests run at once and at
 most `max_queue` wait for a slot; any request beyond those gets 503 with `Retry-After` at once,
-before its body is read, instead of piling up until memory runs out. A request that waits longer
-than `queue_timeout_s` for a slot gets the same 503. `/healthz` is never limited.
+instead of piling up until memory runs out. A request that waits longer than `queue_timeout_s`
+for a slot gets the same 503. `/healthz` is never limited. This layer runs once the body has
+arrived (`service.api.middleware.body`), so a slow sender never holds a slot or a queue place.
 """
 
 from __future__ import annotations

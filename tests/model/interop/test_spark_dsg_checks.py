@@ -13,10 +13,10 @@ from typing import Any
 
 import pytest
 
+from model.interop.captured_output import library_output
 from model.interop.spark_dsg import (
     SPARK_DSG_HEADER,
     SparkDsgError,
-    library_output,
     load_spark_dsg,
     load_spark_dsg_json,
 )

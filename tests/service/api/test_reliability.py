@@ -324,3 +324,30 @@ def test_concurrent_spark_dsg_loads_capture_only_their_own_output(client: TestCl
     for t in threads:
         t.join(60)
     assert results == [200] * 4
+
+
+@pytest.mark.parametrize(
+    ("change", "status", "says"),
+    [
+        (lambda d: d.update(nodes=[], edges=[]), 422, "graph is empty"),
+        (lambda d: d["nodes"][0].update(partition=-5), 422, "partition is -5"),
+        (lambda d: d["nodes"][0].update(layer=-5), 422, "layer is -5"),
+        (
+            lambda d: d["SPARK_DSG_header"].update(version={"major": 99, "minor": 0, "patch": 0}),
+            200,
+            "Spark-DSG 99.0.0, newer than",
+        ),
+    ],
+    ids=["empty", "partition", "layer", "version"],
+)
+def test_spark_dsg_documents_are_checked(
+    client: TestClient, change: Any, status: int, says: str
+) -> None:
+    pytest.importorskip("spark_dsg")
+    doc = json.loads((REPO_ROOT / "examples" / "hydra_office_floor.json").read_text())
+    change(doc)
+    resp = client.post("/affordance", json={"graph": doc})
+    assert resp.status_code == status, resp.text
+    body = resp.json()
+    texts = [d["msg"] for d in body["detail"]] if status != 200 else body["warnings"]
+    assert any(says in t for t in texts), texts

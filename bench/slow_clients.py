@@ -1,0 +1,155 @@
+"""Slow senders against `ceci serve`: a normal request's latency with 16 clients that send their
+bodies a byte per second, against the same request's latency without them, in the same run.
+
+    python -m bench.slow_clients [--senders 16] [--requests 300] [--rounds 3]
+
+The server runs on loopback with its default settings (bench/live_server.py). A measuring client
+sends POST /plan with the example graph over one keep-alive connection, `--requests` times per
+phase. Each slow sender opens a connection, sends the headers of a 10 kB /plan body and then one
+byte a second; when the server closes it (408 after CECI_BODY_TIMEOUT_S) it reconnects at once,
+so `--senders` of them are connected throughout the loaded phase. Phases alternate (unloaded,
+loaded) for `--rounds` rounds; reported: p50 and p99 of each phase (nearest rank), their medians
+over the rounds, and the ratio of the loaded p99 to the unloaded p99 (goal: < 2), plus the
+senders' connections and the 408s they got. Every measured request must be 200.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import socket
+import statistics
+import sys
+import threading
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import httpx
+
+from bench.live_server import REPO_ROOT, LiveServer
+from bench.soak import percentile
+
+RESULTS = REPO_ROOT / "bench" / "slow_clients_results.json"
+EXAMPLE = REPO_ROOT / "examples" / "office_floor.json"
+
+
+class SlowSender(threading.Thread):
+    """Keeps one connection that trickles a body, a byte a second, reconnecting when closed."""
+
+    def __init__(self, port: int, stop: threading.Event):
+        super().__init__(daemon=True)
+        self.port = port
+        self.stop = stop
+        self.connections = 0
+        self.timeouts = 0  # 408s received
+
+    def run(self) -> None:
+        head = (
+            b"POST /plan HTTP/1.1\r\nHost: 127.0.0.1\r\nContent-Type: application/json\r\n"
+            b"Content-Length: 10000\r\n\r\n"
+        )
+        while not self.stop.is_set():
+            try:
+                with socket.create_connection(("127.0.0.1", self.port), timeout=30) as sock:
+                    self.connections += 1
+                    sock.sendall(head)
+                    sock.settimeout(1.0)
+                    while not self.stop.is_set():
+                        sock.sendall(b" ")
+                        try:
+                            data = sock.recv(4096)
+                        except TimeoutError:
+                            continue  # a second passed: send the next byte
+                        if data.startswith(b"HTTP/1.1 408"):
+                            self.timeouts += 1
+                        break  # answered or closed: reconnect
+            except OSError:
+                time.sleep(0.1)
+
+
+def measure(base_url: str, body: bytes, n: int) -> list[float]:
+    """Latencies (ms) of `n` sequential POST /plan requests; each must be 200."""
+    out = []
+    headers = {"content-type": "application/json"}
+    with httpx.Client(base_url=base_url, timeout=60) as http:
+        for _ in range(n):
+            t = time.perf_counter()
+            resp = http.post("/plan", content=body, headers=headers)
+            out.append((time.perf_counter() - t) * 1000.0)
+            if resp.status_code != 200:
+                raise RuntimeError(f"a measured request got {resp.status_code}: {resp.text[:200]}")
+    return out
+
+
+def run(senders: int, requests: int, rounds: int) -> dict[str, Any]:
+    graph = json.loads(EXAMPLE.read_text(encoding="utf-8"))
+    body = json.dumps(
+        {"graph": graph, "task": "fetch a chair to drag", "start": {"node": "corridor"}}
+    ).encode()
+    phases: dict[str, list[dict[str, float]]] = {"unloaded": [], "loaded": []}
+    total_connections = total_timeouts = 0
+    with LiveServer(env={"CECI_LOG_LEVEL": "warning"}) as server:
+        measure(server.base_url, body, 50)  # warm-up
+        for _ in range(rounds):
+            ms = measure(server.base_url, body, requests)
+            phases["unloaded"].append({"p50": percentile(ms, 50), "p99": percentile(ms, 99)})
+            stop = threading.Event()
+            pool = [SlowSender(server.port, stop) for _ in range(senders)]
+            for s in pool:
+                s.start()
+            time.sleep(2.0)  # all connected and trickling
+            ms = measure(server.base_url, body, requests)
+            phases["loaded"].append({"p50": percentile(ms, 50), "p99": percentile(ms, 99)})
+            stop.set()
+            for s in pool:
+                s.join(timeout=5)
+            total_connections += sum(s.connections for s in pool)
+            total_timeouts += sum(s.timeouts for s in pool)
+    summary = {
+        name: {
+            "p50_ms": round(statistics.median(r["p50"] for r in runs), 2),
+            "p99_ms": round(statistics.median(r["p99"] for r in runs), 2),
+            "rounds": [{k: round(v, 2) for k, v in r.items()} for r in runs],
+        }
+        for name, runs in phases.items()
+    }
+    ratio = summary["loaded"]["p99_ms"] / summary["unloaded"]["p99_ms"]
+    return {
+        "config": {
+            "senders": senders,
+            "requests_per_phase": requests,
+            "rounds": rounds,
+            "server": "ceci serve, 127.0.0.1, one worker, default settings",
+        },
+        **summary,
+        "p99_ratio": round(ratio, 3),
+        "sender_connections": total_connections,
+        "sender_408s": total_timeouts,
+        "ok": ratio < 2.0,
+    }
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m bench.slow_clients", description=__doc__)
+    parser.add_argument("--senders", type=int, default=16)
+    parser.add_argument("--requests", type=int, default=300)
+    parser.add_argument("--rounds", type=int, default=3)
+    parser.add_argument("--out", type=Path, default=RESULTS)
+    args = parser.parse_args(argv)
+    results = run(args.senders, args.requests, args.rounds)
+    args.out.write_text(json.dumps(results, indent=2) + "\n", encoding="utf-8")
+    u, ld = results["unloaded"], results["loaded"]
+    print(
+        f"/plan, {args.requests} requests x {args.rounds} rounds: unloaded p50 {u['p50_ms']} ms "
+        f"p99 {u['p99_ms']} ms; with {args.senders} slow senders p50 {ld['p50_ms']} ms "
+        f"p99 {ld['p99_ms']} ms; p99 ratio {results['p99_ratio']} (goal < 2); "
+        f"{results['sender_connections']} sender connections, {results['sender_408s']} got 408"
+    )
+    print(f"wrote {args.out}")
+    return 0 if results["ok"] else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
