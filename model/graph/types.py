@@ -49,7 +49,9 @@ class GraphLimits:
     """Limits on graph input; the service builds them from its Settings (`CECI_*`).
 
     Ids, labels and raw labels hold at most `max_name_chars` characters and no control
-    characters (U+0000–U+001F, U+007F–U+009F); coordinates lie within ±`max_coordinate_m`
+    characters (U+0000–U+001F, U+007F–U+009F); ids hold no invisible format characters
+    either (`model.graph.names`; no two ids may be equal once NFC-normalized, in any graph);
+    coordinates lie within ±`max_coordinate_m`
     metres (squared distances of coordinates near 1e308 overflow); a graph has at most
     `max_nodes` nodes.
     """
