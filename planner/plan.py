@@ -26,6 +26,12 @@ Replanning: after searching room r without success, plan again from `StartNode(r
 to `visited` (and any objects tried there to `excluded`). Rooms being independent, the other
 rooms' P_r are unchanged by that failure, so the new plan is the correct conditional one; a
 graph updated with what the robot saw on the way can be sent instead.
+
+Work bounds (`planner.limits`): a plan whose room order would hold more than
+`MAX_ORDER_ROOMS` rooms, or whose shortest paths would exceed `MAX_PATH_WORK`, is refused with
+`PlanTooLargeError` before either is computed; an optional `WorkBudget` stops the travel-cost
+and room-order loops (`WorkCancelled`). The input order never decides the answer: candidates
+and rooms are taken in id order, and ties in the ranking go to the lower cost, then the id.
 """
 
 from __future__ import annotations
@@ -43,7 +49,8 @@ from model.graph.scene_graph import Layer, SceneGraph
 from model.taxonomy.raw_mapping import RawMapping, load_raw_mapping
 from model.taxonomy.taxonomy import Taxonomy
 from planner.candidates import Candidate, find_candidates
-from planner.errors import OptionsError, Problem, StartError
+from planner.errors import OptionsError, PlannerError, Problem, StartError
+from planner.limits import WorkBudget, check_order_rooms, check_path_work
 from planner.ranking import DEFAULT_COST_WEIGHT, Target, rank_targets
 from planner.room_probability import (
     RoomSource,
@@ -231,8 +238,10 @@ def make_plan(
     options: PlanOptions | None = None,
     mapping: RawMapping | None = None,
     room_probabilities: Mapping[str, float] | None = None,
+    budget: WorkBudget | None = None,
 ) -> Plan:
-    """Plan one task (see the module docstring). Raises PlannerError subclasses on bad input.
+    """Plan one task (see the module docstring). Raises PlannerError subclasses on bad input
+    (PlanTooLargeError over the work limits), WorkCancelled when `budget` stops it.
 
     `affordances`: object id → {affordance: P(the object affords it)}; `room_probabilities`:
     room id → P(the room holds an object that affords the task), or None for the independence
@@ -248,17 +257,20 @@ def make_plan(
     parse_task({"category": task.category, "affordance": task.affordance}, taxonomy)  # validates
     raw_mapping = mapping if mapping is not None else load_raw_mapping(taxonomy=taxonomy)
     candidates = find_candidates(graph, affordances, task, taxonomy, raw_mapping)
-    travel = TravelCosts(graph)
+    travel = TravelCosts(graph, budget)
     start_costs, start_node = travel.from_start(start)
     warnings = list(travel.warnings)
 
-    eligible: list[Candidate] = [
-        c
-        for c in candidates
-        if not _is_excluded(graph, c.id, opts.excluded)
-        and c.room not in opts.visited
-        and c.probability >= opts.min_probability
-    ]
+    eligible: list[Candidate] = sorted(
+        (
+            c
+            for c in candidates
+            if not _is_excluded(graph, c.id, opts.excluded)
+            and c.room not in opts.visited
+            and c.probability >= opts.min_probability
+        ),
+        key=lambda c: c.id,
+    )
     if not candidates:
         warnings.append(f"the graph has no object of category {task.category!r}")
     elif not eligible:
@@ -322,16 +334,27 @@ def make_plan(
     else:
         source = RoomSource.MODEL
         room_p = _model_rooms(graph, given, observed, candidates, start_costs, opts, warnings)
-    rooms = [r for r, pr in room_p.items() if pr > 0.0]
+    rooms = sorted(r for r, pr in room_p.items() if pr > 0.0)
+    check_order_rooms(len(rooms))
+    if travel.nav_size != (0, 0):
+        check_path_work(len(rooms), *travel.nav_size)
     problem = VisitProblem(
         success=np.asarray([room_p[r] for r in rooms], dtype=np.float64),
         start_cost=np.asarray([start_costs[r] for r in rooms], dtype=np.float64),
         dist=travel.between_rooms(rooms),
     )
+    reach = float(problem.start_cost.max(initial=0.0)) + float(problem.dist.max(initial=0.0))
+    if not math.isfinite(reach * (len(rooms) + 1)):  # arrival costs sum up to n legs
+        raise PlannerError(
+            "travel costs this large (coordinates near the float limit) give no finite "
+            "arrival cost over the room order"
+        )
     if len(rooms) <= opts.exact_max_rooms:
         method, order = SolveMethod.EXACT, solve_exact(problem)
     else:
-        method, order = SolveMethod.HEURISTIC, solve_heuristic(problem)
+        method, order = SolveMethod.HEURISTIC, solve_heuristic(problem, budget=budget)
+    if sorted(order) != list(range(len(rooms))):  # the solvers' contract, kept visible
+        raise RuntimeError(f"the {method.value} solver returned no permutation of the rooms")
     arrivals = arrival_costs(order, problem)
     stops = [start_node, *(rooms[i] for i in order)]
     room_order = tuple(

@@ -27,7 +27,7 @@ from model.interop.spark_dsg import (
     SparkDsgError,
     from_spark_dsg,
     is_spark_dsg_document,
-    read_spark_dsg,
+    load_spark_dsg,
 )
 from model.nn.predictor import ModelInfo, Prediction, Predictor
 from model.taxonomy.taxonomy import Taxonomy
@@ -40,6 +40,7 @@ from planner import (
     make_plan,
     parse_task,
 )
+from planner.limits import WorkBudget
 
 GraphFormat = Literal["scene_graph", "spark_dsg"]
 GRAPH_FORMATS: tuple[GraphFormat, ...] = ("scene_graph", "spark_dsg")
@@ -105,8 +106,9 @@ def read_spark_dsg_input(
     GraphTooLargeError (on the converted graph) or MissingExtraError.
     """
     try:
-        dsg = read_spark_dsg(source)
-        converted = from_spark_dsg(dsg)
+        loaded = load_spark_dsg(source)
+        dsg = loaded.dsg
+        converted = from_spark_dsg(dsg, load_warnings=loaded.warnings)
     except SceneGraphError:
         raise
     except SparkDsgError as exc:
@@ -271,9 +273,11 @@ def plan_body(
     options: PlanOptions,
     use_labels: bool = True,
     explain: bool = False,
+    budget: WorkBudget | None = None,
 ) -> dict[str, Any]:
-    """The POST /plan response. Raises TaskParseError, StartError or PlannerError; with
-    `explain`, the reasons of each candidate rank by their effect on the task's affordance."""
+    """The POST /plan response. Raises TaskParseError, StartError or PlannerError (and
+    WorkCancelled when `budget` stops the planner); with `explain`, the reasons of each
+    candidate rank by their effect on the task's affordance."""
     parsed: Task = parse_task(task, predictor.taxonomy)
     prediction = _predict(predictor, graph, use_labels, explain, parsed.affordance)
     # A model without room-level estimates (v1) leaves the planner its independence product.
@@ -288,6 +292,7 @@ def plan_body(
         room_probabilities=None
         if rooms is None
         else {r: cats[parsed.category][parsed.affordance] for r, cats in rooms.items()},
+        budget=budget,
     )
     body = plan.to_dict()
     body["warnings"] = merge_warnings(list(body.get("warnings", [])), prediction.warnings)

@@ -24,6 +24,15 @@ Mapping (Spark-DSG → ours):
 `to_spark_dsg` writes the reserved node-metadata key ``"ceci"`` (our id when it is not a
 NodeSymbol string, label, raw_label, missing position) so that `from_spark_dsg` gives back the same
 graph. Saved JSON documents start with the top-level key ``"SPARK_DSG_header"``.
+
+Reading (`load_spark_dsg`) checks a JSON document before Spark-DSG sees it
+(`model.interop.spark_dsg_checks`): an empty `nodes` list, and layer, partition and node ids
+outside the library's unsigned ranges (which it would wrap: a partition of -5 becomes
+4294967291), are errors; a header version this library does not know (newer than it, or
+malformed) is a warning. What the library prints while it loads (its version notice echoes the
+header's `project_name`) is captured from file descriptor 1
+(`model.interop.captured_output`) and returned as escaped warnings, so that nothing a document
+holds reaches the service's output raw.
 """
 
 from __future__ import annotations
@@ -41,7 +50,11 @@ from pathlib import Path
 from types import ModuleType
 from typing import Any
 
+import orjson
+
 from model.graph.scene_graph import LAYER_RANK, Edge, Layer, Node, Relation, SceneGraph
+from model.interop.captured_output import library_output, printable
+from model.interop.spark_dsg_checks import header_warnings, range_problems
 from model.taxonomy.raw_mapping import RawMapping, load_raw_mapping
 
 HYDRA_EXTRA = "ceci-planner[hydra]"
@@ -129,22 +142,30 @@ def is_spark_dsg_document(data: Any) -> bool:
 
 
 # --------------------------------------------------------------------------- reading
+@dataclass(slots=True)
+class LoadedDsg:
+    """A `DynamicSceneGraph` as read, and the warnings of reading it (header, library output)."""
+
+    dsg: Any
+    warnings: list[str] = field(default_factory=list)
+
+
 def read_spark_dsg(source: str | os.PathLike[str] | bytes | Mapping[str, Any]) -> Any:
-    """A `DynamicSceneGraph` from a file path, JSON text, a parsed JSON document or binary bytes."""
+    """A `DynamicSceneGraph` from a file path, JSON text, a parsed JSON document or binary bytes
+    (`load_spark_dsg` without its warnings)."""
+    return load_spark_dsg(source).dsg
+
+
+def load_spark_dsg(source: str | os.PathLike[str] | bytes | Mapping[str, Any]) -> LoadedDsg:
+    """Read a Spark-DSG graph (see the module docstring for the checks). Raises SparkDsgError."""
     sd = import_spark_dsg("reading a Spark-DSG graph")
     if isinstance(source, bytes):
-        try:
-            return sd.DynamicSceneGraph.from_binary(source)
-        except (RuntimeError, ValueError) as exc:
-            raise SparkDsgError([f"binary Spark-DSG graph: {exc}"]) from exc
+        return _library_load(lambda: sd.DynamicSceneGraph.from_binary(source), "binary graph", [])
     if isinstance(source, Mapping):
-        return _load_document(sd, source, "JSON document")
+        return _load_document(sd, source, "Spark-DSG document")
     if isinstance(source, str) and source.lstrip().startswith("{"):
-        try:
-            doc = json.loads(source)
-        except json.JSONDecodeError as exc:
-            raise SparkDsgError([f"JSON text: not valid JSON ({exc})"]) from exc
-        return _load_document(sd, doc, "JSON text")
+        text = _json(source.encode("utf-8"), "Spark-DSG JSON text")
+        return _load_document(sd, text, "Spark-DSG JSON text")
     path = Path(source)
     if not path.is_file():
         raise SparkDsgError([f"{path}: no such file"])
@@ -152,14 +173,35 @@ def read_spark_dsg(source: str | os.PathLike[str] | bytes | Mapping[str, Any]) -
         raise SparkDsgError(
             [f"{path}: unsupported extension {path.suffix!r}; expected one of {SAVE_SUFFIXES}"]
         )
+    if path.suffix == ".json":  # checked as a document, like one sent over HTTP
+        try:
+            raw = path.read_bytes()
+        except OSError as exc:
+            raise SparkDsgError([f"{path}: cannot read ({exc.strerror or exc})"]) from exc
+        return _load_document(sd, _json(raw, str(path)), f"Spark-DSG file {str(path)!r}")
+    return _library_load(lambda: sd.DynamicSceneGraph.load(str(path)), str(path), [])
+
+
+def _json(raw: bytes, what: str) -> Any:
+    """Strict JSON (orjson: RFC 8259, nested at most 1024 deep); SparkDsgError saying where."""
     try:
-        return sd.DynamicSceneGraph.load(str(path))
-    except RuntimeError as exc:
-        raise SparkDsgError([f"{path}: not a readable Spark-DSG graph ({exc})"]) from exc
+        raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise SparkDsgError([f"{what}: not UTF-8 text (byte {exc.start})"]) from exc
+    try:
+        return orjson.loads(raw)
+    except orjson.JSONDecodeError as exc:
+        reason = str(exc.msg)[:200]
+        if "depth limit" in reason:
+            reason = "nested deeper than 1024 levels"
+        raise SparkDsgError(
+            [f"{what}: not valid JSON: {reason} (line {exc.lineno}, column {exc.colno})"]
+        ) from exc
 
 
-def _load_document(sd: ModuleType, doc: Any, what: str) -> Any:
-    """Load a parsed JSON document through a temporary file (Spark-DSG only loads from paths)."""
+def _load_document(sd: ModuleType, doc: Any, what: str) -> LoadedDsg:
+    """Check a parsed JSON document, then load it through a temporary file (Spark-DSG only
+    loads from paths)."""
     if not is_spark_dsg_document(doc):
         raise SparkDsgError(
             [
@@ -167,20 +209,34 @@ def _load_document(sd: ModuleType, doc: Any, what: str) -> Any:
                 f"{SPARK_DSG_HEADER!r} key (as DynamicSceneGraph.save writes) and a 'nodes' list"
             ]
         )
+    warnings = header_warnings(doc.get(SPARK_DSG_HEADER), str(sd.version()), what, SPARK_DSG_HEADER)
+    problems = range_problems(doc)
+    if problems:
+        raise SparkDsgError([f"{what}: {p}" for p in problems])
     with tempfile.TemporaryDirectory(prefix="ceci-dsg-") as tmp:
         path = Path(tmp) / "graph.json"
         path.write_text(json.dumps(doc), encoding="utf-8")
+        return _library_load(lambda: sd.DynamicSceneGraph.load(str(path)), what, warnings)
+
+
+def _library_load(load: Any, what: str, warnings: list[str]) -> LoadedDsg:
+    """Run Spark-DSG's loader with its stdout captured (as warnings)."""
+    with library_output() as printed:
         try:
-            return sd.DynamicSceneGraph.load(str(path))
-        except RuntimeError as exc:
-            raise SparkDsgError([f"{what}: not a readable Spark-DSG graph ({exc})"]) from exc
+            dsg = load()
+        except (RuntimeError, ValueError) as exc:
+            raise SparkDsgError(
+                [f"{what}: not a readable Spark-DSG graph ({printable(str(exc))})"]
+            ) from exc
+    return LoadedDsg(dsg, warnings + [f"Spark-DSG said: {line}" for line in printed])
 
 
 def load_spark_dsg_json(
     source: str | os.PathLike[str] | Mapping[str, Any], mapping: RawMapping | None = None
 ) -> ConvertedGraph:
     """Read a saved Spark-DSG graph (path, JSON text or parsed document) into our graph."""
-    return from_spark_dsg(read_spark_dsg(source), mapping)
+    loaded = load_spark_dsg(source)
+    return from_spark_dsg(loaded.dsg, mapping, load_warnings=loaded.warnings)
 
 
 # --------------------------------------------------------------------------- Spark-DSG → ours
@@ -192,14 +248,19 @@ class _Imported:
     node: Node
 
 
-def from_spark_dsg(dsg: Any, mapping: RawMapping | None = None) -> ConvertedGraph:
-    """Convert a `DynamicSceneGraph` into our graph (see the module docstring for the rules)."""
+def from_spark_dsg(
+    dsg: Any, mapping: RawMapping | None = None, load_warnings: Sequence[str] = ()
+) -> ConvertedGraph:
+    """Convert a `DynamicSceneGraph` into our graph (see the module docstring for the rules).
+
+    `load_warnings` (from `load_spark_dsg`) come first in the result's warnings. Raises
+    SparkDsgError when no node is in a layer this model reads."""
     sd = import_spark_dsg("Spark-DSG conversion")
     raw_mapping = mapping or load_raw_mapping()
     layer_of = _layer_table(sd, dsg)
     names_of = _layer_names(dsg)
     labelspaces: dict[tuple[int, int], Any] = {}
-    warnings: list[str] = []
+    warnings: list[str] = list(load_warnings)
     skipped: Counter[str] = Counter()
     unnamed_labels: Counter[str] = Counter()
     bad_positions: list[str] = []
@@ -236,6 +297,14 @@ def from_spark_dsg(dsg: Any, mapping: RawMapping | None = None) -> ConvertedGrap
         node = Node(our_id, layer, label, position, raw_label, meta)
         imported.append(_Imported(int(dnode.id.value), symbol, layer, node))
 
+    if not imported:
+        found = ", ".join(f"{n} in {where}" for where, n in sorted(skipped.items())) or "none"
+        raise SparkDsgError(
+            [
+                f"graph has no node in a layer this model reads (objects, places, rooms, "
+                f"buildings; found: {found})"
+            ]
+        )
     _resolve_id_collisions(imported, warnings)
     by_value = {imp.value: imp for imp in imported}
 
@@ -584,10 +653,13 @@ def save_spark_dsg(dsg: Any, path: str | os.PathLike[str], include_mesh: bool = 
         raise SparkDsgError(
             [f"{p}: unsupported extension {p.suffix!r}; expected one of {SAVE_SUFFIXES}"]
         )
-    try:
-        dsg.save(str(p), include_mesh)
-    except RuntimeError as exc:
-        raise SparkDsgError([f"{p}: could not save ({exc})"]) from exc
+    with library_output() as printed:  # it prints some failures instead of raising them
+        try:
+            dsg.save(str(p), include_mesh)
+        except RuntimeError as exc:
+            raise SparkDsgError([f"{p}: could not save ({printable(str(exc))})"]) from exc
+    if printed and not p.is_file():
+        raise SparkDsgError([f"{p}: could not save ({'; '.join(printed)})"])
     return p
 
 

@@ -21,7 +21,9 @@ from service.api.config import Settings
 from service.api.faults import FaultInjectingPredictor, parse_faults
 from service.api.metrics import Metrics, MetricsMiddleware
 from service.api.middleware.auth import PUBLIC_PATHS, BearerTokenBackend, refuse
+from service.api.middleware.body import ReceiveBodyMiddleware
 from service.api.middleware.concurrency_limit import UNLIMITED_PATHS, ConcurrencyLimitMiddleware
+from service.api.middleware.hosts import HostPolicyMiddleware
 from service.api.middleware.load_counters import LoadCounters
 from service.api.middleware.request_log import RequestLogMiddleware, configure_logging
 from service.api.middleware.timeouts import RequestTimeoutMiddleware
@@ -172,8 +174,9 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             *(r for router in routers for r in router.routes),
             *(r for r in app.router.routes if isinstance(r, Route | Mount)),
         ]
-    # Added last = outermost. Outside in: request id and log, metrics (`CeciApp`) → Starlette's
-    # 500 handler → 401 → 503 shedding (before the body is read) → 504 limit → routes.
+    # Added last = outermost. Outside in: request id and log, metrics (`CeciApp`; 503 on
+    # shutdown) → Starlette's 500 handler → Host policy (400) → 401 → the body, received whole
+    # (408, 413) → 503 shedding → 504 limit → routes.
     app.add_middleware(RequestTimeoutMiddleware, timeout_s=cfg.request_timeout_s, counters=counters)
     app.add_middleware(
         ConcurrencyLimitMiddleware,
@@ -183,7 +186,14 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         unlimited_paths=unlimited,
         counters=counters,
     )
+    app.add_middleware(
+        ReceiveBodyMiddleware,
+        max_bytes=cfg.max_body_bytes,
+        timeout_s=cfg.body_timeout_s,
+        max_receiving=cfg.max_receiving,
+    )
     if cfg.api_token is not None:
         backend = BearerTokenBackend(cfg.api_token.get_secret_value(), public, public_prefixes)
         app.add_middleware(AuthenticationMiddleware, backend=backend, on_error=refuse)
+    app.add_middleware(HostPolicyMiddleware, allowed_hosts=cfg.trusted_hosts())
     return app

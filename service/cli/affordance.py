@@ -14,6 +14,7 @@ from service.cli.common import (
     input_errors,
     load_predictor,
     print_warnings,
+    terminal_safe,
 )
 from service.cli.graph_input import (
     add_format_args,
@@ -158,11 +159,12 @@ def run(args: argparse.Namespace) -> int:
         body = affordance_body(graph, predictor, args.use_labels, args.explain)
     if args.out is not None:
         written = write_annotated(source, args.out, body["nodes"])
-        print(f"wrote {written}: affordances of {len(body['nodes'])} object(s)", file=sys.stderr)
+        message = f"wrote {written}: affordances of {len(body['nodes'])} object(s)"
+        print(terminal_safe(message), file=sys.stderr)
     if args.json:
-        print(json.dumps(body, indent=2))
+        print(json.dumps(body, indent=2))  # ASCII: json escapes every control character
     else:
         rooms = {n["id"]: graph.room_of(n["id"]) for n in body["nodes"]}
-        print(format_table(body, rooms))
+        print(terminal_safe(format_table(body, rooms)))
         print_warnings(body["warnings"])
     return 0

@@ -502,8 +502,13 @@ def _place_labels(
     pad_pt = 1.5
     for i, (text, anchor, xy, r_pt, rings, style) in enumerate(labels):
         props = FontProperties(size=style["fontsize"], weight=style.get("fontweight", "normal"))
-        w, h, _ = renderer.get_text_width_height_descent(text, props, ismath=False)
-        w, h = w + 2 * pad_pt * px_per_pt, h + 2 * pad_pt * px_per_pt
+        sizes = [  # per line: matplotlib measures a newline as a missing glyph
+            renderer.get_text_width_height_descent(line, props, ismath=False)
+            for line in text.split("\n")
+        ]
+        w = max(s[0] for s in sizes) + 2 * pad_pt * px_per_pt
+        line_h = max(s[1] for s in sizes)
+        h = line_h * (1 + 1.2 * (len(sizes) - 1)) + 2 * pad_pt * px_per_pt  # line spacing 1.2
         x, y = to_px(xy)
         placed = placer.place(x, y, w, h, r_pt * px_per_pt, anchor, f"{LABEL_GID}:{i}", rings)
         if placed is None:

@@ -12,6 +12,7 @@ from service.api.deps import PredictorDep, SettingsDep
 from service.api.json_body import StrictJsonRoute
 from service.api.json_response import json_response
 from service.api.metrics import record_graph_nodes
+from service.api.middleware.timeouts import work_budget
 from service.api.routes.responses import GRAPH_ERRORS
 from service.api.schemas import PlanRequest, PlanResponse, TaskErrorResponse
 from service.pipeline import graph_limits, parse_graph, plan_body
@@ -55,6 +56,7 @@ async def post_plan(
         start = StartNode(node_id=str(body.start.node))
     opts = body.options
     limits = graph_limits(settings)
+    budget = work_budget(request)  # stops the planner on a 504 or at shutdown
 
     def job() -> dict[str, Any]:
         options = PlanOptions(
@@ -67,6 +69,8 @@ async def post_plan(
         )
         graph = parse_graph(body.graph, limits)  # checked already, unless Spark-DSG
         record_graph_nodes(request, len(graph.nodes))
-        return plan_body(graph, predictor, task, start, options, body.use_labels, body.explain)
+        return plan_body(
+            graph, predictor, task, start, options, body.use_labels, body.explain, budget
+        )
 
     return json_response(await run_job(request, job))
