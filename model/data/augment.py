@@ -7,8 +7,14 @@ only object rows are ever deleted, and when a graph has fewer objects than that,
 is deleted (building and rooms stay). The work is done on `EncodedGraph` arrays: rows are
 dropped and `edge_index`, `room`, `target` and `has_target` are re-indexed.
 
-Ground truth stays on the target side: an augmented graph's input is still only `labels` and
-`edge_index`, and its `target`/`has_target` rows are those of the kept nodes.
+Heavier deletion (`heavy_augment_graph`) trains the room-level estimate on graphs where whole
+parts were never observed, in turn: half of all objects at random; every object of a room, for
+each room with probability 1/2 (rooms with nothing observed); every object of one category in a
+room, for each such (room, category) with probability 1/2 (rooms with no observed candidate).
+Rooms are never deleted, so each keeps the room-level truth of the full graph (`room_target`).
+
+Ground truth stays on the target side: an augmented graph's input is still only `labels`,
+`room_label` and `edge_index`, and its `target`/`has_target` rows are those of the kept nodes.
 """
 
 from __future__ import annotations
@@ -69,6 +75,9 @@ def drop_rows(graph: EncodedGraph, rows: np.ndarray) -> EncodedGraph:
         warnings=list(graph.warnings),
         scene_id=graph.scene_id,
         room_type=None if graph.room_type is None else [graph.room_type[i] for i in kept_rows],
+        room_label=None if graph.room_label is None else graph.room_label[keep],  # [N']
+        room_target=None if graph.room_target is None else graph.room_target[keep],  # [N', A]
+        has_room_target=None if graph.has_room_target is None else graph.has_room_target[keep],
     )
 
 
@@ -88,6 +97,77 @@ def delete_random_objects(
     count = deletion_count(graph.num_nodes, objects.size, fraction)
     chosen = rng.choice(objects, size=count, replace=False) if count else objects[:0]
     return drop_rows(graph, np.sort(chosen))
+
+
+HEAVY_MODES = ("half", "rooms", "room_categories")
+HEAVY_SEED_OFFSET = (
+    1_000_000  # copy k of the heavy kind draws from augmentation_rng(.., offset + k)
+)
+
+
+def delete_fraction_of_objects(
+    graph: EncodedGraph, taxonomy: Taxonomy, fraction: float, rng: np.random.Generator
+) -> EncodedGraph:
+    """`round_half_up(fraction · objects)` random object rows deleted."""
+    objects = object_rows(graph, taxonomy)
+    count = deletion_count(objects.size, objects.size, fraction)
+    chosen = rng.choice(objects, size=count, replace=False) if count else objects[:0]
+    return drop_rows(graph, np.sort(chosen))
+
+
+def _delete_groups(
+    graph: EncodedGraph, objects: np.ndarray, group: np.ndarray, p: float, rng: np.random.Generator
+) -> EncodedGraph:
+    """Delete the objects of each distinct `group` key (one per object row) with probability p."""
+    keys, inverse = np.unique(group, return_inverse=True)  # [G], [M]
+    hit = rng.random(keys.size) < p  # [G]
+    return drop_rows(graph, objects[hit[inverse]])
+
+
+def delete_rooms(
+    graph: EncodedGraph, taxonomy: Taxonomy, p: float, rng: np.random.Generator
+) -> EncodedGraph:
+    """Every object of a room deleted, for each room (and the roomless group) with probability p."""
+    if not 0.0 <= p <= 1.0:
+        raise AugmentError(f"room deletion probability {p!r} must be within [0, 1]")
+    objects = object_rows(graph, taxonomy)
+    return _delete_groups(graph, objects, graph.room[objects], p, rng)
+
+
+def delete_room_categories(
+    graph: EncodedGraph, taxonomy: Taxonomy, p: float, rng: np.random.Generator
+) -> EncodedGraph:
+    """Every object of category c in room r deleted, for each such (r, c) with probability p.
+
+    Objects without a category are kept.
+    """
+    if not 0.0 <= p <= 1.0:
+        raise AugmentError(f"room-category deletion probability {p!r} must be within [0, 1]")
+    objects = object_rows(graph, taxonomy)
+    objects = objects[graph.category[objects] >= 0]
+    num_cats = len(taxonomy.categories)
+    key = (graph.room[objects] + 1) * num_cats + graph.category[objects]  # [M]
+    return _delete_groups(graph, objects, key, p, rng)
+
+
+def heavy_augment_graph(
+    graph: EncodedGraph, taxonomy: Taxonomy, count: int, seed: int
+) -> list[EncodedGraph]:
+    """`count` heavily incomplete copies, cycling through `HEAVY_MODES` (see the module doc);
+    copy k is seeded from (seed, scene, HEAVY_SEED_OFFSET + k)."""
+    if count < 0:
+        raise AugmentError(f"augmentation count {count} must be >= 0")
+    out = []
+    for k in range(count):
+        rng = augmentation_rng(seed, graph.scene_id, HEAVY_SEED_OFFSET + k)
+        mode = HEAVY_MODES[k % len(HEAVY_MODES)]
+        if mode == "half":
+            out.append(delete_fraction_of_objects(graph, taxonomy, 0.5, rng))
+        elif mode == "rooms":
+            out.append(delete_rooms(graph, taxonomy, 0.5, rng))
+        else:
+            out.append(delete_room_categories(graph, taxonomy, 0.5, rng))
+    return out
 
 
 def augment_graph(

@@ -3,16 +3,20 @@
 Ground truth (paper, "Dataset Generation and Data Augmentation"): one graph per HM3D scene with a
 `building` node, one `room_<region>` node per region and one `obj_<instance id>` node per
 instance whose raw name resolves to a class; `contains` edges run building → room → object.
-The statistics carry no positions, so none are set. Each room keeps HM3D's weighted room-type
-vote as `metadata["hm3d_room_type"]`, for evaluation only; `encode_graph` never reads metadata,
-so it cannot reach the model input.
+With `DatasetConfig.keep_unresolved`, instances whose raw name the mapping drops (walls,
+vents...) are kept too, labelled with that name, so that they encode as `unknown` input nodes.
+The statistics carry no positions, so none are set. Each room is labelled with HM3D's weighted
+room-type vote (`room` when there is none), which the encoder reads as the room type when the
+room-type taxonomy knows it; the vote is also kept as `metadata["hm3d_room_type"]` (and
+`EncodedGraph.room_type`) for the room-type reference baseline.
 
 Splits, by scene: HM3D `train` scenes are split (seeded) into train and validation by
 `val_fraction`; HM3D `val` scenes form the held-out test set. Scenes absent from metadata.csv,
 or with any other split, are skipped and listed in `DatasetSummary.skipped_scenes`.
 
 The train split holds, per scene, the complete graph followed by its `augmentations` incomplete
-copies (`model.data.augment`). Validation and test hold complete graphs only.
+copies (the paper's deletion) and its `heavy_augmentations` heavily incomplete ones
+(`model.data.augment`). Validation and test hold complete graphs only.
 
 The cache is one compressed `.npz` of plain arrays plus a JSON header (no pickle).
 """
@@ -32,7 +36,7 @@ from typing import Any
 import numpy as np
 from tqdm import tqdm
 
-from model.data.augment import augment_graph
+from model.data.augment import augment_graph, heavy_augment_graph
 from model.data.encoding import EncodedGraph, encode_graph
 from model.data.hm3d import HM3DFormatError, Region, read_regions, read_splits
 from model.graph.scene_graph import Edge, Layer, Node, Relation, SceneGraph, SceneGraphError
@@ -41,7 +45,7 @@ from model.taxonomy.raw_mapping import LabelSource, RawMapping, load_raw_mapping
 from model.taxonomy.taxonomy import Taxonomy, load_taxonomy
 
 FORMAT_NAME = "ceci-hm3d-dataset"
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2  # 2: room labels and room-level truth
 SPLITS: tuple[str, ...] = ("train", "val", "test")
 BUILDING_ID = "building"
 ROOM_TYPE_KEY = "hm3d_room_type"
@@ -63,11 +67,15 @@ class DatasetConfig:
     drop_fraction: float = 0.2  # objects deleted per copy, as a fraction of all nodes
     val_fraction: float = 0.1  # share of HM3D train scenes held out for validation
     seed: int = 0  # seeds the train/val split and every augmentation
+    heavy_augmentations: int = 9  # heavily incomplete copies per train graph (augment.HEAVY_MODES)
+    keep_unresolved: bool = False  # keep dropped raw names as `unknown` object nodes
 
     def __post_init__(self) -> None:
         problems = []
         if self.augmentations < 0:
             problems.append(f"augmentations={self.augmentations} must be >= 0")
+        if self.heavy_augmentations < 0:
+            problems.append(f"heavy_augmentations={self.heavy_augmentations} must be >= 0")
         if not 0.0 <= self.drop_fraction <= 1.0:
             problems.append(f"drop_fraction={self.drop_fraction} must be within [0, 1]")
         if not 0.0 <= self.val_fraction < 1.0:
@@ -76,6 +84,9 @@ class DatasetConfig:
             problems.append(f"seed={self.seed} must be >= 0")
         if problems:
             raise DatasetError("invalid DatasetConfig: " + "; ".join(problems))
+
+
+_OPTIONAL_SUMMARY_KEYS = ("heavy_augmentations", "keep_unresolved")  # absent before format 2
 
 
 @dataclass
@@ -99,6 +110,8 @@ class DatasetSummary:
     # HM3D instances over all scenes used: total, mapped (kept), dropped, unknown (both skipped)
     instances: dict[str, int]
     skipped_scenes: list[str] = field(default_factory=list)  # no usable split in metadata.csv
+    heavy_augmentations: int = 0
+    keep_unresolved: bool = False
 
     def to_dict(self) -> dict[str, Any]:
         """A JSON-serializable dict."""
@@ -108,7 +121,7 @@ class DatasetSummary:
     def from_dict(cls, data: Mapping[str, Any]) -> DatasetSummary:
         """Inverse of `to_dict`; DatasetError names missing or unexpected keys."""
         names = {f.name for f in fields(cls)}
-        missing = sorted(names - set(data) - {"skipped_scenes"})
+        missing = sorted(names - set(data) - {"skipped_scenes", *_OPTIONAL_SUMMARY_KEYS})
         extra = sorted(set(data) - names)
         if missing or extra:
             raise DatasetError(f"dataset summary: missing keys {missing}, unexpected keys {extra}")
@@ -134,13 +147,17 @@ class HM3DDataset:
 
 # --------------------------------------------------------------------------- ground truth
 def build_ground_truth_graphs(
-    regions: list[Region], mapping: RawMapping, taxonomy: Taxonomy
+    regions: list[Region],
+    mapping: RawMapping,
+    taxonomy: Taxonomy,
+    keep_unresolved: bool = False,
 ) -> dict[str, SceneGraph]:
     """One ground-truth SceneGraph per scene, in first-seen order.
 
-    Instances whose raw name is dropped by, or unknown to, the mapping are skipped; each graph's
-    `metadata` counts `instances`, `mapped`, `dropped` and `unknown`. Duplicate regions or
-    instance ids within a scene are collected and raised once as a DatasetError.
+    Instances whose raw name is dropped by, or unknown to, the mapping are skipped (with
+    `keep_unresolved`: kept as objects labelled with the raw name); each graph's `metadata`
+    counts `instances`, `mapped`, `dropped` and `unknown`. Duplicate regions or instance ids
+    within a scene are collected and raised once as a DatasetError.
     """
     if mapping.taxonomy.sha256 != taxonomy.sha256:
         raise DatasetError(
@@ -164,14 +181,16 @@ def build_ground_truth_graphs(
                 continue
             seen_regions.add(r.region)
             room_id = f"room_{r.region}"
-            nodes.append(Node(room_id, Layer.ROOM, "room", metadata={ROOM_TYPE_KEY: r.room_type}))
+            label = r.room_type or "room"
+            nodes.append(Node(room_id, Layer.ROOM, label, metadata={ROOM_TYPE_KEY: r.room_type}))
             edges.append(Edge(BUILDING_ID, room_id, Relation.CONTAINS))
             for inst in r.instances:
                 counts["instances"] += 1
                 res = mapping.resolve(inst.raw_name)
                 if res.cls is None:
                     counts["dropped" if res.source is LabelSource.DROPPED else "unknown"] += 1
-                    continue
+                    if not keep_unresolved:
+                        continue
                 if inst.instance_id in seen_instances:
                     problems.append(
                         f"scene {scene!r}: instance id {inst.instance_id!r} appears in region "
@@ -179,9 +198,10 @@ def build_ground_truth_graphs(
                     )
                     continue
                 seen_instances[inst.instance_id] = r.region
-                counts["mapped"] += 1
+                counts["mapped"] += res.cls is not None
                 obj_id = f"obj_{inst.instance_id}"
-                nodes.append(Node(obj_id, Layer.OBJECT, res.cls, raw_label=inst.raw_name))
+                label = res.cls if res.cls is not None else inst.raw_name
+                nodes.append(Node(obj_id, Layer.OBJECT, label, raw_label=inst.raw_name))
                 edges.append(Edge(room_id, obj_id, Relation.CONTAINS))
         meta = {"scene": scene, **{k: counts[k] for k in _INSTANCE_KEYS}}
         try:
@@ -295,7 +315,7 @@ def build_dataset(
         raise DatasetError(
             f"cannot read splits from {meta_path}: {exc!r}; expected columns 'scene' and 'split'"
         ) from exc
-    graphs = build_ground_truth_graphs(regions, raw, tax)
+    graphs = build_ground_truth_graphs(regions, raw, tax, config.keep_unresolved)
     scenes, skipped = split_scenes(official, graphs, config.val_fraction, config.seed)
     out: dict[str, list[EncodedGraph]] = {s: [] for s in SPLITS}
     instances: Counter[str] = Counter()
@@ -308,6 +328,9 @@ def build_dataset(
         if split == "train":
             out[split].extend(
                 augment_graph(enc, tax, config.augmentations, config.drop_fraction, config.seed)
+            )
+            out[split].extend(
+                heavy_augment_graph(enc, tax, config.heavy_augmentations, config.seed)
             )
     summary = summarize(
         out,
@@ -375,11 +398,27 @@ def summarize(
         raw_mapping_sha256=provenance["raw_mapping_sha256"],
         instances=dict(instances),
         skipped_scenes=list(skipped_scenes),
+        heavy_augmentations=config.heavy_augmentations,
+        keep_unresolved=config.keep_unresolved,
     )
 
 
 # --------------------------------------------------------------------------- cache file
-_NODE_KEYS = ("node_ids", "labels", "category", "room", "target", "has_target", "room_type")
+_NODE_KEYS = (
+    "node_ids",
+    "labels",
+    "category",
+    "room",
+    "target",
+    "has_target",
+    "room_type",
+    "room_label",
+    "room_target",
+    "has_room_target",
+)
+
+
+_FLAGS = 4  # columns of a split's `flags` array
 
 
 def _pack_split(graphs: list[EncodedGraph], width: int) -> dict[str, np.ndarray]:
@@ -399,6 +438,18 @@ def _pack_split(graphs: list[EncodedGraph], width: int) -> dict[str, np.ndarray]
         g.has_target if g.has_target is not None else np.zeros(g.num_nodes, bool) for g in graphs
     ]
     room_types = [t for g in graphs for t in (g.room_type or [""] * g.num_nodes)]
+    room_labels = [
+        g.room_label if g.room_label is not None else np.full(g.num_nodes, -1, np.int64)
+        for g in graphs
+    ]
+    room_targets = [
+        g.room_target if g.room_target is not None else np.zeros((g.num_nodes, width), np.float32)
+        for g in graphs
+    ]
+    has_room = [
+        g.has_room_target if g.has_room_target is not None else np.zeros(g.num_nodes, bool)
+        for g in graphs
+    ]
     return {
         "node_ptr": np.concatenate([[0], np.cumsum(n_counts, dtype=np.int64)]).astype(np.int64),
         "edge_ptr": np.concatenate([[0], np.cumsum(e_counts, dtype=np.int64)]).astype(np.int64),
@@ -414,11 +465,24 @@ def _pack_split(graphs: list[EncodedGraph], width: int) -> dict[str, np.ndarray]
         "target": cat(targets, np.float32, (0, width)).reshape(total, width),
         "has_target": cat(has, np.bool_, (0,)),
         "room_type": np.asarray(room_types, dtype=np.str_),
+        "room_label": cat(room_labels, np.int64, (0,)),
+        "room_target": cat(room_targets, np.float32, (0, width)).reshape(total, width),
+        "has_room_target": cat(has_room, np.bool_, (0,)),
         "scene_id": np.asarray([g.scene_id for g in graphs], dtype=np.str_),
-        # [G, 2]: whether the graph had target arrays / room_type (else None on load)
+        # [G, 4]: whether the graph had target arrays / room_type / room_label / room targets
+        # (else None on load)
         "flags": np.asarray(
-            [[g.target is not None, g.room_type is not None] for g in graphs], dtype=np.bool_
-        ).reshape(-1, 2),
+            [
+                [
+                    g.target is not None,
+                    g.room_type is not None,
+                    g.room_label is not None,
+                    g.room_target is not None,
+                ]
+                for g in graphs
+            ],
+            dtype=np.bool_,
+        ).reshape(-1, _FLAGS),
     }
 
 
@@ -535,10 +599,11 @@ def _unpack_split(
     for k in _NODE_KEYS:
         if len(a[k]) != total:
             problems.append(f"{s}.{k} has {len(a[k])} rows, expected {total}")
-    if a["target"].ndim != 2 or a["target"].shape[1:] != (width,):
-        problems.append(f"{s}.target has shape {a['target'].shape}, expected [N, {width}]")
-    if a["flags"].shape != (n_graphs, 2):
-        problems.append(f"{s}.flags has shape {a['flags'].shape}, expected [{n_graphs}, 2]")
+    for k in ("target", "room_target"):
+        if a[k].ndim != 2 or a[k].shape[1:] != (width,):
+            problems.append(f"{s}.{k} has shape {a[k].shape}, expected [N, {width}]")
+    if a["flags"].shape != (n_graphs, _FLAGS):
+        problems.append(f"{s}.flags has shape {a['flags'].shape}, expected [{n_graphs}, {_FLAGS}]")
     if problems:
         return []
     sizes = np.diff(node_ptr)  # [G]
@@ -560,7 +625,7 @@ def _unpack_split(
     for g in range(n_graphs):
         lo, hi = int(node_ptr[g]), int(node_ptr[g + 1])
         elo, ehi = int(edge_ptr[g]), int(edge_ptr[g + 1])
-        has_targets, has_room_type = bool(a["flags"][g, 0]), bool(a["flags"][g, 1])
+        has_targets, has_room_type, has_label, has_room_truth = (bool(f) for f in a["flags"][g])
         graphs.append(
             EncodedGraph(
                 node_ids=node_ids[lo:hi],
@@ -573,6 +638,9 @@ def _unpack_split(
                 warnings=list(warnings[g]) if g < len(warnings) else [],
                 scene_id=str(a["scene_id"][g]),
                 room_type=room_types[lo:hi] if has_room_type else None,
+                room_label=a["room_label"][lo:hi] if has_label else None,
+                room_target=a["room_target"][lo:hi] if has_room_truth else None,
+                has_room_target=a["has_room_target"][lo:hi] if has_room_truth else None,
             )
         )
     return graphs

@@ -1,8 +1,13 @@
-"""SceneGraph → integer arrays the network reads: one-hot label indices and `contains` edges.
+"""SceneGraph → integer arrays the network reads: label indices, room types and `contains` edges.
 
 Only building, room and object nodes enter the model. Place nodes (Hydra) are skipped: each
 object is linked to its nearest room ancestor (or the building, if it has no room), as in the
-building → room → object graphs the model is trained on.
+building → room → object graphs the model is trained on. A room's `label` is its type when it
+names one in the room-type taxonomy (`model.taxonomy.room_types`; `room` names none).
+
+With targets, each labelled object carries its sub-category's distribution (`target`), and each
+room the truth of the room-level estimate (`room_target`): per category c and affordance a, 1
+when one of the room's objects of c has a raw-name annotation that affords a.
 """
 
 from __future__ import annotations
@@ -14,6 +19,7 @@ import numpy as np
 
 from model.graph.scene_graph import Layer, SceneGraph
 from model.taxonomy.raw_mapping import LabelSource, RawMapping
+from model.taxonomy.room_types import RoomTypes, load_room_types
 from model.taxonomy.taxonomy import UNKNOWN_LABEL, Taxonomy
 
 
@@ -32,6 +38,11 @@ class EncodedGraph:
     scene_id: str = ""
     # [N] HM3D room-type vote per room row ("" elsewhere); evaluation metadata, never model input
     room_type: list[str] | None = None
+    # int64 [N]: room-type index (model.taxonomy.room_types) of room rows; -1: none or not a room
+    room_label: np.ndarray | None = None
+    # float32 [N, A]: room rows' truth (1: an object of the category affords it); 0 elsewhere
+    room_target: np.ndarray | None = None
+    has_room_target: np.ndarray | None = None  # bool [N]: the room rows, when with targets
 
     @property
     def num_nodes(self) -> int:
@@ -75,8 +86,12 @@ def encode_graph(
     taxonomy: Taxonomy,
     mapping: RawMapping,
     with_targets: bool = False,
+    room_types: RoomTypes | None = None,
 ) -> EncodedGraph:
-    """Encode a graph. With `with_targets`, ground truth comes from each object's `raw_label`."""
+    """Encode a graph. With `with_targets`, ground truth comes from each object's `raw_label`.
+
+    Room labels are read against `room_types` (default: the packaged room-type taxonomy).
+    """
     place = Layer.PLACE
     kept = [node for node in graph.nodes if node.layer is not place]  # one row each
     node_ids = [node.id for node in kept]
@@ -146,6 +161,16 @@ def encode_graph(
             b = graph.ancestor(nid, Layer.BUILDING)
             up[i] = -1 if b is None else row[b]
     has_parent = np.flatnonzero(up >= 0)  # [E] in row order
+    types = room_types if room_types is not None else load_room_types()
+    is_room = layer == _ROOM  # [N]
+    type_of: dict[str, int] = {}
+    room_label = np.full(n, -1, dtype=np.int64)  # [N]
+    for i in np.flatnonzero(is_room).tolist():
+        name = kept[i].label
+        t = type_of.get(name)
+        if t is None:
+            t = type_of[name] = types.index(name)
+        room_label[i] = t
     enc = EncodedGraph(
         node_ids=node_ids,
         labels=labels,
@@ -153,6 +178,7 @@ def encode_graph(
         category=category,
         room=room,
         warnings=warnings,
+        room_label=room_label,
     )
     if with_targets:
         slices = list(taxonomy.output_slices.values())
@@ -164,4 +190,22 @@ def encode_graph(
                 target[i, slices[hit[1]]] = hit[3]
                 has[i] = True
         enc.target, enc.has_target = target, has
+        enc.room_target, enc.has_room_target = room_truth(target, has, room, is_room)
     return enc
+
+
+def room_truth(
+    target: np.ndarray, has_target: np.ndarray, room: np.ndarray, is_room: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Each room row's truth: 1 at (category, affordance) where a labelled object in the room
+    affords it (target > 0 in its category slice); and which rows are rooms.
+
+    target: float32 [N, A]; has_target, is_room: bool [N]; room: int64 [N] (-1: none).
+    Returns float32 [N, A] (0 outside room rows) and bool [N] (= is_room).
+    """
+    out = np.zeros(target.shape, dtype=np.float32)  # [N, A]
+    src = np.flatnonzero(has_target & (room >= 0))  # [M] labelled objects in a room
+    if src.size:
+        np.maximum.at(out, room[src], (target[src] > 0).astype(np.float32))
+    out[~is_room] = 0.0
+    return out, is_room.copy()

@@ -46,3 +46,79 @@ class TrainConfig:
             raise ValueError("TrainConfig: epochs, batch_size, patience and threads must be >= 1")
         if self.lr <= 0 or self.lr_decay < 0:
             raise ValueError("TrainConfig: lr must be > 0 and lr_decay >= 0")
+
+
+UNKNOWN_MODES = ("drop", "input")
+
+
+@dataclass(frozen=True, slots=True)
+class ContextConfig:
+    """The CECI v2 network (`model.nn.context.ContextNet`); stored in every v2 checkpoint.
+
+    `unknown`: what objects that resolve to no class do: `drop` (they are left out of every
+    count, in training and serving, so they cannot move any estimate) or `input` (counted as
+    one more class; the dataset must then hold them, `DatasetConfig.keep_unresolved`).
+    """
+
+    num_labels: int = 48  # input labels: 45 classes + room + building + unknown
+    num_classes: int = 45  # object classes, the first num_classes input labels
+    num_outputs: int = 12  # concatenated affordance outputs over all categories (4 x 3)
+    num_room_types: int = 10  # room types of model/taxonomy/room_types.toml
+    hidden: int = 64  # width of every hidden layer
+    dropout: float = 0.5  # after every hidden layer, in training (masks seeded per graph)
+    unknown: str = "drop"  # UNKNOWN_MODES
+
+    def __post_init__(self) -> None:
+        if min(self.num_labels, self.num_classes, self.num_outputs, self.hidden) < 1:
+            raise ValueError(
+                "ContextConfig: num_labels, num_classes, num_outputs and hidden must be >= 1"
+            )
+        if self.num_classes >= self.num_labels or self.num_room_types < 0:
+            raise ValueError(
+                "ContextConfig: num_classes must be < num_labels and num_room_types >= 0"
+            )
+        if not 0.0 <= self.dropout < 1.0:
+            raise ValueError(f"ContextConfig.dropout must be in [0, 1), got {self.dropout}")
+        if self.unknown not in UNKNOWN_MODES:
+            raise ValueError(f"ContextConfig.unknown must be one of {UNKNOWN_MODES}")
+
+    @property
+    def count_columns(self) -> int:
+        """Classes counted per room and building: the classes, plus `unknown` in `input` mode."""
+        return self.num_classes + (self.unknown == "input")
+
+
+@dataclass(frozen=True, slots=True)
+class ContextTrainConfig:
+    """Optimisation of the v2 network (`model.training.trainer`).
+
+    The loss is the sum of three means over the (global) batch: the soft-target cross-entropy
+    of the per-category distribution over labelled objects, the binary cross-entropy of the
+    success probabilities over their (object, affordance) pairs, and `room_weight` times the
+    binary cross-entropy of the room-level estimates over every (room, output).
+    """
+
+    epochs: int = 200  # maximum epochs
+    lr: float = 1e-3  # AdamW learning rate
+    weight_decay: float = 1e-4  # AdamW decoupled weight decay
+    batch_size: int = 64  # graphs per optimizer step (over all processes together)
+    patience: int = 25  # stop after this many epochs without a better validation loss
+    seed: int = 0  # seeds the weights, the batch order, dropout and room-type dropout
+    threads: int = 1  # torch intra-op threads per process
+    room_type_dropout: float = 0.5  # chance that a training room's type is hidden, per epoch
+    room_weight: float = 1.0  # weight of the room-level loss
+    folds: int = 5  # scene folds for the out-of-fold calibration data (0: no calibration)
+
+    def __post_init__(self) -> None:
+        if min(self.epochs, self.batch_size, self.patience, self.threads) < 1:
+            raise ValueError(
+                "ContextTrainConfig: epochs, batch_size, patience and threads must be >= 1"
+            )
+        if self.lr <= 0 or self.weight_decay < 0 or self.room_weight < 0:
+            raise ValueError(
+                "ContextTrainConfig: lr must be > 0, weight_decay and room_weight >= 0"
+            )
+        if not 0.0 <= self.room_type_dropout <= 1.0:
+            raise ValueError("ContextTrainConfig.room_type_dropout must be within [0, 1]")
+        if self.folds == 1 or self.folds < 0:
+            raise ValueError("ContextTrainConfig.folds must be 0 (no calibration) or >= 2")

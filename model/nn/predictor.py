@@ -1,7 +1,19 @@
 """Inference on scene graphs with a trained CECI checkpoint: `Predictor.predict(graph)`.
 
-Serving runs the folded fast path (`model.nn.fast_inference.FastCECI`) built straight from the
-checkpoint's state dict, so neither `model.nn.network` nor torch_geometric is imported here.
+Serving runs a folded fast path built straight from the checkpoint's state dict
+(`model.nn.fast_context.FastContextNet` for v2, `model.nn.fast_inference.FastCECI` for the v1
+GCN), so neither `model.nn.network` nor torch_geometric is imported here.
+
+Every prediction holds three estimates:
+
+- `affordances`: the paper's per-category distribution of each object (sums to 1);
+- `success`: P(this object affords a) per affordance of its category (independent, calibrated);
+- `rooms`: per room and category, P(the room holds >= 1 object of that category that affords
+  a | the graph), for every room, objects of the category observed there or not.
+
+A v1 checkpoint has only the distribution; its `success` is that distribution (p_a = the
+distribution's value, the old behaviour) and its `rooms` the independence product
+1 - prod_i (1 - p_i) over the room's observed objects of the category (0 with none).
 """
 
 from __future__ import annotations
@@ -17,15 +29,26 @@ import torch
 from model.data.encoding import EncodedGraph, encode_graph
 from model.graph.scene_graph import SceneGraph
 from model.nn.checkpoint import CheckpointError, file_sha256, load_checkpoint_state
+from model.nn.config import ContextConfig
+from model.nn.context import ContextNet, LabelLayout
+from model.nn.fast_context import FastContextError, FastContextNet
 from model.nn.fast_inference import FastCECI, FastInferenceError, set_torch_threads
 from model.paths import DEFAULT_CHECKPOINT
 from model.taxonomy.raw_mapping import RawMapping, load_raw_mapping
+from model.taxonomy.room_types import RoomTypes, load_room_types
 from model.taxonomy.taxonomy import Taxonomy, load_taxonomy
 
 if TYPE_CHECKING:  # the reference network imports torch_geometric; serving never needs it
     from model.nn.network import CECINet
 
-__all__ = ["DEFAULT_CHECKPOINT", "CheckpointError", "ModelInfo", "Prediction", "Predictor"]
+__all__ = [
+    "DEFAULT_CHECKPOINT",
+    "CheckpointError",
+    "Estimates",
+    "ModelInfo",
+    "Prediction",
+    "Predictor",
+]
 
 
 @dataclass(frozen=True)
@@ -39,36 +62,56 @@ class ModelInfo:
 
 @dataclass
 class Prediction:
-    """Affordance distributions for the nodes whose class has a category, in input order."""
+    """The estimates for the nodes whose class has a category (in input order) and every room."""
 
     affordances: dict[str, dict[str, float]]  # node id → {affordance: probability}, sums to 1
     categories: dict[str, str]  # node id → category name (same keys as `affordances`)
     classes: dict[str, str]  # node id → resolved class, for every object node with a class
     warnings: list[str] = field(default_factory=list)  # e.g. unknown labels, naming the node
+    # node id → {affordance: P(it affords a)} (same keys as `affordances`; not a distribution)
+    success: dict[str, dict[str, float]] = field(default_factory=dict)
+    # room id → {category: {affordance: P(room holds >= 1 object of it that affords a)}}
+    rooms: dict[str, dict[str, dict[str, float]]] = field(default_factory=dict)
+
+
+@dataclass(frozen=True, slots=True)
+class Estimates:
+    """One forward pass as arrays over the N rows of an encoded graph (0 where none applies)."""
+
+    distribution: np.ndarray  # float64 [N, A]: per-category distributions of category rows
+    success: np.ndarray  # float64 [N, A]: success probabilities of category rows
+    rooms: np.ndarray  # float64 [N, A]: room-level estimates of room rows
 
 
 class Predictor:
-    """A loaded checkpoint plus the taxonomy and raw mapping used to encode graphs.
+    """A loaded checkpoint plus the taxonomy, raw mapping and room types used to encode graphs.
 
-    `model` is a `FastCECI`, or an eval-mode reference `CECINet`, which is folded into one
-    here (later changes to that network's weights are not seen).
+    `model` is a `FastContextNet` or `FastCECI`, or an eval-mode reference network
+    (`ContextNet`, `CECINet`), which is folded here (later changes to its weights are not seen).
     """
 
     def __init__(
         self,
-        model: FastCECI | CECINet,
+        model: FastContextNet | FastCECI | ContextNet | CECINet,
         taxonomy: Taxonomy,
         mapping: RawMapping,
         info: ModelInfo,
         threads: int | None = None,
+        room_types: RoomTypes | None = None,
     ):
-        self.model: FastCECI = (
-            model if isinstance(model, FastCECI) else FastCECI.from_network(model.eval())
-        )
+        self.model: FastContextNet | FastCECI
+        if isinstance(model, FastContextNet | FastCECI):
+            self.model = model
+        elif isinstance(model, ContextNet):
+            self.model = FastContextNet.from_network(model.eval())
+        else:
+            self.model = FastCECI.from_network(model.eval())
         self.taxonomy = taxonomy
         self.mapping = mapping
+        self.room_types = room_types or load_room_types()
         self.info = info
         self.threads = threads
+        self._layout = LabelLayout.of(taxonomy)
         slices = list(taxonomy.output_slices.values())
         self._cat_mask = torch.zeros(len(slices), taxonomy.num_outputs, dtype=torch.bool)  # [C, A]
         for c, s in enumerate(slices):
@@ -92,51 +135,122 @@ class Predictor:
     ) -> Predictor:
         """Load a checkpoint (default: the shipped one). Raises CheckpointError."""
         tax = taxonomy or load_taxonomy()
-        ckpt = load_checkpoint_state(path, tax)
+        types = load_room_types()
+        ckpt = load_checkpoint_state(path, tax, types)
+        fast: FastContextNet | FastCECI
         try:
-            fast = FastCECI.from_state_dict(ckpt.state, ckpt.config, strict=True)
-        except FastInferenceError as exc:
+            if isinstance(ckpt.config, ContextConfig):
+                fast = FastContextNet.from_state_dict(ckpt.state, ckpt.config, strict=True)
+            else:
+                fast = FastCECI.from_state_dict(ckpt.state, ckpt.config, strict=True)
+        except (FastInferenceError, FastContextError) as exc:
             raise CheckpointError(
                 f"checkpoint {str(Path(path))!r}: weights do not fit its config: {exc}"
             ) from exc
         info = ModelInfo(name=ckpt.name, version=ckpt.version, sha256=file_sha256(path))
-        return cls(fast, tax, mapping or load_raw_mapping(taxonomy=tax), info)
+        return cls(fast, tax, mapping or load_raw_mapping(taxonomy=tax), info, room_types=types)
+
+    @property
+    def has_success_head(self) -> bool:
+        """Whether the model estimates success and rooms itself (v2), or they are derived
+        from its distributions (v1)."""
+        return isinstance(self.model, FastContextNet)
+
+    def encode(self, graph: SceneGraph) -> EncodedGraph:
+        """The graph as the model reads it (no targets)."""
+        return encode_graph(graph, self.taxonomy, self.mapping, room_types=self.room_types)
 
     def _apply_threads(self) -> None:
         if self.threads is not None and torch.get_num_threads() != self.threads:
             set_torch_threads(self.threads)
 
-    def _probs(self, enc: EncodedGraph) -> torch.Tensor:
-        """float32 [N, A] per-category distributions (0 outside each node's category)."""
-        self._apply_threads()
-        return self.model.probs(enc, self._cat_mask)  # [N, A]
-
     def forward_probs(self, enc: EncodedGraph) -> np.ndarray:
         """The whole forward pass: encoded graph → float64 [N, A] per-category distributions."""
-        return self._probs(enc).to(torch.float64).numpy()  # [N, A]
+        return self.forward_all(enc).distribution
 
-    def _distributions(self, enc: EncodedGraph, rows: np.ndarray) -> list[list[float]]:
-        """Softmax over each category row's own slice: K lists, row k's first A_c entries.
+    def forward_success(self, enc: EncodedGraph) -> np.ndarray:
+        """float64 [N, A]: each category row's success probabilities (0 outside its slice)."""
+        return self.forward_all(enc).success
 
-        rows: int64 [K], the rows with a category. Only those rows and slices are computed
-        (as `forward_probs(enc)[rows]` would give them, each cut to its slice and padded).
-        """
+    def forward_rooms(self, enc: EncodedGraph) -> np.ndarray:
+        """float64 [N, A]: each room row's room-level estimates (other rows 0)."""
+        return self.forward_all(enc).rooms
+
+    def forward_all(self, enc: EncodedGraph) -> Estimates:
+        """All three estimates of one forward pass, as float64 [N, A] arrays."""
         self._apply_threads()
-        logits = self.model.forward_encoded(enc).numpy()  # float32 [N, A]
-        cats = enc.category[rows]  # [K]
+        n, a = enc.num_nodes, self.taxonomy.num_outputs
+        if isinstance(self.model, FastContextNet):
+            res = self.model.forward_encoded(enc, self._layout)
+            x = res.inputs
+            with torch.inference_mode():
+                cat = torch.as_tensor(x.obj_cat, dtype=torch.long)
+                mask = self._cat_mask.index_select(0, cat).to(torch.float64)  # [M, A]
+                dist = _category_softmax(res.distribution, cat, self._cat_mask)
+                success = torch.sigmoid(res.success.to(torch.float64)) * mask
+                room = torch.sigmoid(res.room.to(torch.float64))
+            out = [np.zeros((n, a)) for _ in range(3)]
+            out[0][x.obj_rows] = dist.numpy()
+            out[1][x.obj_rows] = success.numpy()
+            out[2][x.room_rows] = room.numpy()
+            return Estimates(*out)
+        probs = self.model.probs(enc, self._cat_mask).to(torch.float64).numpy()  # [N, A]
+        return Estimates(probs, probs.copy(), independence_product(enc, probs))
+
+    def _slices(self, values: np.ndarray, cats: np.ndarray) -> np.ndarray:
+        """[K, W]: row k's category slice of values [K, A] (then padding up to the widest)."""
         offset = np.arange(self._widest)  # [W]
         cols = self._cat_start[cats][:, None] + offset  # [K, W]: the row's slice, then beyond
-        inside = offset < self._cat_width[cats][:, None]  # [K, W]
-        z = logits[rows[:, None], np.minimum(cols, logits.shape[1] - 1)]  # [K, W] float32
-        z[~inside] = -np.inf
+        rows = np.arange(len(cats))[:, None]
+        return values[rows, np.minimum(cols, values.shape[1] - 1)]  # [K, W]
+
+    def _softmax_slices(self, logits: np.ndarray, cats: np.ndarray) -> np.ndarray:
+        """float32 [K, W]: softmax over each row's own category slice (0 in the padding).
+
+        logits: float32 [K, A], the rows with a category (cats: int64 [K]).
+        """
+        z = self._slices(logits, cats)  # [K, W] float32
+        z[np.arange(self._widest) >= self._cat_width[cats][:, None]] = -np.inf
         z -= z.max(axis=1, keepdims=True)
         np.exp(z, out=z)  # 0 outside the slice
         z /= z.sum(axis=1, keepdims=True)
-        return z.tolist()  # float32 → Python float exactly
+        return z
+
+    def _unslice(
+        self, sliced: np.ndarray, rows: np.ndarray, cats: np.ndarray, n: int
+    ) -> np.ndarray:
+        """float64 [n, A]: sliced [K, W] put back at rows' category slices (0 elsewhere)."""
+        out = np.zeros((n, self.taxonomy.num_outputs))
+        offset = np.arange(self._widest)  # [W]
+        inside = offset < self._cat_width[cats][:, None]  # [K, W]
+        cols = self._cat_start[cats][:, None] + offset  # [K, W]
+        out[np.broadcast_to(rows[:, None], cols.shape)[inside], cols[inside]] = sliced[inside]
+        return out
+
+    def _sigmoid_slices(self, logits: np.ndarray, cats: np.ndarray) -> list[list[float]]:
+        """Sigmoid of each row's own category slice: K lists (padding cut by the caller's zip)."""
+        z = self._slices(logits, cats).astype(np.float64)  # [K, W]
+        return (0.5 * (1.0 + np.tanh(0.5 * z))).tolist()
+
+    def _room_dicts(
+        self, ids: np.ndarray, room_rows: np.ndarray, probs: np.ndarray
+    ) -> dict[str, dict[str, dict[str, float]]]:
+        """room id → {category: {affordance: p}} from probs float64 [R, A] (rows of room_rows)."""
+        cats = self._cat_names.tolist()
+        affs = self._cat_affs.tolist()
+        starts = self._cat_start.tolist()
+        out: dict[str, dict[str, dict[str, float]]] = {}
+        for rid, row in zip(ids[room_rows].tolist(), probs.tolist(), strict=True):
+            out[rid] = {
+                c: dict(zip(a, row[s : s + len(a)], strict=True))
+                for c, a, s in zip(cats, affs, starts, strict=True)
+            }
+        return out
 
     def predict(self, graph: SceneGraph) -> Prediction:
-        """Affordance distributions for every node whose class has an affordance category."""
-        enc = encode_graph(graph, self.taxonomy, self.mapping, with_targets=False)
+        """Distributions and success probabilities for every node whose class has an affordance
+        category, and room-level estimates for every room."""
+        enc = self.encode(graph)
         warnings = [*graph.warnings, *enc.warnings]
         ids = _objects(enc.node_ids)  # [N] str
         # Input labels are the classes, then the structural labels: rows below n_classes are
@@ -149,17 +263,52 @@ class Predictor:
                 strict=True,
             )
         )
+        room_rows = np.flatnonzero(enc.labels == self._layout.room)  # [R]
         rows = np.flatnonzero(enc.category >= 0)  # [K] rows with a category, in input order
-        if not rows.size:
-            return Prediction({}, {}, classes, warnings)
         cats = enc.category[rows]  # [K]
+        self._apply_threads()
+        if isinstance(self.model, FastContextNet):
+            res = self.model.forward_encoded(enc, self._layout)
+            # The model's object rows are exactly `rows`: those with a category, in row order.
+            dist_lists = self._softmax_slices(res.distribution.numpy(), cats).tolist()
+            success_lists = self._sigmoid_slices(res.success.numpy(), cats)
+            room_probs = torch.sigmoid(res.room.to(torch.float64)).numpy()  # [R, A]
+        else:
+            logits = self.model.forward_encoded(enc).numpy()  # float32 [N, A]
+            dist = self._softmax_slices(logits[rows], cats)  # [K, W]
+            dist_lists = success_lists = dist.tolist()  # float32 → Python float exactly
+            probs = self._unslice(dist, rows, cats, enc.num_nodes)  # [N, A]
+            room_probs = independence_product(enc, probs)[room_rows]
+        rooms = self._room_dicts(ids, room_rows, room_probs)
+        if not rows.size:
+            return Prediction({}, {}, classes, warnings, {}, rooms)
         row_ids = ids[rows].tolist()
         # zip stops at each category's own length: row k's padding never reaches its dict.
         affs = self._cat_affs[cats].tolist()
-        dists = map(dict, map(zip, affs, self._distributions(enc, rows)))
-        affordances = dict(zip(row_ids, dists, strict=True))
+        affordances = dict(zip(row_ids, map(dict, map(zip, affs, dist_lists)), strict=True))
+        success = dict(zip(row_ids, map(dict, map(zip, affs, success_lists)), strict=True))
         categories = dict(zip(row_ids, self._cat_names[cats].tolist(), strict=True))
-        return Prediction(affordances, categories, classes, warnings)
+        return Prediction(affordances, categories, classes, warnings, success, rooms)
+
+
+def _category_softmax(
+    logits: torch.Tensor, category: torch.Tensor, cat_mask: torch.Tensor
+) -> torch.Tensor:
+    """float64 [M, A]: softmax of logits [M, A] within each row's category slice, 0 elsewhere."""
+    mask = cat_mask.index_select(0, category)  # [M, A]
+    z = logits.to(torch.float64).masked_fill(~mask, float("-inf"))
+    return torch.softmax(z, dim=1).masked_fill(~mask, 0.0)
+
+
+def independence_product(enc: EncodedGraph, probs: np.ndarray) -> np.ndarray:
+    """float64 [N, A]: at each room row, 1 - prod_i (1 - p_i) over the room's objects i
+    (probs [N, A], 0 outside each object's category slice); other rows 0."""
+    log_miss = np.zeros(probs.shape)  # [N, A]: log prod (1 - p_i), at each room's row
+    inside = np.flatnonzero(enc.room >= 0)
+    with np.errstate(divide="ignore"):  # p = 1 gives log 0 = -inf: the room surely holds one
+        np.add.at(log_miss, enc.room[inside], np.log1p(-np.clip(probs[inside], 0.0, 1.0)))
+    result: np.ndarray = 1.0 - np.exp(log_miss)  # rows without objects: 1 - e^0 = 0
+    return result
 
 
 def _objects(items: Sequence[object]) -> np.ndarray:

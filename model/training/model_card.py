@@ -16,7 +16,7 @@ from pathlib import Path
 from typing import Any
 
 from model.nn.checkpoint import CheckpointState, file_sha256, load_checkpoint_state
-from model.nn.config import ModelConfig
+from model.nn.config import ContextConfig, ModelConfig
 from model.taxonomy.taxonomy import Taxonomy
 from model.training.train import stop_summary
 
@@ -40,12 +40,49 @@ def card_path(checkpoint: str | Path) -> Path:
     return Path(checkpoint).with_suffix(".json")
 
 
-def architecture(config: ModelConfig) -> str:
+def architecture(config: ModelConfig | ContextConfig) -> str:
     """The network in one line, from its config."""
+    if isinstance(config, ContextConfig):
+        unknown = (
+            "objects with no class left out"
+            if config.unknown == "drop"
+            else "objects with no class counted as one more class"
+        )
+        return (
+            f"hierarchical message passing (v2): log1p class counts of each room and building "
+            f"({config.count_columns} classes; {unknown}), an optional room type "
+            f"({config.num_room_types} types) and the object's class embedding through "
+            f"two-layer ReLU MLPs of width {config.hidden} (dropout {config.dropout}); heads: "
+            "per-category softmax distribution, per-affordance success sigmoid, per-room "
+            "P(holds >= 1 object of the category that affords it) sigmoid; calibrated by "
+            "per-output Platt maps fitted on out-of-fold predictions"
+        )
     return (
         f"{config.layers} x GCNConv (one-hot over {config.num_labels} input labels, undirected "
         "contains edges + self-loops), BatchNorm1d+ReLU+dropout between; per-category softmax"
     )
+
+
+OUTPUTS = {
+    "gcn": "affordances (per-category distribution); success = the distribution's values and "
+    "rooms = the independence product 1 - prod(1 - p_i) over observed objects (derived)",
+    "context": "affordances (per-category distribution, for the paper comparison), success "
+    "(calibrated P(object affords a)) and rooms (calibrated P(room holds >= 1 object of the "
+    "category that affords a), every room, observed or not)",
+}
+
+
+def calibration_summary(calibration: Mapping[str, Any]) -> dict[str, Any]:
+    """Per head: adopted or not, and the out-of-fold scores before and after (cross-fitted)."""
+    out: dict[str, Any] = {}
+    for head, c in calibration.items():
+        if isinstance(c, Mapping):
+            out[head] = {
+                k: c.get(k)
+                for k in ("adopted", "out_of_fold_raw", "out_of_fold_calibrated")
+                if k in c
+            }
+    return out
 
 
 def how_training_stopped(ckpt: CheckpointState) -> str | None:
@@ -78,6 +115,8 @@ def model_card(
         "sha256": sha,
         "size_bytes": path.stat().st_size,
         "architecture": architecture(ckpt.config),
+        "network": ckpt.architecture,
+        "outputs": OUTPUTS[ckpt.architecture],
         "model_config": asdict(ckpt.config),
         "train_config": asdict(tc) if tc is not None else None,
         "training": training,
@@ -85,6 +124,9 @@ def model_card(
         "data": ckpt.data_summary,
         "data_terms": HM3D_TERMS if "source_sha256" in ckpt.data_summary else NO_DATA_TERMS,
     }
+    if ckpt.is_context:
+        card["room_types"] = list(ckpt.room_types)
+        card["calibration"] = calibration_summary(ckpt.calibration)
     if report is not None:
         card["evaluation"] = evaluation_summary(report, sha)
     return card

@@ -271,6 +271,20 @@ def add_data_options(parser: argparse.ArgumentParser, *, cache: bool) -> None:
         metavar="N",
         help="seed of the train/val split and of the copies (default: %(default)s)",
     )
+    parser.add_argument(
+        "--heavy-augment",
+        type=NON_NEGATIVE_INT,
+        default=d.heavy_augmentations,
+        metavar="K",
+        help="heavily incomplete copies added per train scene (half the objects, whole rooms, "
+        "whole categories of a room deleted in turn) (default: %(default)s)",
+    )
+    parser.add_argument(
+        "--keep-unresolved",
+        action="store_true",
+        help="keep objects whose raw name the mapping drops, as `unknown` nodes "
+        "(for `ceci train --unknown input`)",
+    )
 
 
 def dataset_config(args: argparse.Namespace) -> DatasetConfig:
@@ -282,6 +296,8 @@ def dataset_config(args: argparse.Namespace) -> DatasetConfig:
         drop_fraction=args.drop_fraction,
         val_fraction=args.val_fraction,
         seed=args.data_seed,
+        heavy_augmentations=args.heavy_augment,
+        keep_unresolved=args.keep_unresolved,
     )
 
 

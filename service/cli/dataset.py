@@ -114,7 +114,8 @@ def format_summary(s: DatasetSummary) -> str:
         f"HM3D instances: {inst['total']} total, {inst['mapped']} mapped to a class, "
         f"{inst['dropped']} dropped, {inst['unknown']} unknown to the mapping",
         f"augmentations K={s.augmentations}, drop fraction {s.drop_fraction}, "
-        f"val fraction {s.val_fraction}, seed {s.seed}",
+        f"heavy copies {s.heavy_augmentations}, val fraction {s.val_fraction}, seed {s.seed}"
+        + (", unresolved objects kept as unknown" if s.keep_unresolved else ""),
     ]
     if s.skipped_scenes:
         lines.append(

@@ -1,4 +1,10 @@
-"""`ceci train`: train the CECI network on the HM3D dataset; write a checkpoint and its model card."""
+"""`ceci train`: train the CECI network on the HM3D dataset; write a checkpoint and its model card.
+
+The default architecture is v2 (`context`: distributions, calibrated success probabilities and
+room-level estimates; `model.training.fit`); `--architecture gcn` trains the paper's v1 GCN
+(distributions only). v2 training also runs under `torchrun` (DDP over gloo, CPU), with the same
+result as one process up to float rounding; rank 0 writes the outputs.
+"""
 
 from __future__ import annotations
 
@@ -10,12 +16,19 @@ from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
-from model.nn.config import ModelConfig, TrainConfig
+from model.nn.config import (
+    UNKNOWN_MODES,
+    ContextConfig,
+    ContextTrainConfig,
+    ModelConfig,
+    TrainConfig,
+)
 from service.cli.common import (
     NON_NEGATIVE_FLOAT,
     NON_NEGATIVE_INT,
     POSITIVE_FLOAT,
     POSITIVE_INT,
+    PROBABILITY,
     CliError,
     add_command,
     add_data_options,
@@ -27,16 +40,33 @@ from service.cli.common import (
 
 DEFAULT_OUT = Path("runs") / "ceci.pt"
 DEFAULT_SWEEP_OUT = Path("runs") / "sweep.json"
+ARCHITECTURES = ("context", "gcn")
 EXAMPLE = """\
 Examples:
-  ceci train --data ../shared/data --out runs/ceci.pt --name ceci-hm3d --version 1
-  ceci train --data ../shared/data --sweep-hidden 32,64,128 --sweep-dropout 0,0.1,0.3 \\
-      --sweep-out runs/sweep.json --epochs 60
+  ceci train --data ../shared/data --out runs/ceci.pt --name ceci-hm3d --version 2
+  torchrun --standalone --nproc-per-node 2 -m service.cli.main train --dataset \\
+      artifacts/hm3d_dataset.npz --out runs/ceci.pt
+  ceci train --architecture gcn --out runs/ceci_v1.pt --version 1
+  ceci train --data ../shared/data --sweep-hidden 32,64,128 --sweep-dropout 0,0.3,0.5 \\
+      --sweep-out runs/sweep.json
 
 The checkpoint's model card is written beside it (runs/ceci.json). A file that git tracks (such
 as the shipped model/weights/ceci_default.pt) is overwritten only with --force.
 """
 _M, _T = ModelConfig(), TrainConfig()
+_C, _CT = ContextConfig(), ContextTrainConfig()
+# Flags whose default depends on the architecture: flag dest → (context default, gcn default).
+DEFAULTS: dict[str, tuple[Any, Any]] = {
+    "epochs": (_CT.epochs, _T.epochs),
+    "patience": (_CT.patience, _T.patience),
+    "lr": (_CT.lr, _T.lr),
+    "batch_size": (_CT.batch_size, _T.batch_size),
+    "seed": (_CT.seed, _T.seed),
+    "threads": (_CT.threads, _T.threads),
+    "hidden": (_C.hidden, _M.hidden),
+    "dropout": (_C.dropout, _M.dropout),
+    "version": ("2", "1"),
+}
 
 
 def _list_of(kind: Callable[[str], Any]) -> Callable[[str], list[Any]]:
@@ -51,6 +81,11 @@ def _list_of(kind: Callable[[str], Any]) -> Callable[[str], list[Any]]:
 DROPOUT = checked(float, 0.0, 1.0, open_high=True)
 
 
+def _default(dest: str) -> str:
+    context, gcn = DEFAULTS[dest]
+    return f"(default: {context}; gcn: {gcn})"
+
+
 def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     """Add `ceci train`."""
     parser = add_command(
@@ -58,15 +93,23 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
         "train",
         help="train the CECI network and write a checkpoint and its model card",
         description=(
-            "Train the 9-layer GCN on the HM3D train scenes with early stopping on the "
-            "validation scenes, and write a checkpoint at the best validation epoch plus its "
-            "model card (<out>.json). With --sweep-hidden/--sweep-dropout, train once per pair "
-            "and write their validation losses instead."
+            "Train on the HM3D train scenes with early stopping on the validation scenes, and "
+            "write a checkpoint at the best validation epoch plus its model card (<out>.json). "
+            "v2 (the default) first trains --folds scene-fold models whose out-of-fold "
+            "predictions fit the calibration. With --sweep-hidden/--sweep-dropout, train once "
+            "per pair and write their validation losses instead. Runs under torchrun too."
         ),
         examples=EXAMPLE,
         func=run,
     )
     add_data_options(parser, cache=True)
+    parser.add_argument(
+        "--architecture",
+        choices=ARCHITECTURES,
+        default="context",
+        help="context: v2 (distributions, success, rooms); gcn: the paper's v1 GCN "
+        "(default: %(default)s)",
+    )
     parser.add_argument(
         "--out",
         type=Path,
@@ -78,159 +121,240 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
     parser.add_argument(
         "--force", action="store_true", help="overwrite --out even if git tracks it"
     )
-    parser.add_argument(
-        "--epochs",
-        type=POSITIVE_INT,
-        default=_T.epochs,
-        metavar="N",
-        help="most epochs to train (default: %(default)s)",
-    )
-    parser.add_argument(
+    add = parser.add_argument
+    add("--epochs", type=POSITIVE_INT, metavar="N", help=f"most epochs {_default('epochs')}")
+    add(
         "--patience",
         type=POSITIVE_INT,
-        default=_T.patience,
         metavar="N",
-        help="stop after this many epochs without a lower validation loss (default: %(default)s)",
+        help=f"stop after this many epochs without a lower validation loss {_default('patience')}",
     )
-    parser.add_argument(
-        "--lr",
-        type=POSITIVE_FLOAT,
-        default=_T.lr,
-        help="Adam learning rate (default: %(default)s)",
-    )
-    parser.add_argument(
-        "--lr-decay",
-        type=NON_NEGATIVE_FLOAT,
-        default=_T.lr_decay,
-        metavar="D",
-        help="per optimizer step: lr_t = lr / (1 + D·t) (default: %(default)s)",
-    )
-    parser.add_argument(
+    add("--lr", type=POSITIVE_FLOAT, help=f"Adam(W) learning rate {_default('lr')}")
+    add(
         "--batch-size",
         type=POSITIVE_INT,
-        default=_T.batch_size,
         metavar="GRAPHS",
-        help="graphs per batch (default: %(default)s)",
+        help=f"graphs per optimizer step, over all processes {_default('batch_size')}",
     )
-    parser.add_argument(
+    add(
         "--seed",
         type=NON_NEGATIVE_INT,
-        default=_T.seed,
         metavar="N",
-        help="seed of the weights, dropout and batch order (default: %(default)s)",
+        help=f"seed of the weights, dropout and batch order {_default('seed')}",
     )
-    parser.add_argument(
-        "--threads",
-        type=POSITIVE_INT,
-        default=_T.threads,
-        metavar="N",
-        help="torch threads (default: %(default)s)",
-    )
-    parser.add_argument(
+    add("--threads", type=POSITIVE_INT, metavar="N", help=f"torch threads {_default('threads')}")
+    add(
         "--hidden",
         type=POSITIVE_INT,
-        default=_M.hidden,
         metavar="N",
-        help="width of every hidden layer (default: %(default)s)",
+        help=f"width of every hidden layer {_default('hidden')}",
     )
-    parser.add_argument(
+    add(
+        "--dropout",
+        type=DROPOUT,
+        metavar="P",
+        help=f"dropout probability, in [0, 1) {_default('dropout')}",
+    )
+    add(
         "--layers",
         type=POSITIVE_INT,
         default=_M.layers,
         metavar="N",
-        help="GCNConv layers (default: %(default)s)",
+        help="gcn: GCNConv layers (default: %(default)s)",
     )
-    parser.add_argument(
-        "--dropout",
-        type=DROPOUT,
-        default=_M.dropout,
+    add(
+        "--lr-decay",
+        type=NON_NEGATIVE_FLOAT,
+        default=_T.lr_decay,
+        metavar="D",
+        help="gcn: per optimizer step, lr_t = lr / (1 + D·t) (default: %(default)s)",
+    )
+    add(
+        "--weight-decay",
+        type=NON_NEGATIVE_FLOAT,
+        default=_CT.weight_decay,
+        metavar="W",
+        help="context: AdamW weight decay (default: %(default)s)",
+    )
+    add(
+        "--room-type-dropout",
+        type=PROBABILITY,
+        default=_CT.room_type_dropout,
         metavar="P",
-        help="dropout probability after every layer but the last, in [0, 1) (default: %(default)s)",
+        help="context: chance that a training room's type is hidden, per epoch "
+        "(default: %(default)s)",
     )
-    parser.add_argument(
-        "--name", default="ceci-hm3d", help="model name in the checkpoint (default: %(default)s)"
+    add(
+        "--room-weight",
+        type=NON_NEGATIVE_FLOAT,
+        default=_CT.room_weight,
+        metavar="W",
+        help="context: weight of the room-level loss (default: %(default)s)",
     )
-    parser.add_argument(
-        "--version", default="1", help="model version in the checkpoint (default: %(default)s)"
+    add(
+        "--folds",
+        type=NON_NEGATIVE_INT,
+        default=_CT.folds,
+        metavar="K",
+        help="context: scene folds for the calibration data; 0: no calibration "
+        "(default: %(default)s)",
     )
-    parser.add_argument(
+    add(
+        "--unknown",
+        choices=UNKNOWN_MODES,
+        default=_C.unknown,
+        help="context: objects with no class are left out of every count (drop) or counted "
+        "as one more class (input; builds the dataset with --keep-unresolved) "
+        "(default: %(default)s)",
+    )
+    add("--name", default="ceci-hm3d", help="model name in the checkpoint (default: %(default)s)")
+    add("--version", default=None, help=f"model version in the checkpoint {_default('version')}")
+    add(
         "--sweep-hidden",
         type=_list_of(POSITIVE_INT),
         default=None,
         metavar="N,N,...",
         help="sweep: hidden widths to try (default: no sweep)",
     )
-    parser.add_argument(
+    add(
         "--sweep-dropout",
         type=_list_of(DROPOUT),
         default=None,
         metavar="P,P,...",
         help="sweep: dropout probabilities to try (default: no sweep)",
     )
-    parser.add_argument(
+    add(
         "--sweep-out",
         type=Path,
         default=DEFAULT_SWEEP_OUT,
         metavar="JSON",
         help="sweep: where to write the validation losses (default: %(default)s)",
     )
-    parser.add_argument("--quiet", action="store_true", help="no progress bars")
+    add("--quiet", action="store_true", help="no progress bars")
+
+
+def _resolve_defaults(args: argparse.Namespace) -> None:
+    """Fill the architecture-dependent flags left unset."""
+    column = ARCHITECTURES.index(args.architecture)
+    for dest, values in DEFAULTS.items():
+        if getattr(args, dest) is None:
+            setattr(args, dest, values[column])
+
+
+def _configs(args: argparse.Namespace, taxonomy: Any, room_types: Any) -> tuple[Any, Any]:
+    try:
+        if args.architecture == "gcn":
+            return (
+                ModelConfig(
+                    num_labels=len(taxonomy.input_labels),
+                    num_outputs=taxonomy.num_outputs,
+                    hidden=args.hidden,
+                    layers=args.layers,
+                    dropout=args.dropout,
+                ),
+                TrainConfig(
+                    epochs=args.epochs,
+                    lr=args.lr,
+                    lr_decay=args.lr_decay,
+                    batch_size=args.batch_size,
+                    patience=args.patience,
+                    seed=args.seed,
+                    threads=args.threads,
+                ),
+            )
+        return (
+            ContextConfig(
+                num_labels=len(taxonomy.input_labels),
+                num_classes=len(taxonomy.classes),
+                num_outputs=taxonomy.num_outputs,
+                num_room_types=len(room_types),
+                hidden=args.hidden,
+                dropout=args.dropout,
+                unknown=args.unknown,
+            ),
+            ContextTrainConfig(
+                epochs=args.epochs,
+                lr=args.lr,
+                weight_decay=args.weight_decay,
+                batch_size=args.batch_size,
+                patience=args.patience,
+                seed=args.seed,
+                threads=args.threads,
+                room_type_dropout=args.room_type_dropout,
+                room_weight=args.room_weight,
+                folds=args.folds,
+            ),
+        )
+    except ValueError as exc:
+        raise CliError(str(exc)) from exc
 
 
 def run(args: argparse.Namespace) -> int:
     # torch-heavy imports stay here so `ceci --help` and other commands start fast
-    from model.nn.checkpoint import save_checkpoint
+    from model.taxonomy.room_types import load_room_types
     from model.taxonomy.taxonomy import load_taxonomy
-    from model.training.model_card import card_path, write_model_card
-    from model.training.train import TrainingError, sweep, train
+    from model.training.distributed import DistributedError, Process
 
+    _resolve_defaults(args)
+    try:
+        process = Process.from_env()
+    except DistributedError as exc:
+        raise CliError(str(exc)) from exc
+    try:
+        return _run(args, process, load_taxonomy(), load_room_types())
+    finally:
+        process.close()
+
+
+def _run(args: argparse.Namespace, process: Any, taxonomy: Any, room_types: Any) -> int:
+    from model.nn.checkpoint import save_checkpoint
+    from model.training.model_card import card_path, write_model_card
+    from model.training.train import TrainingError
+
+    context = args.architecture == "context"
+    if process.distributed and not context:
+        raise CliError("--architecture gcn trains in one process only; run it without torchrun")
     sweeping = bool(args.sweep_hidden or args.sweep_dropout)
     outputs = [args.sweep_out] if sweeping else [args.out, card_path(args.out)]
-    check_outputs(outputs, force=args.force)
-    taxonomy = load_taxonomy()
-    try:
-        model_config = ModelConfig(
-            num_labels=len(taxonomy.input_labels),
-            num_outputs=taxonomy.num_outputs,
-            hidden=args.hidden,
-            layers=args.layers,
-            dropout=args.dropout,
+    if process.is_main:
+        check_outputs(outputs, force=args.force)
+    model_config, train_config = _configs(args, taxonomy, room_types)
+    if context and args.unknown == "input":
+        args.keep_unresolved = True  # the dataset must hold the unresolved objects
+    progress = not args.quiet and process.is_main
+    ds = load_data(args, progress=progress)
+    if context and args.unknown == "input" and not ds.summary.keep_unresolved:
+        raise CliError(
+            "--unknown input needs a dataset built with --keep-unresolved "
+            "(`ceci dataset build --keep-unresolved`, or build from --data)"
         )
-        train_config = TrainConfig(
-            epochs=args.epochs,
-            lr=args.lr,
-            lr_decay=args.lr_decay,
-            batch_size=args.batch_size,
-            patience=args.patience,
-            seed=args.seed,
-            threads=args.threads,
-        )
-    except ValueError as exc:
-        raise CliError(str(exc)) from exc
-    ds = load_data(args, progress=not args.quiet)
     if sweeping:
-        with input_errors(TrainingError):
-            rows = sweep(
-                ds.train,
-                ds.val,
-                taxonomy,
-                model_config,
-                train_config,
-                args.sweep_hidden or [args.hidden],
-                args.sweep_dropout or [args.dropout],
-                progress=not args.quiet,
-            )
-        doc = {"train_config": asdict(train_config), "layers": args.layers, "runs": rows}
-        args.sweep_out.parent.mkdir(parents=True, exist_ok=True)
-        args.sweep_out.write_text(json.dumps(doc, indent=2) + "\n", encoding="utf-8")
-        for r in rows:
-            print(json.dumps(r))
-        print(f"wrote {args.sweep_out}")
+        rows = _sweep(args, ds, taxonomy, model_config, train_config, process, progress)
+        if process.is_main:
+            doc = {"train_config": asdict(train_config), "runs": rows}
+            if not context:
+                doc["layers"] = args.layers
+            args.sweep_out.parent.mkdir(parents=True, exist_ok=True)
+            args.sweep_out.write_text(json.dumps(doc, indent=2) + "\n", encoding="utf-8")
+            for r in rows:
+                print(json.dumps(r))
+            print(f"wrote {args.sweep_out}")
         return 0
+    extra: dict[str, Any] = {}
     with input_errors(TrainingError):
-        result = train(
-            ds.train, ds.val, taxonomy, model_config, train_config, progress=not args.quiet
-        )
+        if context:
+            from model.training.fit import fit
+
+            result: Any = fit(
+                ds.train, ds.val, taxonomy, model_config, train_config, process, progress
+            )
+            extra = {"room_types": room_types, "calibration": result.calibration_dict()}
+        else:
+            from model.training.train import train
+
+            result = train(ds.train, ds.val, taxonomy, model_config, train_config, progress)
+    if not process.is_main:
+        return 0
     path = save_checkpoint(
         args.out,
         result.model,
@@ -240,10 +364,47 @@ def run(args: argparse.Namespace) -> int:
         val_metrics=result.val_metrics(),
         name=args.name,
         version=args.version,
+        **extra,
     )
     card = write_model_card(path, taxonomy, card_path(path))
     if args.quiet:  # otherwise the progress bar closed with it
         print(result.stop_summary(), file=sys.stderr)
-    print(json.dumps({**result.val_metrics(), "wall_s": round(result.wall_s, 1)}))
+    summary = {k: v for k, v in result.val_metrics().items() if k != "folds"}
+    print(json.dumps({**summary, "wall_s": round(result.wall_s, 1)}))
     print(f"wrote {path} ({path.stat().st_size / 1e6:.2f} MB) and its model card {card}")
     return 0
+
+
+def _sweep(
+    args: argparse.Namespace,
+    ds: Any,
+    taxonomy: Any,
+    model_config: Any,
+    train_config: Any,
+    process: Any,
+    progress: bool,
+) -> list[dict[str, float | int]]:
+    from model.training.train import TrainingError
+
+    hiddens = args.sweep_hidden or [args.hidden]
+    dropouts = args.sweep_dropout or [args.dropout]
+    with input_errors(TrainingError):
+        if args.architecture == "context":
+            from model.training.fit import sweep as sweep_context
+
+            return sweep_context(
+                ds.train,
+                ds.val,
+                taxonomy,
+                model_config,
+                train_config,
+                hiddens,
+                dropouts,
+                process,
+                progress,
+            )
+        from model.training.train import sweep
+
+        return sweep(
+            ds.train, ds.val, taxonomy, model_config, train_config, hiddens, dropouts, progress
+        )

@@ -14,9 +14,11 @@ import numpy as np
 from model.data.encoding import EncodedGraph, encode_graph
 from model.graph.scene_graph import Edge, Layer, Node, SceneGraph
 from model.nn.checkpoint import save_checkpoint
-from model.nn.config import ModelConfig, TrainConfig
+from model.nn.config import ContextConfig, ContextTrainConfig, ModelConfig, TrainConfig
 from model.taxonomy.raw_mapping import RawMapping, parse_raw_mapping
+from model.taxonomy.room_types import load_room_types
 from model.taxonomy.taxonomy import Taxonomy, load_taxonomy
+from model.training.fit import fit
 from model.training.train import train
 
 RAW_TSV = """raw_name\tclass\taffordances\tnote
@@ -93,15 +95,49 @@ def graphs(count: int, seed: int, tax: Taxonomy, mapping: RawMapping) -> list[En
 
 
 def tiny_configs(epochs: int = 30, seed: int = 0) -> tuple[ModelConfig, TrainConfig]:
-    """A small network and a short, seeded schedule for tests."""
+    """A small v1 GCN and a short, seeded schedule for tests."""
     return (
         ModelConfig(hidden=16, dropout=0.0),
         TrainConfig(epochs=epochs, batch_size=8, patience=epochs, seed=seed, threads=1),
     )
 
 
+def tiny_context_configs(
+    epochs: int = 30, seed: int = 0, folds: int = 0, dropout: float = 0.0
+) -> tuple[ContextConfig, ContextTrainConfig]:
+    """A small v2 network and a short, seeded schedule for tests."""
+    return (
+        ContextConfig(hidden=16, dropout=dropout),
+        ContextTrainConfig(
+            epochs=epochs, lr=1e-2, batch_size=8, patience=epochs, seed=seed, folds=folds
+        ),
+    )
+
+
 def train_tiny(path: Path, epochs: int = 30) -> Path:
-    """Train on 32 fixture scenes and save a checkpoint at `path`."""
+    """Train a v2 network on 32 fixture scenes and save a checkpoint at `path`."""
+    tax = taxonomy()
+    mapping = raw_mapping(tax)
+    model_config, train_config = tiny_context_configs(epochs)
+    result = fit(
+        graphs(32, 1, tax, mapping), graphs(6, 2, tax, mapping), tax, model_config, train_config
+    )
+    return save_checkpoint(
+        path,
+        result.model,
+        tax,
+        train_config,
+        {"scenes": 32},
+        result.val_metrics(),
+        "tiny",
+        "0",
+        room_types=load_room_types(),
+        calibration=result.calibration_dict(),
+    )
+
+
+def train_tiny_gcn(path: Path, epochs: int = 30) -> Path:
+    """Train a v1 GCN on 32 fixture scenes and save a checkpoint at `path`."""
     tax = taxonomy()
     mapping = raw_mapping(tax)
     model_config, train_config = tiny_configs(epochs)

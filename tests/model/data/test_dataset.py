@@ -100,7 +100,10 @@ def data_root(tmp_path_factory: pytest.TempPathFactory) -> Path:
 @pytest.fixture(scope="module")
 def dataset(data_root: Path, taxonomy: Taxonomy, mapping: RawMapping) -> HM3DDataset:
     return build_dataset(
-        data_root, DatasetConfig(augmentations=3), taxonomy=taxonomy, mapping=mapping
+        data_root,
+        DatasetConfig(augmentations=3, heavy_augmentations=0),
+        taxonomy=taxonomy,
+        mapping=mapping,
     )
 
 
@@ -133,7 +136,8 @@ def test_ground_truth_graph_has_building_rooms_and_mapped_objects(
         ("obj_2", "container_liquids", "mug"),
         ("obj_3", "fabric", "towel"),
     }
-    assert [n.label for n in g.nodes_in(Layer.ROOM)] == ["room", "room"]
+    # rooms are labelled with their HM3D vote, which the encoder reads as the room type
+    assert [n.label for n in g.nodes_in(Layer.ROOM)] == ["Office", "Bathroom"]
     assert {(e.source, e.target) for e in g.edges} == {
         ("building", "room_0"),
         ("building", "room_1"),
@@ -285,17 +289,26 @@ def test_build_accepts_hm3dsem_folder_or_zip(
     data_root: Path, taxonomy: Taxonomy, mapping: RawMapping, dataset: HM3DDataset
 ) -> None:
     for where in (data_root / "hm3dsem", hm3d_zip(data_root)):
-        ds = build_dataset(where, DatasetConfig(3), taxonomy=taxonomy, mapping=mapping)
+        ds = build_dataset(
+            where, DatasetConfig(3, heavy_augmentations=0), taxonomy=taxonomy, mapping=mapping
+        )
         assert ds.summary == dataset.summary
 
 
 def test_build_is_deterministic_for_a_seed(
     data_root: Path, taxonomy: Taxonomy, mapping: RawMapping, dataset: HM3DDataset
 ) -> None:
-    again = build_dataset(data_root, DatasetConfig(3), taxonomy=taxonomy, mapping=mapping)
+    again = build_dataset(
+        data_root, DatasetConfig(3, heavy_augmentations=0), taxonomy=taxonomy, mapping=mapping
+    )
     for a, b in zip(dataset.train, again.train, strict=True):
         assert_same_graph(a, b)
-    other = build_dataset(data_root, DatasetConfig(3, seed=5), taxonomy=taxonomy, mapping=mapping)
+    other = build_dataset(
+        data_root,
+        DatasetConfig(3, seed=5, heavy_augmentations=0),
+        taxonomy=taxonomy,
+        mapping=mapping,
+    )
 
     def copies(ds: HM3DDataset) -> dict[str, list[list[str]]]:
         out: dict[str, list[list[str]]] = {}
@@ -374,7 +387,7 @@ def _header(path: Path, **changes: object) -> np.ndarray:
         ("truncated", "not a readable"),
         ("no_header", "no 'header'"),
         ("wrong_format", "format 'something-else'"),
-        ("old_version", "format version 0"),
+        ("old_version", "format version 1"),
         ("missing_array", r"missing arrays \['val.labels'\]"),
         ("edge_out_of_range", "edge_index out of range"),
         ("short_category", "test.category has"),
@@ -437,7 +450,7 @@ def test_real_hm3d_build_splits_by_official_metadata() -> None:
     root = data_dir()
     if root is None or not hm3d_zip(root).is_file() or not hm3d_metadata(root).is_file():
         pytest.skip("HM3DSem data not available (set CECI_DATA_DIR or provide ../shared/data)")
-    ds = build_dataset(root, DatasetConfig(augmentations=1))
+    ds = build_dataset(root, DatasetConfig(augmentations=1, heavy_augmentations=0))
     official = read_splits(hm3d_metadata(root))
     regions = read_regions(hm3d_zip(root))
     assert {g.scene_id for g in ds.test} == {

@@ -132,17 +132,29 @@ def _random_graph(seed: int, labels: list[str]) -> SceneGraph:
     return SceneGraph(nodes, edges)
 
 
-def _reference_affordances(
-    net: object, graph: SceneGraph, predictor: Predictor
-) -> dict[str, dict[str, float]]:
-    """What the torch_geometric CECINet gives through `model.nn.network.predict`."""
+def _reference_arrays(net: object, graph: SceneGraph, predictor: Predictor) -> dict[str, Any]:
+    """The reference network's [N, A] outputs: `distribution`, `success`, `room` (for the v1
+    GCN through `model.nn.network.predict`: only `distribution`), and the encoded graph."""
     from model.data.encoding import encode_graph
+    from model.nn.context import ContextNet, LabelLayout, reference_outputs
     from model.nn.network import category_mask, graph_data, predict
 
     tax = predictor.taxonomy
     enc = encode_graph(graph, tax, predictor.mapping)
     mask = category_mask(list(tax.output_slices.values()), tax.num_outputs)
+    if isinstance(net, ContextNet):
+        out = reference_outputs(net, enc, LabelLayout.of(tax), mask)
+        return {k: v.astype(np.float64) for k, v in out.items()} | {"enc": enc}
     probs = predict(net, graph_data(enc), mask).to(torch.float64).numpy()  # type: ignore[arg-type]
+    return {"distribution": probs, "enc": enc}
+
+
+def _per_node(
+    arrays: dict[str, Any], predictor: Predictor, key: str = "distribution"
+) -> dict[str, dict[str, float]]:
+    """node id → {affordance: value} of one reference output, for rows with a category."""
+    tax = predictor.taxonomy
+    enc, probs = arrays["enc"], arrays[key]
     slices = list(tax.output_slices.values())
     names = list(tax.categories)
     out: dict[str, dict[str, float]] = {}
@@ -152,6 +164,13 @@ def _reference_affordances(
             affs = tax.categories[names[c]].affordances
             out[nid] = dict(zip(affs, probs[i, slices[c]].tolist(), strict=True))
     return out
+
+
+def _reference_affordances(
+    net: object, graph: SceneGraph, predictor: Predictor
+) -> dict[str, dict[str, float]]:
+    """The reference network's per-category distributions, per node."""
+    return _per_node(_reference_arrays(net, graph, predictor), predictor)
 
 
 def _assert_same(got: dict[str, dict[str, float]], ref: dict[str, dict[str, float]]) -> None:
@@ -239,11 +258,11 @@ def test_forward_probs_is_float64_and_zero_outside_each_category(predictor: Pred
 @pytest.mark.parametrize(
     ("change", "needle"),
     [
-        (lambda raw: raw["model"].pop("convs.2.bias"), "convs.2.bias: missing"),
+        (lambda raw: raw["model"].pop("room_hidden.bias"), "room_hidden.bias: missing"),
         (lambda raw: raw["model"].update(extra=torch.zeros(1)), "extra: unexpected key"),
         (
-            lambda raw: raw["model"].update({"norms.0.weight": torch.zeros(3)}),
-            "norms.0.weight: shape (3,)",
+            lambda raw: raw["model"].update({"success_scale": torch.zeros(3)}),
+            "success_scale: shape (3,)",
         ),
     ],
     ids=["missing", "unexpected", "shape"],
@@ -279,3 +298,158 @@ def test_serving_imports_no_torch_geometric() -> None:
         [sys.executable, "-c", code], capture_output=True, text=True, check=True, timeout=120
     )
     assert out.stdout.split() == ["['c']", "False", "False"]
+
+
+# ----------------------------------------------------- v2 estimates: success and rooms
+def _assert_close(got: dict[str, dict[str, float]], ref: dict[str, dict[str, float]]) -> None:
+    assert ref and list(got) == list(ref)
+    for nid, values in ref.items():
+        assert list(got[nid]) == list(values)
+        assert np.allclose(list(got[nid].values()), list(values.values()), atol=1e-5, rtol=0), nid
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_success_and_rooms_equal_the_reference_network(
+    predictor: Predictor, tiny_path: Path, seed: int
+) -> None:
+    from model.nn.checkpoint import load_checkpoint
+
+    net = load_checkpoint(tiny_path, predictor.taxonomy).model
+    g = _random_graph(seed, _labels(predictor))
+    ref = _reference_arrays(net, g, predictor)
+    pred = predictor.predict(g)
+    _assert_close(pred.success, _per_node(ref, predictor, "success"))
+    enc = ref["enc"]
+    rooms = [nid for nid, lab in zip(enc.node_ids, enc.labels, strict=True) if lab == 45]
+    assert list(pred.rooms) == rooms  # every room, in input order
+    slices = predictor.taxonomy.output_slices
+    for r in rooms:
+        row = enc.node_ids.index(r)
+        for cat, values in pred.rooms[r].items():
+            assert tuple(values) == predictor.taxonomy.categories[cat].affordances
+            expected = ref["room"][row, slices[cat]]
+            assert np.allclose(list(values.values()), expected, atol=1e-5, rtol=0)
+
+
+def test_forward_arrays_match_predict(predictor: Predictor) -> None:
+    g = _random_graph(3, _labels(predictor))
+    enc = predictor.encode(g)
+    est = predictor.forward_all(enc)
+    pred = predictor.predict(g)
+    assert est.success.shape == est.rooms.shape == (enc.num_nodes, 12)
+    slices = predictor.taxonomy.output_slices
+    for nid, values in pred.success.items():
+        i = enc.node_ids.index(nid)
+        s = slices[pred.categories[nid]]
+        assert np.allclose(est.success[i, s], list(values.values()), atol=1e-6)
+        outside = np.ones(12, dtype=bool)
+        outside[s] = False
+        assert not est.success[i, outside].any()
+        assert np.allclose(est.distribution[i, s], list(pred.affordances[nid].values()), atol=1e-6)
+    for rid, cats in pred.rooms.items():
+        i = enc.node_ids.index(rid)
+        flat = [p for values in cats.values() for p in values.values()]
+        assert np.allclose(est.rooms[i], flat, atol=1e-6)
+    not_room = np.ones(enc.num_nodes, dtype=bool)
+    not_room[[enc.node_ids.index(r) for r in pred.rooms]] = False
+    assert not est.rooms[not_room].any()
+    assert np.array_equal(predictor.forward_success(enc), est.success)
+    assert np.array_equal(predictor.forward_rooms(enc), est.rooms)
+
+
+def test_success_is_a_probability_per_affordance_not_a_distribution(predictor: Predictor) -> None:
+    pred = predictor.predict(_graph())
+    assert set(pred.success) == set(pred.affordances)
+    for values in pred.success.values():
+        assert all(0.0 <= p <= 1.0 for p in values.values())
+    assert predictor.has_success_head
+
+
+def test_unknown_objects_do_not_move_any_estimate(predictor: Predictor) -> None:
+    """`unknown="drop"`: objects with no class are left out of every count, so adding them
+    changes nothing, exactly."""
+    base = _graph()
+    keep = [n for n in base.nodes if n.id != "gizmo"]
+    clean = SceneGraph(keep, [e for e in base.edges if "gizmo" not in (e.source, e.target)])
+    more = [*base.nodes, Node("junk", Layer.OBJECT, "wall"), Node("x2", Layer.OBJECT, "???")]
+    noisy = SceneGraph(more, [*base.edges, Edge("office", "junk"), Edge("b", "x2")])
+    a, b, c = (predictor.predict(g) for g in (clean, base, noisy))
+    assert a.success == b.success == c.success
+    assert a.rooms == b.rooms == c.rooms
+    assert a.affordances == c.affordances
+
+
+def test_room_types_are_read_from_room_labels(predictor: Predictor) -> None:
+    nodes = [Node("b", Layer.BUILDING, "building"), Node("r", Layer.ROOM, "room")]
+    nodes += [Node("c", Layer.OBJECT, "chair")]
+    plain = SceneGraph(nodes, [Edge("b", "r"), Edge("r", "c")])
+    typed_nodes = [*nodes[:1], Node("r", Layer.ROOM, "Kitchen"), nodes[2]]
+    typed = SceneGraph(typed_nodes, [Edge("b", "r"), Edge("r", "c")])
+    assert predictor.encode(typed).room_label.tolist() == [-1, 2, -1]  # type: ignore[union-attr]
+    assert predictor.encode(plain).room_label.tolist() == [-1, -1, -1]  # type: ignore[union-attr]
+    assert predictor.predict(plain).success != predictor.predict(typed).success
+
+
+# ----------------------------------------------------- the v1 GCN through the same Predictor
+@pytest.fixture(scope="module")
+def gcn_path(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    return fx.train_tiny_gcn(tmp_path_factory.mktemp("gcn") / "gcn.pt", epochs=5)
+
+
+@pytest.fixture(scope="module")
+def gcn(gcn_path: Path) -> Predictor:
+    tax = fx.taxonomy()
+    return Predictor.from_checkpoint(gcn_path, taxonomy=tax, mapping=fx.raw_mapping(tax))
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_gcn_predicts_as_its_reference_network(gcn: Predictor, gcn_path: Path, seed: int) -> None:
+    from model.nn.checkpoint import load_checkpoint
+
+    net = load_checkpoint(gcn_path, gcn.taxonomy).model
+    g = _random_graph(seed, _labels(gcn))
+    _assert_same(gcn.predict(g).affordances, _reference_affordances(net, g, gcn))
+
+
+def test_gcn_success_is_its_distribution_and_rooms_the_independence_product(gcn: Predictor) -> None:
+    g = _graph()
+    pred = gcn.predict(g)
+    assert not gcn.has_success_head
+    assert pred.success == pred.affordances
+    assert list(pred.rooms) == ["office", "bath"]
+    chairs = [pred.affordances[n] for n in ("ch1", "ch2")]
+    for aff in ("dragged", "carried", "stepped"):
+        expected = 1 - (1 - chairs[0][aff]) * (1 - chairs[1][aff])
+        assert pred.rooms["office"]["chair"][aff] == pytest.approx(expected, abs=1e-6)
+        assert pred.rooms["bath"]["chair"][aff] == 0.0  # no chair observed there
+    towel = pred.affordances["towel"]
+    assert pred.rooms["bath"]["fabric"] == pytest.approx(towel, abs=1e-6)
+    enc = gcn.encode(g)
+    est = gcn.forward_all(enc)
+    assert np.array_equal(est.success, est.distribution)
+    assert est.rooms[enc.node_ids.index("office"), 0] == pytest.approx(
+        pred.rooms["office"]["chair"]["dragged"], abs=1e-6
+    )
+
+
+@pytest.mark.parametrize(
+    ("change", "needle"),
+    [
+        (lambda raw: raw["model"].pop("convs.2.bias"), "convs.2.bias: missing"),
+        (
+            lambda raw: raw["model"].update({"norms.0.weight": torch.zeros(3)}),
+            "norms.0.weight: shape (3,)",
+        ),
+    ],
+    ids=["missing", "shape"],
+)
+def test_gcn_weights_not_fitting_config_raise_checkpoint_error(
+    gcn_path: Path, tmp_path: Path, change: Any, needle: str
+) -> None:
+    raw = torch.load(gcn_path, weights_only=True)
+    change(raw)
+    bad = tmp_path / "bad.pt"
+    torch.save(raw, bad)
+    with pytest.raises(CheckpointError, match="weights do not fit") as info:
+        Predictor.from_checkpoint(bad, taxonomy=fx.taxonomy())
+    assert needle in str(info.value)

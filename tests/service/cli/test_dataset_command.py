@@ -16,12 +16,14 @@ def test_build_writes_cache_and_prints_counts(
 ) -> None:
     root = write_fixture(tmp_path / "data")
     out = tmp_path / "cache" / "ds.npz"
-    rc = main(["dataset", "build", "--data", str(root), "--out", str(out), "--augment", "2"])
+    args = ["dataset", "build", "--data", str(root), "--out", str(out), "--augment", "2"]
+    rc = main([*args, "--heavy-augment", "3"])
     printed = capsys.readouterr().out
     assert rc == 0
     ds = load_dataset(out)
     assert len(ds.test) == len(VAL_SCENES)
-    assert len(ds.train) == 3 * (len(TRAIN_SCENES) - 1)
+    assert len(ds.train) == (1 + 2 + 3) * (len(TRAIN_SCENES) - 1)
+    assert "heavy copies 3" in printed
     for word in ("train", "val", "test", "gt:chair", "build:"):
         assert word in printed
     assert main(["dataset", "info", str(out)]) == 0

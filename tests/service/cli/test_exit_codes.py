@@ -116,12 +116,14 @@ def test_an_output_that_cannot_be_written_is_exit_1(
 def test_a_crash_inside_training_is_exit_1_with_its_traceback(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
 ) -> None:
+    import model.training.fit as fitting
     import model.training.train as training
 
     def crash(*args: object, **kwargs: object) -> None:
         raise RuntimeError("simulated failure inside the training loop")
 
     monkeypatch.setattr(training, "train", crash)
+    monkeypatch.setattr(fitting, "fit", crash)
     cache = write_tiny_cache(tmp_path / "ds.npz", train=2)
     out = tmp_path / "c.pt"
     assert main(["train", "--dataset", str(cache), "--out", str(out), "--quiet"]) == 1

@@ -1,0 +1,95 @@
+"""Room types, read from `model/taxonomy/room_types.toml`: the optional room input of the model.
+
+A room node's `label` names its type when it matches (by `label_key`) a type's name or one of its
+synonyms; any other label, the plain `room` included, means the type is not known.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import tomllib
+from dataclasses import dataclass
+from functools import lru_cache
+from pathlib import Path
+from typing import Any
+
+from model.taxonomy.taxonomy import label_key
+
+DEFAULT_ROOM_TYPES_PATH = Path(__file__).with_name("room_types.toml")
+
+
+class RoomTypesError(ValueError):
+    """The room-type file is malformed; the message says where."""
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class RoomTypes:
+    """The room types in input order and the label keys that name each."""
+
+    names: tuple[str, ...]
+    synonyms: dict[str, tuple[str, ...]]  # type → its synonyms as written
+    source: str
+    _keys: dict[str, int]  # label_key of a name or synonym → type index
+
+    def index(self, label: str) -> int:
+        """The type index a room label names, or -1 when it names none."""
+        return self._keys.get(label_key(label), -1)
+
+    def type_of(self, label: str) -> str | None:
+        """The type a room label names, or None."""
+        i = self.index(label)
+        return self.names[i] if i >= 0 else None
+
+    def __len__(self) -> int:
+        return len(self.names)
+
+    @property
+    def sha256(self) -> str:
+        """Hash of what a checkpoint depends on: the type names in order (not the synonyms)."""
+        return hashlib.sha256(json.dumps(list(self.names)).encode()).hexdigest()
+
+
+def parse_room_types(data: dict[str, Any], source: str = "<memory>") -> RoomTypes:
+    """Validate a parsed room-type document: every name and synonym names one type only."""
+    raw = data.get("types")
+    if not isinstance(raw, dict) or not raw:
+        raise RoomTypesError(f"{source}: expected a non-empty [types] table")
+    names: list[str] = []
+    synonyms: dict[str, tuple[str, ...]] = {}
+    keys: dict[str, int] = {}
+    problems: list[str] = []
+    for i, (name, entry) in enumerate(raw.items()):
+        where = f"types.{name}"
+        syn = entry.get("synonyms", []) if isinstance(entry, dict) else None
+        if not isinstance(syn, list) or not all(isinstance(s, str) and s.strip() for s in syn):
+            problems.append(f"{where}.synonyms: expected a list of non-empty strings")
+            continue
+        names.append(name)
+        synonyms[name] = tuple(syn)
+        for word in (name, *syn):
+            key = label_key(word)
+            owner = keys.setdefault(key, i)
+            if owner != i:
+                problems.append(f"{where}: {word!r} already names {list(raw)[owner]!r}")
+    if label_key("room") in keys:
+        problems.append("'room' is the label of a room of no known type; it cannot name a type")
+    if problems:
+        raise RoomTypesError(f"{source}: " + "; ".join(problems))
+    return RoomTypes(tuple(names), synonyms, source, keys)
+
+
+def load_room_types(path: Path | str | None = None) -> RoomTypes:
+    """Read and validate a room-type TOML file (default: the packaged one)."""
+    p = Path(path) if path is not None else DEFAULT_ROOM_TYPES_PATH
+    return _load_cached(str(p.resolve()))
+
+
+@lru_cache(maxsize=8)
+def _load_cached(path: str) -> RoomTypes:
+    try:
+        with open(path, "rb") as f:
+            data = tomllib.load(f)
+    except (OSError, tomllib.TOMLDecodeError) as exc:
+        raise RoomTypesError(f"{path}: {exc}") from exc
+    return parse_room_types(data, source=path)

@@ -1,0 +1,155 @@
+"""Calibration of the v2 success and room heads on out-of-fold predictions.
+
+The train scenes are split into K folds (by scene, so no scene's copies straddle two folds); the
+K fold models each predict the scenes they never saw. On those out-of-fold logits z, each output
+(a category's affordance) gets a Platt map p = sigmoid(scale · z + shift), fitted by maximum
+likelihood. Whether it helps is measured before it is adopted, by cross-fitting: for every fold,
+maps fitted on the other folds' predictions are applied to its own, and the log loss, Brier score
+and expected calibration error of the result are compared with the raw ones. A head's maps are
+adopted when they lower the cross-fitted log loss; the maps used are then fitted on all folds.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from scipy.optimize import minimize
+
+ECE_BINS = 10
+HEADS = ("success", "room")
+
+
+@dataclass(slots=True)
+class OutOfFold:
+    """A head's out-of-fold predictions: one row per (object or room), one column per output."""
+
+    logits: np.ndarray  # float64 [n, A]
+    target: np.ndarray  # float64 [n, A] in {0, 1}
+    mask: np.ndarray  # bool [n, A]: entries that count (an object's own category slice)
+    fold: np.ndarray  # int64 [n]
+
+    @classmethod
+    def concat(cls, parts: Sequence[OutOfFold], width: int) -> OutOfFold:
+        if not parts:
+            z = np.zeros((0, width))
+            return cls(z, z.copy(), z.astype(bool), np.zeros(0, np.int64))
+        return cls(
+            np.concatenate([p.logits for p in parts]),
+            np.concatenate([p.target for p in parts]),
+            np.concatenate([p.mask for p in parts]),
+            np.concatenate([p.fold for p in parts]),
+        )
+
+
+def _sigmoid(z: np.ndarray) -> np.ndarray:
+    out: np.ndarray = 0.5 * (1.0 + np.tanh(0.5 * z))  # overflow-free logistic
+    return out
+
+
+def fit_platt(z: np.ndarray, y: np.ndarray, l2: float = 1e-4) -> tuple[float, float]:
+    """(scale, shift) minimizing the mean binary cross-entropy of sigmoid(scale·z + shift) vs y,
+    plus `l2`·((scale − 1)² + shift²); (1, 0) when there is nothing to fit."""
+    z, y = np.asarray(z, np.float64), np.asarray(y, np.float64)
+    if z.size == 0 or y.min(initial=0) == y.max(initial=0):
+        return 1.0, 0.0
+
+    def loss(params: np.ndarray) -> tuple[float, np.ndarray]:
+        a, b = params
+        t = a * z + b
+        # log(1 + e^t) - y t, stably; its derivative is sigmoid(t) - y
+        value = np.mean(np.logaddexp(0.0, t) - y * t) + l2 * ((a - 1) ** 2 + b**2)
+        g = _sigmoid(t) - y
+        grad = np.array(
+            [np.mean(g * z) + 2 * l2 * (a - 1), np.mean(g) + 2 * l2 * b], dtype=np.float64
+        )
+        return float(value), grad
+
+    res = minimize(loss, np.array([1.0, 0.0]), jac=True, method="L-BFGS-B")
+    return float(res.x[0]), float(res.x[1])
+
+
+def ece(p: np.ndarray, y: np.ndarray, bins: int = ECE_BINS) -> float:
+    """Expected calibration error: equal-width bins over [0, 1], each |mean p − mean y| weighted
+    by its share of the entries."""
+    p, y = np.asarray(p, np.float64).ravel(), np.asarray(y, np.float64).ravel()
+    if p.size == 0:
+        return float("nan")
+    idx = np.minimum((p * bins).astype(np.int64), bins - 1)
+    count = np.bincount(idx, minlength=bins)
+    gap = np.abs(np.bincount(idx, p, bins) - np.bincount(idx, y, bins))
+    return float(gap.sum() / p.size) if count.any() else float("nan")
+
+
+def scores(p: np.ndarray, y: np.ndarray) -> dict[str, float]:
+    """Mean log loss, mean Brier score and ECE over entries."""
+    p, y = np.asarray(p, np.float64), np.asarray(y, np.float64)
+    q = np.clip(p, 1e-12, 1 - 1e-12)
+    return {
+        "log_loss": float(np.mean(-(y * np.log(q) + (1 - y) * np.log(1 - q)))),
+        "brier": float(np.mean((p - y) ** 2)),
+        "ece": ece(p, y),
+        "entries": int(p.size),
+    }
+
+
+@dataclass(slots=True)
+class HeadCalibration:
+    """The maps of one head, whether they were adopted, and the cross-fitted evidence."""
+
+    scale: list[float]  # [A]; all 1 when not adopted
+    shift: list[float]  # [A]; all 0 when not adopted
+    adopted: bool
+    raw: dict[str, float] = field(default_factory=dict)  # out-of-fold scores, no calibration
+    calibrated: dict[str, float] = field(default_factory=dict)  # cross-fitted
+    fitted: dict[str, Any] = field(default_factory=dict)  # scale/shift fitted on all folds
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "adopted": self.adopted,
+            "scale": self.scale,
+            "shift": self.shift,
+            "out_of_fold_raw": self.raw,
+            "out_of_fold_calibrated": self.calibrated,
+            "fitted_on_all_folds": self.fitted,
+        }
+
+
+def _fit_all(oof: OutOfFold, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    a = oof.logits.shape[1]
+    scale, shift = np.ones(a), np.zeros(a)
+    for j in range(a):
+        m = oof.mask[rows, j]
+        scale[j], shift[j] = fit_platt(oof.logits[rows, j][m], oof.target[rows, j][m])
+    return scale, shift
+
+
+def calibrate_head(oof: OutOfFold) -> HeadCalibration:
+    """Fit per-output Platt maps; adopt them when the cross-fitted log loss is lower."""
+    a = oof.logits.shape[1]
+    m = oof.mask
+    raw_p = _sigmoid(oof.logits)
+    cross = np.zeros_like(raw_p)
+    for f in np.unique(oof.fold).tolist():
+        train_rows = np.flatnonzero(oof.fold != f)
+        test_rows = np.flatnonzero(oof.fold == f)
+        scale, shift = _fit_all(oof, train_rows)
+        cross[test_rows] = _sigmoid(oof.logits[test_rows] * scale + shift)
+    raw, calibrated = scores(raw_p[m], oof.target[m]), scores(cross[m], oof.target[m])
+    scale, shift = _fit_all(oof, np.arange(len(oof.fold)))
+    adopted = calibrated["log_loss"] < raw["log_loss"]
+    fitted = {"scale": scale.tolist(), "shift": shift.tolist()}
+    if not adopted:
+        scale, shift = np.ones(a), np.zeros(a)
+    return HeadCalibration(scale.tolist(), shift.tolist(), adopted, raw, calibrated, fitted)
+
+
+def scene_folds(scenes: Sequence[str], folds: int, seed: int) -> dict[str, int]:
+    """Scene → fold in [0, folds): the sorted distinct scenes, shuffled by `seed`, dealt round."""
+    distinct = sorted(set(scenes))
+    if folds > len(distinct):
+        raise ValueError(f"{folds} folds need at least {folds} train scenes, got {len(distinct)}")
+    order = np.random.default_rng(np.random.SeedSequence([seed, 7919])).permutation(len(distinct))
+    return {distinct[i]: k % folds for k, i in enumerate(order.tolist())}

@@ -1,0 +1,351 @@
+"""Training the CECI v2 network (`model.nn.context.ContextNet`), in one process or under DDP.
+
+The loss of a step is the sum of three means over the step's whole batch of graphs (see
+`ContextTrainConfig`). Every source of difference between a single process and a `torchrun`
+run is removed by design, so both give the same weights up to float rounding:
+
+- no batch statistics (no BatchNorm): every row's forward pass depends on its own graph only;
+- dropout masks and room-type dropout are drawn per graph from (seed, epoch, graph index), not
+  from a per-process stream;
+- the batch order is one permutation per epoch from (seed, epoch); process r of W takes graphs
+  r, r + W, ... of each batch (`model.training.distributed`);
+- each process divides its loss sums by the whole batch's counts (known from the data, no
+  communication) and multiplies by W, so DDP's gradient average is the single-process gradient;
+- every process evaluates the whole validation set, so early stopping agrees everywhere.
+"""
+
+from __future__ import annotations
+
+import copy
+import sys
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+from torch import Tensor
+from tqdm import tqdm
+
+from model.data.encoding import EncodedGraph
+from model.nn.config import ContextConfig, ContextTrainConfig
+from model.nn.context import (
+    DROPOUT_SITES,
+    ContextInputs,
+    ContextNet,
+    ContextOutputs,
+    LabelLayout,
+    category_log_softmax,
+    collate,
+    context_inputs,
+)
+from model.taxonomy.taxonomy import Taxonomy
+from model.training.distributed import Process
+from model.training.train import EpochRecord, TrainingError, stop_summary
+
+LOSS_PARTS = ("distribution", "success", "room")
+
+
+@dataclass(slots=True)
+class GraphItem:
+    """One training graph: the network's inputs and the targets of its labelled rows."""
+
+    inputs: ContextInputs
+    dist_target: np.ndarray  # float32 [M, A]: ground-truth distribution (0 outside the slice)
+    success_target: np.ndarray  # float32 [M, A]: 1 where the object affords it
+    success_mask: np.ndarray  # bool [M, A]: the object's category slice
+    room_target: np.ndarray  # float32 [R, A]
+    room_mask: np.ndarray  # bool [R]: rooms with a room-level truth
+
+    @property
+    def counts(self) -> tuple[int, int, int]:
+        """Loss terms this graph adds: (objects, object-affordance pairs, room outputs)."""
+        a = self.room_target.shape[1]
+        return (
+            len(self.inputs.obj_rows),
+            int(self.success_mask.sum()),
+            int(self.room_mask.sum()) * a,
+        )
+
+
+def prepare(
+    graphs: Sequence[EncodedGraph], taxonomy: Taxonomy, config: ContextConfig, split: str
+) -> list[GraphItem]:
+    """The graphs as training items (labelled objects only). Raises TrainingError."""
+    layout = LabelLayout.of(taxonomy)
+    slices = list(taxonomy.output_slices.values())
+    cat_mask = np.zeros((len(slices), taxonomy.num_outputs), dtype=bool)  # [C, A]
+    for c, s in enumerate(slices):
+        cat_mask[c, s] = True
+    items: list[GraphItem] = []
+    for g in graphs:
+        if g.target is None or g.has_target is None:
+            raise TrainingError(
+                f"{split} graph {g.scene_id!r} has no targets (encode with_targets)"
+            )
+        x = context_inputs(g, layout, config, objects="labelled")
+        dist = g.target[x.obj_rows].astype(np.float32)  # [M, A]
+        mask = cat_mask[x.obj_cat]  # [M, A]
+        if g.room_target is not None and g.has_room_target is not None:
+            room_t = g.room_target[x.room_rows].astype(np.float32)  # [R, A]
+            room_m = g.has_room_target[x.room_rows].astype(bool)  # [R]
+        else:
+            room_t = np.zeros((len(x.room_rows), taxonomy.num_outputs), np.float32)
+            room_m = np.zeros(len(x.room_rows), dtype=bool)
+        items.append(GraphItem(x, dist, (dist > 0).astype(np.float32), mask, room_t, room_m))
+    if not items:
+        raise TrainingError(f"{split} split is empty")
+    if not any(len(i.inputs.obj_rows) for i in items):
+        raise TrainingError(f"{split} split has no node with ground truth")
+    return items
+
+
+@dataclass(slots=True)
+class Batch:
+    """Collated items plus their targets, as tensors."""
+
+    inputs: ContextInputs
+    dist_target: Tensor
+    success_target: Tensor
+    success_mask: Tensor
+    room_target: Tensor
+    room_mask: Tensor
+    masks: dict[str, Tensor] | None
+
+
+def graph_rng(seed: int, epoch: int, graph: int) -> np.random.Generator:
+    """The generator of one graph's dropout and room-type dropout in one epoch."""
+    return np.random.default_rng(np.random.SeedSequence([seed, epoch, graph]))
+
+
+def make_batch(
+    items: Sequence[GraphItem],
+    indices: Sequence[int],
+    hidden: int,
+    *,
+    epoch: int | None = None,
+    seed: int = 0,
+    dropout: float = 0.0,
+    room_type_dropout: float = 0.0,
+    hide_room_types: bool = False,
+) -> Batch:
+    """Collate `items[indices]`. With `epoch`, draw each graph's dropout masks and hidden room
+    types from `graph_rng(seed, epoch, index)`; `hide_room_types` hides all of them."""
+    inputs_list: list[ContextInputs] = []
+    masks: dict[str, list[np.ndarray]] = {s: [] for s in DROPOUT_SITES}
+    for i in indices:
+        x = items[i].inputs
+        room_type = x.room_type
+        if hide_room_types:
+            room_type = np.full_like(room_type, -1)
+        elif epoch is not None and (room_type_dropout > 0 or dropout > 0):
+            rng = graph_rng(seed, epoch, i)
+            hide = rng.random(len(room_type)) < room_type_dropout  # [R]
+            room_type = np.where(hide, -1, room_type)
+            if dropout > 0:
+                keep = 1.0 - dropout
+                rows = {"building": len(x.bldg_rows), "room1": len(x.room_rows)}
+                rows |= {"room2": len(x.room_rows), "object1": len(x.obj_rows)}
+                rows |= {"object2": len(x.obj_rows)}
+                for site in DROPOUT_SITES:
+                    draw = rng.random((rows[site], hidden)) < keep
+                    masks[site].append(draw.astype(np.float32) / np.float32(keep))
+        if room_type is not x.room_type:
+            x = copy.copy(x)
+            x.room_type = room_type
+        inputs_list.append(x)
+    picked = [items[i] for i in indices]
+    a = picked[0].room_target.shape[1] if picked else 0
+    use_masks = epoch is not None and dropout > 0
+
+    def cat(name: str, width: int | None = None) -> Tensor:
+        parts = [getattr(p, name) for p in picked]
+        if not parts:
+            return torch.zeros((0, width) if width else (0,))
+        return torch.as_tensor(np.concatenate(parts))
+
+    return Batch(
+        inputs=collate(inputs_list) if inputs_list else empty_inputs(items[0].inputs),
+        dist_target=cat("dist_target", a),
+        success_target=cat("success_target", a),
+        success_mask=cat("success_mask", a).bool(),
+        room_target=cat("room_target", a),
+        room_mask=cat("room_mask").bool(),
+        masks={s: torch.as_tensor(np.concatenate(m)) for s, m in masks.items()}
+        if use_masks and inputs_list
+        else None,
+    )
+
+
+def empty_inputs(like: ContextInputs) -> ContextInputs:
+    """Inputs of no graph with the feature widths of `like` (a rank with no share of a batch)."""
+    z = np.zeros(0, np.int64)
+    f = like.room_x.shape[1]
+    empty = np.zeros((0, f), np.float32)
+    return ContextInputs(z, z, z, empty, empty.copy(), z, z, z, z, z, z)
+
+
+def loss_sums(out: ContextOutputs, batch: Batch, cat_mask: Tensor) -> dict[str, Tensor]:
+    """The three losses summed (not averaged) over the batch's rows."""
+    cat = torch.as_tensor(batch.inputs.obj_cat)
+    logp = category_log_softmax(out.distribution, cat, cat_mask)  # [M, A]
+    dist = -(batch.dist_target * logp).sum()
+    bce = F.binary_cross_entropy_with_logits(out.success, batch.success_target, reduction="none")
+    success = (bce * batch.success_mask).sum()
+    room_bce = F.binary_cross_entropy_with_logits(out.room, batch.room_target, reduction="none")
+    room = (room_bce * batch.room_mask[:, None]).sum()
+    return {"distribution": dist, "success": success, "room": room}
+
+
+def combine(sums: dict[str, Tensor], counts: Sequence[int], room_weight: float) -> Tensor:
+    """Sum of the three means: each sum divided by its count (a sum over no rows is 0, and
+    every term stays in the autograd graph, as DDP needs)."""
+    weights = (1.0, 1.0, room_weight)
+    parts = [
+        sums[name] * (w / max(c, 1)) for name, c, w in zip(LOSS_PARTS, counts, weights, strict=True)
+    ]
+    return parts[0] + parts[1] + parts[2]
+
+
+def batch_counts(items: Sequence[GraphItem], indices: Sequence[int]) -> tuple[int, int, int]:
+    """The loss counts of a whole batch (every process computes them from the data alone)."""
+    c = np.zeros(3, dtype=np.int64)
+    for i in indices:
+        c += items[i].counts
+    return int(c[0]), int(c[1]), int(c[2])
+
+
+def category_mask_tensor(taxonomy: Taxonomy) -> Tensor:
+    """bool [C, A]: row c marks category c's outputs."""
+    slices = list(taxonomy.output_slices.values())
+    mask = torch.zeros(len(slices), taxonomy.num_outputs, dtype=torch.bool)
+    for c, s in enumerate(slices):
+        mask[c, s] = True
+    return mask
+
+
+@torch.no_grad()
+def evaluate_loss(
+    net: ContextNet, items: Sequence[GraphItem], cat_mask: Tensor, room_weight: float
+) -> float:
+    """Validation loss in eval mode: the mean of the loss with room types and without."""
+    net.eval()
+    idx = list(range(len(items)))
+    counts = batch_counts(items, idx)
+    losses = []
+    for hide in (False, True):
+        batch = make_batch(items, idx, net.config.hidden, hide_room_types=hide)
+        losses.append(
+            float(combine(loss_sums(net(batch.inputs), batch, cat_mask), counts, room_weight))
+        )
+    return float(np.mean(losses))
+
+
+@dataclass(slots=True)
+class ContextTrainResult:
+    """The network at its best validation epoch, and how training went."""
+
+    model: ContextNet
+    best_epoch: int
+    best_val_loss: float
+    epochs_run: int
+    wall_s: float
+    history: list[EpochRecord] = field(default_factory=list)
+    max_epochs: int = 0
+    patience: int = 0
+
+    def val_metrics(self) -> dict[str, float | int]:
+        """The best epoch's losses and where training stopped (no wall time: deterministic)."""
+        best = self.history[self.best_epoch - 1]
+        return {
+            "val_loss": self.best_val_loss,
+            "train_loss": best.train_loss,
+            "best_epoch": self.best_epoch,
+            "epochs_run": self.epochs_run,
+        }
+
+    def stop_summary(self) -> str:
+        return stop_summary(self.best_epoch, self.epochs_run, self.max_epochs, self.patience)
+
+
+def train_context(
+    train_items: Sequence[GraphItem],
+    val_items: Sequence[GraphItem],
+    taxonomy: Taxonomy,
+    config: ContextConfig,
+    train_config: ContextTrainConfig,
+    process: Process | None = None,
+    progress: bool = False,
+    desc: str = "train",
+) -> ContextTrainResult:
+    """Train from scratch on prepared items; return the model at its lowest validation loss.
+
+    Under `process` (a `torchrun` rank), each rank takes its share of every batch and DDP
+    averages the gradients; the result is the same on every rank.
+    """
+    proc = process or Process.single()
+    start = time.perf_counter()
+    torch.manual_seed(train_config.seed)
+    torch.set_num_threads(train_config.threads)
+    net = ContextNet(config)
+    model: torch.nn.Module = proc.wrap(net)
+    optimizer = torch.optim.AdamW(
+        net.parameters(), lr=train_config.lr, weight_decay=train_config.weight_decay
+    )
+    cat_mask = category_mask_tensor(taxonomy)
+    tc = train_config
+    history: list[EpochRecord] = []
+    best_val, best_epoch, best_state = float("inf"), 0, copy.deepcopy(net.state_dict())
+    bar = tqdm(total=tc.epochs, desc=desc, disable=not (progress and proc.is_main), unit="ep")
+    n = len(train_items)
+    for epoch in range(1, tc.epochs + 1):
+        net.train()
+        order = np.random.default_rng(np.random.SeedSequence([tc.seed, epoch])).permutation(n)
+        total, steps = 0.0, 0
+        for lo in range(0, n, tc.batch_size):
+            batch_idx = order[lo : lo + tc.batch_size].tolist()
+            counts = batch_counts(train_items, batch_idx)
+            mine = proc.share(batch_idx)
+            batch = make_batch(
+                train_items,
+                mine,
+                config.hidden,
+                epoch=epoch,
+                seed=tc.seed,
+                dropout=config.dropout,
+                room_type_dropout=tc.room_type_dropout,
+            )
+            optimizer.zero_grad()
+            out = model(batch.inputs, batch.masks)
+            loss = combine(loss_sums(out, batch, cat_mask), counts, tc.room_weight)
+            (loss * proc.world_size).backward()
+            optimizer.step()
+            total += proc.sum_scalar(float(loss.detach()))
+            steps += 1
+        train_loss = total / max(steps, 1)
+        val_loss = evaluate_loss(net, val_items, cat_mask, tc.room_weight)
+        history.append(EpochRecord(epoch, train_loss, val_loss))
+        if val_loss < best_val:
+            best_val, best_epoch = val_loss, epoch
+            best_state = copy.deepcopy(net.state_dict())
+        bar.set_postfix(train=f"{train_loss:.4f}", val=f"{val_loss:.4f}", refresh=False)
+        bar.update(1)
+        if epoch - best_epoch >= tc.patience:
+            break
+    bar.close()
+    net.load_state_dict(best_state)
+    net.eval()
+    result = ContextTrainResult(
+        model=net,
+        best_epoch=best_epoch,
+        best_val_loss=best_val,
+        epochs_run=len(history),
+        wall_s=time.perf_counter() - start,
+        history=history,
+        max_epochs=tc.epochs,
+        patience=tc.patience,
+    )
+    if progress and proc.is_main:
+        print(f"{desc}: {result.stop_summary()}", file=sys.stderr)
+    return result
