@@ -22,7 +22,7 @@ from model.data.synthetic import SyntheticConfig, generate_building
 from model.graph.scene_graph import SceneGraph
 from model.nn.config import ModelConfig
 from model.nn.network import CECINet
-from model.paths import DEFAULT_CHECKPOINT
+from model.paths import DEFAULT_CHECKPOINT, V1_CHECKPOINT
 from model.taxonomy.raw_mapping import RawMapping, load_raw_mapping
 from model.taxonomy.taxonomy import Taxonomy, load_taxonomy
 
@@ -151,13 +151,17 @@ def random_network(config: ModelConfig, seed: int = 0) -> CECINet:
 
 
 def bench_network(taxonomy: Taxonomy) -> tuple[CECINet, str]:
-    """The shipped checkpoint's network when it loads, else a random one; and which it is."""
-    if DEFAULT_CHECKPOINT.is_file():
-        from model.nn.checkpoint import CheckpointError, load_checkpoint
+    """The v1 GCN: the shipped checkpoint's when it is one, else the previous shipped model's
+    (`ceci_v1.pt`), else a random one; and which it is."""
+    from model.nn.checkpoint import CheckpointError, load_checkpoint
 
-        try:
-            return load_checkpoint(DEFAULT_CHECKPOINT, taxonomy).model.eval(), "checkpoint"
-        except CheckpointError:
-            pass
+    for path in (DEFAULT_CHECKPOINT, V1_CHECKPOINT):
+        if path.is_file():
+            try:
+                net = load_checkpoint(path, taxonomy).model.eval()
+            except CheckpointError:
+                continue
+            if isinstance(net, CECINet):
+                return net, f"checkpoint {path.name}"
     cfg = ModelConfig(num_labels=len(taxonomy.input_labels), num_outputs=taxonomy.num_outputs)
     return random_network(cfg), "random"

@@ -1,4 +1,9 @@
-"""Model forward benchmarks: FastCECI vs the reference torch_geometric CECINet, same weights.
+"""Model forward benchmarks: the fast paths vs their reference networks, same weights.
+
+v1 rows: FastCECI vs the reference torch_geometric CECINet (the v1 weights: the shipped file when
+it is a GCN, else `ceci_v1.pt`). v2 rows: `Predictor.forward_all` (FastContextNet and the
+probabilities of all three heads) vs `model.nn.context.reference_outputs` (the autograd network
+in eval mode), both from an `EncodedGraph`, inputs built inside; the shipped v2 weights.
 
 Speedup rows: both sides go from an `EncodedGraph` to per-category probabilities (graph
 building included): the reference as `predict(net, graph_data(enc), mask)`, the fast path as
@@ -38,9 +43,12 @@ from bench.common import (
     vocabulary,
 )
 from model.data.encoding import EncodedGraph, encode_graph
+from model.nn.checkpoint import CheckpointError, load_checkpoint
+from model.nn.config import ContextConfig
+from model.nn.context import ContextNet, LabelLayout, reference_outputs
 from model.nn.fast_inference import FastCECI, aggregation
 from model.nn.network import CECINet, category_mask, graph_data, predict
-from model.nn.predictor import ModelInfo, Predictor
+from model.nn.predictor import DEFAULT_CHECKPOINT, ModelInfo, Predictor
 
 SIZES = (200, 2_000, 10_000)
 SPEEDUP_GOAL = 3.0
@@ -170,10 +178,11 @@ def yardstick_gcn(num_labels: int, num_outputs: int, seed: int = 0) -> torch.nn.
     return convs.eval()
 
 
-def _predict_row(predictor: Predictor, nodes: int, gcn: torch.nn.ModuleList) -> Row:
+def _predict_row(predictor: Predictor, nodes: int, gcn: torch.nn.ModuleList, model: str) -> Row:
     graph = building(nodes, seed=1)
     data = graph_data(encode_graph(graph, predictor.taxonomy, predictor.mapping))
-    x = torch.nn.functional.one_hot(data.labels, predictor.model.num_labels).float()  # [N, L]
+    num_labels = len(predictor.taxonomy.input_labels)
+    x = torch.nn.functional.one_hot(data.labels, num_labels).float()  # [N, L]
     edge_index = data.edge_index  # [2, 2E] undirected
 
     def yardstick() -> torch.Tensor:
@@ -196,7 +205,7 @@ def _predict_row(predictor: Predictor, nodes: int, gcn: torch.nn.ModuleList) -> 
     )
     ratio = t["predict"].median_s / t["gcn128"].median_s
     return Row(
-        what=f"Predictor.predict, {n:,} nodes (vs one torch_geometric GCN-128 pass)",
+        what=f"Predictor.predict ({model}), {n:,} nodes (vs one torch_geometric GCN-128 pass)",
         goal="<= 1x the GCN-128 pass",
         measured=f"{ratio:.2f}x ({t['predict'].ms:.3f} ms vs {t['gcn128'].ms:.3f} ms)",
         met=ratio <= 1.0,
@@ -205,6 +214,8 @@ def _predict_row(predictor: Predictor, nodes: int, gcn: torch.nn.ModuleList) -> 
             "predict_ms": t["predict"].ms,
             "gcn128_ms": t["gcn128"].ms,
             "ratio": ratio,
+            "model": model,
+            "weights": predictor.info.version,
             "runs": t["predict"].runs,
             "clock": clock_name,
             "torch_threads": torch.get_num_threads(),
@@ -212,8 +223,61 @@ def _predict_row(predictor: Predictor, nodes: int, gcn: torch.nn.ModuleList) -> 
     )
 
 
+CONTEXT_SPEEDUP_GOAL = 1.2
+
+
+def context_network(voc: Vocabulary) -> tuple[ContextNet, str]:
+    """The shipped v2 network when the shipped file is one, else random weights."""
+    try:
+        net = load_checkpoint(DEFAULT_CHECKPOINT, voc.taxonomy).model
+    except CheckpointError:
+        net = None
+    if isinstance(net, ContextNet):
+        return net.eval(), f"checkpoint {DEFAULT_CHECKPOINT.name}"
+    torch.manual_seed(0)
+    tax = voc.taxonomy
+    cfg = ContextConfig(num_labels=len(tax.input_labels), num_outputs=tax.num_outputs)
+    return ContextNet(cfg).eval(), "random"
+
+
+def _context_row(net: ContextNet, predictor: Predictor, enc: EncodedGraph, source: str) -> Row:
+    n = enc.num_nodes
+    tax = predictor.taxonomy
+    mask = category_mask(list(tax.output_slices.values()), tax.num_outputs)
+    layout = LabelLayout.of(tax)
+    clock, clock_name = _cpu_clock()
+    t = time_interleaved(
+        {
+            "reference": lambda: reference_outputs(net, enc, layout, mask),
+            "fast": lambda: predictor.forward_all(enc),
+        },
+        repeats=200 if n <= 500 else 60 if n <= 5_000 else 20,
+        warmup=3,
+        budget_s=12.0,
+        clock=clock,
+    )
+    ratio = t["reference"].median_s / t["fast"].median_s
+    return Row(
+        what=f"v2 model forward, {n:,} nodes (fast vs reference ContextNet)",
+        goal=f">= {CONTEXT_SPEEDUP_GOAL:g}x faster",
+        measured=f"{ratio:.1f}x ({t['fast'].ms:.3f} ms vs {t['reference'].ms:.3f} ms)",
+        met=ratio >= CONTEXT_SPEEDUP_GOAL,
+        details={
+            "nodes": n,
+            "fast_ms": t["fast"].ms,
+            "reference_ms": t["reference"].ms,
+            "speedup": ratio,
+            "runs": t["fast"].runs,
+            "weights": source,
+            "clock": clock_name,
+            "torch_threads": torch.get_num_threads(),
+        },
+    )
+
+
 def run(vocab: Vocabulary | None = None) -> list[Row]:
-    """Speedup rows at 200 / 2,000 / 10,000 nodes, the efficiency row, the prediction rows."""
+    """v1 speedup rows at 200 / 2,000 / 10,000 nodes and its efficiency row; v2 speedup rows;
+    the prediction rows of the shipped (v2) model and of v1, measured in the same run."""
     voc = vocab or vocabulary()
     net, source = bench_network(voc.taxonomy)
     fast = FastCECI.from_network(net)
@@ -222,9 +286,14 @@ def run(vocab: Vocabulary | None = None) -> list[Row]:
     rows = [_speedup_row(net, fast, encs[n], mask, source) for n in SIZES]
     big = encs.get(EFFICIENCY_NODES) or encoded_building(EFFICIENCY_NODES, voc, seed=1)
     rows.append(_efficiency_row(fast, big))
-    predictor = Predictor(net, voc.taxonomy, voc.mapping, ModelInfo("bench", source, ""))
-    gcn = yardstick_gcn(predictor.model.num_labels, voc.taxonomy.num_outputs)
-    rows += [_predict_row(predictor, n, gcn) for n in PREDICT_SIZES]
+    v2, v2_source = context_network(voc)
+    served = Predictor(v2, voc.taxonomy, voc.mapping, ModelInfo("bench", v2_source, ""))
+    rows += [_context_row(v2, served, encs[n], v2_source) for n in SIZES]
+    v1 = Predictor(net, voc.taxonomy, voc.mapping, ModelInfo("bench", source, ""))
+    gcn = yardstick_gcn(len(voc.taxonomy.input_labels), voc.taxonomy.num_outputs)
+    for n in PREDICT_SIZES:
+        rows.append(_predict_row(served, n, gcn, "v2"))
+        rows.append(_predict_row(v1, n, gcn, "v1"))
     return rows
 
 

@@ -7,8 +7,9 @@ from pathlib import Path
 
 ENV_VAR = "CECI_DATA_DIR"
 REPO_ROOT = Path(__file__).resolve().parent.parent
-# The shipped checkpoint (package data).
+# The shipped checkpoint (package data), and the previous shipped model (v1, the paper's GCN).
 DEFAULT_CHECKPOINT = Path(__file__).parent / "weights" / "ceci_default.pt"
+V1_CHECKPOINT = Path(__file__).parent / "weights" / "ceci_v1.pt"
 
 
 def data_dir(explicit: str | Path | None = None) -> Path | None:

@@ -274,6 +274,12 @@ def load_checkpoint_state(
             f"{config.num_outputs} outputs; the taxonomy needs {len(taxonomy.input_labels)} / "
             f"{taxonomy.num_outputs}"
         )
+    sizes = tuple(len(c.affordances) for c in taxonomy.categories.values())
+    if isinstance(config, ContextConfig) and config.category_sizes != sizes:
+        raise CheckpointError(
+            f"{where}: config has categories of {list(config.category_sizes)} affordances; "
+            f"the taxonomy has {list(sizes)}"
+        )
     train_cls: type = ContextTrainConfig if context else TrainConfig
     train_config = (
         _dataclass_from(train_cls, raw["train_config"], f"{where} train_config")

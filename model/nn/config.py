@@ -64,6 +64,7 @@ class ContextConfig:
     num_classes: int = 45  # object classes, the first num_classes input labels
     num_outputs: int = 12  # concatenated affordance outputs over all categories (4 x 3)
     num_room_types: int = 10  # room types of model/taxonomy/room_types.toml
+    category_sizes: tuple[int, ...] = (3, 3, 3, 3)  # affordances per category, in output order
     hidden: int = 64  # width of every hidden layer
     dropout: float = 0.5  # after every hidden layer, in training (masks seeded per graph)
     unknown: str = "drop"  # UNKNOWN_MODES
@@ -81,6 +82,13 @@ class ContextConfig:
             raise ValueError(f"ContextConfig.dropout must be in [0, 1), got {self.dropout}")
         if self.unknown not in UNKNOWN_MODES:
             raise ValueError(f"ContextConfig.unknown must be one of {UNKNOWN_MODES}")
+        sizes = tuple(self.category_sizes)  # a checkpoint's JSON-like dict holds a list
+        object.__setattr__(self, "category_sizes", sizes)
+        if not all(isinstance(k, int) and k >= 1 for k in sizes) or sum(sizes) != self.num_outputs:
+            raise ValueError(
+                f"ContextConfig.category_sizes {list(sizes)} must be positive and sum to "
+                f"num_outputs={self.num_outputs}"
+            )
 
     @property
     def count_columns(self) -> int:

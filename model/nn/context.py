@@ -17,7 +17,11 @@ Heads, all [*, A] over the concatenated affordances of every category:
   own category slice);
 - `success`: logits of P(this object affords a), one sigmoid per affordance of its category;
 - `room`: logits of P(the room holds at least one object of category c that affords a | graph),
-  for every room, objects observed or not.
+  for every room, objects observed or not. It is a hazard model: the room's observed objects of
+  c add their success hazards -log(1 - s_ia) = softplus(z_ia) (raw success logits, no gradient
+  back into the object head), discounted by a learned weight per output (same-room objects are
+  not independent), and the room's state adds the hazard of objects not observed,
+  softplus(W_q h_room): P = 1 - exp(-(w_a · H_observed + H_unseen)).
 
 Success and room logits pass through per-output affine calibration (`scale * z + shift`, buffers:
 identity until `model.training.calibration` fits them). HM3D statistics carry no positions, so
@@ -94,6 +98,12 @@ def _parents(enc: EncodedGraph) -> np.ndarray:
     return parent
 
 
+def _counts(row: np.ndarray, col: np.ndarray, rows: int, width: int) -> np.ndarray:
+    """float32 [rows, width]: how often each (row, col) pair occurs."""
+    flat = np.bincount(row * width + col, minlength=rows * width)  # [rows * width]
+    return flat.reshape(rows, width).astype(np.float32)
+
+
 def context_inputs(
     enc: EncodedGraph,
     layout: LabelLayout,
@@ -133,12 +143,10 @@ def context_inputs(
     obj_bld_all = np.where(obj_room_pos >= 0, bld_via_room, par_bld)  # [N]
 
     width = config.count_columns
-    room_counts = np.zeros((room_rows.size, width), dtype=np.float32)  # [R, C]
     in_room = np.flatnonzero(counted & (obj_room_pos >= 0))
-    np.add.at(room_counts, (obj_room_pos[in_room], column[in_room]), 1.0)
-    bldg_counts = np.zeros((bldg_rows.size, width), dtype=np.float32)  # [B, C]
+    room_counts = _counts(obj_room_pos[in_room], column[in_room], room_rows.size, width)
     in_bldg = np.flatnonzero(counted & (obj_bld_all >= 0))
-    np.add.at(bldg_counts, (obj_bld_all[in_bldg], column[in_bldg]), 1.0)
+    bldg_counts = _counts(obj_bld_all[in_bldg], column[in_bldg], bldg_rows.size, width)
     rooms_per_bldg = np.bincount(room_bld[room_bld >= 0], minlength=bldg_rows.size)  # [B]
     room_x = np.hstack([np.log1p(room_counts), np.log1p(room_counts.sum(1, keepdims=True))])
     bldg_x = np.hstack([np.log1p(bldg_counts), np.log1p(rooms_per_bldg[:, None])])
@@ -224,6 +232,11 @@ class ContextNet(nn.Module):
     masks (`DROPOUT_SITES` → [rows, hidden], already scaled by 1/(1 - p)); without masks, dropout
     is off whatever the mode."""
 
+    success_scale: Tensor  # buffers [A]: the calibration maps (identity until fitted)
+    success_shift: Tensor
+    room_scale: Tensor
+    room_shift: Tensor
+
     def __init__(self, config: ContextConfig):
         super().__init__()
         self.config = config
@@ -241,9 +254,12 @@ class ContextNet(nn.Module):
         self.object_hidden = nn.Linear(h, h)
         self.distribution_head = nn.Linear(h, a)
         self.success_head = nn.Linear(h, a)
+        # softplus(0.5413) = 1: observed objects start as independent (the product rule)
+        self.room_observed = nn.Parameter(torch.full((a,), OBSERVED_INIT))
         for name in ("success", "room"):
             self.register_buffer(f"{name}_scale", torch.ones(a))
             self.register_buffer(f"{name}_shift", torch.zeros(a))
+        self._slices = category_slices(config)  # bool [C, A]; from the config, not saved
 
     def forward(self, x: ContextInputs, masks: dict[str, Tensor] | None = None) -> ContextOutputs:
         def drop(h: Tensor, site: str) -> Tensor:
@@ -259,14 +275,48 @@ class ContextNet(nn.Module):
         r = r + self.room_from_building(_padded(hb, t(x.room_bld)))
         hr = drop(F.relu(r), "room1")  # [R, H]
         hr = drop(F.relu(self.room_hidden(hr)), "room2")  # [R, H]
-        room = self.room_head(hr) * self.room_scale + self.room_shift  # [R, A]
         o = self.object_class(t(x.obj_label))  # [M, H]
         o = o + self.object_from_room(_padded(hr, t(x.obj_room)))
         o = o + self.object_from_building(_padded(hb, t(x.obj_bld)))
         ho = drop(F.relu(o), "object1")  # [M, H]
         ho = drop(F.relu(self.object_hidden(ho)), "object2")  # [M, H]
-        success = self.success_head(ho) * self.success_scale + self.success_shift  # [M, A]
+        raw_success = self.success_head(ho)  # [M, A]
+        success = raw_success * self.success_scale + self.success_shift  # [M, A]
+        # Observed hazard per room: sum over its objects of softplus(raw logit), own slice only.
+        obj_room = t(x.obj_room)  # [M]
+        in_room = obj_room >= 0
+        own = self.cat_mask_of(t(x.obj_cat)) & in_room[:, None]  # [M, A]
+        contrib = F.softplus(raw_success.detach()) * own  # [M, A]
+        observed = hr.new_zeros(hr.shape[0], contrib.shape[1])  # [R, A]
+        observed = observed.index_add(0, obj_room.clamp(min=0), contrib)
+        hazard = F.softplus(self.room_observed) * observed + F.softplus(self.room_head(hr))
+        room = hazard_logit(hazard) * self.room_scale + self.room_shift  # [R, A]
         return ContextOutputs(self.distribution_head(ho), success, room)
+
+    def cat_mask_of(self, category: Tensor) -> Tensor:
+        """bool [M, A]: each row's own category slice."""
+        return self._slices.index_select(0, category)
+
+
+OBSERVED_INIT = 0.5413248546129181  # softplus^-1(1)
+HAZARD_MIN = 1e-6  # hazards below this are read as this (P ~ 1e-6), keeping the logit finite
+
+
+def hazard_logit(hazard: Tensor) -> Tensor:
+    """logit(1 - exp(-h)) = h + log(1 - exp(-h)), stably, for h >= 0 (clamped at HAZARD_MIN)."""
+    h = hazard.clamp(min=HAZARD_MIN)
+    return h + torch.log(-torch.expm1(-h))
+
+
+def category_slices(config: ContextConfig) -> Tensor:
+    """bool [C, A]: row c marks category c's outputs (consecutive, `config.category_sizes`)."""
+    sizes = config.category_sizes
+    mask = torch.zeros(len(sizes), config.num_outputs, dtype=torch.bool)
+    start = 0
+    for c, size in enumerate(sizes):
+        mask[c, start : start + size] = True
+        start += size
+    return mask
 
 
 def category_log_softmax(logits: Tensor, category: Tensor, cat_mask: Tensor) -> Tensor:

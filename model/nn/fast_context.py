@@ -1,11 +1,11 @@
 """The inference path of the v2 network: `ContextNet`'s eval-mode forward, folded.
 
 `FastContextNet.from_state_dict` (a checkpoint's weights) or `from_network` (an eval-mode
-`ContextNet`) turns the weights into plain transposed matrices and folds the calibration buffers
-into the success and room heads (`scale · (W h + b) + shift` = `(scale W) h + (scale b + shift)`).
+`ContextNet`) turns the weights into plain transposed matrices, with both object heads in one.
 The object MLP's room and building terms are projected once per room and per building rather
 than once per object, and the object MLP runs once per distinct (class, room, building): every
-object of one class in one room has the same inputs, hence the same outputs. It reads the same
+object of one class in one room has the same inputs, hence the same outputs (the room's
+observed hazard counts each distinct row times its multiplicity). It reads the same
 `ContextInputs` as the reference and equals it within float32 rounding (tests: 1e-5).
 Neither torch_geometric nor the reference module's autograd is needed.
 """
@@ -21,7 +21,13 @@ from torch import Tensor
 
 from model.data.encoding import EncodedGraph
 from model.nn.config import ContextConfig
-from model.nn.context import ContextInputs, LabelLayout, context_inputs
+from model.nn.context import (
+    ContextInputs,
+    LabelLayout,
+    category_slices,
+    context_inputs,
+    hazard_logit,
+)
 
 __all__ = ["ContextResult", "FastContextNet", "expected_state_shapes"]
 
@@ -53,6 +59,7 @@ def expected_state_shapes(config: ContextConfig) -> dict[str, tuple[int, ...]]:
             shapes[f"{name}.bias"] = (d_out,)
     shapes["room_types.weight"] = (t, h)
     shapes["object_class.weight"] = (config.num_classes, h)
+    shapes["room_observed"] = (a,)
     for head in ("success", "room"):
         shapes[f"{head}_scale"] = (a,)
         shapes[f"{head}_shift"] = (a,)
@@ -89,23 +96,23 @@ class FastContextNet:
         self.w_room_bld = t(w["room_from_building.weight"]).contiguous()
         self.w_room_hidden = t(w["room_hidden.weight"]).contiguous()
         self.b_room_hidden = w["room_hidden.bias"]
-        rs, rh = w["room_scale"], w["room_shift"]
-        self.w_room_head = (t(w["room_head.weight"]) * rs).contiguous()  # [H, A], calibrated
-        self.b_room_head = (w["room_head.bias"] * rs + rh).contiguous()
+        self.w_room_head = t(w["room_head.weight"]).contiguous()  # [H, A]
+        self.b_room_head = w["room_head.bias"]
+        self.observed_weight = torch.nn.functional.softplus(w["room_observed"])  # [A]
+        self.room_scale, self.room_shift = w["room_scale"], w["room_shift"]
+        self.cat_mask = category_slices(config)  # bool [C, A]
         self.object_class = w["object_class.weight"]  # [classes, H]
         self.w_obj_room = t(w["object_from_room.weight"]).contiguous()
         self.b_obj_room = w["object_from_room.bias"]
         self.w_obj_bld = t(w["object_from_building.weight"]).contiguous()
         self.w_obj_hidden = t(w["object_hidden.weight"]).contiguous()
         self.b_obj_hidden = w["object_hidden.bias"]
-        ss, sh = w["success_scale"], w["success_shift"]
-        # Both object heads in one matmul: [H, 2A] = [distribution | calibrated success].
+        self.success_scale, self.success_shift = w["success_scale"], w["success_shift"]
+        # Both object heads in one matmul: [H, 2A] = [distribution | raw success].
         self.w_heads = torch.cat(
-            [t(w["distribution_head.weight"]), t(w["success_head.weight"]) * ss], dim=1
+            [t(w["distribution_head.weight"]), t(w["success_head.weight"])], dim=1
         ).contiguous()
-        self.b_heads = torch.cat(
-            [w["distribution_head.bias"], w["success_head.bias"] * ss + sh]
-        ).contiguous()
+        self.b_heads = torch.cat([w["distribution_head.bias"], w["success_head.bias"]]).contiguous()
 
     @classmethod
     def from_state_dict(
@@ -155,11 +162,13 @@ class FastContextNet:
             r += self.room_types.index_select(0, room_type)
             r += (hb_pad @ self.w_room_bld).index_select(0, room_bld)  # [R, H]
             hr = torch.addmm(self.b_room_hidden, r.relu_(), self.w_room_hidden).relu_()  # [R, H]
-            room = torch.addmm(self.b_room_head, hr, self.w_room_head)  # [R, A]
+            unseen = torch.nn.functional.softplus(
+                torch.addmm(self.b_room_head, hr, self.w_room_head)
+            )  # [R, A]: hazard of objects not observed
             m = len(x.obj_rows)
             if m == 0:
                 empty = torch.zeros(0, a)
-                return ContextResult(x, empty, empty.clone(), room)
+                return ContextResult(x, empty, empty.clone(), self._room_logits(unseen))
             # Objects with equal (class, room, building) have equal outputs: run each once.
             nr = hr.shape[0]
             key = (x.obj_label * (nr + 1) + (x.obj_room + 1)) * (nb + 1) + (x.obj_bld + 1)
@@ -173,8 +182,23 @@ class FastContextNet:
             o += bld_proj.index_select(0, pad_index(x.obj_bld[first], nb))
             ho = torch.addmm(self.b_obj_hidden, o.relu_(), self.w_obj_hidden).relu_()  # [U, H]
             heads = torch.addmm(self.b_heads, ho, self.w_heads)  # [U, 2A]
-            heads = heads.index_select(0, torch.from_numpy(inverse.reshape(-1)))  # [M, 2A]
-            return ContextResult(x, heads[:, :a], heads[:, a:], room)
+            # Observed hazard: each distinct row's softplus(raw success), times its multiplicity,
+            # summed into its room (own category slice only; row R collects the roomless).
+            inverse = inverse.reshape(-1)
+            mult = torch.from_numpy(np.bincount(inverse, minlength=len(first)).astype(np.float32))
+            own = self.cat_mask.index_select(0, torch.from_numpy(x.obj_cat[first]))  # [U, A]
+            contrib = torch.nn.functional.softplus(heads[:, a:]) * own * mult[:, None]  # [U, A]
+            observed = torch.zeros(nr + 1, a).index_add_(
+                0, pad_index(x.obj_room[first], nr), contrib
+            )[:nr]  # [R, A]
+            room = self._room_logits(self.observed_weight * observed + unseen)
+            heads = heads.index_select(0, torch.from_numpy(inverse))  # [M, 2A]
+            success = heads[:, a:] * self.success_scale + self.success_shift
+            return ContextResult(x, heads[:, :a], success, room)
+
+    def _room_logits(self, hazard: Tensor) -> Tensor:
+        """Calibrated logits of P(room holds one) = 1 - exp(-hazard). hazard: [R, A]."""
+        return hazard_logit(hazard) * self.room_scale + self.room_shift
 
     def forward_encoded(self, enc: EncodedGraph, layout: LabelLayout) -> ContextResult:
         """Logits for an encoded graph."""

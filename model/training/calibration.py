@@ -53,7 +53,7 @@ def fit_platt(z: np.ndarray, y: np.ndarray, l2: float = 1e-4) -> tuple[float, fl
     """(scale, shift) minimizing the mean binary cross-entropy of sigmoid(scale·z + shift) vs y,
     plus `l2`·((scale − 1)² + shift²); (1, 0) when there is nothing to fit."""
     z, y = np.asarray(z, np.float64), np.asarray(y, np.float64)
-    if z.size == 0 or y.min(initial=0) == y.max(initial=0):
+    if z.size == 0 or bool(np.all(y == y[0])):
         return 1.0, 0.0
 
     def loss(params: np.ndarray) -> tuple[float, np.ndarray]:

@@ -49,30 +49,29 @@ LOSS_PARTS = ("distribution", "success", "room")
 
 @dataclass(slots=True)
 class GraphItem:
-    """One training graph: the network's inputs and the targets of its labelled rows."""
+    """One training graph: the network's inputs (every object with a category, as served: the
+    room estimate sums over them) and the targets of the labelled ones."""
 
     inputs: ContextInputs
-    dist_target: np.ndarray  # float32 [M, A]: ground-truth distribution (0 outside the slice)
+    dist_target: np.ndarray  # float32 [M, A]: ground-truth distribution; 0 rows: unlabelled
     success_target: np.ndarray  # float32 [M, A]: 1 where the object affords it
-    success_mask: np.ndarray  # bool [M, A]: the object's category slice
+    success_mask: np.ndarray  # bool [M, A]: a labelled object's category slice
     room_target: np.ndarray  # float32 [R, A]
     room_mask: np.ndarray  # bool [R]: rooms with a room-level truth
+    labelled: np.ndarray  # bool [M]: objects with ground truth
 
     @property
     def counts(self) -> tuple[int, int, int]:
         """Loss terms this graph adds: (objects, object-affordance pairs, room outputs)."""
         a = self.room_target.shape[1]
-        return (
-            len(self.inputs.obj_rows),
-            int(self.success_mask.sum()),
-            int(self.room_mask.sum()) * a,
-        )
+        rooms = int(self.room_mask.sum()) * a
+        return int(self.labelled.sum()), int(self.success_mask.sum()), rooms
 
 
 def prepare(
     graphs: Sequence[EncodedGraph], taxonomy: Taxonomy, config: ContextConfig, split: str
 ) -> list[GraphItem]:
-    """The graphs as training items (labelled objects only). Raises TrainingError."""
+    """The graphs as training items. Raises TrainingError."""
     layout = LabelLayout.of(taxonomy)
     slices = list(taxonomy.output_slices.values())
     cat_mask = np.zeros((len(slices), taxonomy.num_outputs), dtype=bool)  # [C, A]
@@ -84,19 +83,21 @@ def prepare(
             raise TrainingError(
                 f"{split} graph {g.scene_id!r} has no targets (encode with_targets)"
             )
-        x = context_inputs(g, layout, config, objects="labelled")
-        dist = g.target[x.obj_rows].astype(np.float32)  # [M, A]
-        mask = cat_mask[x.obj_cat]  # [M, A]
+        x = context_inputs(g, layout, config)
+        labelled = g.has_target[x.obj_rows].astype(bool)  # [M]
+        dist = np.where(labelled[:, None], g.target[x.obj_rows], 0).astype(np.float32)  # [M, A]
+        mask = cat_mask[x.obj_cat] & labelled[:, None]  # [M, A]
         if g.room_target is not None and g.has_room_target is not None:
             room_t = g.room_target[x.room_rows].astype(np.float32)  # [R, A]
             room_m = g.has_room_target[x.room_rows].astype(bool)  # [R]
         else:
             room_t = np.zeros((len(x.room_rows), taxonomy.num_outputs), np.float32)
             room_m = np.zeros(len(x.room_rows), dtype=bool)
-        items.append(GraphItem(x, dist, (dist > 0).astype(np.float32), mask, room_t, room_m))
+        success = (dist > 0).astype(np.float32)
+        items.append(GraphItem(x, dist, success, mask, room_t, room_m, labelled))
     if not items:
         raise TrainingError(f"{split} split is empty")
-    if not any(len(i.inputs.obj_rows) for i in items):
+    if not any(i.labelled.any() for i in items):
         raise TrainingError(f"{split} split has no node with ground truth")
     return items
 

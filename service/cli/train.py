@@ -268,6 +268,7 @@ def _configs(args: argparse.Namespace, taxonomy: Any, room_types: Any) -> tuple[
                 num_classes=len(taxonomy.classes),
                 num_outputs=taxonomy.num_outputs,
                 num_room_types=len(room_types),
+                category_sizes=tuple(len(c.affordances) for c in taxonomy.categories.values()),
                 hidden=args.hidden,
                 dropout=args.dropout,
                 unknown=args.unknown,

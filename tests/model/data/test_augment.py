@@ -6,12 +6,17 @@ import numpy as np
 import pytest
 
 from model.data.augment import (
+    HEAVY_MODES,
     AugmentError,
     augment_graph,
     augmentation_rng,
+    delete_fraction_of_objects,
     delete_random_objects,
+    delete_room_categories,
+    delete_rooms,
     deletion_count,
     drop_rows,
+    heavy_augment_graph,
     object_rows,
 )
 from model.data.encoding import EncodedGraph, encode_graph
@@ -171,3 +176,60 @@ def test_input_side_carries_no_ground_truth(taxonomy: Taxonomy, mapping: RawMapp
     keep = [stripped.node_ids.index(i) for i in aug.node_ids]
     assert np.array_equal(aug.labels, stripped.labels[keep])
     assert aug.has_target is not None and aug.has_target.any()
+
+
+# ------------------------------------------------------------------ heavier deletion
+def _objects_by_room(g: EncodedGraph, taxonomy: Taxonomy) -> dict[str, list[str]]:
+    rows = object_rows(g, taxonomy)
+    out: dict[str, list[str]] = {}
+    for i in rows.tolist():
+        out.setdefault(g.node_ids[int(g.room[i])], []).append(g.node_ids[i])
+    return out
+
+
+def test_room_deletion_empties_whole_rooms_and_keeps_every_room(
+    taxonomy: Taxonomy, mapping: RawMapping
+) -> None:
+    g = encoded(taxonomy, mapping, rooms=8, per_room=3)
+    before = _objects_by_room(g, taxonomy)
+    out = delete_rooms(g, taxonomy, 0.5, np.random.default_rng(3))
+    after = _objects_by_room(out, taxonomy)
+    assert [n for n in out.node_ids if n.startswith("room_")] == [f"room_{r}" for r in range(8)]
+    assert 0 < len(after) < len(before)
+    assert all(after[r] == before[r] for r in after)  # a room keeps all its objects or none
+    assert out.room_target is not None and g.room_target is not None
+    keep = [g.node_ids.index(n) for n in out.node_ids]
+    assert np.array_equal(out.room_target, g.room_target[keep])  # truth of the full graph
+
+
+def test_room_category_deletion_removes_a_category_from_a_room_entirely(
+    taxonomy: Taxonomy, mapping: RawMapping
+) -> None:
+    g = encoded(taxonomy, mapping, rooms=6, per_room=8)
+    out = delete_room_categories(g, taxonomy, 0.5, np.random.default_rng(1))
+    assert 0 < out.num_nodes < g.num_nodes
+
+    def count(e: EncodedGraph, r: int, c: int) -> int:
+        room_row = e.node_ids.index(f"room_{r}")
+        return int(((e.room == room_row) & (e.category == c)).sum())
+
+    for r in range(6):
+        for c in range(len(taxonomy.categories)):
+            assert count(out, r, c) in (0, count(g, r, c))
+    tables = [i for i, n in enumerate(g.node_ids) if n.startswith("obj_") and g.category[i] < 0]
+    assert all(g.node_ids[i] in out.node_ids for i in tables)  # no category: never deleted
+
+
+def test_half_deletion_and_the_heavy_cycle_are_seeded(
+    taxonomy: Taxonomy, mapping: RawMapping
+) -> None:
+    g = encoded(taxonomy, mapping, rooms=4, per_room=5)
+    half = delete_fraction_of_objects(g, taxonomy, 0.5, np.random.default_rng(0))
+    assert g.num_nodes - half.num_nodes == 10
+    a = heavy_augment_graph(g, taxonomy, 6, seed=2)
+    b = heavy_augment_graph(g, taxonomy, 6, seed=2)
+    assert len(a) == 6 and len(HEAVY_MODES) == 3
+    assert [x.node_ids for x in a] == [x.node_ids for x in b]
+    assert a[0].num_nodes == half.num_nodes  # copy 0 is the "half" mode
+    with pytest.raises(AugmentError):
+        delete_rooms(g, taxonomy, 1.5, np.random.default_rng(0))

@@ -114,7 +114,8 @@ def region(scene: str, number: int, raw: list[tuple[str, str]], room_type: str) 
 def assert_same_graph(a: EncodedGraph, b: EncodedGraph) -> None:
     assert a.node_ids == b.node_ids
     assert a.scene_id == b.scene_id and a.room_type == b.room_type and a.warnings == b.warnings
-    for name in ("labels", "edge_index", "category", "room", "target", "has_target"):
+    names = ("labels", "edge_index", "category", "room", "target", "has_target", "room_label")
+    for name in (*names, "room_target", "has_room_target"):
         x, y = getattr(a, name), getattr(b, name)
         assert (x is None) == (y is None), name
         if x is not None:

@@ -149,3 +149,47 @@ def test_structure_equals_nearest_room_else_building_on_random_graphs(
         if node.layer in (Layer.BUILDING, Layer.ROOM):
             assert enc.labels[row[node.id]] == idx[node.layer.value]
             assert enc.category[row[node.id]] == -1
+
+
+# ------------------------------------------------------ room types and room-level truth
+def test_room_labels_naming_a_type_become_room_label(
+    taxonomy: Taxonomy, mapping: RawMapping
+) -> None:
+    nodes = [Node("b", Layer.BUILDING, "building")]
+    nodes += [Node(r, Layer.ROOM, lab) for r, lab in [("r1", "Kitchen"), ("r2", "room")]]
+    nodes += [Node("r3", Layer.ROOM, "Hall/stairwell"), Node("r4", Layer.ROOM, "spa")]
+    nodes.append(Node("c", Layer.OBJECT, "chair"))
+    edges = [Edge("b", r) for r in ("r1", "r2", "r3", "r4")] + [Edge("r1", "c")]
+    enc = encode_graph(SceneGraph(nodes, edges), taxonomy, mapping)
+    assert enc.room_label is not None
+    # bedroom 0, bathroom 1, kitchen 2, ..., hallway 5 (model/taxonomy/room_types.toml)
+    assert enc.room_label.tolist() == [-1, 2, -1, 5, -1, -1]
+    idx = taxonomy.label_index()
+    assert enc.labels[1:5].tolist() == [idx["room"]] * 4  # the type is a separate input
+
+
+def test_room_truth_is_any_labelled_object_of_the_room_affording_it(
+    taxonomy: Taxonomy, mapping: RawMapping
+) -> None:
+    nodes = [Node("b", Layer.BUILDING, "building")]
+    nodes += [Node("r1", Layer.ROOM, "room"), Node("r2", Layer.ROOM, "room")]
+    nodes += [
+        Node("s", Layer.OBJECT, "chair", raw_label="step stool"),  # stepped + carried
+        Node("o", Layer.OBJECT, "chair", raw_label="office chair"),  # dragged
+        Node("p", Layer.OBJECT, "chair"),  # no sub-category: no truth, counts for nothing
+        Node("t", Layer.OBJECT, "fabric", raw_label="bath towel"),
+    ]
+    parent = {"r1": "b", "r2": "b", "s": "r1", "o": "r1", "p": "r2", "t": "r2"}
+    enc = encode_graph(
+        SceneGraph(nodes, [Edge(p, c) for c, p in parent.items()]),
+        taxonomy,
+        mapping,
+        with_targets=True,
+    )
+    assert enc.room_target is not None and enc.has_room_target is not None
+    assert enc.has_room_target.tolist() == [False, True, True, False, False, False, False]
+    chair, fabric = taxonomy.output_slices["chair"], taxonomy.output_slices["fabric"]
+    assert enc.room_target[1, chair].tolist() == [1.0, 1.0, 1.0]
+    assert enc.room_target[2, chair].tolist() == [0.0, 0.0, 0.0]
+    assert enc.room_target[2, fabric].tolist() == [0.0, 0.0, 1.0]
+    assert not enc.room_target[[0, 3, 4, 5, 6]].any()

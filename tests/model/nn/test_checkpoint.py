@@ -22,8 +22,10 @@ from model.nn.checkpoint import (
     load_checkpoint_state,
     save_checkpoint,
 )
-from model.nn.config import ModelConfig, TrainConfig
+from model.nn.config import ContextConfig, ContextTrainConfig, ModelConfig, TrainConfig
+from model.nn.context import ContextNet
 from model.nn.network import CECINet, category_mask, graph_data, predict
+from model.taxonomy.room_types import load_room_types, parse_room_types
 from model.taxonomy.taxonomy import load_taxonomy, parse_taxonomy
 from tests.model import tiny_scenes as fx
 
@@ -213,3 +215,83 @@ def test_the_bytes_depend_only_on_the_content(tmp_path: Path) -> None:
     assert sorted(p.name for p in tmp_path.rglob("*") if p.is_file()) == ["a.pt", "other_name.pt"]
     other = CECINet(ModelConfig(hidden=8)).eval()  # new random weights → another sha
     assert file_sha256(save_checkpoint(tmp_path / "b.pt", other, tax)) != file_sha256(paths[0])
+
+
+# ------------------------------------------------------------------ v2 (context) checkpoints
+
+
+def _saved_context(tmp_path: Path) -> tuple[Path, ContextNet]:
+    torch.manual_seed(0)
+    net = ContextNet(ContextConfig(hidden=8)).eval()
+    with torch.no_grad():
+        net.success_scale.fill_(0.7)
+    path = save_checkpoint(
+        tmp_path / "v2.pt",
+        net,
+        load_taxonomy(),
+        ContextTrainConfig(epochs=3),
+        {"graphs": {"train": 2}},
+        {"val_loss": 0.5},
+        name="unit",
+        version="2",
+        room_types=load_room_types(),
+        calibration={"success": {"adopted": True}},
+    )
+    return path, net
+
+
+def test_context_round_trip_keeps_room_types_calibration_and_buffers(tmp_path: Path) -> None:
+    path, net = _saved_context(tmp_path)
+    ckpt = load_checkpoint(path, load_taxonomy(), load_room_types())
+    assert ckpt.architecture == "context" and ckpt.is_context
+    assert ckpt.config == net.config and ckpt.train_config == ContextTrainConfig(epochs=3)
+    assert ckpt.room_types == list(load_room_types().names)
+    assert ckpt.calibration == {"success": {"adopted": True}}
+    assert isinstance(ckpt.model, ContextNet)
+    assert torch.equal(ckpt.model.success_scale, torch.full((12,), 0.7))
+    raw = torch.load(path, weights_only=True)
+    assert raw["format_version"] == 2 and raw["architecture"] == "context"
+
+
+def test_context_checkpoint_for_other_room_types_is_refused(tmp_path: Path) -> None:
+    path, _ = _saved_context(tmp_path)
+    other = parse_room_types({"types": {f"t{i}": {} for i in range(10)}})
+    with pytest.raises(CheckpointError, match=r"trained for room types.*retrain"):
+        load_checkpoint_state(path, load_taxonomy(), other)
+
+
+def test_saving_a_context_network_needs_room_types(tmp_path: Path) -> None:
+    with pytest.raises(CheckpointError, match="needs its room_types"):
+        save_checkpoint(tmp_path / "x.pt", ContextNet(ContextConfig(hidden=4)), load_taxonomy())
+
+
+@pytest.mark.parametrize(
+    ("change", "needle"),
+    [
+        (lambda raw: raw.update(architecture="transformer"), "architecture 'transformer'"),
+        (lambda raw: raw.pop("room_types"), r"missing key\(s\) \['room_types'\]"),
+        (lambda raw: raw.update(room_types=["a"]), "lists 1 room types"),
+        (lambda raw: raw.update(format_version=3), r"format_version 3; this code reads \[1, 2\]"),
+        (lambda raw: raw["config"].update(category_sizes=[6, 6]), "categories of"),
+    ],
+)
+def test_malformed_context_checkpoints_are_refused(
+    tmp_path: Path, change: Any, needle: str
+) -> None:
+    path, _ = _saved_context(tmp_path)
+    raw = torch.load(path, weights_only=True)
+    change(raw)
+    torch.save(raw, path)
+    with pytest.raises(CheckpointError, match=needle):
+        load_checkpoint_state(path, load_taxonomy())
+
+
+def test_format_1_files_are_read_as_the_gcn(tmp_path: Path) -> None:
+    path, net = _saved(tmp_path)
+    raw = torch.load(path, weights_only=True)
+    raw["format_version"] = 1
+    del raw["architecture"]
+    torch.save(raw, path)
+    ckpt = load_checkpoint(path, load_taxonomy())
+    assert ckpt.architecture == "gcn" and isinstance(ckpt.model, CECINet)
+    assert ckpt.config == net.config

@@ -20,7 +20,7 @@ from model.nn.fast_inference import (
     set_torch_threads,
 )
 from model.nn.network import CECINet, category_mask, graph_data, one_hot_labels, predict
-from model.nn.predictor import DEFAULT_CHECKPOINT
+from model.paths import V1_CHECKPOINT
 from model.taxonomy.taxonomy import load_taxonomy
 
 TOL = 1e-5
@@ -156,16 +156,18 @@ def test_other_shapes_match_reference(config: ModelConfig) -> None:
     assert torch.allclose(got, ref, atol=TOL, rtol=0), (got - ref).abs().max()
 
 
-def test_shipped_checkpoint_matches_reference() -> None:
-    if not DEFAULT_CHECKPOINT.is_file():
-        pytest.skip(f"{DEFAULT_CHECKPOINT} not present")
+def test_previous_shipped_checkpoint_matches_reference() -> None:
+    """The v1 GCN (`ceci_v1.pt`, the previous shipped model)."""
+    if not V1_CHECKPOINT.is_file():
+        pytest.skip(f"{V1_CHECKPOINT} not present")
     from model.nn.checkpoint import load_checkpoint
 
     tax = load_taxonomy()
-    ckpt_net = load_checkpoint(DEFAULT_CHECKPOINT, tax).model
+    ckpt_net = load_checkpoint(V1_CHECKPOINT, tax).model
+    assert isinstance(ckpt_net, CECINet)
     mask = category_mask(list(tax.output_slices.values()), tax.num_outputs)
     fast = FastCECI.from_network(ckpt_net)
-    raw = torch.load(DEFAULT_CHECKPOINT, map_location="cpu", weights_only=True)
+    raw = torch.load(V1_CHECKPOINT, map_location="cpu", weights_only=True)
     from_file = FastCECI.from_state_dict(raw["model"], ModelConfig(**raw["config"]))
     for kind, n in [("building", 211), ("tree", 40), ("no_edges", 1), ("messy", 30)]:
         enc = _graph(kind, n, seed=n)

@@ -1,4 +1,5 @@
-"""The shipped default checkpoint: loads, matches the taxonomy, and shows room context."""
+"""The shipped default checkpoint (v2): loads, matches the taxonomy, shows room context, room
+types and room-level expectation; the previous shipped model (v1) still loads."""
 
 from __future__ import annotations
 
@@ -7,7 +8,7 @@ import pytest
 from model.graph.scene_graph import Edge, Layer, Node, SceneGraph
 from model.nn.checkpoint import file_sha256, load_checkpoint
 from model.nn.predictor import DEFAULT_CHECKPOINT, Predictor
-from model.paths import data_dir
+from model.paths import V1_CHECKPOINT, data_dir
 from model.taxonomy.taxonomy import load_taxonomy
 
 MAX_BYTES = 5 * 1024 * 1024
@@ -18,12 +19,13 @@ def predictor() -> Predictor:
     return Predictor.from_checkpoint()
 
 
-def _building(rooms: dict[str, list[str]]) -> SceneGraph:
-    """One building; each room holds the listed classes (ids `<room>_<i>`)."""
+def _building(rooms: dict[str, list[str]], labels: dict[str, str] | None = None) -> SceneGraph:
+    """One building; each room holds the listed classes (ids `<room>_<i>`), labelled `room` or
+    as `labels` says."""
     nodes = [Node("b", Layer.BUILDING, "building")]
     edges = []
     for room, classes in rooms.items():
-        nodes.append(Node(room, Layer.ROOM, "room"))
+        nodes.append(Node(room, Layer.ROOM, (labels or {}).get(room, "room")))
         edges.append(Edge("b", room))
         for i, cls in enumerate(classes):
             nodes.append(Node(f"{room}_{i}", Layer.OBJECT, cls))
@@ -36,7 +38,18 @@ def test_shipped_checkpoint_is_small_and_matches_the_taxonomy() -> None:
     tax = load_taxonomy()
     ckpt = load_checkpoint(DEFAULT_CHECKPOINT, tax)
     assert ckpt.taxonomy_sha256 == tax.sha256
-    assert ckpt.config.layers == 9
+    assert ckpt.is_context and ckpt.version == "2"
+    assert ckpt.calibration and set(ckpt.calibration) == {"success", "room"}
+
+
+def test_the_previous_shipped_model_still_loads_and_answers() -> None:
+    tax = load_taxonomy()
+    ckpt = load_checkpoint(V1_CHECKPOINT, tax)
+    assert ckpt.architecture == "gcn" and ckpt.config.layers == 9  # type: ignore[union-attr]
+    assert file_sha256(V1_CHECKPOINT).startswith("cf186223")
+    v1 = Predictor.from_checkpoint(V1_CHECKPOINT)
+    pred = v1.predict(_building({"r": ["chair", "chair", "desk"]}))
+    assert pred.success == pred.affordances and set(pred.rooms) == {"r"}
 
 
 def test_model_info_names_the_shipped_file(predictor: Predictor) -> None:
@@ -94,3 +107,25 @@ def test_shipped_model_beats_the_class_prior_on_real_validation_scenes(
     ceci = evaluate_estimator(PredictorEstimator(predictor), ds.val, tax)
     key = "wasserstein_indexed_category_mean"
     assert ceci[key] < prior[key]
+
+
+def test_success_probabilities_are_independent_per_affordance(predictor: Predictor) -> None:
+    pred = predictor.predict(_building({"r": ["chair", "fabric", "desk"]}))
+    assert set(pred.success) == set(pred.affordances) == {"r_0", "r_1"}
+    for values in pred.success.values():
+        assert all(0.0 < p < 1.0 for p in values.values())
+
+
+def test_rooms_expect_unobserved_objects_and_observed_ones_raise_it(predictor: Predictor) -> None:
+    g = _building({"empty": [], "office": ["desk", "monitor", "chair", "chair"]})
+    rooms = predictor.predict(g).rooms
+    assert set(rooms) == {"empty", "office"}
+    assert 0.0 < rooms["empty"]["chair"]["dragged"] < rooms["office"]["chair"]["dragged"]
+
+
+def test_a_room_type_label_moves_the_estimates(predictor: Predictor) -> None:
+    rooms = {"r": ["sink", "fabric", "container_liquids"]}
+    plain = predictor.predict(_building(rooms)).success
+    typed = predictor.predict(_building(rooms, {"r": "Bathroom"})).success
+    assert plain != typed
+    assert typed["r_1"]["wet_surface"] > 0.3

@@ -37,11 +37,42 @@ def test_the_shipped_card_names_the_file_sha_and_the_hm3d_terms() -> None:
     assert card["sha256"] == file_sha256(DEFAULT_CHECKPOINT)
     assert card["size_bytes"] == DEFAULT_CHECKPOINT.stat().st_size
     assert card["data_terms"] == HM3D_TERMS
-    assert card["training"]["stopped"] == "early stop at epoch 27 (best 12, patience 15)"
+    assert card["training"]["stopped"] == "early stop at epoch 97 (best 72, patience 25)"
+    assert card["network"] == "context" and card["version"] == "2"
+    assert all(c["adopted"] for c in card["calibration"].values())
+    assert len(card["training"]["folds"]) == 5
     assert card["evaluation"]["targets_met"] == {
         "beats_class_prior": True,
         "no_worse_than_room_context": True,
         "near_room_type_reference": True,
+    }
+
+
+def test_the_previous_shipped_model_keeps_its_card() -> None:
+    """v1 (`ceci_v1.pt`, the paper's GCN): its card names its own file and sha, the HM3D terms
+    and the test results of its own report (kept in the card: reports/ now evaluates v2)."""
+    v1 = DEFAULT_CHECKPOINT.with_name("ceci_v1.pt")
+    card = json.loads(card_path(v1).read_text(encoding="utf-8"))
+    assert card["sha256"] == file_sha256(v1) and card["file"] == "ceci_v1.pt"
+    assert card["network"] == "gcn" and card["data_terms"] == HM3D_TERMS
+    assert card["training"]["stopped"] == "early stop at epoch 27 (best 12, patience 15)"
+    assert card["evaluation"]["wasserstein_indexed_category_mean"]["ceci"] < 0.52
+    assert card == json.loads(card_json(model_card(v1, fx.taxonomy(), _v1_report(card))))
+
+
+def _v1_report(card: dict) -> dict:  # type: ignore[type-arg]
+    """The parts of v1's evaluation report that its card summarizes (reports/ now holds v2's)."""
+    ev = card["evaluation"]
+    results = {
+        k: {"nodes": ev["labelled_test_nodes"]} for k in ev["wasserstein_indexed_category_mean"]
+    }
+    for k, w in ev["wasserstein_indexed_category_mean"].items():
+        results[k]["wasserstein_indexed_category_mean"] = w
+    return {
+        "checkpoint": {"sha256": card["sha256"]},
+        "test_graphs": ev["test_graphs"],
+        "results": results,
+        "targets": {k: {"met": v} for k, v in ev["targets_met"].items()},
     }
 
 

@@ -1,0 +1,127 @@
+"""The v2 network's inputs (counts, positions, room types, unknown objects) and its heads."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from model.data.encoding import encode_graph
+from model.graph.scene_graph import Edge, Layer, Node, SceneGraph
+from model.nn.config import ContextConfig
+from model.nn.context import (
+    ContextInputError,
+    ContextNet,
+    LabelLayout,
+    category_log_softmax,
+    collate,
+    context_inputs,
+    hazard_logit,
+    reference_outputs,
+)
+from model.nn.network import category_mask
+from tests.model import tiny_scenes as fx
+
+
+def _graph() -> SceneGraph:
+    nodes = [
+        Node("b", Layer.BUILDING, "building"),
+        Node("k", Layer.ROOM, "Kitchen"),
+        Node("o", Layer.ROOM, "room"),
+        Node("c1", Layer.OBJECT, "chair"),
+        Node("c2", Layer.OBJECT, "chair"),
+        Node("st", Layer.OBJECT, "stove"),
+        Node("w", Layer.OBJECT, "wall"),  # dropped by the mapping: unknown
+        Node("d", Layer.OBJECT, "desk"),
+        Node("t", Layer.OBJECT, "fabric"),  # in no room
+    ]
+    parent = {"k": "b", "o": "b", "c1": "k", "c2": "k", "st": "k", "w": "k", "d": "o", "t": "b"}
+    return SceneGraph(nodes, [Edge(p, c) for c, p in parent.items()])
+
+
+def _inputs(unknown: str = "drop"):  # type: ignore[no-untyped-def]
+    tax = fx.taxonomy()
+    enc = encode_graph(_graph(), tax, fx.raw_mapping(tax))
+    cfg = ContextConfig(unknown=unknown)
+    return tax, enc, cfg, context_inputs(enc, LabelLayout.of(tax), cfg)
+
+
+def test_rooms_and_buildings_count_their_objects_classes() -> None:
+    tax, enc, cfg, x = _inputs()
+    idx = tax.label_index()
+    assert enc.node_ids[x.room_rows[0]] == "k" and enc.node_ids[x.room_rows[1]] == "o"
+    counts = np.expm1(x.room_x[:, : cfg.num_classes])  # [R, classes]
+    assert counts[0, idx["chair"]] == pytest.approx(2) and counts[0, idx["stove"]] == 1
+    assert counts[0].sum() == pytest.approx(3)  # the wall is left out
+    assert np.expm1(x.room_x[0, -1]) == pytest.approx(3)  # total
+    assert counts[1, idx["desk"]] == pytest.approx(1)
+    b = np.expm1(x.bldg_x[0])
+    assert b[idx["fabric"]] == pytest.approx(1) and b[: cfg.num_classes].sum() == pytest.approx(5)
+    assert b[-1] == pytest.approx(2)  # rooms
+    assert x.room_type.tolist() == [2, -1]  # kitchen, untyped
+    assert x.room_bld.tolist() == [0, 0]
+
+
+def test_objects_with_a_category_get_outputs_with_their_room_and_building() -> None:
+    _, enc, _, x = _inputs()
+    assert [enc.node_ids[i] for i in x.obj_rows] == ["c1", "c2", "t"]
+    assert x.obj_room.tolist() == [0, 0, -1]
+    assert x.obj_bld.tolist() == [0, 0, 0]
+    assert x.obj_cat.tolist() == [0, 0, 1]
+
+
+def test_unknown_input_mode_counts_them_in_an_extra_column() -> None:
+    _, _, cfg, x = _inputs("input")
+    assert cfg.count_columns == 46 and x.room_x.shape == (2, 47)
+    assert np.expm1(x.room_x[0, 45]) == pytest.approx(1)  # the wall
+    assert np.expm1(x.room_x[0, -1]) == pytest.approx(4)
+
+
+def test_collate_shifts_positions_and_keeps_none() -> None:
+    _, _, _, x = _inputs()
+    both = collate([x, x])
+    assert both.room_bld.tolist() == [0, 0, 1, 1]
+    assert both.obj_room.tolist() == [0, 0, -1, 2, 2, -1]
+    assert both.obj_bld.tolist() == [0, 0, 0, 1, 1, 1]
+
+
+def test_bad_labels_are_a_context_input_error() -> None:
+    tax, enc, cfg, _ = _inputs()
+    enc.labels = enc.labels.copy()
+    enc.labels[0] = 99
+    with pytest.raises(ContextInputError, match="labels must lie within"):
+        context_inputs(enc, LabelLayout.of(tax), cfg)
+
+
+def test_hazard_logit_is_the_logit_of_one_minus_exp_minus_h() -> None:
+    h = torch.tensor([1e-3, 0.1, 1.0, 5.0, 20.0], dtype=torch.float64)
+    p = 1 - torch.exp(-h)
+    assert torch.allclose(hazard_logit(h), torch.log(p / (1 - p)), rtol=1e-9, atol=1e-6)
+    assert torch.isfinite(
+        hazard_logit(torch.tensor([0.0, 1e4]))
+    ).all()  # where the naive form fails
+
+
+def test_category_log_softmax_is_normalized_within_the_slice() -> None:
+    mask = category_mask([slice(0, 3), slice(3, 6)], 6)
+    z = torch.randn(4, 6, requires_grad=True)
+    cat = torch.tensor([0, 1, 1, 0])
+    logp = category_log_softmax(z, cat, mask)
+    assert torch.allclose(logp.exp().masked_fill(~mask[cat], 0).sum(1), torch.ones(4))
+    logp.sum().backward()  # autograd-safe
+    assert z.grad is not None and torch.isfinite(z.grad).all()
+
+
+def test_reference_outputs_cover_rows_and_rooms_see_unobserved_objects() -> None:
+    tax, enc, cfg, _ = _inputs()
+    torch.manual_seed(0)
+    net = ContextNet(cfg)
+    mask = category_mask(list(tax.output_slices.values()), tax.num_outputs)
+    out = reference_outputs(net, enc, LabelLayout.of(tax), mask)
+    rows = [enc.node_ids.index(n) for n in ("c1", "c2", "t")]
+    assert np.allclose(out["distribution"][rows].sum(1), 1.0, atol=1e-6)
+    assert np.array_equal(out["success"][rows[0]] > 0, mask[0].numpy())
+    rooms = [enc.node_ids.index(n) for n in ("k", "o")]
+    assert (out["room"][rooms] > 0).all()  # every room, fabric never observed there included
+    others = np.setdiff1d(np.arange(enc.num_nodes), rooms)
+    assert not out["room"][others].any()
