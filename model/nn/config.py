@@ -116,6 +116,7 @@ class ContextTrainConfig:
     room_type_dropout: float = 0.5  # chance that a training room's type is hidden, per epoch
     room_weight: float = 1.0  # weight of the room-level loss
     folds: int = 5  # scene folds for the out-of-fold calibration data (0: no calibration)
+    precision: str = "float64"  # training arithmetic (float64 keeps DDP runs equal; see trainer)
 
     def __post_init__(self) -> None:
         if min(self.epochs, self.batch_size, self.patience, self.threads) < 1:
@@ -128,5 +129,7 @@ class ContextTrainConfig:
             )
         if not 0.0 <= self.room_type_dropout <= 1.0:
             raise ValueError("ContextTrainConfig.room_type_dropout must be within [0, 1]")
+        if self.precision not in ("float64", "float32"):
+            raise ValueError("ContextTrainConfig.precision must be 'float64' or 'float32'")
         if self.folds == 1 or self.folds < 0:
             raise ValueError("ContextTrainConfig.folds must be 0 (no calibration) or >= 2")

@@ -263,15 +263,16 @@ class ContextNet(nn.Module):
 
     def forward(self, x: ContextInputs, masks: dict[str, Tensor] | None = None) -> ContextOutputs:
         def drop(h: Tensor, site: str) -> Tensor:
-            return h * masks[site] if masks is not None else h
+            return h * masks[site].to(h.dtype) if masks is not None else h
 
         t = torch.as_tensor
-        bldg_x = t(x.bldg_x)  # [B, F]
+        dtype = self.building.weight.dtype  # float64 in training, float32 when served
+        bldg_x = t(x.bldg_x).to(dtype)  # [B, F]
         hb = drop(F.relu(self.building(bldg_x)), "building")  # [B, H]
         room_type = t(x.room_type)  # [R]
         typed = (room_type >= 0).to(bldg_x.dtype)[:, None]  # [R, 1]
         type_emb = self.room_types(room_type.clamp(min=0)) * typed  # [R, H]
-        r = self.room_counts(t(x.room_x)) + type_emb  # [R, H]
+        r = self.room_counts(t(x.room_x).to(dtype)) + type_emb  # [R, H]
         r = r + self.room_from_building(_padded(hb, t(x.room_bld)))
         hr = drop(F.relu(r), "room1")  # [R, H]
         hr = drop(F.relu(self.room_hidden(hr)), "room2")  # [R, H]

@@ -11,7 +11,11 @@ run is removed by design, so both give the same weights up to float rounding:
   r, r + W, ... of each batch (`model.training.distributed`);
 - each process divides its loss sums by the whole batch's counts (known from the data, no
   communication) and multiplies by W, so DDP's gradient average is the single-process gradient;
-- every process evaluates the whole validation set, so early stopping agrees everywhere.
+- every process evaluates the whole validation set, so early stopping agrees everywhere;
+- training runs in float64 (`ContextTrainConfig.precision`): the two runs still add a step's
+  gradients in another order, and Adam turns rounding differences in near-zero gradients into
+  whole steps; in float32 that grew to 0.05 in the weights within 8 epochs (measured on HM3D),
+  in float64 it stays at rounding level. The network is served in float32.
 """
 
 from __future__ import annotations
@@ -45,6 +49,7 @@ from model.training.distributed import Process
 from model.training.train import EpochRecord, TrainingError, stop_summary
 
 LOSS_PARTS = ("distribution", "success", "room")
+PRECISIONS = {"float64": torch.float64, "float32": torch.float32}
 
 
 @dataclass(slots=True)
@@ -190,11 +195,13 @@ def empty_inputs(like: ContextInputs) -> ContextInputs:
 def loss_sums(out: ContextOutputs, batch: Batch, cat_mask: Tensor) -> dict[str, Tensor]:
     """The three losses summed (not averaged) over the batch's rows."""
     cat = torch.as_tensor(batch.inputs.obj_cat)
+    dtype = out.success.dtype
     logp = category_log_softmax(out.distribution, cat, cat_mask)  # [M, A]
-    dist = -(batch.dist_target * logp).sum()
-    bce = F.binary_cross_entropy_with_logits(out.success, batch.success_target, reduction="none")
+    dist = -(batch.dist_target.to(dtype) * logp).sum()
+    success_t, room_t = batch.success_target.to(dtype), batch.room_target.to(dtype)
+    bce = F.binary_cross_entropy_with_logits(out.success, success_t, reduction="none")
     success = (bce * batch.success_mask).sum()
-    room_bce = F.binary_cross_entropy_with_logits(out.room, batch.room_target, reduction="none")
+    room_bce = F.binary_cross_entropy_with_logits(out.room, room_t, reduction="none")
     room = (room_bce * batch.room_mask[:, None]).sum()
     return {"distribution": dist, "success": success, "room": room}
 
@@ -289,7 +296,7 @@ def train_context(
     start = time.perf_counter()
     torch.manual_seed(train_config.seed)
     torch.set_num_threads(train_config.threads)
-    net = ContextNet(config)
+    net = ContextNet(config).to(PRECISIONS[train_config.precision])
     model: torch.nn.Module = proc.wrap(net)
     optimizer = torch.optim.AdamW(
         net.parameters(), lr=train_config.lr, weight_decay=train_config.weight_decay
@@ -336,7 +343,7 @@ def train_context(
             break
     bar.close()
     net.load_state_dict(best_state)
-    net.eval()
+    net.float().eval()  # served in float32
     result = ContextTrainResult(
         model=net,
         best_epoch=best_epoch,

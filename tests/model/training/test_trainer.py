@@ -91,7 +91,7 @@ def test_torchrun_two_processes_equals_one(tmp_path: Path) -> None:
     one, two = _state(tmp_path / "one.pt"), _state(tmp_path / "two.pt")
     assert set(one) == set(two)
     diff = max(float((one[k] - two[k]).abs().max()) for k in one)
-    assert diff < 1e-4
+    assert diff <= 1e-6  # float64 training: rounding level (float32 storage)
     a = json.loads((tmp_path / "one.json").read_text())["training"]
     b = json.loads((tmp_path / "two.json").read_text())["training"]
     assert (a["best_epoch"], a["epochs_run"]) == (b["best_epoch"], b["epochs_run"])
