@@ -3,7 +3,8 @@
 For every object node j of the graph (the context), the graph without j is run through the fast
 path, and a node's reason "j raised affordance a by x" means its estimate of a drops by x when
 j is deleted. All deletions go through the network at once, as one disjoint union of copies of
-the graph, each missing one node.
+the graph, each missing one node. The estimate explained is the success probability P(affords
+a) that targets are ranked by (`Prediction.success`; a v1 model's is its distribution).
 
 Objects with the same label and the same parent are interchangeable (the network sees only
 labels and structure): deleting either gives the same graph, so one copy serves the whole group,
@@ -32,7 +33,7 @@ from model.data.encoding import EncodedGraph
 from model.graph.errors import Problem, SceneGraphError
 from model.graph.scene_graph import Layer, SceneGraph
 from model.nn.fast_inference import aggregation, category_probs
-from model.taxonomy.label_evidence import Evidence, pool
+from model.taxonomy.label_evidence import Evidence, pool, pool_bernoulli
 
 if TYPE_CHECKING:
     from model.nn.predictor import Predictor
@@ -147,24 +148,60 @@ def _copies(enc: EncodedGraph, deleted: np.ndarray) -> tuple[np.ndarray, np.ndar
     return labels, edges, row
 
 
+def _union_graph(
+    enc: EncodedGraph, labels: np.ndarray, edges: np.ndarray, row: np.ndarray
+) -> EncodedGraph:
+    """The copies' disjoint union as an encoded graph (`_copies`' labels [R'], edges [2, E'] and
+    rows [C, N]); only objects are ever deleted, so every kept object keeps its room."""
+    keep = row >= 0  # [C, N]
+    c = len(row)
+    room = np.where(enc.room >= 0, row[:, np.maximum(enc.room, 0)], -1)  # [C, N]
+    room_label = None
+    if enc.room_label is not None:
+        room_label = np.broadcast_to(enc.room_label, (c, enc.num_nodes))[keep]
+    return EncodedGraph(
+        node_ids=[""] * len(labels),
+        labels=labels,
+        edge_index=edges,
+        category=np.broadcast_to(enc.category, (c, enc.num_nodes))[keep],
+        room=room[keep],
+        room_label=room_label,
+    )
+
+
 def _context_probs(
     predictor: Predictor, enc: EncodedGraph, deleted: np.ndarray, targets: np.ndarray
 ) -> np.ndarray:
-    """float64 [C, K, A]: per-category distributions of the target rows in each copy.
+    """float64 [C, K, A]: the target rows' estimates in each copy (v2: success probabilities;
+    v1: per-category distributions, which are its success).
 
     A target that copy c deletes is read at its twin's row (`twin[c, k]`, precomputed by the
     caller into `targets` as int64 [C, K]).
     """
+    from model.nn.fast_context import FastContextNet
+
     labels, edges, row = _copies(enc, deleted)
-    agg = aggregation(edges, len(labels))
-    predictor._apply_threads()
-    logits = predictor.model.forward_aggregation(torch.from_numpy(labels), agg)  # [R, A]
     c = np.arange(len(deleted))[:, None]  # [C, 1]
     # A lone target deleted by its own copy has no row: read row 0, the caller drops it.
-    picked = torch.from_numpy(np.maximum(row[c, targets], 0).ravel())  # [C·K]
+    at = np.maximum(row[c, targets], 0).ravel()  # [C·K]: rows of the union
     cats = torch.from_numpy(np.broadcast_to(enc.category[targets[0]], targets.shape).ravel())
-    with torch.inference_mode():
-        probs = category_probs(logits.index_select(0, picked), cats, predictor._cat_mask)
+    predictor._apply_threads()
+    model = predictor.model
+    if isinstance(model, FastContextNet):  # v2: the hierarchy's counts, on the union
+        union = _union_graph(enc, labels, edges, row)
+        res = model.forward_encoded(union, predictor._layout)
+        pos = np.zeros(union.num_nodes, dtype=np.int64)  # [R']: union row → output row
+        pos[res.inputs.obj_rows] = np.arange(len(res.inputs.obj_rows))
+        logits = res.success.index_select(0, torch.from_numpy(pos[at]))  # [C·K, A]
+        with torch.inference_mode():
+            mask = predictor._cat_mask.index_select(0, cats)  # [C·K, A]
+            probs = torch.sigmoid(logits) * mask  # success probabilities
+    else:  # v1: the GCN's normalized aggregation; its success is its distribution
+        agg = aggregation(edges, len(labels))
+        out = model.forward_aggregation(torch.from_numpy(labels), agg)  # [R', A]
+        logits = out.index_select(0, torch.from_numpy(at))  # [C·K, A]
+        with torch.inference_mode():
+            probs = category_probs(logits, cats, predictor._cat_mask)
     return probs.to(torch.float64).numpy().reshape(*targets.shape, -1)  # [C, K, A]
 
 
@@ -243,9 +280,10 @@ def _explanations(
     config: ExplainConfig,
     focus: str | None,
 ) -> dict[str, Explanation]:
-    """Turn the copies' distributions [C, K, A] into each target's top-k reasons."""
+    """Turn the copies' estimates [C, K, A] into each target's top-k reasons."""
     out: dict[str, Explanation] = {}
     ids = enc.node_ids
+    bernoulli = predictor.has_success_head  # v2: independent success probabilities
     for k, t in enumerate(targets.tolist()):
         cat = int(enc.category[t])
         names = predictor._cat_affs[cat]
@@ -256,7 +294,11 @@ def _explanations(
         label_effect = None
         if ev is not None:
             ctx0 = dist[0]
-            dist = pool(dist, np.asarray(ev.vector), np.full(len(dist), ev.weight), floor)
+            weights = np.full(len(dist), ev.weight)
+            if bernoulli:
+                dist = pool_bernoulli(dist, np.asarray(ev.vector) > 0, weights, floor)
+            else:
+                dist = pool(dist, np.asarray(ev.vector), weights, floor)
             label_effect = dict(zip(names, (dist[0] - ctx0).tolist(), strict=True))
         effect = dist[0][None, :] - dist[1:]  # [G, A_c]
         own = int(groups.group_of[t])

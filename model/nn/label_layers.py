@@ -75,12 +75,11 @@ class LabelLayers:
                 labels,
                 mapping,
                 self.label_config,
-                getattr(
-                    prediction, "success", None
-                ),  # per-affordance success, when the model has it
+                prediction.success,  # pooled per affordance, in place
             )
             prediction.sources = result.sources
             evidence = result.evidence
+            _raise_rooms(graph, prediction)
         if explain:
             from model.nn.explain import explain as explain_graph
 
@@ -132,3 +131,19 @@ class LabelLayers:
                 f"open vocabulary: node(s) {shown}"
             )
         return notes
+
+
+def _raise_rooms(graph: SceneGraph, prediction: Prediction) -> None:
+    """Keep each room's estimate at least its objects' pooled success (in place), as
+    `model.nn.predictor.bound_rooms_by_objects` does for the context estimates."""
+    rooms, success, categories = prediction.rooms, prediction.success, prediction.categories
+    for nid, source in prediction.sources.items():
+        if source == "context":
+            continue
+        room = rooms.get(graph.room_of(nid) or "")
+        if room is None:
+            continue
+        est = room[categories[nid]]
+        for a, p in success[nid].items():
+            if p > est[a]:
+                est[a] = p

@@ -233,11 +233,11 @@ def _faithfulness(
             top = expl.reasons[0]
             others = [o for o in objects if o != nid]
             rand = others[int(rng.integers(len(others)))]
-            base = np.asarray(list(plain.affordances[nid].values()))
+            base = np.asarray(list(plain.success[nid].values()))
             moves = []
             for who in (top.node, rand):
                 without = _without(g, who)
-                after = np.asarray(list(predictor.predict(without).affordances[nid].values()))
+                after = np.asarray(list(predictor.predict(without).success[nid].values()))
                 moves.append(0.5 * float(np.abs(base - after).sum()))
             top_moves.append(moves[0])
             rand_moves.append(moves[1])

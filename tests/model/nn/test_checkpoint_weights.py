@@ -18,16 +18,18 @@ from model.nn.checkpoint import (
     load_checkpoint_state,
     weight_problem,
 )
-from model.paths import DEFAULT_CHECKPOINT, REPO_ROOT
+from model.paths import DEFAULT_CHECKPOINT, REPO_ROOT, V1_CHECKPOINT
 from model.taxonomy.taxonomy import load_taxonomy
 
 TAX = load_taxonomy()
 BN_VAR = "norms.0.running_var"
 
 
-def damaged(tmp_path: Path, name: str, change: Callable[[torch.Tensor], None]) -> Path:
-    """The shipped checkpoint with one tensor changed in place."""
-    raw = torch.load(DEFAULT_CHECKPOINT, map_location="cpu", weights_only=True)
+def damaged(
+    tmp_path: Path, name: str, change: Callable[[torch.Tensor], None], source: Path
+) -> Path:
+    """A shipped checkpoint (`source`) with one tensor changed in place."""
+    raw = torch.load(source, map_location="cpu", weights_only=True)
     change(raw["model"][name])
     path = tmp_path / "damaged.pt"
     torch.save(raw, path)
@@ -50,21 +52,29 @@ def zero(t: torch.Tensor) -> None:
     t.view(-1)[1] = 0.0
 
 
-CASES = [
-    ("convs.2.lin.weight", one_nan, "non-finite"),
-    ("convs.0.bias", all_inf, "non-finite"),
-    (BN_VAR, negative, "<= 0"),
-    (BN_VAR, zero, "<= 0"),
-    ("norms.1.running_mean", one_nan, "non-finite"),
+CASES = [  # v2 (the default) and v1 (the GCN with batch normalization)
+    (DEFAULT_CHECKPOINT, "object_hidden.weight", one_nan, "non-finite"),
+    (DEFAULT_CHECKPOINT, "room_head.bias", all_inf, "non-finite"),
+    (DEFAULT_CHECKPOINT, "success_scale", one_nan, "non-finite"),
+    (V1_CHECKPOINT, "convs.2.lin.weight", one_nan, "non-finite"),
+    (V1_CHECKPOINT, "convs.0.bias", all_inf, "non-finite"),
+    (V1_CHECKPOINT, BN_VAR, negative, "<= 0"),
+    (V1_CHECKPOINT, BN_VAR, zero, "<= 0"),
+    (V1_CHECKPOINT, "norms.1.running_mean", one_nan, "non-finite"),
 ]
 
 
 @pytest.mark.parametrize("loader", [load_checkpoint, load_checkpoint_state])
-@pytest.mark.parametrize(("name", "change", "says"), CASES)
+@pytest.mark.parametrize(("source", "name", "change", "says"), CASES)
 def test_bad_weights_are_refused_naming_the_tensor(
-    tmp_path: Path, loader: Callable[..., object], name: str, change: Callable, says: str
+    tmp_path: Path,
+    loader: Callable[..., object],
+    source: Path,
+    name: str,
+    change: Callable,
+    says: str,
 ) -> None:
-    path = damaged(tmp_path, name, change)
+    path = damaged(tmp_path, name, change, source)
     with pytest.raises(CheckpointError, match=says) as info:
         loader(path, TAX)
     assert repr(name) in str(info.value) and "damaged.pt" in str(info.value)
@@ -77,13 +87,14 @@ def test_the_check_is_generic_over_the_state_dict() -> None:
     assert bad is not None and "'half'" in bad and "1 non-finite" in bad
 
 
-def test_the_shipped_checkpoint_passes() -> None:
-    raw = torch.load(DEFAULT_CHECKPOINT, map_location="cpu", weights_only=True)
+@pytest.mark.parametrize("source", [DEFAULT_CHECKPOINT, V1_CHECKPOINT])
+def test_the_shipped_checkpoints_pass(source: Path) -> None:
+    raw = torch.load(source, map_location="cpu", weights_only=True)
     assert weight_problem(raw["model"]) is None
 
 
 def test_ceci_serve_refuses_to_start_on_a_nan_weight(tmp_path: Path) -> None:
-    path = damaged(tmp_path, "convs.2.lin.weight", one_nan)
+    path = damaged(tmp_path, "object_hidden.weight", one_nan, DEFAULT_CHECKPOINT)
     proc = subprocess.run(
         [
             sys.executable,
@@ -101,5 +112,5 @@ def test_ceci_serve_refuses_to_start_on_a_nan_weight(tmp_path: Path) -> None:
         timeout=120,
     )
     assert proc.returncode == 2, proc.stderr[-2000:]
-    assert "'convs.2.lin.weight'" in proc.stderr and "non-finite" in proc.stderr
+    assert "'object_hidden.weight'" in proc.stderr and "non-finite" in proc.stderr
     assert "Uvicorn running" not in proc.stderr and "Traceback" not in proc.stderr

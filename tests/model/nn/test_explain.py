@@ -39,7 +39,8 @@ def test_every_reason_is_the_effect_of_deleting_that_node(
     finally:
         predictor.labels.explain_config = old
     base = predictor.predict(graph)
-    assert pred.affordances == base.affordances  # explaining changes no estimate
+    # Explaining changes no estimate.
+    assert (pred.affordances, pred.success) == (base.affordances, base.success)
     objects = [n.id for n in graph.nodes_in(Layer.OBJECT)]
     checked = 0
     for nid, expl in pred.explanations.items():
@@ -47,8 +48,8 @@ def test_every_reason_is_the_effect_of_deleting_that_node(
         covered = sum(1 + r.same for r in expl.reasons)
         assert covered == expl.context_nodes  # every other object, once, in some group
         for r in expl.reasons:
-            after = predictor.predict(without(graph, r.node)).affordances[nid]
-            expected = {a: base.affordances[nid][a] - after[a] for a in after}
+            after = predictor.predict(without(graph, r.node)).success[nid]
+            expected = {a: base.success[nid][a] - after[a] for a in after}
             assert r.effect == pytest.approx(expected, abs=2e-6)
             checked += 1
         sizes = [r.size for r in expl.reasons]
@@ -60,8 +61,8 @@ def test_a_twin_is_explained_through_the_symmetric_copy(
     predictor: Predictor, graph: SceneGraph
 ) -> None:
     # chair_1 and chair_2 are both chairs in the office: each is the other's twin.
-    base = predictor.predict(graph).affordances["chair_1"]
-    after = predictor.predict(without(graph, "chair_2")).affordances["chair_1"]
+    base = predictor.predict(graph).success["chair_1"]
+    after = predictor.predict(without(graph, "chair_2")).success["chair_1"]
     big = replace(predictor.labels.explain_config, top_k=100)
     old, predictor.labels.explain_config = predictor.labels.explain_config, big
     try:
@@ -92,11 +93,11 @@ def test_with_labels_the_reasons_explain_the_pooled_estimate(
     expl = pred.explanations["stool_1"]  # a "bar stool": carried or stepped
     assert expl.label_effect is not None
     for a, d in expl.label_effect.items():
-        assert d == pytest.approx(pred.affordances["stool_1"][a] - ctx.affordances["stool_1"][a])
+        assert d == pytest.approx(pred.success["stool_1"][a] - ctx.success["stool_1"][a])
     r = expl.reasons[0]
-    after = predictor.predict(without(graph, r.node), use_labels=True).affordances["stool_1"]
+    after = predictor.predict(without(graph, r.node), use_labels=True).success["stool_1"]
     assert r.effect == pytest.approx(
-        {a: pred.affordances["stool_1"][a] - after[a] for a in after}, abs=2e-6
+        {a: pred.success["stool_1"][a] - after[a] for a in after}, abs=2e-6
     )
 
 

@@ -58,8 +58,11 @@ def test_explain_lists_reasons_per_node(client: TestClient, graph: dict[str, Any
     chair = next(n for n in body["nodes"] if n["id"] == "chair_1")
     expl = chair["explanation"]
     assert 1 <= len(expl["reasons"]) <= 5 and expl["context_nodes"] > 5
-    top = expl["reasons"][0]
-    assert top["node"] == "desk_1" and top["effect"]["dragged"] > 0  # the desk raised it
+    # Reasons are ranked by size; the office desk raised chair_1's chance of being dragged.
+    sizes = [sum(abs(v) for v in r["effect"].values()) for r in expl["reasons"]]
+    assert sizes == sorted(sizes, reverse=True)
+    desk = next(r for r in expl["reasons"] if r["node"] == "desk_1")
+    assert desk["effect"]["dragged"] > 0 and desk["same"] == 1
     assert "label_effect" not in expl and "source" not in chair
 
 

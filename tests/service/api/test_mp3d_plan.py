@@ -75,7 +75,11 @@ def test_house_plan_targets_objects_of_the_task_category_in_their_rooms(
     scores = [t["score"] for t in plan["targets"]]
     assert scores == sorted(scores, reverse=True)
     candidate_rooms = {house.room_of(a["id"]) for a in plan["affordances"]}
-    assert plan["room_order"] and {v["room"] for v in plan["room_order"]} <= candidate_rooms
+    assert plan["room_order"]
+    # Rooms with an observed candidate are those of the candidates; the others are expected
+    # to hold unseen ones (include_unobserved) and say so.
+    for visit in plan["room_order"]:
+        assert (visit["observed_candidates"] > 0) == (visit["room"] in candidate_rooms)
     assert math.isfinite(plan["expected_cost"]) and plan["expected_cost"] >= 0.0
     assert 0.0 < plan["success_probability"] <= 1.0
     assert plan["unreachable"] == []  # the house's rooms are all connected by `adjacent` edges

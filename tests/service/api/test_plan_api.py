@@ -76,7 +76,9 @@ def test_plan_from_task_spec_and_position(client: TestClient, graph: dict[str, A
 
 def test_visited_rooms_are_left_out(client: TestClient, graph: dict[str, Any]) -> None:
     body = plan(client, graph, options={"visited": ["office", "meeting_room"]}).json()
-    assert [r["room"] for r in body["room_order"]] == ["kitchen"]
+    order = body["room_order"]
+    assert not {"office", "meeting_room"} & {r["room"] for r in order}
+    assert [r["room"] for r in order if r["observed_candidates"]] == ["kitchen"]
     assert [t["id"] for t in body["targets"]] == ["stool_1"]
 
 

@@ -108,7 +108,10 @@ def test_plan_prints_targets_and_room_order_and_draws_a_png(runs: Runs) -> None:
     assert targets[0].split() == ["#", "id", "room", "p(dragged)", "travel", "cost", "score"]
     assert [row.split()[0] for row in targets[1:]] == [str(i) for i in range(1, len(targets))]
     rooms = out.split("room order:\n")[1].split("\n\n")[0].splitlines()
-    assert {row.split()[1] for row in rooms[1:]} <= {"office", "kitchen", "meeting_room"}
+    assert rooms[0].split()[-2:] == ["observed", "candidates"]
+    # Rooms with chairs show how many; the others may hold unseen ones.
+    with_chairs = {row.split()[1] for row in rooms[1:] if row.split()[-1] != "0"}
+    assert with_chairs == {"office", "kitchen", "meeting_room"}
     assert "success probability:" in out and f"wrote {png}" in out
     assert png.read_bytes()[:8] == PNG_MAGIC and png.stat().st_size > 10_000
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 import pytest
@@ -28,7 +29,7 @@ def test_explain_prints_why_under_each_object(capsys: pytest.CaptureFixture[str]
     assert code == 0
     lines = out.splitlines()
     i = next(k for k, line in enumerate(lines) if line.startswith("chair_1 "))
-    assert lines[i + 1].strip().startswith("why dragged: +")
+    assert lines[i + 1].strip().startswith("why dragged: ")
     assert "desk_1 (desk, 1 more alike)" in lines[i + 1]
 
 
@@ -49,7 +50,7 @@ def test_plan_explain_prints_and_draws_the_reasons(
         str(png),
     )
     assert code == 0
-    assert "  chair_1: why dragged: +0.150 desk_1" in out
+    assert re.search(r"^  chair_1: why dragged: [+-]0\.\d{3} \w+ \(", out, re.MULTILINE)
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
