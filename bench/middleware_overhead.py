@@ -48,8 +48,8 @@ class CachedPredictor:
         self.info = inner.info
         self._prediction = inner.predict(graph)
 
-    def predict(self, graph: SceneGraph) -> Prediction:
-        return self._prediction
+    def predict(self, graph: SceneGraph, *args: Any, **kwargs: Any) -> Prediction:
+        return self._prediction  # label evidence and explanations are not what is timed here
 
 
 def _scope(method: str, path: str, body: bytes, headers: list[tuple[bytes, bytes]]) -> Any:
@@ -64,7 +64,7 @@ def _scope(method: str, path: str, body: bytes, headers: list[tuple[bytes, bytes
         "root_path": "",
         "query_string": b"",
         "headers": [
-            (b"host", b"bench"),
+            (b"host", b"localhost"),  # an allowed host (CECI_ALLOWED_HOSTS)
             (b"content-length", str(len(body)).encode()),
             *headers,
         ],
