@@ -246,16 +246,21 @@ def _context_row(net: ContextNet, predictor: Predictor, enc: EncodedGraph, sourc
     mask = category_mask(list(tax.output_slices.values()), tax.num_outputs)
     layout = LabelLayout.of(tax)
     clock, clock_name = _cpu_clock()
-    t = time_interleaved(
-        {
-            "reference": lambda: reference_outputs(net, enc, layout, mask),
-            "fast": lambda: predictor.forward_all(enc),
-        },
-        repeats=200 if n <= 500 else 60 if n <= 5_000 else 20,
-        warmup=3,
-        budget_s=12.0,
-        clock=clock,
-    )
+    # The network alone on both sides: the rooms' coherence bound is served after either.
+    coherent, predictor.coherent_rooms = predictor.coherent_rooms, False
+    try:
+        t = time_interleaved(
+            {
+                "reference": lambda: reference_outputs(net, enc, layout, mask),
+                "fast": lambda: predictor.forward_all(enc),
+            },
+            repeats=200 if n <= 500 else 60 if n <= 5_000 else 20,
+            warmup=3,
+            budget_s=12.0,
+            clock=clock,
+        )
+    finally:
+        predictor.coherent_rooms = coherent
     ratio = t["reference"].median_s / t["fast"].median_s
     return Row(
         what=f"v2 model forward, {n:,} nodes (fast vs reference ContextNet)",
