@@ -149,6 +149,8 @@ def _patterns(taxonomy: Taxonomy) -> tuple[_Pattern, ...]:
     for cat in taxonomy.categories.values():
         entries: list[tuple[str, str | None]] = [(n, None) for n in cat.nouns]
         entries += [(p, a) for a, ps in cat.phrases.items() for p in ps]
+        # The affordance's own name is a phrase too ("wet_surface" reads "wet surface").
+        entries += [(a.replace("_", " "), a) for a in cat.affordances]
         for phrase, aff in entries:
             words = tokenize(phrase)
             if not words:
@@ -182,13 +184,48 @@ def supported_tasks(taxonomy: Taxonomy) -> dict[str, dict[str, list[str]]]:
 def parse_task(task: str | Mapping[str, str], taxonomy: Taxonomy) -> Task:
     """Resolve free text or a {"category", "affordance"} mapping to exactly one `Task`."""
     if isinstance(task, str):
-        return _parse_text(task, taxonomy)
+        pair = _parse_pair(task, taxonomy)
+        return pair if pair is not None else _parse_text(task, taxonomy)
     if isinstance(task, Mapping):
         return _parse_structured(task, taxonomy)
     raise TaskParseError(
         f"task must be text or an object with 'category' and 'affordance', "
         f"got {type(task).__name__}",
         {},
+        supported_tasks(taxonomy),
+    )
+
+
+def _parse_pair(text: str, taxonomy: Taxonomy) -> Task | None:
+    """`name:affordance` (a category, one of its classes or nouns, then one of its affordances,
+    no spaces) → its Task; None when `text` is not of that form, so it is read as free text.
+
+    Raises TaskParseError when the name is known but the affordance is not one of its own.
+    """
+    head, sep, tail = text.strip().partition(":")
+    if not sep or any(ch.isspace() for ch in text.strip()):
+        return None
+    name, affordance = head.lower(), tail.lower()
+    named = [
+        c
+        for c in taxonomy.categories.values()
+        if name == c.name or name in c.classes or name in c.nouns
+    ]
+    if not named:
+        return None
+    fits = [c for c in named if affordance in c.affordances]
+    if len(fits) == 1:
+        return Task(fits[0].name, affordance, text)
+    understood = {
+        "text": text,
+        "nouns": [{"text": name, "categories": [c.name for c in named]}],
+        "affordances": [],
+        "candidate_categories": [c.name for c in named],
+    }
+    listed = "; ".join(f"{c.name}: {', '.join(c.affordances)}" for c in named)
+    raise TaskParseError(
+        f"task {_shown(text)}: {_shown(tail)} is not an affordance of {name!r} ({listed})",
+        understood,
         supported_tasks(taxonomy),
     )
 

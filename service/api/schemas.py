@@ -266,8 +266,9 @@ TaskText = Annotated[
     Field(
         min_length=1,
         max_length=500,
-        description="Free text, matched against the taxonomy's task phrases.",
-        examples=["fetch a chair to drag"],
+        description="Free text, matched against the taxonomy's task phrases, or "
+        "`name:affordance` (a category, class or noun, then one of its affordances).",
+        examples=["fetch a chair to drag", "towel:wet_surface"],
     ),
 ]
 

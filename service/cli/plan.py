@@ -73,7 +73,11 @@ def register(subparsers: Any) -> None:
         func=run,
     )
     p.add_argument("graph", metavar="GRAPH.json", help="scene graph JSON file (see --format)")
-    p.add_argument("task", metavar="TASK", help='e.g. "fetch a chair to drag" or chair:dragged')
+    p.add_argument(
+        "task",
+        metavar="TASK",
+        help='e.g. "fetch a chair to drag", chair:dragged or towel:wet_surface',
+    )
     p.add_argument(
         "--start",
         required=True,
@@ -150,14 +154,6 @@ def parse_start(text: str, limits: GraphLimits | None = None) -> tuple[float, fl
         if problem is not None:
             raise CliError(f"--start {text!r}: {problem}")
         return (xyz[0], xyz[1], xyz[2])
-    return text
-
-
-def parse_task_arg(text: str) -> str | dict[str, str]:
-    """`category:affordance` → a task spec; anything else stays free text."""
-    head, sep, tail = text.partition(":")
-    if sep and head.strip() and tail.strip() and " " not in text.strip():
-        return {"category": head.strip(), "affordance": tail.strip()}
     return text
 
 
@@ -257,7 +253,7 @@ def run(args: argparse.Namespace) -> int:
         body = plan_body(
             graph,
             predictor,
-            parse_task_arg(args.task),
+            args.task,  # `name:affordance` pairs are read by the planner's parser
             start,
             options,
             args.use_labels,

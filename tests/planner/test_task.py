@@ -223,3 +223,44 @@ def test_a_task_in_another_script_is_not_understood_rather_than_empty() -> None:
         parse_task("椅子を持ってきて", TAX)
     assert "empty" not in info.value.reason
     assert info.value.understood["not_understood"] == ["椅子を持ってきて"]
+
+
+@pytest.mark.parametrize(
+    ("text", "category", "affordance"),
+    [
+        ("chair:stepped", "chair", "stepped"),
+        ("towel:wet_surface", "fabric", "wet_surface"),
+        ("fabric:floor", "fabric", "floor"),
+        ("Mug:Hot_Liquids", "container_liquids", "hot_liquids"),
+        ("container_liquids:non_drinkable", "container_liquids", "non_drinkable"),
+        ("box:clothes", "container_solids", "clothes"),
+    ],
+)
+def test_name_affordance_pairs_are_tasks(text: str, category: str, affordance: str) -> None:
+    assert parse_task(text, TAX) == Task(category, affordance, text)
+
+
+def test_a_pair_with_a_foreign_affordance_names_the_right_ones() -> None:
+    with pytest.raises(TaskParseError) as info:
+        parse_task("chair:wet_surface", TAX)
+    assert "'wet_surface' is not an affordance of 'chair'" in str(info.value)
+    assert "dragged, carried, stepped" in str(info.value)
+    assert info.value.understood["candidate_categories"] == ["chair"]
+
+
+@pytest.mark.parametrize(
+    ("text", "affordance"),
+    [
+        ("a towel for a wet surface", "wet_surface"),
+        ("a container for non drinkable liquids", "non_drinkable"),
+        ("a mug for hot liquids", "hot_liquids"),
+    ],
+)
+def test_an_affordance_name_is_a_phrase(text: str, affordance: str) -> None:
+    assert parse_task(text, TAX).affordance == affordance
+
+
+def test_text_with_a_colon_and_spaces_is_read_as_text() -> None:
+    assert parse_task("fetch a chair: to drag", TAX) == Task(
+        "chair", "dragged", "fetch a chair: to drag"
+    )

@@ -12,7 +12,7 @@ from typing import Any
 import pytest
 
 from service.cli.main import main
-from service.cli.plan import parse_start, parse_task_arg
+from service.cli.plan import parse_start
 from tests.service.support import CHECKPOINT, EXAMPLE_GRAPH, REPO_ROOT
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
@@ -130,7 +130,7 @@ def test_plan_json_from_a_position(capsys: pytest.CaptureFixture[str]) -> None:
     )
     assert code == 0
     body = json.loads(out)
-    assert body["task"] == {"category": "chair", "affordance": "stepped"}
+    assert body["task"] == {"category": "chair", "affordance": "stepped", "text": "chair:stepped"}
     assert len(body["targets"]) == 2
     assert {"targets", "room_order", "affordances", "unreachable"} <= set(body)
 
@@ -239,18 +239,6 @@ def test_excluded_takes_comma_separated_ids_and_repeats(
 )
 def test_parse_start(text: str, expected: object) -> None:
     assert parse_start(text) == expected
-
-
-@pytest.mark.parametrize(
-    ("text", "expected"),
-    [
-        ("chair:dragged", {"category": "chair", "affordance": "dragged"}),
-        ("fetch a chair: to drag", "fetch a chair: to drag"),
-        ("drag a chair", "drag a chair"),
-    ],
-)
-def test_parse_task_arg(text: str, expected: object) -> None:
-    assert parse_task_arg(text) == expected
 
 
 @pytest.mark.parametrize("command", ["serve", "affordance", "plan"])
