@@ -4,9 +4,10 @@ Parsing uses `spark_dsg.mp3d.load_mp3d_info` (optional extra `ceci-planner[hydra
 stay in the house file's frame (spark_dsg's own room helpers rotate by -90°; we do not).
 
 - One building node, ``"building"``.
-- Each region → a room ``"R(<region index>)"`` at its bounding-box centre, labelled ``"room"``.
-  Its region type goes to metadata (``mp3d_region_label``, for evaluation only), with its level
-  and box.
+- Each region → a room ``"R(<region index>)"`` at its bounding-box centre, labelled with its
+  region type (``"kitchen"``; the model reads it through the room-type taxonomy), or ``"room"``
+  for unlabelled regions or with `Mp3dImportConfig.room_labels` off. The region type is also kept
+  in metadata (``mp3d_region_label``), with its level and box.
 - Each object → an object ``"O(<object index>)"`` at the centre of its oriented box, inside its
   region's room (or the building when the region is missing). `raw_label` is the category name
   from the house file's category table (``#`` read as a space); `label` is the class it resolves
@@ -34,6 +35,7 @@ from model.interop.spark_dsg import import_spark_dsg
 from model.taxonomy.raw_mapping import LabelSource, RawMapping, load_raw_mapping
 
 DEFAULT_REGION_LABELS_PATH = Path(__file__).with_name("mp3d_region_labels.tsv")
+UNLABELLED_CODES = frozenset({"-", "z", "Z"})  # no label, other room, junk: labelled "room"
 BUILDING_ID = "building"
 
 
@@ -54,6 +56,8 @@ class Mp3dImportConfig:
     # Try the category's mpcat40 name when the raw name is not in the raw mapping.
     use_mpcat40_fallback: bool = True
     region_labels_path: Path = DEFAULT_REGION_LABELS_PATH
+    # Label each room with its region type (the v2 model reads room types); off: all "room".
+    room_labels: bool = True
 
 
 def load_region_labels(path: Path | str = DEFAULT_REGION_LABELS_PATH) -> dict[str, str]:
@@ -202,16 +206,18 @@ def mp3d_info_to_graph(
         hi = [float(v) for v in region["bbox_max"]]
         level = int(region["level_index"])
         code = str(region["label"])
+        name = region_names.get(code, code)
         centre = ((lo[0] + hi[0]) / 2, (lo[1] + hi[1]) / 2, (lo[2] + hi[2]) / 2)
         meta = {
-            "mp3d_region_label": region_names.get(code, code),
+            "mp3d_region_label": name,
             "mp3d_region_code": code,
             "mp3d_region_index": index,
             "mp3d_level": level,
             "bbox_min": lo,
             "bbox_max": hi,
         }
-        room = Node(f"R({index})", Layer.ROOM, "room", centre, None, meta)
+        label = name if cfg.room_labels and code not in UNLABELLED_CODES else "room"
+        room = Node(f"R({index})", Layer.ROOM, label, centre, None, meta)
         rooms[index] = room
         boxes[index] = (lo, hi, level)
         nodes.append(room)

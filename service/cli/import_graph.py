@@ -70,6 +70,13 @@ def register(subparsers: Any) -> None:
         help="mp3d: largest gap between two room boxes on one level that still makes them "
         "adjacent, in metres (default: %(default)s)",
     )
+    parser.add_argument(
+        "--no-room-labels",
+        dest="room_labels",
+        action="store_false",
+        help="mp3d: label every room 'room' (default: its region type, kitchen, bathroom, ..., "
+        "which the model reads as the room type)",
+    )
 
 
 def run(args: argparse.Namespace) -> int:
@@ -117,7 +124,9 @@ def _convert(
     args: argparse.Namespace, mapping: RawMapping | None
 ) -> tuple[SceneGraph, dict[str, Any]]:
     if args.source_format == "mp3d":
-        config = Mp3dImportConfig(adjacency_tolerance_m=args.adjacency_tolerance)
+        config = Mp3dImportConfig(
+            adjacency_tolerance_m=args.adjacency_tolerance, room_labels=args.room_labels
+        )
         graph = load_mp3d_house(args.input, config, mapping)
         c = graph.metadata["mp3d_counts"]
         summary = {

@@ -67,8 +67,14 @@ def test_tiny_house_rooms_objects_and_counts(tmp_path: Path) -> None:
     rooms = {n.id: n for n in g.nodes_in(Layer.ROOM)}
     assert set(rooms) == {"R(0)", "R(1)", "R(2)"}
     assert rooms["R(0)"].position == (2.0, 2.0, 1.25)  # bbox centre
-    assert rooms["R(0)"].label == "room"  # the region type is not an input
+    assert rooms["R(0)"].label == "kitchen"  # the region type: the model reads room types
     assert rooms["R(0)"].metadata["mp3d_region_label"] == "kitchen"
+    plain = load_mp3d_house(
+        write_house(tmp_path / "plain.house", 0.05),
+        Mp3dImportConfig(room_labels=False),
+        small_mapping(),
+    )
+    assert {r.label for r in plain.nodes_in(Layer.ROOM)} == {"room"}
     assert rooms["R(2)"].metadata["mp3d_level"] == 1
     assert all(g.parent(r) == "building" for r in rooms)
 
