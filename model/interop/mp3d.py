@@ -216,8 +216,8 @@ def mp3d_info_to_graph(
             "bbox_min": lo,
             "bbox_max": hi,
         }
-        label = name if cfg.room_labels and code not in UNLABELLED_CODES else "room"
-        room = Node(f"R({index})", Layer.ROOM, label, centre, None, meta)
+        room_label = name if cfg.room_labels and code not in UNLABELLED_CODES else "room"
+        room = Node(f"R({index})", Layer.ROOM, room_label, centre, None, meta)
         rooms[index] = room
         boxes[index] = (lo, hi, level)
         nodes.append(room)
