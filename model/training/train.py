@@ -8,6 +8,7 @@ import sys
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import Generic, TypeVar
 
 import numpy as np
 import torch
@@ -33,11 +34,15 @@ class EpochRecord:
     val_loss: float
 
 
-@dataclass(slots=True)
-class TrainResult:
-    """The network restored to its best validation epoch, and how training went."""
+NetT = TypeVar("NetT", bound=torch.nn.Module)
 
-    model: CECINet
+
+@dataclass(slots=True)
+class TrainResult(Generic[NetT]):
+    """The network restored to its best validation epoch, and how training went (for either
+    network: `TrainResult[CECINet]`, `TrainResult[ContextNet]`)."""
+
+    model: NetT
     best_epoch: int
     best_val_loss: float
     epochs_run: int
@@ -140,7 +145,7 @@ def train(
     model_config: ModelConfig,
     train_config: TrainConfig,
     progress: bool = False,
-) -> TrainResult:
+) -> TrainResult[CECINet]:
     """Train from scratch; return the model at its lowest validation loss.
 
     With `progress`, a bar counts epochs up to `train_config.epochs` on stderr and closes with

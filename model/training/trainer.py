@@ -24,7 +24,7 @@ import copy
 import sys
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 import torch
@@ -46,7 +46,7 @@ from model.nn.context import (
 )
 from model.taxonomy.taxonomy import Taxonomy
 from model.training.distributed import Process
-from model.training.train import EpochRecord, TrainingError, stop_summary
+from model.training.train import EpochRecord, TrainingError, TrainResult
 
 LOSS_PARTS = ("distribution", "success", "room")
 PRECISIONS = {"float64": torch.float64, "float32": torch.float32}
@@ -250,31 +250,8 @@ def evaluate_loss(
     return float(np.mean(losses))
 
 
-@dataclass(slots=True)
-class ContextTrainResult:
-    """The network at its best validation epoch, and how training went."""
-
-    model: ContextNet
-    best_epoch: int
-    best_val_loss: float
-    epochs_run: int
-    wall_s: float
-    history: list[EpochRecord] = field(default_factory=list)
-    max_epochs: int = 0
-    patience: int = 0
-
-    def val_metrics(self) -> dict[str, float | int]:
-        """The best epoch's losses and where training stopped (no wall time: deterministic)."""
-        best = self.history[self.best_epoch - 1]
-        return {
-            "val_loss": self.best_val_loss,
-            "train_loss": best.train_loss,
-            "best_epoch": self.best_epoch,
-            "epochs_run": self.epochs_run,
-        }
-
-    def stop_summary(self) -> str:
-        return stop_summary(self.best_epoch, self.epochs_run, self.max_epochs, self.patience)
+# The v2 network's training result: the same record as v1's.
+ContextTrainResult = TrainResult[ContextNet]
 
 
 def train_context(
