@@ -12,7 +12,8 @@ stay in the house file's frame (spark_dsg's own room helpers rotate by -90°; we
   region's room (or the building when the region is missing). `raw_label` is the category name
   from the house file's category table (``#`` read as a space); `label` is the class it resolves
   to through the raw mapping, else (when enabled) the class its mpcat40 name resolves to, else the
-  raw name. Objects whose category the mapping drops, and objects with no category, are skipped.
+  raw name. Objects whose category the mapping drops are skipped (kept, labelled with the raw
+  name, with `Mp3dImportConfig.keep_dropped`); objects with no category are skipped.
 - Rooms on the same level whose axis-aligned boxes overlap or lie within
   `Mp3dImportConfig.adjacency_tolerance_m` of each other in x and y are joined by one
   `adjacent` edge per pair.
@@ -58,6 +59,9 @@ class Mp3dImportConfig:
     region_labels_path: Path = DEFAULT_REGION_LABELS_PATH
     # Label each room with its region type (the v2 model reads room types); off: all "room".
     room_labels: bool = True
+    # Keep the objects the mapping drops (walls, vents, ...) as object nodes labelled with their
+    # raw name, as a robot's detector would report them (they resolve to no class).
+    keep_dropped: bool = False
 
 
 def load_region_labels(path: Path | str = DEFAULT_REGION_LABELS_PATH) -> dict[str, str]:
@@ -238,8 +242,11 @@ def mp3d_info_to_graph(
         if label is None:
             counts["objects_dropped"] += 1
             dropped[raw] += 1
-            continue
-        counts[f"objects_{outcome}"] += 1
+            if not cfg.keep_dropped:
+                continue
+            label = raw  # kept as an object that resolves to no class (counted as dropped)
+        else:
+            counts[f"objects_{outcome}"] += 1
         index = int(obj["object_index"])
         region_index = int(obj["region_index"])
         parent = rooms.get(region_index)

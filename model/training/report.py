@@ -235,7 +235,12 @@ def report_markdown(report: Mapping[str, Any], taxonomy: Taxonomy) -> str:
         "",
     ]
     lines += [f"- {note}" for note in report.get("notes", [])]
-    lines += ["", *proper_markdown(report, taxonomy), *paper_markdown(report, taxonomy)]
+    lines += ["", *proper_markdown(report, taxonomy)]
+    if "robustness" in report:
+        from model.training.robustness import robustness_markdown
+
+        lines += robustness_markdown(report["robustness"])
+    lines += paper_markdown(report, taxonomy)
     return "\n".join(lines) + "\n"
 
 

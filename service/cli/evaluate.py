@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 from dataclasses import asdict
 from pathlib import Path
 from typing import Any
@@ -127,6 +128,18 @@ def run(args: argparse.Namespace) -> int:
             draws=args.bootstrap,
             seed=args.seed,
         )
+    house = _example_house(args)
+    if house is not None:
+        from model.interop.spark_dsg import MissingExtraError
+        from model.training.robustness import shift_goal, unresolvable_shift
+
+        try:
+            shift = unresolvable_shift({"ceci": predictor, "previous": previous}, house)
+        except MissingExtraError as exc:
+            print(f"ceci evaluate: robustness section left out: {exc}", file=sys.stderr)
+        else:
+            report["robustness"] = shift
+            report["goals"]["unresolvable_shift"] = shift_goal(shift)
     summary = ds.summary.to_dict()
     scenes = ", ".join(f"{k} {v}" for k, v in summary["scenes"].items())
     labelled = ", ".join(f"{k} {v}" for k, v in summary["labelled_nodes"]["test"].items())
@@ -155,6 +168,15 @@ def run(args: argparse.Namespace) -> int:
     for g in report["goals"].values():
         print(f"{g['rule']}: met={g['met']}")
     return 0
+
+
+def _example_house(args: argparse.Namespace) -> Path | None:
+    """The Matterport3D example house under the data directory, if it is there."""
+    from model.paths import data_dir, mp3d_example_house
+
+    root = data_dir(getattr(args, "data", None))
+    house = mp3d_example_house(root) if root is not None else None
+    return house if house is not None and house.is_file() else None
 
 
 def previous_default() -> Path:

@@ -100,6 +100,15 @@ def test_tiny_house_rooms_objects_and_counts(tmp_path: Path) -> None:
         "adjacent_edges": 1,
         "dropped_categories": {"remove": 1, "wall": 1},
     }
+    kept = load_mp3d_house(
+        write_house(tmp_path / "kept.house", 0.05),
+        Mp3dImportConfig(keep_dropped=True),
+        small_mapping(),
+    )
+    extra = {n.id for n in kept.nodes} - {n.id for n in g.nodes}
+    assert sorted(kept.node(i).label for i in extra) == ["remove", "wall"]
+    assert all(kept.node(i).raw_label == kept.node(i).label for i in extra)
+    assert kept.metadata["mp3d_counts"] == counts
 
 
 @requires_dsg
