@@ -15,12 +15,10 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any, Literal
 
-import numpy as np
-
 from model.graph.document import limit_problems, parse_graph_data
 from model.graph.errors import GraphTooLargeError as GraphTooLargeError  # re-exported
 from model.graph.errors import Problem, SceneGraphError
-from model.graph.scene_graph import Layer, SceneGraph
+from model.graph.scene_graph import SceneGraph
 from model.graph.types import GraphLimits
 from model.interop.spark_dsg import (
     ConvertedGraph,
@@ -30,7 +28,6 @@ from model.interop.spark_dsg import (
     load_spark_dsg,
 )
 from model.nn.predictor import ModelInfo, Prediction, Predictor
-from model.taxonomy.taxonomy import Taxonomy
 from planner import (
     Plan,
     PlanOptions,
@@ -137,44 +134,16 @@ RoomEstimates = dict[str, dict[str, dict[str, float]]]  # room id → {category:
 
 
 def success_estimates(prediction: Prediction) -> Estimates:
-    """Per object, P(it affords a) for each affordance of its category: the model's `success`;
-    a model with distributions only (v1) answers with its distribution values."""
-    success: Estimates | None = getattr(prediction, "success", None)
-    return success if success is not None else prediction.affordances
+    """Per object, P(it affords a) for each affordance of its category (a distribution-only
+    model, v1, answers with its distribution values: `Predictor` fills them)."""
+    return prediction.success
 
 
-def room_estimates(graph: SceneGraph, prediction: Prediction, taxonomy: Taxonomy) -> RoomEstimates:
-    """Per room of the graph, P(it holds an object of category c that affords a): the model's
-    `rooms`; a model without them (v1) answers with the independence product 1 − Π(1 − p_i)
-    over the room's objects of the category (0 where it has none)."""
-    rooms: RoomEstimates | None = getattr(prediction, "rooms", None)
-    if rooms is not None:
-        return rooms
-    success = success_estimates(prediction)
-    rooms_list = [node.id for node in graph.nodes if node.layer is Layer.ROOM]
-    index = {r: i for i, r in enumerate(rooms_list)}
-    room_of, categories = graph.room_of, prediction.categories
-    by_cat: dict[str, tuple[list[int], list[list[float]]]] = {}
-    for nid, probs in success.items():
-        r = index.get(room_of(nid))  # type: ignore[arg-type]
-        if r is not None:
-            rows, values = by_cat.setdefault(categories[nid], ([], []))
-            rows.append(r)
-            values.append(list(probs.values()))  # in the category's affordance order
-    columns: list[tuple[str, list[dict[str, float]]]] = []
-    for name, cat in taxonomy.categories.items():
-        zero = dict.fromkeys(cat.affordances, 0.0)  # shared by the rooms with none (read-only)
-        per_room = [zero] * len(rooms_list)
-        if name in by_cat:
-            rows, values = by_cat[name]
-            held = np.unique(rows)  # [H] rooms holding an object of the category
-            log_q = np.zeros((len(rooms_list), len(cat.affordances)))  # [R, k]: Σ log(1 − p_i)
-            with np.errstate(divide="ignore"):  # p = 1 gives log 0 = -inf, P_r = 1
-                np.add.at(log_q, np.asarray(rows), np.log1p(-np.asarray(values)))  # [K, k]
-            for r, p in zip(held.tolist(), (1.0 - np.exp(log_q[held])).tolist(), strict=True):
-                per_room[r] = dict(zip(cat.affordances, p, strict=True))
-        columns.append((name, per_room))
-    return {r: {name: d[i] for name, d in columns} for i, r in enumerate(rooms_list)}
+def room_estimates(prediction: Prediction) -> RoomEstimates:
+    """Per room, P(it holds an object of category c that affords a): the v2 model's room head
+    (raised to its objects' success), or v1's independence product 1 − Π(1 − p_i) of the room's
+    objects of the category (0 where it has none), both filled by `Predictor`."""
+    return prediction.rooms
 
 
 def node_affordances(
@@ -259,7 +228,7 @@ def affordance_body(
     prediction = _predict(predictor, graph, use_labels, explain)
     return {
         "nodes": node_affordances(graph, prediction),
-        "rooms": room_list(graph, room_estimates(graph, prediction, predictor.taxonomy)),
+        "rooms": room_list(graph, room_estimates(prediction)),
         "model": model_info(predictor.info),
         "warnings": merge_warnings(prediction.warnings),
     }
@@ -280,8 +249,9 @@ def plan_body(
     candidate rank by their effect on the task's affordance."""
     parsed: Task = parse_task(task, predictor.taxonomy)
     prediction = _predict(predictor, graph, use_labels, explain, parsed.affordance)
-    # A model without room-level estimates (v1) leaves the planner its independence product.
-    rooms: RoomEstimates | None = getattr(prediction, "rooms", None)
+    # A model without room-level estimates (v1) leaves the planner its independence product
+    # (which says so in `room_probabilities` and a warning).
+    rooms = room_estimates(prediction) if prediction.room_head else None
     plan: Plan = make_plan(
         graph,
         success_estimates(prediction),

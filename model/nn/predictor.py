@@ -74,6 +74,8 @@ class Prediction:
     success: dict[str, dict[str, float]] = field(default_factory=dict)
     # room id → {category: {affordance: P(room holds >= 1 object of it that affords a)}}
     rooms: dict[str, dict[str, dict[str, float]]] = field(default_factory=dict)
+    # Whether `rooms` come from a room-level head (v2), not the independence product (v1)
+    room_head: bool = False
     # With `use_labels`: node id → "label" | "context" | "label+context" (same keys as affordances)
     sources: dict[str, str] = field(default_factory=dict)
     # With `explain`: node id → its leave-one-out reasons (model.nn.explain)
@@ -323,14 +325,15 @@ class Predictor:
             room_probs = independence_product(enc, probs)[room_rows]
         rooms = self._room_dicts(ids, room_rows, room_probs)
         if not rows.size:
-            return Prediction({}, {}, classes, warnings, {}, rooms), enc
+            return Prediction({}, {}, classes, warnings, {}, rooms, self.has_success_head), enc
         row_ids = ids[rows].tolist()
         # zip stops at each category's own length: row k's padding never reaches its dict.
         affs = self._cat_affs[cats].tolist()
         affordances = dict(zip(row_ids, map(dict, map(zip, affs, dist_lists)), strict=True))
         success = dict(zip(row_ids, map(dict, map(zip, affs, success_lists)), strict=True))
         categories = dict(zip(row_ids, self._cat_names[cats].tolist(), strict=True))
-        return Prediction(affordances, categories, classes, warnings, success, rooms), enc
+        head = self.has_success_head
+        return Prediction(affordances, categories, classes, warnings, success, rooms, head), enc
 
 
 def bound_rooms_by_objects(enc: EncodedGraph, success: np.ndarray, rooms: np.ndarray) -> None:

@@ -43,7 +43,7 @@ def test_use_labels_false_is_the_context_only_response_byte_for_byte(
     prediction = predictor.predict(g)  # the paper's path, as before issue 13
     expected = {
         "nodes": node_affordances(g, prediction),
-        "rooms": room_list(g, room_estimates(g, prediction, predictor.taxonomy)),
+        "rooms": room_list(g, room_estimates(prediction)),
         "model": model_info(predictor.info),
         "warnings": merge_warnings(prediction.warnings),
     }

@@ -179,8 +179,7 @@ def test_room_order_uses_the_room_level_expectation(
     client: TestClient, graph: dict[str, Any]
 ) -> None:
     body = plan(client, graph).json()
-    has_rooms = hasattr(client.app.state.predictor.predict(_graph(graph)), "rooms")  # type: ignore[attr-defined]
-    assert body["room_probabilities"] == ("model" if has_rooms else "independence_product")
+    assert body["room_probabilities"] == "model"  # the shipped v2 has a room head
     rooms = client.post("/affordance", json={"graph": graph}).json()["rooms"]
     expected = {r["id"]: r["success"]["chair"]["dragged"] for r in rooms}
     for visit in body["room_order"]:
@@ -215,3 +214,17 @@ def test_excluded_objects_condition_their_room(client: TestClient, graph: dict[s
     assert after.get(room, {"probability": 0.0})["probability"] <= before[room]["probability"]
     if room in after:
         assert after[room]["observed_candidates"] == before[room]["observed_candidates"] - 1
+
+
+def test_a_model_without_room_estimates_plans_by_the_independence_product(
+    graph: dict[str, Any],
+) -> None:
+    from model.paths import V1_CHECKPOINT
+    from service.api.app import create_app
+    from tests.service.support import make_settings
+
+    with TestClient(create_app(make_settings(model_path=V1_CHECKPOINT))) as v1:
+        body = plan(v1, graph).json()
+    assert body["room_probabilities"] == "independence_product"
+    assert any("independence product" in w for w in body["warnings"])
+    assert all(visit["observed_candidates"] > 0 for visit in body["room_order"])
