@@ -24,7 +24,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import random
 import sys
 import threading
@@ -38,6 +37,7 @@ from typing import Any
 import httpx
 
 from bench.live_server import REPO_ROOT, LiveServer
+from bench.plan_bounds import building
 
 RESULTS = REPO_ROOT / "bench" / "soak_results.json"
 EXAMPLE = REPO_ROOT / "examples" / "office_floor.json"
@@ -139,28 +139,11 @@ def oversized_plan() -> Request:
     """A plan within every input limit (9,999 rooms with a chair each, ~20,000 nodes, 1.4 MB)
     that the planner's room limit refuses: 413 `plan_too_large`."""
     body = {
-        "graph": _grid_of_chairs(9_999),
+        "graph": building(9_999, adjacent=True),
         "task": {"category": "chair", "affordance": "dragged"},
         "start": {"node": "r0"},
     }
     return Request("bad_plan_too_large", "/plan", json.dumps(body).encode(), 413, 1)
-
-
-def _grid_of_chairs(rooms: int) -> dict[str, Any]:
-    """`rooms` rooms on a grid of `adjacent` edges, one chair each: ~2·rooms nodes."""
-    side = math.ceil(math.sqrt(rooms))
-    nodes: list[dict[str, Any]] = [{"id": "b", "layer": "building", "label": "building"}]
-    edges: list[dict[str, Any]] = []
-    for r in range(rooms):
-        x, y = 4.0 * (r % side), 4.0 * (r // side)
-        nodes.append({"id": f"r{r}", "layer": "room", "label": "room", "position": [x, y, 0]})
-        nodes.append({"id": f"c{r}", "layer": "object", "label": "chair", "position": [x, y, 1]})
-        edges += [{"source": "b", "target": f"r{r}"}, {"source": f"r{r}", "target": f"c{r}"}]
-        if r % side:
-            edges.append({"source": f"r{r - 1}", "target": f"r{r}", "relation": "adjacent"})
-        if r >= side:
-            edges.append({"source": f"r{r - side}", "target": f"r{r}", "relation": "adjacent"})
-    return {"nodes": nodes, "edges": edges}
 
 
 @dataclass

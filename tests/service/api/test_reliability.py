@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import copy
 import json
-import math
 import threading
 from collections.abc import Iterator
 from typing import Any
@@ -14,6 +13,7 @@ from typing import Any
 import pytest
 from fastapi.testclient import TestClient
 
+from bench.plan_bounds import building
 from planner.limits import MAX_ORDER_ROOMS, WorkBudget
 from service.api import errors
 from service.api.app import create_app
@@ -113,26 +113,10 @@ def test_an_over_long_field_name_is_clipped(client: TestClient, graph: dict[str,
 
 
 # ------------------------------------------------------------------ bounded plans
-def _one_chair_per_room(rooms: int) -> dict[str, Any]:
-    side = math.ceil(math.sqrt(rooms))
-    nodes: list[dict[str, Any]] = [{"id": "b", "layer": "building", "label": "building"}]
-    edges: list[dict[str, Any]] = []
-    for r in range(rooms):
-        x, y = 4.0 * (r % side), 4.0 * (r // side)
-        nodes.append({"id": f"r{r}", "layer": "room", "label": "room", "position": [x, y, 0]})
-        nodes.append({"id": f"c{r}", "layer": "object", "label": "chair", "position": [x, y, 1]})
-        edges += [{"source": "b", "target": f"r{r}"}, {"source": f"r{r}", "target": f"c{r}"}]
-        if r % side:
-            edges.append({"source": f"r{r - 1}", "target": f"r{r}", "relation": "adjacent"})
-        if r >= side:
-            edges.append({"source": f"r{r - side}", "target": f"r{r}", "relation": "adjacent"})
-    return {"nodes": nodes, "edges": edges}
-
-
 def test_a_plan_over_the_room_limit_is_413_naming_it(big_client: TestClient) -> None:
     """Within every input limit (9,999 rooms, ~20,000 nodes), this took 35 s and 4.3 GB."""
     body = {
-        "graph": _one_chair_per_room(9_999),
+        "graph": building(9_999, adjacent=True),
         "task": {"category": "chair", "affordance": "dragged"},
         "start": {"node": "r0"},
     }
