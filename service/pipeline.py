@@ -207,25 +207,12 @@ def model_info(info: ModelInfo) -> dict[str, str]:
     return {"name": info.name, "version": info.version, "sha256": info.sha256}
 
 
-def _predict(
-    predictor: Predictor,
-    graph: SceneGraph,
-    use_labels: bool,
-    explain: bool,
-    focus: str | None = None,
-) -> Prediction:
-    """`predictor.predict`, called exactly as before issue 13 when neither option is on."""
-    if not (use_labels or explain):
-        return predictor.predict(graph)
-    return predictor.predict(graph, use_labels=use_labels, explain=explain, focus=focus)
-
-
 def affordance_body(
     graph: SceneGraph, predictor: Predictor, use_labels: bool = True, explain: bool = False
 ) -> dict[str, Any]:
     """The POST /affordance response for a validated graph. With `use_labels` false and no
     `explain` it is byte for byte the context-only response (no `source` fields)."""
-    prediction = _predict(predictor, graph, use_labels, explain)
+    prediction = predictor.predict(graph, use_labels=use_labels, explain=explain)
     return {
         "nodes": node_affordances(graph, prediction),
         "rooms": room_list(graph, room_estimates(prediction)),
@@ -248,7 +235,9 @@ def plan_body(
     WorkCancelled when `budget` stops the planner); with `explain`, the reasons of each
     candidate rank by their effect on the task's affordance."""
     parsed: Task = parse_task(task, predictor.taxonomy)
-    prediction = _predict(predictor, graph, use_labels, explain, parsed.affordance)
+    prediction = predictor.predict(
+        graph, use_labels=use_labels, explain=explain, focus=parsed.affordance
+    )
     # A model without room-level estimates (v1) leaves the planner its independence product
     # (which says so in `room_probabilities` and a warning).
     rooms = room_estimates(prediction) if prediction.room_head else None
