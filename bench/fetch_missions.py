@@ -11,8 +11,11 @@ first, for free; a strategy's order is completed nearest-first over the rooms it
 The distance walked is the sum of shortest-path lengths (metres) over the adjacency.
 
 Strategies: `ceci` (the planner with the evaluated model's success probabilities and room
-probabilities), `previous` (the planner with the previous model's distribution and its
-independence product: the shipped behaviour before issue 12), `class_prior` (the planner with
+probabilities, rooms ordered for the cost until success given one room succeeds, the default
+`Objective.IF_FOUND`), `ceci_expected` (the same, ordered for the unconditional expected cost,
+`Objective.EXPECTED`, which also prices the whole tour walked when nothing is found),
+`previous` (the planner with the previous model's distribution, its independence product and
+the unconditional objective: the shipped behaviour before issue 12), `class_prior` (the planner with
 the class-prior success, independence product), `room_context` (a reference: the planner with
 the previous model's success and the room-level logistic regression on the room's observed
 class counts, `model.training.room_baselines.RoomContextRooms`, fitted on the training
@@ -50,7 +53,7 @@ from model.training.estimators import (
     room_rows,
     room_truth,
 )
-from planner import PlanOptions, StartNode, Task, make_plan
+from planner import Objective, PlanOptions, StartNode, Task, make_plan
 
 # One task per category is the headline; the JSON holds all 12 (category, affordance) pairs.
 HEADLINE = {
@@ -68,6 +71,7 @@ SEED = 12
 BOOTSTRAP = 1000
 STRATEGIES = (
     "ceci",
+    "ceci_expected",
     "previous",
     "class_prior",
     "room_context",
@@ -75,7 +79,14 @@ STRATEGIES = (
     "most_probable_first",
     "oracle",
 )
-PLANNED = ("ceci", "previous", "class_prior", "room_context")  # strategies that call the planner
+# strategies that call the planner: whose estimates they plan with, and the order's objective
+PLANNED = {
+    "ceci": ("ceci", Objective.IF_FOUND),
+    "ceci_expected": ("ceci", Objective.EXPECTED),
+    "previous": ("previous", Objective.EXPECTED),
+    "class_prior": ("class_prior", Objective.IF_FOUND),
+    "room_context": ("room_context", Objective.IF_FOUND),
+}
 GOAL_OVERALL = 0.80  # ceci walks at most this share of nearest-first's distance, overall
 
 
@@ -257,14 +268,15 @@ def strategy_order(
     """The rooms a strategy visits, in order (the start room excluded)."""
     index = {r: k for k, r in enumerate(obs.rooms)}
     if strategy in PLANNED:
-        room_p = obs.room_p.get(strategy)
+        estimates, objective = PLANNED[strategy]
+        room_p = obs.room_p.get(estimates)
         plan = make_plan(
             obs.graph,
-            obs.success[strategy],
+            obs.success[estimates],
             task,
             StartNode(obs.rooms[obs.start]),
             taxonomy,
-            PlanOptions(max_targets=1),
+            PlanOptions(max_targets=1, objective=objective),
             room_probabilities=None
             if room_p is None
             else {r: float(room_p[k, column]) for k, r in enumerate(obs.rooms)},

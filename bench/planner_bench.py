@@ -2,6 +2,8 @@
 
 Run: `.venv/bin/python -m bench.planner_bench [--house PATH]`. Prints a table; `run()` returns
 the figures as a dict. Everything is seeded, so the costs (not the times) are reproducible.
+Every problem is solved, and every cost measured, for the plans' default objective
+(`Objective.IF_FOUND`: the expected cost until success given that a room succeeds).
 
 - Times: exact Held–Karp at 12 rooms, the heuristic at 100 and 1,000 rooms (medians), with
   typical room probabilities and with low ones (P ~ U(0, 0.01): the whole order matters).
@@ -37,13 +39,17 @@ from model.taxonomy.raw_mapping import load_raw_mapping
 from model.taxonomy.taxonomy import Taxonomy, load_taxonomy
 from planner import PlanOptions, StartError, StartNode, Task, TravelCosts, make_plan
 from planner.visit_order import (
+    Objective,
     VisitProblem,
-    expected_cost,
+    expected_cost_if_found,
     most_probable_first,
     nearest_first,
     solve_exact,
     solve_heuristic,
 )
+from planner.visit_order import expected_cost as plain_expected_cost
+
+OBJECTIVE = Objective.IF_FOUND  # the plans' default
 
 DEFAULT_HOUSE = (
     Path(__file__).resolve().parents[1] / ".." / "shared/data/mp3d/example_mp3d_scene.house"
@@ -59,13 +65,21 @@ def random_problem(n: int, rng: np.random.Generator) -> VisitProblem:
     dist = np.linalg.norm(pts[:, None] - pts[None], axis=-1)  # [n, n]
     k = rng.integers(1, 4, n)
     p = rng.beta(0.7, 2.0, (n, 3)) * (np.arange(3)[None] < k[:, None])  # [n, 3]
-    return VisitProblem(1.0 - np.prod(1.0 - p, axis=1), np.linalg.norm(pts - start, axis=1), dist)
+    return VisitProblem(
+        1.0 - np.prod(1.0 - p, axis=1), np.linalg.norm(pts - start, axis=1), dist, OBJECTIVE
+    )
 
 
 def low_probability_problem(n: int, rng: np.random.Generator, p_max: float) -> VisitProblem:
     """Like `random_problem` but every room has P ~ U(0, p_max): close to a shortest-path tour."""
     base = random_problem(n, rng)
-    return VisitProblem(rng.uniform(0.0, p_max, n), base.start_cost, base.dist)
+    return VisitProblem(rng.uniform(0.0, p_max, n), base.start_cost, base.dist, OBJECTIVE)
+
+
+def expected_cost(order: list[int], problem: VisitProblem) -> float:
+    """The objective's cost of an order: E_found (E where no room can succeed)."""
+    found = expected_cost_if_found(order, problem)
+    return found if found is not None else plain_expected_cost(order, problem)
 
 
 def _gaps(make: Callable[[np.random.Generator], VisitProblem], count: int, seed: int) -> dict:
@@ -154,8 +168,9 @@ def _savings(graph: SceneGraph, aff: dict, task: Task, start: str, tax: Taxonomy
         np.array([v.probability for v in plan.room_order]),
         np.array([costs[r] for r in rooms]),
         travel.between_rooms(rooms),
+        plan.objective,
     )
-    opt = plan.expected_cost
+    opt = expected_cost(list(range(len(rooms))), problem)  # the plan's own order
     near = expected_cost(nearest_first(problem), problem)
     prob = expected_cost(most_probable_first(problem), problem)
     return {

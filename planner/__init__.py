@@ -13,9 +13,11 @@ from planner.ranking import DEFAULT_COST_WEIGHT, Target, score
 from planner.task import Task, parse_task, supported_tasks
 from planner.travel_cost import CostMode, StartNode, StartPosition, TravelCosts
 from planner.visit_order import (
+    Objective,
     SolveMethod,
     VisitProblem,
     expected_cost,
+    expected_cost_if_found,
     solve_exact,
     solve_heuristic,
 )
@@ -24,6 +26,7 @@ __all__ = [
     "DEFAULT_COST_WEIGHT",
     "AffordanceError",
     "CostMode",
+    "Objective",
     "OptionsError",
     "Plan",
     "PlanOptions",
@@ -41,6 +44,7 @@ __all__ = [
     "Unreachable",
     "VisitProblem",
     "expected_cost",
+    "expected_cost_if_found",
     "make_plan",
     "parse_task",
     "score",

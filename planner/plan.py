@@ -15,9 +15,13 @@
    candidates condition its P_r (`planner.room_probability`). Without them, P_r is the
    independence product 1 - Π_{i in r}(1 - p_i) over each room's reachable candidates, and a
    warning says so. Rooms are treated as independent of one another; rooms with P_r = 0 are
-   left out (visiting them cannot help). The order minimizing the expected cost
-   Σ_k d(π_{k-1}, π_k)·Π_{j<k}(1 - P_{π_j}) is found exactly (Held–Karp) for up to
-   `exact_max_rooms` rooms, heuristically beyond (`planner.visit_order`).
+   left out (visiting them cannot help). The order minimizing `options.objective` is found
+   exactly (Held–Karp) for up to `exact_max_rooms` rooms, heuristically beyond
+   (`planner.visit_order`): by default (`if_found`) the expected cost until success given that
+   a room succeeds, Σ_k d(π_{k-1}, π_k)·(Π_{j<k}(1 - P_{π_j}) - S)/(1 - S), S = Π_r(1 - P_r);
+   `expected`: the unconditional Σ_k d(π_{k-1}, π_k)·Π_{j<k}(1 - P_{π_j}), which also prices
+   the whole tour walked when nothing is found. The plan gives both of the order it chose
+   (`expected_cost`, `expected_cost_if_found`).
    `success_probability` = 1 - Π_r(1 - P_r) over the rooms in the order; each `RoomVisit`
    says how many candidates were observed there (`observed_candidates`) and the route its cost
    measures from the previous stop (`path`, `TravelCosts.path`).
@@ -61,10 +65,12 @@ from planner.room_probability import (
 from planner.task import Task, parse_task
 from planner.travel_cost import CostMode, StartNode, StartPosition, TravelCosts
 from planner.visit_order import (
+    Objective,
     SolveMethod,
     VisitProblem,
     arrival_costs,
     expected_cost,
+    expected_cost_if_found,
     solve_exact,
     solve_heuristic,
 )
@@ -106,6 +112,7 @@ class _OptionValues(TypedDict):
     excluded: NodeIds
     exact_max_rooms: Annotated[ExactMaxRooms, Strict()]
     include_unobserved: Annotated[bool, Strict()]
+    objective: Objective
 
 
 _OPTION_VALUES = TypeAdapter(_OptionValues)
@@ -123,6 +130,8 @@ class PlanOptions:
     exact_max_rooms: int = 12  # exact solver up to this many rooms, heuristic beyond; 0..16
     # with room probabilities: also order rooms where no candidate has been observed
     include_unobserved: bool = True
+    # what the room order minimizes: the cost until success given one room succeeds, or E
+    objective: Objective = Objective.IF_FOUND
 
     def __post_init__(self) -> None:
         try:
@@ -136,6 +145,7 @@ class PlanOptions:
             ) from exc
         object.__setattr__(self, "visited", values["visited"])
         object.__setattr__(self, "excluded", values["excluded"])
+        object.__setattr__(self, "objective", values["objective"])
 
     def check_against(self, graph: SceneGraph) -> None:
         """Raise `OptionsError` if visited/excluded name unknown nodes or visited non-rooms."""
@@ -200,6 +210,10 @@ class Plan:
     expected_cost: float
     success_probability: float
     method: SolveMethod
+    # E_found of the order: the expected cost until success given one room succeeds (None
+    # where no room can); `objective` says which of the two the order minimizes
+    expected_cost_if_found: float | None = None
+    objective: Objective = Objective.IF_FOUND
     warnings: tuple[str, ...] = ()
     unreachable: tuple[Unreachable, ...] = ()
     cost_mode: CostMode = CostMode.STRAIGHT_LINE
@@ -212,6 +226,8 @@ class Plan:
             "targets": [t.to_dict() for t in self.targets],
             "room_order": [r.to_dict() for r in self.room_order],
             "expected_cost": self.expected_cost,
+            "expected_cost_if_found": self.expected_cost_if_found,
+            "objective": self.objective.value,
             "success_probability": self.success_probability,
             "method": self.method.value,
             "room_probabilities": self.room_source.value,
@@ -342,6 +358,7 @@ def make_plan(
         success=np.asarray([room_p[r] for r in rooms], dtype=np.float64),
         start_cost=np.asarray([start_costs[r] for r in rooms], dtype=np.float64),
         dist=travel.between_rooms(rooms),
+        objective=opts.objective,
     )
     reach = float(problem.start_cost.max(initial=0.0)) + float(problem.dist.max(initial=0.0))
     if not math.isfinite(reach * (len(rooms) + 1)):  # arrival costs sum up to n legs
@@ -375,6 +392,8 @@ def make_plan(
         expected_cost=expected_cost(order, problem),
         success_probability=success,
         method=method,
+        expected_cost_if_found=expected_cost_if_found(order, problem),
+        objective=opts.objective,
         warnings=tuple(warnings),
         unreachable=tuple(unreachable),
         cost_mode=travel.mode,

@@ -5,7 +5,16 @@ a symmetric cost matrix D. For an order π the expected cost is
 
     E(π) = Σ_k d(π_{k-1}, π_k) · Π_{j<k} (1 - P_{π_j}),   π_{-1} = the start,
 
-the k-th leg being paid only if every earlier room failed.
+the k-th leg being paid only if every earlier room failed. That counts the whole tour when
+no room succeeds. Given that one does (`Objective.IF_FOUND`, the default of the plans), the
+expected cost until success is
+
+    E_found(π) = Σ_k d(π_{k-1}, π_k) · (Π_{j<k}(1 - P_{π_j}) - S) / (1 - S),   S = Π_all (1 - P_j),
+
+the leg's chance of being walked before the success that is known to come; as S is the same
+for every order, minimizing it is minimizing E(π) - S·L(π), L the tour's length. Both solvers
+minimize the problem's objective: the DP with Q(S) - S in place of Q(S), the local search
+with the deltas of E less S times those of L (a twin prefix with every P = 0).
 
 - `solve_exact`: Held–Karp dynamic programming over subsets. With Q(S) = Π_{j∈S}(1 - P_j),
   which depends only on the set S, f(S ∪ {j}, j) = min_{i∈S} f(S, i) + D[i, j]·Q(S) and
@@ -48,6 +57,8 @@ _HEAD_MARGIN = 8
 _REL_TOL = 1e-10
 # Forward moves of a run whose survival is below this are skipped (their delta divides by it).
 _MIN_FORWARD_SURVIVAL = 1e-3
+# E_found is defined (and minimized) only where the chance that a room succeeds is at least this.
+FOUND_MIN = 1e-9
 
 
 class SolveMethod(StrEnum):
@@ -55,9 +66,17 @@ class SolveMethod(StrEnum):
     HEURISTIC = "heuristic"
 
 
+class Objective(StrEnum):
+    """What the room order minimizes."""
+
+    IF_FOUND = "if_found"  # E_found: the expected cost until success, given a room succeeds
+    EXPECTED = "expected"  # E: also the whole tour, paid when no room succeeds
+
+
 @dataclass(frozen=True, slots=True)
 class VisitProblem:
-    """Room success probabilities [n], start costs [n] and room-to-room costs [n, n].
+    """Room success probabilities [n], start costs [n] and room-to-room costs [n, n], and
+    the objective it is solved for (E by default).
 
     ValueError on construction unless the shapes agree, P lies in [0, 1] and every cost is
     finite and ≥ 0: the solvers return a permutation only for such input.
@@ -66,6 +85,7 @@ class VisitProblem:
     success: np.ndarray  # float64 [n], in [0, 1]
     start_cost: np.ndarray  # float64 [n], finite, ≥ 0
     dist: np.ndarray  # float64 [n, n], finite, symmetric, zero diagonal
+    objective: Objective = Objective.EXPECTED
 
     def __post_init__(self) -> None:
         n = self.success.shape[0] if self.success.ndim == 1 else -1
@@ -83,6 +103,20 @@ class VisitProblem:
     @property
     def size(self) -> int:
         return int(self.success.shape[0])
+
+    @property
+    def none_found(self) -> float:
+        """S = Π(1 - P_j) over every room: the chance that no room succeeds."""
+        return float(np.prod(1.0 - self.success))
+
+    @property
+    def offset(self) -> float:
+        """What the objective takes off each leg's weight: S for E_found (0 for E; where
+        1 - S < FOUND_MIN, as no room can succeed and E_found is undefined; and where
+        S < FOUND_MIN, as the two objectives then agree to that share of the cost)."""
+        s = self.none_found
+        found = self.objective is Objective.IF_FOUND
+        return s if found and FOUND_MIN <= s <= 1.0 - FOUND_MIN else 0.0
 
 
 def legs(order: list[int], problem: VisitProblem) -> np.ndarray:
@@ -105,6 +139,29 @@ def expected_cost(order: list[int], problem: VisitProblem) -> float:
     return float(np.dot(legs(order, problem), weights))
 
 
+def expected_cost_if_found(order: list[int], problem: VisitProblem) -> float | None:
+    """E_found(π) for a permutation of the rooms: the expected cost until success, given that
+    a room succeeds (None where 1 - S < FOUND_MIN)."""
+    s = problem.none_found
+    if 1.0 - s < FOUND_MIN:
+        return None
+    if not order:
+        return 0.0
+    p = problem.success[np.asarray(order, dtype=np.int64)]  # [n]
+    # the chance that a room at position ≥ k succeeds: 1 - Π_{j≥k}(1 - P_j), without the
+    # cancellation of W_k - S where every P is small
+    with np.errstate(divide="ignore"):  # log(0) where P = 1: every later room is certain
+        later = -np.expm1(np.cumsum(np.log1p(-p)[::-1])[::-1])  # [n]
+    weights = np.concatenate(([1.0], np.cumprod(1.0 - p)[:-1])) * later / (1.0 - s)  # [n]
+    return float(np.dot(legs(order, problem), weights))
+
+
+def objective(order: list[int], problem: VisitProblem) -> float:
+    """The quantity the solvers minimize, up to the constant factor 1 / (1 - S): E(π) - S·L(π),
+    S = `problem.offset` (0 for E)."""
+    return expected_cost(order, problem) - problem.offset * float(legs(order, problem).sum())
+
+
 def arrival_costs(order: list[int], problem: VisitProblem) -> list[float]:
     """Cumulative travel cost on arriving at each room of the order."""
     return [float(x) for x in np.cumsum(legs(order, problem))]
@@ -121,25 +178,36 @@ def solve_exact(problem: VisitProblem, end_cost: np.ndarray | None = None) -> li
         return []
     end = np.zeros((1, n)) if end_cost is None else np.asarray(end_cost, dtype=np.float64)[None]
     orders = _held_karp(
-        problem.success[None], problem.start_cost[None], problem.dist[None], end
+        problem.success[None],
+        problem.start_cost[None],
+        problem.dist[None],
+        end,
+        np.asarray([problem.offset]),
     )  # [1, n]
     return [int(i) for i in orders[0]]
 
 
 def _held_karp(
-    success: np.ndarray, start: np.ndarray, dist: np.ndarray, end: np.ndarray
+    success: np.ndarray,
+    start: np.ndarray,
+    dist: np.ndarray,
+    end: np.ndarray,
+    offset: np.ndarray | None = None,
 ) -> np.ndarray:
     """Optimal orders of B problems of n rooms at once: success, start, end [B, n], dist
-    [B, n, n]. With Q(S) = Π_{j∈S}(1 - P_j): f(S ∪ {j}, j) = min_{i∈S} f(S, i) + D[i, j]·Q(S),
-    f({j}, j) = start_j; the answer is min_j f(all, j) + Q(all)·end_j. Returns [B, n]."""
+    [B, n, n], offset [B] (default 0). With Q(S) = Π_{j∈S}(1 - P_j) - offset:
+    f(S ∪ {j}, j) = min_{i∈S} f(S, i) + D[i, j]·Q(S), f({j}, j) = start_j·Q(∅); the answer is
+    min_j f(all, j) + Q(all)·end_j. Returns [B, n]."""
     b, n = success.shape
     full = (1 << n) - 1
     members, layers = _subsets(n)
     # [B, 2^n]: Q(S) per problem
     survival = np.prod(np.where(members[None], 1.0 - success[:, None, :], 1.0), axis=2)
+    off = np.zeros(b) if offset is None else offset  # [B]
+    survival = np.maximum(survival - off[:, None], 0.0)
     f = np.full((b, 1 << n, n), np.inf)  # [B, 2^n, n]: f(S, last)
     parent = np.full((b, 1 << n, n), -1, dtype=np.int64)  # [B, 2^n, n]
-    f[:, 1 << np.arange(n), np.arange(n)] = start
+    f[:, 1 << np.arange(n), np.arange(n)] = start * (1.0 - off[:, None])  # Q(∅) = 1 - offset
     for subsets, grow, room in layers:
         # cand[p, s, i, j] = f(S_s, i) + D[i, j] · Q(S_s)   [B, m, n, n]
         cand = f[:, subsets, :, None] + dist[:, None] * survival[:, subsets, None, None]
@@ -260,7 +328,7 @@ def solve_heuristic(
     if n <= settings.small_up_to:  # small: local search is cheap, so start from more places
         starts += [rng.permutation(n).tolist() for _ in range(settings.restarts)]
     elif n > 50:  # keep only the best construction on large instances
-        starts = [min(starts, key=lambda o: expected_cost(o, problem))]
+        starts = [min(starts, key=lambda o: objective(o, problem))]
     best = np.asarray(starts[0], dtype=np.int64)
     best_cost = np.inf
     for order in starts:
@@ -348,6 +416,8 @@ class _Search:
         self.s = settings
         self.budget = budget
         self.q = np.maximum(1.0 - problem.success, _MIN_SURVIVAL)  # [n] clamped survival
+        self.offset = problem.offset  # S for E_found, 0 for E
+        self.ones = np.ones(n)  # [n]: the survival of the twin that prices L (every P = 0)
         dxz = np.zeros((n + 1, n + 1))  # [n+1, n+1]: row n = from the start, column n = to nothing
         dxz[:n, :n] = problem.dist
         dxz[n, :n] = problem.start_cost
@@ -367,7 +437,9 @@ class _Search:
         return min(len(seq), head + _HEAD_MARGIN)
 
     def cost(self, seq: np.ndarray) -> float:
-        return _Prefix(seq, self.q, self.dxz).cost
+        """The objective of the order (or head) `seq`: E less offset times its length."""
+        cost = _Prefix(seq, self.q, self.dxz).cost
+        return cost - self.offset * _Prefix(seq, self.ones, self.dxz).cost if self.offset else cost
 
     def descend(self, full: np.ndarray, max_rounds: int) -> tuple[np.ndarray, float]:
         """Local search to a local optimum of the moves and (small heads) the windows."""
@@ -393,18 +465,20 @@ class _Search:
             full = np.concatenate((seq, tail))
             if not improved:
                 break
-        return full, expected_cost([int(i) for i in full], self.p)
+        return full, objective([int(i) for i in full], self.p)
 
     # ------------------------------------------------------------------ moves
     def sweep(self, seq: np.ndarray, movable: int) -> tuple[np.ndarray, bool]:
         """Evaluate the candidates at once; apply the improving ones best first, each one found
         again and re-priced (exactly) after the moves before it."""
         st = _Prefix(seq, self.q, self.dxz)
+        flat = _Prefix(seq, self.ones, self.dxz) if self.offset else None  # prices L
         full = movable <= self.s.full_up_to or self.near is None
         runs, revs = self._full(movable) if full else self._near(st, movable)
         max_len = movable - 1 if full else self.s.run_length
-        delta = np.concatenate((self._run_deltas(st, runs, max_len), self._rev_deltas(st, revs)))
-        tol = _REL_TOL * abs(st.cost)
+        delta = self.move_deltas(st, flat, runs, revs, max_len)
+        start = self._both(st, flat)
+        tol = _REL_TOL * abs(start)
         good = np.flatnonzero(delta < -tol)
         if len(good) == 0:
             return seq, False
@@ -418,7 +492,6 @@ class _Search:
         first = seq[picked[0]]
         gap = np.where(picked[3] < movable, st.pad[np.minimum(picked[3], len(seq))], -1)
         is_rev = good >= n_runs
-        start = st.cost
         for i in range(len(good)):
             mv = self._relocate(
                 st,
@@ -431,12 +504,47 @@ class _Search:
             )
             if mv is None:
                 continue
-            d, lo, hi = self._delta_one(st, mv)
-            if d < -_REL_TOL * st.cost:
-                st.rewrite(lo, hi, self._region(st.seq, mv), self.q, self.dxz)
+            d, lo, hi = self.move_delta(st, flat, mv)
+            if d < -_REL_TOL * abs(self._both(st, flat)):
+                region = self._region(st.seq, mv)
+                st.rewrite(lo, hi, region, self.q, self.dxz)
+                if flat is not None:
+                    flat.rewrite(lo, hi, region, self.ones, self.dxz)
         if self.cost(st.seq) < start - tol:
             return st.seq, True
         return seq, False
+
+    def _both(self, st: _Prefix, flat: _Prefix | None) -> float:
+        """The objective from the prefix arrays of the order and (for E_found) of its twin."""
+        return st.cost if flat is None else st.cost - self.offset * flat.cost
+
+    def move_deltas(
+        self,
+        st: _Prefix,
+        flat: _Prefix | None,
+        runs: np.ndarray,
+        revs: np.ndarray,
+        max_len: int,
+    ) -> np.ndarray:
+        """The objective's change for the run moves [4, count] then reversals [2, count]:
+        E's from `st`, less offset times L's from its twin `flat` (None for E)."""
+        delta = np.concatenate(
+            (self._run_deltas(st, runs, max_len, self.q), self._rev_deltas(st, revs))
+        )
+        if flat is not None:
+            delta -= self.offset * np.concatenate(
+                (self._run_deltas(flat, runs, max_len, self.ones), self._rev_deltas(flat, revs))
+            )
+        return delta
+
+    def move_delta(
+        self, st: _Prefix, flat: _Prefix | None, mv: tuple[bool, int, int, int, int]
+    ) -> tuple[float, int, int]:
+        """One move's change of the objective and the positions [lo, hi) it rewrites."""
+        d, lo, hi = self._delta_one(st, mv, self.q)
+        if flat is not None:
+            d -= self.offset * self._delta_one(flat, mv, self.ones)[0]
+        return d, lo, hi
 
     @staticmethod
     def _relocate(
@@ -453,12 +561,13 @@ class _Search:
         return (False, a, length, rev, g)
 
     def _delta_one(
-        self, st: _Prefix, mv: tuple[bool, int, int, int, int]
+        self, st: _Prefix, mv: tuple[bool, int, int, int, int], q: np.ndarray
     ) -> tuple[float, int, int]:
         """The cost change of one move and the positions [lo, hi) it rewrites (plain Python,
-        the same formulas as `_run_deltas` / `_rev_deltas`)."""
+        the same formulas as `_run_deltas` / `_rev_deltas`), for survival q [n] (that of
+        `st`)."""
         is_rev, a, length, rev, g = mv
-        seq, w, c, e, dxz, q = st.seq, st.w, st.c, st.e, self.dxz, self.q
+        seq, w, c, e, dxz = st.seq, st.w, st.c, st.e, self.dxz
         if is_rev:
             pa, xb, sa, sb = st.ext[a], st.pad[g + 1], seq[a], seq[g]
             d = (
@@ -574,9 +683,10 @@ class _Search:
             - (c[b + 1] - c[a + 1])
         )
 
-    def _run_deltas(self, st: _Prefix, runs: np.ndarray, max_len: int) -> np.ndarray:
+    def _run_deltas(self, st: _Prefix, runs: np.ndarray, max_len: int, q: np.ndarray) -> np.ndarray:
         """Cost change of moving run seq[a : a+L] (reversed if rev) to the gap before
-        position g, for each column (a, L, rev, g) of runs [4, count].
+        position g, for each column (a, L, rev, g) of runs [4, count], for survival q [n]
+        (that of `st`).
 
         Moved back (g < a), the rooms at g..a-1 are then reached only if the run failed too:
         their legs are weighted by its survival f. Moved forward, the rooms at a+L..g-1 no
@@ -584,7 +694,7 @@ class _Search:
         w, c, e = st.w, st.c, st.e
         flat_d, stride = self.dxz.ravel(), self.dxz.shape[1]  # flat gathers are faster
         m = len(st.seq)
-        f_tab, ends, inner_tab, out_tab = self._run_tables(st, max_len)
+        f_tab, ends, inner_tab, out_tab = self._run_tables(st, max_len, q)
         delta = np.empty(runs.shape[1])
         back = runs[3] < runs[0]
         for moved_back in (True, False):
@@ -618,13 +728,13 @@ class _Search:
         return delta
 
     def _run_tables(
-        self, st: _Prefix, max_len: int
+        self, st: _Prefix, max_len: int, q: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """For every run seq[a : a+L], flattened as L·m + a (+ rev·(max_len+1)·m where its
         orientation matters): survival [(max_len+1)·m]; first and last room as placed
         [2, 2·(max_len+1)·m]; inner cost as placed [2·(max_len+1)·m]; the cost change of
         taking it out when it moves back / forward [2, (max_len+1)·m]."""
-        seq, w, dxz, q = st.seq, st.w, self.dxz, self.q
+        seq, w, dxz = st.seq, st.w, self.dxz
         m = len(seq)
         pos = np.arange(m)
         f_tab = np.zeros((max_len + 1, m))  # row L: runs of length L
@@ -668,8 +778,10 @@ class _Search:
         after = st.pad[np.minimum(starts + width, m)]  # [B]: next room, or n for none
         end = self.dxz[win, after[:, None]]  # [B, width]
         dist = self.dxz[win[:, :, None], win[:, None, :]]  # [B, width, width]
+        # E_found's offset, as a share of the weight W[start] the window's legs are priced from
+        offset = self.offset / st.w[starts]  # [B]
         new = np.take_along_axis(
-            win, _held_karp(1.0 - self.q[win], entry, dist, end), axis=1
+            win, _held_karp(1.0 - self.q[win], entry, dist, end, offset), axis=1
         )  # [B, width]
         # the windows' cost before and after, both weighted from W[start]
         gain = np.array(
@@ -678,7 +790,8 @@ class _Search:
                 for i, r in enumerate(starts.tolist())
             ]
         )
-        tol = _REL_TOL * abs(st.cost)
+        before = self.cost(seq)
+        tol = _REL_TOL * abs(before)
         busy = np.zeros(m + 1, dtype=bool)
         out = seq.copy()
         improved = False
@@ -691,7 +804,7 @@ class _Search:
             busy[r : r + width + 1] = True
             out[r : r + width] = new[i]
             improved = True
-        if improved and self.cost(out) < st.cost - tol:
+        if improved and self.cost(out) < before - tol:
             return out, True
         return seq, False
 
@@ -699,4 +812,4 @@ class _Search:
         """Cost of the legs into positions r..r+len(rooms) with rooms placed at r.."""
         path = np.concatenate(([st.ext[r]], rooms, [st.pad[min(r + len(rooms), len(st.seq))]]))
         q = np.concatenate(([1.0], np.cumprod(self.q[rooms])))  # [width + 1]
-        return float(st.w[r] * np.dot(self.dxz[path[:-1], path[1:]], q))
+        return float(np.dot(self.dxz[path[:-1], path[1:]], st.w[r] * q - self.offset))

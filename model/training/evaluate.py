@@ -402,6 +402,7 @@ def evaluate_all(
 def proper_goals(proper: Mapping[str, Any]) -> dict[str, Any]:
     """Issue 12's goals on the proper scores, each with the figures it was judged on."""
     obj = proper["objects"]["scores"]
+    floor = proper["objects"]["ece_if_calibrated"]
     cats = [c for c in obj["ceci"] if c != "mean"]
     goals: dict[str, Any] = {
         "object_brier": {
@@ -411,8 +412,10 @@ def proper_goals(proper: Mapping[str, Any]) -> dict[str, Any]:
             "met": obj["ceci"]["mean"]["brier"] <= 0.85 * obj["previous"]["mean"]["brier"],
         },
         "object_ece": {
-            "rule": "object ECE <= 0.03 in every category",
+            "rule": "object ECE <= 0.03 in every category (reference: the median ECE of a "
+            "perfectly calibrated predictor with the same p, from sampling alone)",
             "ceci": {c: obj["ceci"][c]["ece"] for c in cats},
+            "reference": {c: floor[c]["median"] for c in cats},
             "met": all(obj["ceci"][c]["ece"] <= 0.03 for c in cats),
         },
         "object_vs_room_type": {

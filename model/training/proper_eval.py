@@ -32,6 +32,7 @@ from model.training.estimators import (
 from model.training.scores import (
     SceneSums,
     bootstrap_weights,
+    ece_if_calibrated,
     interval,
     reliability,
     scores,
@@ -231,9 +232,13 @@ def proper_scores(
             "all": _level(recs, reference, weights),
             "observed": {"scores": {e: _score_table(r) for e, r in observed_only.items()}},
         }
+    objects_level = _level(objects, reference, weights)
+    objects_level["ece_if_calibrated"] = {
+        c: ece_if_calibrated(r.p, seed=seed) for c, r in objects[reference].items()
+    }
     return {
         "bootstrap": {"draws": draws, "seed": seed, "scenes": len(tests), "level": 0.95},
         "reference": reference,
-        "objects": _level(objects, reference, weights),
+        "objects": objects_level,
         "rooms": rooms,
     }

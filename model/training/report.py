@@ -165,6 +165,15 @@ def proper_markdown(report: Mapping[str, Any], taxonomy: Taxonomy) -> list[str]:
         "",
         *score_table(obj["scores"], obj_names, cats),
         "",
+        "ECE has a floor from sampling alone: labels drawn as Bernoulli(p) from the evaluated "
+        "estimator's own p, so that it is perfectly calibrated by construction, give it an ECE of "
+        + ", ".join(
+            f"{c} {fmt(v['median'], 3)} (95th percentile {fmt(v['q95'], 3)})"
+            for c, v in obj["ece_if_calibrated"].items()
+        )
+        + f" (median of {next(iter(obj['ece_if_calibrated'].values()))['draws']} draws) on "
+        "these test nodes. An ECE near those figures is what calibration can reach here.",
+        "",
         *difference_tables(obj["differences"], obj_names, cats),
         "![object reliability](reliability_objects.png)",
         "",

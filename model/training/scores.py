@@ -81,6 +81,26 @@ def scores(p: np.ndarray, y: np.ndarray, bins: int = BINS) -> Scores:
     )
 
 
+def ece_if_calibrated(
+    p: np.ndarray, draws: int = 200, seed: int = 0, bins: int = BINS
+) -> dict[str, float]:
+    """The ECE that sampling alone gives a perfectly calibrated predictor with these p [M, k]:
+    y drawn as Bernoulli(p), `draws` times (seeded); its median and 95th percentile. An ECE
+    below that is not evidence of better calibration, only of luck."""
+    if p.size == 0:
+        return {"median": float("nan"), "q95": float("nan"), "draws": draws}
+    rng = np.random.default_rng(seed)
+    values = [
+        ece_from_bins(bin_sums(p, (rng.random(p.shape) < p).astype(np.float64), bins))
+        for _ in range(draws)
+    ]
+    return {
+        "median": float(np.median(values)),
+        "q95": float(np.quantile(values, 0.95)),
+        "draws": draws,
+    }
+
+
 def reliability(p: np.ndarray, y: np.ndarray, bins: int = BINS) -> dict[str, list[float | None]]:
     """Per bin: mean p, observed frequency (None for an empty bin) and pair count."""
     s = bin_sums(p, y, bins)

@@ -45,7 +45,7 @@ from model.interop.spark_dsg import (
     import_spark_dsg,
 )
 from model.paths import REPO_ROOT
-from planner import PlanOptions
+from planner import Objective, PlanOptions
 from planner.plan import CostWeight, MaxTargets, MinProbability
 from service.pipeline import GRAPH_FORMATS, GraphFormat, detect_format
 
@@ -347,6 +347,12 @@ class PlanOptionsIn(Strict):
         description="Also order rooms where no candidate object has been observed, by the "
         "model's room-level expectation (such rooms have `observed_candidates` 0).",
     )
+    objective: Objective = Field(
+        default=_PLANNER_DEFAULTS.objective,
+        description="What the room order minimizes: `if_found`, the expected travel until "
+        "success given that a room holds a suitable object; `expected`, the unconditional "
+        "expected travel, which also prices the whole tour walked when none does.",
+    )
 
 
 class PlanRequest(GraphRequest):
@@ -519,7 +525,17 @@ class PlanResponse(BaseModel):
     targets: list[TargetOut]
     room_order: list[RoomVisitOut]
     expected_cost: float = Field(
-        description="Expected travel until success over the room order (travel-cost units)."
+        description="Expected travel until success over the room order (travel-cost units), "
+        "the whole tour counted when no room succeeds."
+    )
+    expected_cost_if_found: float | None = Field(
+        description="Expected travel until success over the room order, given that a room "
+        "succeeds (null where none can).",
+        examples=[12.5],
+    )
+    objective: Objective = Field(
+        description="What the room order minimizes (`options.objective`).",
+        examples=["if_found"],
     )
     success_probability: float = Field(description="P(at least one visited object affords it).")
     method: str = Field(description="Room-order solver: exact or heuristic.", examples=["exact"])

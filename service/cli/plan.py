@@ -12,7 +12,7 @@ from typing import Any
 
 from model.graph.document import position_problem
 from model.graph.types import GraphLimits
-from planner import PlanOptions
+from planner import Objective, PlanOptions
 from service.cli.affordance import add_label_args, format_reasons
 from service.cli.common import (
     NON_NEGATIVE_FLOAT,
@@ -130,6 +130,14 @@ def register(subparsers: Any) -> None:
         help="order only rooms where a candidate has been observed (default: also rooms with "
         "none, by the model's room-level expectation)",
     )
+    p.add_argument(
+        "--objective",
+        choices=[o.value for o in Objective],
+        default=defaults.objective.value,
+        help="what the room order minimizes: if_found, the expected travel until success given "
+        "that a room holds a suitable object; expected, the unconditional expectation, whole "
+        "tour counted when none does (default: %(default)s)",
+    )
     p.add_argument("--json", action="store_true", help="print the POST /plan JSON body")
     add_label_args(p)
     p.add_argument(
@@ -213,6 +221,7 @@ def format_plan(body: dict[str, Any], start: str) -> str:
     lines += [
         "",
         f"expected cost: {_cost(body['expected_cost'])}   "
+        f"if found: {_cost(body.get('expected_cost_if_found'))}   "
         f"success probability: {body['success_probability']:.2f}   method: {body['method']}"
         + (
             f"   room probabilities: {body['room_probabilities']}"
@@ -249,6 +258,7 @@ def run(args: argparse.Namespace) -> int:
             visited=frozenset(i for ids in args.visited for i in ids),
             excluded=frozenset(i for ids in args.excluded for i in ids),
             include_unobserved=not args.observed_only,
+            objective=Objective(args.objective),
         )
         body = plan_body(
             graph,

@@ -11,6 +11,7 @@ import pytest
 from model.taxonomy.taxonomy import load_taxonomy
 from planner import (
     AffordanceError,
+    Objective,
     OptionsError,
     Plan,
     PlanOptions,
@@ -96,6 +97,31 @@ def test_room_order_is_optimal_and_reported() -> None:
     assert result.method == "exact" and result.cost_mode is CostMode.STRAIGHT_LINE
 
 
+def test_objective_orders_for_the_cost_given_found_by_default() -> None:
+    # start between a near room that rarely holds a chair to drag and a far one that often does
+    graph = build(
+        {"near": (8, 0, 0), "s": (10, 0, 0), "far": (16, 0, 0)},
+        [("ca", "near", "chair", (8, 0, 0)), ("cb", "far", "chair", (16, 0, 0))],
+    )
+    aff = probs({"ca": 0.2, "cb": 0.6})
+    found = plan(graph, aff, StartNode("s"))
+    assert found.objective is Objective.IF_FOUND
+    assert [v.room for v in found.room_order] == ["far", "near"]
+    none_found = 0.8 * 0.4
+    assert found.expected_cost == pytest.approx(6 + 8 * 0.4)
+    assert found.expected_cost_if_found == pytest.approx(
+        6 + 8 * (0.4 - none_found) / (1 - none_found)
+    )
+    plain = plan(graph, aff, StartNode("s"), objective=Objective.EXPECTED)
+    assert [v.room for v in plain.room_order] == ["near", "far"]
+    assert plain.expected_cost == pytest.approx(2 + 8 * 0.8)
+    assert plain.expected_cost < found.expected_cost
+    assert plain.expected_cost_if_found > found.expected_cost_if_found  # type: ignore[operator]
+    assert plain.to_dict()["objective"] == "expected"
+    with pytest.raises(OptionsError, match="objective"):
+        PlanOptions(objective="cheapest")  # type: ignore[arg-type]
+
+
 def test_heuristic_method_is_reported() -> None:
     exact = plan(exact_max_rooms=12)
     heur = plan(exact_max_rooms=0)
@@ -110,6 +136,8 @@ def test_to_dict_shape_is_json_ready() -> None:
         "targets",
         "room_order",
         "expected_cost",
+        "expected_cost_if_found",
+        "objective",
         "success_probability",
         "method",
         "room_probabilities",

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 
 import numpy as np
@@ -9,11 +10,13 @@ import pytest
 
 from planner.visit_order import (
     HeuristicSettings,
+    Objective,
     VisitProblem,
     _Prefix,
     _Search,
     arrival_costs,
     expected_cost,
+    expected_cost_if_found,
     most_probable_first,
     nearest_first,
     ratio_first,
@@ -128,31 +131,36 @@ def as_moves(runs: np.ndarray, revs: np.ndarray) -> list[tuple[bool, int, int, i
     return moves + [(True, int(a), 0, 0, int(b)) for a, b in revs.T]
 
 
+@pytest.mark.parametrize("objective", list(Objective))
 @pytest.mark.parametrize(("n", "full"), [(12, True), (30, False), (60, False)])
-def test_move_deltas_match_recomputed_costs(n: int, full: bool) -> None:
+def test_move_deltas_match_recomputed_costs(n: int, full: bool, objective: Objective) -> None:
     rng = np.random.default_rng(n)
     problem = random_problem(n, rng) if n != 30 else low_probability_problem(n, rng, 0.1)
+    if objective is Objective.IF_FOUND:  # rarer successes: S well above FOUND_MIN
+        problem = dataclasses.replace(problem, success=0.1 * problem.success)
+    problem = dataclasses.replace(problem, objective=objective)
     search = _Search(problem, HeuristicSettings())
+    assert (search.offset > 0) == (objective is Objective.IF_FOUND)
     seq = rng.permutation(n)
     movable = search.movable(seq)
     head = seq[: min(n, movable + 1)]
     state = _Prefix(head, search.q, search.dxz)
+    flat = _Prefix(head, search.ones, search.dxz) if search.offset else None
     runs, revs = search._full(movable) if full else search._near(state, movable)
     max_len = movable - 1 if full else 3
-    deltas = np.concatenate(
-        (search._run_deltas(state, runs, max_len), search._rev_deltas(state, revs))
-    )
+    deltas = search.move_deltas(state, flat, runs, revs, max_len)
     moves = as_moves(runs, revs)
     assert len(moves) == len(deltas) > 0
+    before = search.cost(head)
     for i in range(0, len(moves), max(1, len(moves) // 200)):
-        one, lo, hi = search._delta_one(state, moves[i])
+        one, lo, hi = search.move_delta(state, flat, moves[i])
         if not np.isfinite(deltas[i]):
             assert not np.isfinite(one)
             continue
         moved = head.copy()
         moved[lo:hi] = search._region(head, moves[i])
         assert sorted(moved.tolist()) == sorted(head.tolist())
-        change = search.cost(moved) - state.cost
+        change = search.cost(moved) - before
         assert deltas[i] == pytest.approx(change, abs=1e-9 * state.cost)
         assert one == pytest.approx(change, abs=1e-9 * state.cost)
 
@@ -166,7 +174,7 @@ def test_prefix_rewrite_matches_rebuild() -> None:
         runs, revs = search._near(state, 40)
         moves = as_moves(runs, revs)
         move = moves[int(rng.integers(len(moves)))]
-        delta, lo, hi = search._delta_one(state, move)
+        delta, lo, hi = search._delta_one(state, move, search.q)
         if not np.isfinite(delta):
             continue
         before = state.cost
@@ -235,3 +243,127 @@ def test_kicks_never_worsen_the_heuristic() -> None:
     kicked = solve_heuristic(problem, kicks=5)
     assert sorted(kicked) == list(range(14))
     assert expected_cost(kicked, problem) <= plain + 1e-12
+
+
+# ---------------------------------------------------------------- E_found (given a room succeeds)
+def if_found(problem: VisitProblem) -> VisitProblem:
+    return dataclasses.replace(problem, objective=Objective.IF_FOUND)
+
+
+def cost_given_found_by_outcomes(order: list[int], problem: VisitProblem) -> float:
+    """E[cost until the first success | some room succeeds], summed over all 2^n outcomes."""
+    p = problem.success[order]
+    leg = np.concatenate(([problem.start_cost[order[0]]], problem.dist[order[:-1], order[1:]]))
+    total = mass = 0.0
+    for outcome in itertools.product((0, 1), repeat=len(order)):
+        if not any(outcome):
+            continue
+        chance = float(np.prod(np.where(outcome, p, 1.0 - p)))
+        first = outcome.index(1)
+        total += chance * float(leg[: first + 1].sum())
+        mass += chance
+    return total / mass
+
+
+def brute_force_found(problem: VisitProblem) -> float:
+    return min(
+        float(expected_cost_if_found(list(o), problem) or 0.0)
+        for o in itertools.permutations(range(problem.size))
+    )
+
+
+def test_cost_given_found_by_hand_and_by_outcomes() -> None:
+    problem = VisitProblem(
+        success=np.array([0.5, 0.25]),
+        start_cost=np.array([2.0, 3.0]),
+        dist=np.array([[0.0, 4.0], [4.0, 0.0]]),
+    )
+    # the second leg is walked when room 0 fails and room 1 succeeds: 0.5·0.25 of 1 - 0.5·0.75
+    assert expected_cost_if_found([0, 1], problem) == pytest.approx(2.0 + 4.0 * 0.125 / 0.625)
+    rng = np.random.default_rng(3)
+    for n in (1, 3, 6):
+        problem = random_problem(n, rng)
+        order = rng.permutation(n).tolist()
+        got = expected_cost_if_found(order, problem)
+        assert got == pytest.approx(cost_given_found_by_outcomes(order, problem), rel=1e-9)
+
+
+@pytest.mark.parametrize("n", range(1, 8))
+def test_exact_and_heuristic_minimize_cost_given_found(n: int) -> None:
+    rng = np.random.default_rng(200 + n)
+    for k in range(6):
+        problem = if_found(
+            random_problem(n, rng) if k % 2 else low_probability_problem(n, rng, 0.05)
+        )
+        best = brute_force_found(problem)
+        assert expected_cost_if_found(solve_exact(problem), problem) == pytest.approx(
+            best, rel=1e-9, abs=1e-9
+        )
+        assert expected_cost_if_found(solve_heuristic(problem), problem) == pytest.approx(
+            best, rel=1e-9, abs=1e-9
+        )
+
+
+def test_objectives_choose_different_orders_each_best_on_its_own() -> None:
+    # a near room that rarely holds one, a far one that often does, on opposite sides: E prices
+    # the walk back over the whole tour when neither does; given one does, the far room first
+    problem = VisitProblem(
+        success=np.array([0.2, 0.6]),
+        start_cost=np.array([2.0, 6.0]),
+        dist=np.array([[0.0, 8.0], [8.0, 0.0]]),
+    )
+    plain, found = solve_exact(problem), solve_exact(if_found(problem))
+    assert plain == [0, 1] and found == [1, 0]
+    assert expected_cost(plain, problem) < expected_cost(found, problem)
+    assert expected_cost_if_found(found, problem) < expected_cost_if_found(plain, problem)  # type: ignore[operator]
+
+
+def test_cost_given_found_with_no_possible_success_falls_back_to_expected() -> None:
+    problem = if_found(
+        VisitProblem(np.zeros(3), np.array([1.0, 2.0, 3.0]), np.ones((3, 3)) - np.eye(3))
+    )
+    assert problem.offset == 0.0
+    assert expected_cost_if_found([0, 1, 2], problem) is None
+    assert solve_exact(problem) == solve_exact(
+        dataclasses.replace(problem, objective=Objective.EXPECTED)
+    )
+
+
+def test_cost_given_found_with_a_certain_room_is_the_expected_cost() -> None:
+    rng = np.random.default_rng(9)
+    base = random_problem(9, rng)
+    success = base.success.copy()
+    success[4] = 1.0
+    problem = dataclasses.replace(base, success=success)
+    order = solve_exact(if_found(problem))
+    assert expected_cost_if_found(order, problem) == pytest.approx(expected_cost(order, problem))
+    assert order == solve_exact(problem)
+
+
+@pytest.mark.parametrize("regime", ["typical", "low"])
+def test_heuristic_on_cost_given_found_near_exact_and_on_large_instances(regime: str) -> None:
+    gaps = []
+    for seed in range(60):
+        rng = np.random.default_rng(seed)
+        n = int(rng.integers(9, 13))
+        problem = if_found(
+            random_problem(n, rng) if regime == "typical" else low_probability_problem(n, rng, 0.1)
+        )
+        exact = expected_cost_if_found(solve_exact(problem), problem)
+        heur = expected_cost_if_found(solve_heuristic(problem), problem)
+        assert exact is not None and heur is not None
+        gaps.append(heur / exact - 1.0)
+    assert min(gaps) >= -1e-9 and max(gaps) <= 0.02
+    rng = np.random.default_rng(5)
+    large = if_found(
+        random_problem(300, rng) if regime == "typical" else low_probability_problem(300, rng, 0.01)
+    )
+    order = solve_heuristic(large)
+    assert sorted(order) == list(range(300))
+    got = expected_cost_if_found(order, large)
+    unconditional = expected_cost_if_found(
+        solve_heuristic(dataclasses.replace(large, objective=Objective.EXPECTED)), large
+    )
+    assert got is not None and unconditional is not None
+    assert got <= unconditional * (1 + 1e-9)
+    assert got < expected_cost_if_found(nearest_first(large), large)  # type: ignore[operator]

@@ -66,6 +66,7 @@ async def post_plan(
             visited=frozenset(opts.visited),
             excluded=frozenset(opts.excluded),
             include_unobserved=opts.include_unobserved,
+            objective=opts.objective,
         )
         graph = parse_graph(body.graph, limits)  # checked already, unless Spark-DSG
         record_graph_nodes(request, len(graph.nodes))

@@ -332,7 +332,10 @@
     const unit = costUnit();
     const aff = plan.task.affordance;
     $("summary").textContent =
-      `${plan.task.category} → ${aff}: expected cost ${fmt(plan.expected_cost, 1)} ${unit}, ` +
+      `${plan.task.category} → ${aff}: expected cost ${fmt(plan.expected_cost, 1)} ${unit}` +
+      (plan.expected_cost_if_found == null
+        ? ", "
+        : ` (${fmt(plan.expected_cost_if_found, 1)} ${unit} if one is found), `) +
       `success probability ${fmt(plan.success_probability)}, ${plan.method} order.`;
     plan.targets.forEach((t, i) => {
       const li = html("li", { "data-node-id": t.id, "data-rank": i + 1 });

@@ -11,6 +11,7 @@ from model.training.scores import (
     SceneSums,
     bin_index,
     bootstrap_weights,
+    ece_if_calibrated,
     interval,
     reliability,
     scores,
@@ -37,6 +38,18 @@ def test_ece_by_hand_and_perfect_calibration() -> None:
     rng = np.random.default_rng(0)
     q = rng.random((200_000, 1))
     assert scores(q, (rng.random(q.shape) < q).astype(float)).ece < 0.01
+
+
+def test_ece_of_a_calibrated_predictor_shrinks_with_the_sample_and_is_seeded() -> None:
+    rng = np.random.default_rng(2)
+    small, large = rng.random((300, 3)), rng.random((30_000, 3))
+    floor_small = ece_if_calibrated(small, draws=100, seed=4)
+    assert floor_small == ece_if_calibrated(small, draws=100, seed=4)
+    floor_large = ece_if_calibrated(large, draws=20, seed=4)
+    # sampling noise of the binned frequencies: about sqrt(p(1-p) / n_bin) per bin
+    assert 0.01 < floor_small["median"] <= floor_small["q95"] < 0.08
+    assert floor_large["q95"] < floor_small["median"] / 3
+    assert math.isnan(ece_if_calibrated(np.zeros((0, 2)))["median"])
 
 
 def test_a_proper_score_prefers_the_true_probability() -> None:

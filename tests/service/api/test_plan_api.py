@@ -205,6 +205,21 @@ def test_include_unobserved_option(client: TestClient, graph: dict[str, Any]) ->
     assert resp.json()["detail"][0]["loc"] == ["body", "options", "include_unobserved"]
 
 
+def test_objective_option(client: TestClient, graph: dict[str, Any]) -> None:
+    found = plan(client, graph).json()
+    assert found["objective"] == "if_found"
+    assert 0 <= found["expected_cost_if_found"] <= found["expected_cost"] + 1e-9
+    plain = plan(client, graph, options={"objective": "expected"}).json()
+    assert plain["objective"] == "expected"
+    assert plain["expected_cost"] <= found["expected_cost"] + 1e-9  # E is what it minimizes
+    assert found["expected_cost_if_found"] <= plain["expected_cost_if_found"] + 1e-9
+    resp = plan(client, graph, options={"objective": "fastest"})
+    assert resp.status_code == 422
+    item = resp.json()["detail"][0]
+    assert item["loc"] == ["body", "options", "objective"]
+    assert "if_found" in item["msg"] and "expected" in item["msg"]
+
+
 def test_excluded_objects_condition_their_room(client: TestClient, graph: dict[str, Any]) -> None:
     full = plan(client, graph).json()
     tried = plan(client, graph, options={"excluded": ["chair_1"]}).json()

@@ -1,6 +1,8 @@
-"""`ceci plan` shows each room's observed candidates and passes `--observed-only`."""
+"""`ceci plan` shows each room's observed candidates, passes `--observed-only` and `--objective`."""
 
 from __future__ import annotations
+
+import json
 
 import pytest
 
@@ -39,3 +41,12 @@ def test_observed_only_keeps_rooms_with_candidates(capsys: pytest.CaptureFixture
     out = _plan(capsys, "--observed-only")
     table = out.split("room order:\n")[1].split("\n\n")[0].splitlines()
     assert all(int(row.split()[-1]) > 0 for row in table[1:])
+
+
+def test_objective_flag_reaches_the_plan(capsys: pytest.CaptureFixture[str]) -> None:
+    found = json.loads(_plan(capsys, "--json"))
+    plain = json.loads(_plan(capsys, "--json", "--objective", "expected"))
+    assert (found["objective"], plain["objective"]) == ("if_found", "expected")
+    assert "if found:" in _plan(capsys)
+    with pytest.raises(SystemExit):
+        _plan(capsys, "--objective", "fastest")
