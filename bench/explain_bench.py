@@ -63,7 +63,7 @@ def run(threads: int | None = 1) -> list[Row]:
         "explain": json.dumps({"graph": graph, "explain": True}).encode(),
     }
     env = {"CECI_TORCH_THREADS": str(threads or 1), "CECI_LOG_LEVEL": "warning"}
-    with LiveServer(env=env).start() as server:
+    with LiveServer(env=env) as server:
         _, explained = _post(
             http.client.HTTPConnection("127.0.0.1", server.port), bodies["explain"]
         )

@@ -61,6 +61,10 @@ class LiveServer:
 
     # ----------------------------------------------------------------- lifecycle
     def start(self) -> LiveServer:
+        """Start the process and wait for /healthz; LiveServerError if this one already runs
+        (a second start would leave the first process running, unowned)."""
+        if self.proc is not None and self.proc.poll() is None:
+            raise LiveServerError(f"the server (pid {self.proc.pid}) is already running")
         self.port = free_port()
         cmd = [
             sys.executable,

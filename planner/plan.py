@@ -71,6 +71,7 @@ from planner.visit_order import (
     arrival_costs,
     expected_cost,
     expected_cost_if_found,
+    legs,
     solve_exact,
     solve_heuristic,
 )
@@ -379,10 +380,10 @@ def make_plan(
             rooms[i],
             float(problem.success[i]),
             a,
-            travel.path(prev, rooms[i]),
+            travel.path(prev, rooms[i], within=float(leg)),
             len(observed.get(rooms[i], ())),
         )
-        for i, a, prev in zip(order, arrivals, stops, strict=False)
+        for i, a, prev, leg in zip(order, arrivals, stops, legs(order, problem), strict=False)
     )
     success = independence_product(room_p[r] for r in rooms)
     return Plan(

@@ -350,13 +350,15 @@ class TravelCosts:
             return access, 0.0, False
         return access, _dist(a_pos, o_pos, f"{access!r} and object {obj_id!r}"), True
 
-    def path(self, source: str | None, target: str) -> tuple[str, ...]:
+    def path(self, source: str | None, target: str, within: float = math.inf) -> tuple[str, ...]:
         """The nodes travelled from `source` to `target` (rooms or places), both ends included.
 
         A shortest path over the navigation graph (`shortest_path`, `hop_count`: it may pass
         places, rooms or, in `hop_count` without adjacency, the building), else the straight leg
         `(source, target)`. `source` None is a start position used directly: `(target,)`. Empty
-        when `target` cannot be reached. One Dijkstra from `source`, after a budget check.
+        when `target` cannot be reached (or lies farther than `within`). One Dijkstra from
+        `source`, after a budget check, that stops at the cost `within`: given the leg's known
+        cost, it explores only the nodes nearer than the target.
         """
         if source is None or source == target:
             return (target,)
@@ -368,7 +370,10 @@ class TravelCosts:
             return ()
         if self.budget is not None:
             self.budget.check()
-        _, pred = dijkstra(nav.matrix, directed=True, indices=s, return_predecessors=True)
+        limit = within * (1.0 + 1e-9) + 1e-9  # a margin for the rounding of summed weights
+        _, pred = dijkstra(
+            nav.matrix, directed=True, indices=s, return_predecessors=True, limit=limit
+        )
         if t != s and pred[t] < 0:
             return ()
         nodes = [t]

@@ -132,3 +132,17 @@ def test_path_follows_adjacency_and_is_empty_when_unreachable() -> None:
     straight = TravelCosts(build({"r1": (0, 0, 0), "r2": (3, 4, 0)}, []))
     assert straight.path("r1", "r2") == ("r1", "r2")
     assert straight.path(None, "r2") == ("r2",)
+
+
+def test_path_within_the_leg_cost_searches_no_farther() -> None:
+    # a corridor r1 - r2 - r3 (7 m), and a branch r1 - r9 of 50 m the search need not explore
+    g = build(
+        {"r1": (0, 0, 0), "r2": (4, 0, 0), "r3": (4, 3, 0), "r9": (-50, 0, 0)},
+        [],
+        adjacent=[("r1", "r2"), ("r2", "r3"), ("r1", "r9")],
+    )
+    tc = TravelCosts(g)
+    leg = float(tc.between_rooms(["r1", "r3"])[0, 1])
+    assert leg == pytest.approx(7.0)
+    assert tc.path("r1", "r3", within=leg) == tc.path("r1", "r3") == ("r1", "r2", "r3")
+    assert tc.path("r1", "r3", within=6.9) == ()  # the target lies beyond the limit
