@@ -41,13 +41,12 @@ from planner import PlanOptions, StartError, StartNode, Task, TravelCosts, make_
 from planner.visit_order import (
     Objective,
     VisitProblem,
-    expected_cost_if_found,
     most_probable_first,
     nearest_first,
+    order_cost,
     solve_exact,
     solve_heuristic,
 )
-from planner.visit_order import expected_cost as plain_expected_cost
 
 OBJECTIVE = Objective.IF_FOUND  # the plans' default
 
@@ -76,19 +75,13 @@ def low_probability_problem(n: int, rng: np.random.Generator, p_max: float) -> V
     return VisitProblem(rng.uniform(0.0, p_max, n), base.start_cost, base.dist, OBJECTIVE)
 
 
-def expected_cost(order: list[int], problem: VisitProblem) -> float:
-    """The objective's cost of an order: E_found (E where no room can succeed)."""
-    found = expected_cost_if_found(order, problem)
-    return found if found is not None else plain_expected_cost(order, problem)
-
-
 def _gaps(make: Callable[[np.random.Generator], VisitProblem], count: int, seed: int) -> dict:
     """Heuristic vs exact on `count` seeded instances of 9–12 rooms."""
     gaps = []
     for s in range(count):
         prob = make(np.random.default_rng(seed + s))
-        exact = expected_cost(solve_exact(prob), prob)
-        gaps.append(expected_cost(solve_heuristic(prob), prob) / exact - 1.0)
+        exact = order_cost(solve_exact(prob), prob)
+        gaps.append(order_cost(solve_heuristic(prob), prob) / exact - 1.0)
     return {
         "instances": len(gaps),
         "max": max(gaps),
@@ -170,9 +163,9 @@ def _savings(graph: SceneGraph, aff: dict, task: Task, start: str, tax: Taxonomy
         travel.between_rooms(rooms),
         plan.objective,
     )
-    opt = expected_cost(list(range(len(rooms))), problem)  # the plan's own order
-    near = expected_cost(nearest_first(problem), problem)
-    prob = expected_cost(most_probable_first(problem), problem)
+    opt = order_cost(list(range(len(rooms))), problem)  # the plan's own order
+    near = order_cost(nearest_first(problem), problem)
+    prob = order_cost(most_probable_first(problem), problem)
     return {
         "rooms": len(rooms),
         "method": plan.method.value,
@@ -276,9 +269,9 @@ def run(house: Path | None = DEFAULT_HOUSE, seed: int = 0) -> dict[str, Any]:
     for n, reps in ((100, 7), (1000, 3)):
         pn = random_problem(n, rng)
         out[f"heuristic_{n}_rooms_s"] = _median_time(partial(solve_heuristic, pn), reps)
-        h = expected_cost(solve_heuristic(pn), pn)
-        out[f"heuristic_{n}_saving_vs_nearest"] = 1 - h / expected_cost(nearest_first(pn), pn)
-        out[f"heuristic_{n}_saving_vs_most_probable"] = 1 - h / expected_cost(
+        h = order_cost(solve_heuristic(pn), pn)
+        out[f"heuristic_{n}_saving_vs_nearest"] = 1 - h / order_cost(nearest_first(pn), pn)
+        out[f"heuristic_{n}_saving_vs_most_probable"] = 1 - h / order_cost(
             most_probable_first(pn), pn
         )
 
@@ -289,10 +282,8 @@ def run(house: Path | None = DEFAULT_HOUSE, seed: int = 0) -> dict[str, Any]:
     for n, reps in ((100, 7), (1000, 3)):
         low = low_probability_problem(n, np.random.default_rng(seed + 1), 0.01)
         out[f"heuristic_{n}_rooms_low_p_s"] = _median_time(partial(solve_heuristic, low), reps)
-        h = expected_cost(solve_heuristic(low), low)
-        out[f"heuristic_{n}_low_p_saving_vs_nearest"] = 1 - h / expected_cost(
-            nearest_first(low), low
-        )
+        h = order_cost(solve_heuristic(low), low)
+        out[f"heuristic_{n}_low_p_saving_vs_nearest"] = 1 - h / order_cost(nearest_first(low), low)
 
     rows = []
     task = Task("chair", "dragged")

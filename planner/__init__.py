@@ -18,6 +18,7 @@ from planner.visit_order import (
     VisitProblem,
     expected_cost,
     expected_cost_if_found,
+    order_cost,
     solve_exact,
     solve_heuristic,
 )
@@ -46,6 +47,7 @@ __all__ = [
     "expected_cost",
     "expected_cost_if_found",
     "make_plan",
+    "order_cost",
     "parse_task",
     "score",
     "solve_exact",

@@ -156,6 +156,16 @@ def expected_cost_if_found(order: list[int], problem: VisitProblem) -> float | N
     return float(np.dot(legs(order, problem), weights))
 
 
+def order_cost(order: list[int], problem: VisitProblem) -> float:
+    """The cost of an order as the problem's objective reads it: E_found for
+    `Objective.IF_FOUND` (E where no room can succeed), else E."""
+    if problem.objective is Objective.IF_FOUND:
+        found = expected_cost_if_found(order, problem)
+        if found is not None:
+            return found
+    return expected_cost(order, problem)
+
+
 def objective(order: list[int], problem: VisitProblem) -> float:
     """The quantity the solvers minimize, up to the constant factor 1 / (1 - S): E(π) - S·L(π),
     S = `problem.offset` (0 for E)."""

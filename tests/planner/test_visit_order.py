@@ -19,6 +19,7 @@ from planner.visit_order import (
     expected_cost_if_found,
     most_probable_first,
     nearest_first,
+    order_cost,
     ratio_first,
     solve_exact,
     solve_heuristic,
@@ -316,6 +317,16 @@ def test_objectives_choose_different_orders_each_best_on_its_own() -> None:
     assert plain == [0, 1] and found == [1, 0]
     assert expected_cost(plain, problem) < expected_cost(found, problem)
     assert expected_cost_if_found(found, problem) < expected_cost_if_found(plain, problem)  # type: ignore[operator]
+
+
+def test_order_cost_reads_the_problems_objective() -> None:
+    problem = random_problem(6, np.random.default_rng(8))
+    order = [5, 0, 3, 1, 4, 2]
+    assert order_cost(order, problem) == expected_cost(order, problem)
+    found = if_found(problem)
+    assert order_cost(order, found) == expected_cost_if_found(order, found)
+    never = if_found(dataclasses.replace(problem, success=np.zeros(6)))
+    assert order_cost(order, never) == expected_cost(order, never)  # E_found is undefined
 
 
 def test_cost_given_found_with_no_possible_success_falls_back_to_expected() -> None:
