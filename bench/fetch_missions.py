@@ -14,7 +14,9 @@ Strategies: `ceci` (the planner with the evaluated model's success probabilities
 probabilities, rooms ordered for the cost until success given one room succeeds, the default
 `Objective.IF_FOUND`), `ceci_expected` (the same, ordered for the unconditional expected cost,
 `Objective.EXPECTED`, which also prices the whole tour walked when nothing is found),
-`previous` (the planner with the previous model's distribution, its independence product and
+`last` (the planner with the last shipped v2 model, `model/weights/ceci_v2.pt`, as `ceci`;
+only when that file exists and is not the evaluated one), `previous` (the planner with the
+previous model's distribution, its independence product and
 the unconditional objective: the shipped behaviour before issue 12), `class_prior` (the planner with
 the class-prior success, independence product), `room_context` (a reference: the planner with
 the previous model's success and the room-level logistic regression on the room's observed
@@ -72,6 +74,7 @@ BOOTSTRAP = 1000
 STRATEGIES = (
     "ceci",
     "ceci_expected",
+    "last",
     "previous",
     "class_prior",
     "room_context",
@@ -83,6 +86,7 @@ STRATEGIES = (
 PLANNED = {
     "ceci": ("ceci", Objective.IF_FOUND),
     "ceci_expected": ("ceci", Objective.EXPECTED),
+    "last": ("last", Objective.IF_FOUND),
     "previous": ("previous", Objective.EXPECTED),
     "class_prior": ("class_prior", Objective.IF_FOUND),
     "room_context": ("room_context", Objective.IF_FOUND),
@@ -193,11 +197,12 @@ def observe(
     class_prior: ObjectSuccess,
     room_context: Any = None,
     seed: int = SEED,
+    last: Any = None,
 ) -> Observed:
     """The building `full` on its seeded layout, observed with `fraction` deleted (draw
     `draw`), a seeded start room, and the predictions of every planned strategy
     (`room_context`: room estimates for the previous model's objects; None: the previous
-    model's independence product)."""
+    model's independence product; `last`: the last shipped v2 model, None for none)."""
     rooms_full = room_rows(full, taxonomy)
     layout = synthetic_layout(len(rooms_full), seed * 100_003 + scene)
     part = observed(full, taxonomy, fraction, seed, draw)
@@ -214,6 +219,9 @@ def observe(
     }
     success["room_context"] = success["previous"]
     room_p = {"ceci": model.room_graph(part)[rooms_part]}
+    if last is not None:
+        success["last"] = _object_dicts(part, last.success_graph(part), taxonomy)
+        room_p["last"] = last.room_graph(part)[rooms_part]
     if room_context is not None:
         room_p["room_context"] = room_context.room_graph(part)[rooms_part]
     return Observed(
@@ -324,6 +332,8 @@ def run_missions(observations: Sequence[Observed], taxonomy: Taxonomy) -> Missio
                     left_out[key]["target_in_start_room"] += 1
                     continue
                 for s in STRATEGIES:
+                    if s in PLANNED and PLANNED[s][0] not in obs.success:
+                        continue  # no such model in this run (`last`)
                     order = strategy_order(s, obs, task, column, c, taxonomy)
                     distance[key][s].append(walk(order, obs, column))
                 scene[key].append(obs.scene)
@@ -353,13 +363,16 @@ def summarize(
     out: dict[str, Any] = {"missions": int(scene.size), "mean_m": {}, "ratio": {}}
     if scene.size == 0:
         return out
-    draws = {s: _means(v, scene, weights) for s, v in d.items()}
-    for s in STRATEGIES:
+    run = [s for s in STRATEGIES if d[s].size == scene.size]  # `last` only when it ran
+    draws = {s: _means(d[s], scene, weights) for s in run}
+    for s in run:
         lo, hi = interval(draws[s])
         out["mean_m"][s] = {"mean": float(d[s].mean()), "low": lo, "high": hi}
-    for ref in ("nearest_first", "previous"):
+    for ref in ("nearest_first", "previous", "last"):
+        if ref not in run:
+            continue
         out["ratio"][f"vs_{ref}"] = {}
-        for s in STRATEGIES:
+        for s in run:
             lo, hi = interval(draws[s] / draws[ref])
             point = float(d[s].mean() / d[ref].mean()) if d[ref].mean() > 0 else float("nan")
             out["ratio"][f"vs_{ref}"][s] = {"ratio": point, "low": lo, "high": hi}
@@ -372,8 +385,11 @@ def run(
     data: Path | None = None,
     model_path: Path | None = None,
     previous_path: Path | None = None,
+    last_path: Path | None = None,
 ) -> dict[str, Any]:
     """Load the test buildings, observe them, run every mission; the summary as a dict.
+    `last_path`: the last shipped v2 model (default: `ceci_v2.pt` beside the shipped one when
+    it exists and is not the evaluated file).
 
     Raises FileNotFoundError when the HM3D data is absent (the caller skips).
     """
@@ -396,12 +412,21 @@ def run(
     prev_file = previous_path or (v1 if v1.is_file() else DEFAULT_CHECKPOINT)
     model = checkpoint_estimator(Predictor.from_checkpoint(model_file, taxonomy=tax))
     previous = DistributionSuccess(Predictor.from_checkpoint(prev_file, taxonomy=tax))
+    v2 = DEFAULT_CHECKPOINT.with_name("ceci_v2.pt")
+    last_file = last_path or (v2 if v2.is_file() else None)
+    if last_file is not None and last_file.resolve() == model_file.resolve():
+        last_file = None
+    last = (
+        checkpoint_estimator(Predictor.from_checkpoint(last_file, taxonomy=tax))
+        if last_file is not None
+        else None
+    )
     prior = ClassPrior.fit(ds.train, tax)
     room_context = RoomContextRooms.fit(full_graphs(ds.train), tax)
     load_s = time.perf_counter() - t0
     t0 = time.perf_counter()
     observations = [
-        observe(g, s, f, k, tax, model, previous, prior, room_context)
+        observe(g, s, f, k, tax, model, previous, prior, room_context, last=last)
         for s, g in enumerate(ds.test)
         for f in fractions
         for k in range(draws)
@@ -416,6 +441,7 @@ def run(
         "model": str(model_file.name),
         "estimator": type(model).__name__,
         "previous": str(prev_file.name),
+        "last": None if last_file is None else str(last_file.name),
         "scenes": scenes,
         "fractions": list(fractions),
         "draws": draws,
@@ -462,13 +488,14 @@ def rows(result: Mapping[str, Any]) -> list[tuple[str, str, str, bool, dict[str,
 
 def format_summary(result: Mapping[str, Any]) -> str:
     """A text table: mean metres per strategy, per headline task and overall."""
-    header = ["task", "missions", *STRATEGIES]
+    ran = [s for s in STRATEGIES if s in result["overall"]["mean_m"]]
+    header = ["task", "missions", *ran]
     lines = ["  ".join(header)]
     for key, t in [("all tasks", result["overall"])] + [
         (k, result["tasks"][k]) for k in result["headline"]
     ]:
         cells = [key, str(t["missions"])]
-        cells += [f"{t['mean_m'][s]['mean']:.2f}" for s in STRATEGIES] if t["mean_m"] else []
+        cells += [f"{t['mean_m'][s]['mean']:.2f}" for s in ran] if t["mean_m"] else []
         lines.append("  ".join(cells))
     return "\n".join(lines)
 

@@ -68,6 +68,7 @@ class ContextConfig:
     hidden: int = 64  # width of every hidden layer
     dropout: float = 0.5  # after every hidden layer, in training (masks seeded per graph)
     unknown: str = "drop"  # UNKNOWN_MODES
+    class_type_term: bool = False  # a learned logit per (class, room type, output) on success
 
     def __post_init__(self) -> None:
         if min(self.num_labels, self.num_classes, self.num_outputs, self.hidden) < 1:

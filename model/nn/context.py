@@ -182,6 +182,13 @@ def context_inputs(
     )
 
 
+def object_room_types(x: ContextInputs) -> np.ndarray:
+    """int64 [M]: the type of each output object's room; -1 for no room or no type."""
+    if x.room_type.size == 0:
+        return np.full(len(x.obj_rows), -1, dtype=np.int64)
+    return np.where(x.obj_room >= 0, x.room_type[np.maximum(x.obj_room, 0)], -1)
+
+
 def _shift(index: np.ndarray, offset: int) -> np.ndarray:
     return np.where(index >= 0, index + offset, -1)
 
@@ -254,6 +261,10 @@ class ContextNet(nn.Module):
         self.object_hidden = nn.Linear(h, h)
         self.distribution_head = nn.Linear(h, a)
         self.success_head = nn.Linear(h, a)
+        if config.class_type_term:
+            # one success logit per (class, room type, output), added where the room has a type
+            self.class_type = nn.Embedding(config.num_classes * max(config.num_room_types, 1), a)
+            nn.init.zeros_(self.class_type.weight)
         # softplus(0.5413) = 1: observed objects start as independent (the product rule)
         self.room_observed = nn.Parameter(torch.full((a,), OBSERVED_INIT))
         for name in ("success", "room"):
@@ -282,6 +293,11 @@ class ContextNet(nn.Module):
         ho = drop(F.relu(o), "object1")  # [M, H]
         ho = drop(F.relu(self.object_hidden(ho)), "object2")  # [M, H]
         raw_success = self.success_head(ho)  # [M, A]
+        if self.config.class_type_term:
+            obj_type = t(object_room_types(x))  # [M]: -1 where the room has no type
+            cell = t(x.obj_label) * max(self.config.num_room_types, 1) + obj_type.clamp(min=0)
+            term = self.class_type(cell).to(dtype) * (obj_type >= 0).to(dtype)[:, None]  # [M, A]
+            raw_success = raw_success + term
         success = raw_success * self.success_scale + self.success_shift  # [M, A]
         # Observed hazard per room: sum over its objects of softplus(raw logit), own slice only.
         obj_room = t(x.obj_room)  # [M]

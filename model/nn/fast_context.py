@@ -27,6 +27,7 @@ from model.nn.context import (
     category_slices,
     context_inputs,
     hazard_logit,
+    object_room_types,
 )
 
 __all__ = ["ContextResult", "FastContextNet", "expected_state_shapes"]
@@ -60,6 +61,8 @@ def expected_state_shapes(config: ContextConfig) -> dict[str, tuple[int, ...]]:
     shapes["room_types.weight"] = (t, h)
     shapes["object_class.weight"] = (config.num_classes, h)
     shapes["room_observed"] = (a,)
+    if config.class_type_term:
+        shapes["class_type.weight"] = (config.num_classes * t, a)
     for head in ("success", "room"):
         shapes[f"{head}_scale"] = (a,)
         shapes[f"{head}_shift"] = (a,)
@@ -113,6 +116,9 @@ class FastContextNet:
             [t(w["distribution_head.weight"]), t(w["success_head.weight"])], dim=1
         ).contiguous()
         self.b_heads = torch.cat([w["distribution_head.bias"], w["success_head.bias"]]).contiguous()
+        # [classes * types, A], or None: the success logit per (class, room type)
+        self.class_type = w["class_type.weight"] if config.class_type_term else None
+        self.num_types = max(config.num_room_types, 1)
 
     @classmethod
     def from_state_dict(
@@ -182,6 +188,13 @@ class FastContextNet:
             o += bld_proj.index_select(0, pad_index(x.obj_bld[first], nb))
             ho = torch.addmm(self.b_obj_hidden, o.relu_(), self.w_obj_hidden).relu_()  # [U, H]
             heads = torch.addmm(self.b_heads, ho, self.w_heads)  # [U, 2A]
+            if self.class_type is not None:
+                obj_type = object_room_types(x)[first]  # [U]: -1 where no type
+                typed = np.flatnonzero(obj_type >= 0)
+                cell = torch.from_numpy(
+                    x.obj_label[first][typed] * self.num_types + obj_type[typed]
+                )
+                heads[torch.from_numpy(typed), a:] += self.class_type.index_select(0, cell)
             # Observed hazard: each distinct row's softplus(raw success), times its multiplicity,
             # summed into its room (own category slice only; row R collects the roomless).
             inverse = inverse.reshape(-1)

@@ -283,6 +283,18 @@ GAMING_NAMES = {
 }
 
 
+LAST_NAME = "last shipped model (version {})"
+
+
+def _names(names: dict[str, str], typed: bool, last: dict[str, str]) -> dict[str, str]:
+    """Row names in table order: the untyped rows only with room types, `last` after them."""
+    out = {k: v for k, v in names.items() if (typed or k not in _UNTYPED) and k != "previous"}
+    keys = list(out)
+    at = max((keys.index(k) + 1 for k in (*_UNTYPED, "ceci_independence") if k in out), default=1)
+    ordered = {k: out[k] for k in keys[:at]} | last | {"previous": names["previous"]}
+    return ordered | {k: out[k] for k in keys[at:]}
+
+
 def _checkpoint(info: Any) -> dict[str, str]:
     return {"name": info.name, "version": info.version, "sha256": info.sha256}
 
@@ -294,13 +306,15 @@ def evaluate_all(
     taxonomy: Taxonomy,
     previous: Any | None = None,
     *,
+    last: Any | None = None,
     draws: int = 1000,
     seed: int = 0,
 ) -> dict[str, Any]:
     """Fit the baselines on `train_graphs`; evaluate them, the predictor and the `previous`
     predictor (default: the predictor itself) on `test_graphs`: proper scores of the success
     probabilities (objects and rooms, with scene-bootstrap intervals of the differences to
-    the predictor; `model.training.proper_eval`) and Tables I/II of the distributions."""
+    the predictor; `model.training.proper_eval`) and Tables I/II of the distributions. `last`
+    (optional): the last shipped v2 predictor, scored beside them on the proper scores."""
     from model.training.baselines import ClassPrior, RoomContext, RoomTypeReference
     from model.training.estimators import (
         DistributionSuccess,
@@ -350,10 +364,12 @@ def evaluate_all(
     # Both settings when the test graphs give the model room types as input.
     typed = has_room_types(test_graphs)
     untyped = {"ceci_no_room_types": WithoutRoomTypes(model)} if typed else {}
+    last_rows = {"last": checkpoint_estimator(last)} if last is not None else {}
     proper = proper_scores(
         {
             "ceci": model,
             **untyped,
+            **last_rows,
             "previous": previous_model,
             "class_prior": class_prior,
             "room_context": room_context,
@@ -363,6 +379,7 @@ def evaluate_all(
             "ceci": model,
             **untyped,
             "ceci_independence": IndependenceRooms(model),
+            **last_rows,
             "previous": previous_model,
             "class_prior": IndependenceRooms(class_prior),
             "room_context": RoomContextRooms.fit(full_train, taxonomy, seed=seed),
@@ -375,15 +392,17 @@ def evaluate_all(
         draws=draws,
         seed=seed,
     )
+    last_name = {"last": LAST_NAME.format(last.info.version)} if last is not None else {}
     return {
         "checkpoint": _checkpoint(predictor.info),
         "previous_checkpoint": _checkpoint(prev.info),
+        "last_checkpoint": _checkpoint(last.info) if last is not None else None,
         "estimator": type(model).__name__,
         "room_types_input": typed,
         "test_graphs": len(test_graphs),
         "estimator_names": dict(ESTIMATOR_NAMES),
-        "object_names": {k: v for k, v in OBJECT_NAMES.items() if typed or k not in _UNTYPED},
-        "room_names": {k: v for k, v in ROOM_NAMES.items() if typed or k not in _UNTYPED},
+        "object_names": _names(OBJECT_NAMES, typed, last_name),
+        "room_names": _names(ROOM_NAMES, typed, last_name),
         "gaming_names": dict(GAMING_NAMES),
         "proper_scores": proper,
         "goals": proper_goals(proper),

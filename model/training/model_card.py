@@ -48,11 +48,17 @@ def architecture(config: ModelConfig | ContextConfig) -> str:
             if config.unknown == "drop"
             else "objects with no class counted as one more class"
         )
+        term = (
+            ", plus a learned success logit per (class, room type) where the room has a type"
+            if config.class_type_term
+            else ""
+        )
         return (
             f"hierarchical message passing (v2): log1p class counts of each room and building "
             f"({config.count_columns} classes; {unknown}), an optional room type "
             f"({config.num_room_types} types) and the object's class embedding through "
-            f"two-layer ReLU MLPs of width {config.hidden} (dropout {config.dropout}); heads: "
+            f"two-layer ReLU MLPs of width {config.hidden} (dropout {config.dropout})"
+            f"{term}; heads: "
             "per-category softmax distribution, per-affordance success sigmoid, per-room "
             "P(holds >= 1 object of the category that affords it) sigmoid; calibrated by "
             "per-output Platt maps fitted on out-of-fold predictions"

@@ -225,6 +225,15 @@ def proper_markdown(report: Mapping[str, Any], taxonomy: Taxonomy) -> list[str]:
     return lines
 
 
+def _last_sentence(last: Mapping[str, Any] | None) -> str:
+    if not last:
+        return ""
+    return (
+        f"; last shipped model: `{last['name']}` version {last['version']} "
+        f"(sha256 `{last['sha256'][:16]}…`), on the proper scores"
+    )
+
+
 def report_markdown(report: Mapping[str, Any], taxonomy: Taxonomy) -> str:
     """The whole report as Markdown."""
     from model.training.report_paper import paper_markdown
@@ -237,7 +246,7 @@ def report_markdown(report: Mapping[str, Any], taxonomy: Taxonomy) -> str:
         "",
         f"Checkpoint: `{ck['name']}` version {ck['version']} (sha256 `{ck['sha256'][:16]}…`); "
         f"previous model: `{prev['name']}` version {prev['version']} "
-        f"(sha256 `{prev['sha256'][:16]}…`).",
+        f"(sha256 `{prev['sha256'][:16]}…`){_last_sentence(report.get('last_checkpoint'))}.",
         f"Evaluated on {report['test_graphs']} held-out test graphs; "
         f"{report['results']['ceci']['nodes']} labelled nodes. Baselines are fitted on the "
         "training graphs only.",

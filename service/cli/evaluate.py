@@ -66,6 +66,14 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
         "model/weights/ceci_v1.pt when it exists, else the shipped default)",
     )
     parser.add_argument(
+        "--last-model-path",
+        type=Path,
+        default=None,
+        metavar="PT",
+        help="the last shipped v2 model, scored beside the others (default: "
+        "model/weights/ceci_v2.pt when it exists and is not --model-path; 'none': left out)",
+    )
+    parser.add_argument(
         "--bootstrap",
         type=POSITIVE_INT,
         default=DEFAULT_DRAWS,
@@ -112,10 +120,14 @@ def run(args: argparse.Namespace) -> int:
     check_outputs([args.out / "report.md"], force=True)
     checkpoint = model_path(args.model_path)
     previous_path = args.previous_model_path or previous_default()
+    last_path = last_default(checkpoint) if args.last_model_path is None else args.last_model_path
+    if last_path is not None and str(last_path) == "none":
+        last_path = None
     taxonomy = load_taxonomy()
     with input_errors(CheckpointError):
         predictor = Predictor.from_checkpoint(checkpoint, taxonomy=taxonomy)
         previous = Predictor.from_checkpoint(previous_path, taxonomy=taxonomy)
+        last = Predictor.from_checkpoint(last_path, taxonomy=taxonomy) if last_path else None
         ckpt = load_checkpoint(checkpoint, taxonomy)
     ds = load_data(args, progress=not args.quiet)
     with input_errors(ValueError):
@@ -125,6 +137,7 @@ def run(args: argparse.Namespace) -> int:
             ds.test,
             taxonomy,
             previous,
+            last=last,
             draws=args.bootstrap,
             seed=args.seed,
         )
@@ -185,6 +198,17 @@ def previous_default() -> Path:
 
     v1 = DEFAULT_CHECKPOINT.with_name("ceci_v1.pt")
     return v1 if v1.is_file() else DEFAULT_CHECKPOINT
+
+
+def last_default(checkpoint: Path) -> Path | None:
+    """The last shipped v2 model, `ceci_v2.pt` beside the default checkpoint, unless it is
+    missing or is the evaluated file itself."""
+    from model.paths import DEFAULT_CHECKPOINT
+
+    v2 = DEFAULT_CHECKPOINT.with_name("ceci_v2.pt")
+    if not v2.is_file() or v2.resolve() == Path(checkpoint).resolve():
+        return None
+    return v2
 
 
 def _read_sweep(path: Path) -> Any:

@@ -43,7 +43,7 @@ DEFAULT_SWEEP_OUT = Path("runs") / "sweep.json"
 ARCHITECTURES = ("context", "gcn")
 EXAMPLE = """\
 Examples:
-  ceci train --data ../shared/data --out runs/ceci.pt --name ceci-hm3d --version 2
+  ceci train --data ../shared/data --out runs/ceci.pt --name ceci-hm3d --version 2.1
   torchrun --standalone --nproc-per-node 2 -m service.cli.main train --dataset \\
       artifacts/hm3d_dataset.npz --out runs/ceci.pt
   ceci train --architecture gcn --out runs/ceci_v1.pt --version 1
@@ -65,7 +65,7 @@ DEFAULTS: dict[str, tuple[Any, Any]] = {
     "threads": (_CT.threads, _T.threads),
     "hidden": (_C.hidden, _M.hidden),
     "dropout": (_C.dropout, _M.dropout),
-    "version": ("2", "1"),
+    "version": ("2.1", "1"),
 }
 
 
@@ -207,6 +207,13 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
         "as one more class (input; builds the dataset with --keep-unresolved) "
         "(default: %(default)s)",
     )
+    add(
+        "--class-type-term",
+        choices=("on", "off"),
+        default="on",
+        help="context: a learned success logit per (class, room type), added where a room has "
+        "a type (default: %(default)s)",
+    )
     add("--name", default="ceci-hm3d", help="model name in the checkpoint (default: %(default)s)")
     add("--version", default=None, help=f"model version in the checkpoint {_default('version')}")
     add(
@@ -272,6 +279,7 @@ def _configs(args: argparse.Namespace, taxonomy: Any, room_types: Any) -> tuple[
                 hidden=args.hidden,
                 dropout=args.dropout,
                 unknown=args.unknown,
+                class_type_term=args.class_type_term == "on",
             ),
             ContextTrainConfig(
                 epochs=args.epochs,

@@ -82,7 +82,7 @@ def test_strategies_on_tiny_buildings() -> None:
     prior = ClassPrior.fit(train, TAX)
     model = PriorModel(prior)
     observations = [
-        fm.observe(g, s, 0.2, k, TAX, model, prior, prior)
+        fm.observe(g, s, 0.2, k, TAX, model, prior, prior, last=model)
         for s, g in enumerate(test)
         for k in range(2)
     ]
@@ -103,7 +103,9 @@ def test_strategies_on_tiny_buildings() -> None:
             assert len(per[s]) == n and all(math.isfinite(v) and v > 0 for v in per[s])
         for i in range(n):  # nothing walks less than the oracle
             assert all(per[s][i] >= per["oracle"][i] - 1e-9 for s in fm.STRATEGIES)
+        assert per["last"] == per["ceci"]  # the same model as the last one plans the same
     summary = fm.summarize(missions, len(test))
+    assert summary["ratio"]["vs_last"]["ceci"]["ratio"] == pytest.approx(1.0)
     assert summary["missions"] == sum(len(v) for v in missions.scene.values())
     near = summary["ratio"]["vs_nearest_first"]["nearest_first"]
     assert near == {"ratio": 1.0, "low": 1.0, "high": 1.0}
@@ -131,3 +133,17 @@ def test_rows_judge_the_goals() -> None:
 def test_run_skips_without_data(tmp_path) -> None:
     with pytest.raises(FileNotFoundError):
         fm.run(data=tmp_path)
+
+
+def test_the_last_model_is_left_out_when_there_is_none() -> None:
+    train, test = fx.graphs(10, 1, TAX, MAPPING), fx.graphs(3, 2, TAX, MAPPING)
+    prior = ClassPrior.fit(train, TAX)
+    model = PriorModel(prior)
+    observations = [fm.observe(g, s, 0.2, 0, TAX, model, prior, prior) for s, g in enumerate(test)]
+    missions = fm.run_missions(observations, TAX)
+    assert any(per["ceci"] for per in missions.distance.values())
+    assert not any(per["last"] for per in missions.distance.values())
+    summary = fm.summarize(missions, len(test))
+    assert "last" not in summary["mean_m"] and "vs_last" not in summary["ratio"]
+    result = {"overall": summary, "headline": [], "tasks": {}}
+    assert "last" not in fm.format_summary(result).splitlines()[0].split()

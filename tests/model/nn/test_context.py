@@ -125,3 +125,26 @@ def test_reference_outputs_cover_rows_and_rooms_see_unobserved_objects() -> None
     assert (out["room"][rooms] > 0).all()  # every room, fabric never observed there included
     others = np.setdiff1d(np.arange(enc.num_nodes), rooms)
     assert not out["room"][others].any()
+
+
+def test_class_type_term_adds_its_cell_only_where_the_room_has_a_type() -> None:
+    tax, enc, _, _ = _inputs()
+    cfg = ContextConfig(class_type_term=True)
+    x = context_inputs(enc, LabelLayout.of(tax), cfg)
+    torch.manual_seed(0)
+    net = ContextNet(cfg).eval()
+    assert not net.class_type.weight.any()  # starts as the plain network
+    base = net(x).success.detach()
+    with torch.no_grad():
+        net.class_type.weight.normal_()
+    delta = (net(x).success.detach() - base).numpy()  # [M, A]
+    kitchen = int(x.room_type[list(x.room_rows).index(enc.node_ids.index("k"))])
+    assert kitchen >= 0
+    for i, row in enumerate(x.obj_rows.tolist()):
+        name = enc.node_ids[row]
+        if name in ("c1", "c2", "st"):  # in the kitchen
+            cell = int(x.obj_label[i]) * cfg.num_room_types + kitchen
+            want = net.class_type.weight[cell].detach().numpy() * net.success_scale.numpy()
+            assert np.allclose(delta[i], want, atol=1e-6), name
+        else:  # the desk (untyped room) and the roomless fabric
+            assert not delta[i].any(), name

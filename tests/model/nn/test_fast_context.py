@@ -48,8 +48,12 @@ def _fast_outputs(fast: FastContextNet, enc: EncodedGraph, layout: LabelLayout, 
 
 
 @pytest.mark.parametrize(("nodes", "seed"), [(40, 0), (300, 1), (2_000, 2)])
-@pytest.mark.parametrize("unknown", ["drop", "input"])
-def test_fast_equals_reference_on_synthetic_buildings(nodes: int, seed: int, unknown: str) -> None:
+@pytest.mark.parametrize(
+    ("unknown", "class_type_term"), [("drop", False), ("input", False), ("drop", True)]
+)
+def test_fast_equals_reference_on_synthetic_buildings(
+    nodes: int, seed: int, unknown: str, class_type_term: bool
+) -> None:
     tax = load_taxonomy()
     mapping = load_raw_mapping(taxonomy=tax)
     from model.data.encoding import encode_graph
@@ -60,7 +64,7 @@ def test_fast_equals_reference_on_synthetic_buildings(nodes: int, seed: int, unk
     enc.room_label = np.where(
         enc.labels == tax.label_index()["room"], rng.integers(-1, 10, enc.num_nodes), -1
     )
-    cfg = ContextConfig(hidden=24, unknown=unknown)
+    cfg = ContextConfig(hidden=24, unknown=unknown, class_type_term=class_type_term)
     net = _random_net(cfg, seed)
     layout = LabelLayout.of(tax)
     mask = category_mask(list(tax.output_slices.values()), tax.num_outputs)
@@ -74,9 +78,10 @@ def test_fast_equals_reference_on_synthetic_buildings(nodes: int, seed: int, unk
             assert np.abs(got[key] - ref[key]).max() <= TOL, key
 
 
-def test_graphs_without_objects_rooms_or_buildings() -> None:
+@pytest.mark.parametrize("class_type_term", [False, True])
+def test_graphs_without_objects_rooms_or_buildings(class_type_term: bool) -> None:
     tax = load_taxonomy()
-    cfg = ContextConfig(hidden=8)
+    cfg = ContextConfig(hidden=8, class_type_term=class_type_term)
     net = _random_net(cfg, 3)
     layout = LabelLayout.of(tax)
     idx = tax.label_index()

@@ -38,7 +38,7 @@ def test_shipped_checkpoint_is_small_and_matches_the_taxonomy() -> None:
     tax = load_taxonomy()
     ckpt = load_checkpoint(DEFAULT_CHECKPOINT, tax)
     assert ckpt.taxonomy_sha256 == tax.sha256
-    assert ckpt.is_context and ckpt.version == "2"
+    assert ckpt.is_context and ckpt.version == "2.1"
     assert ckpt.calibration and set(ckpt.calibration) == {"success", "room"}
 
 

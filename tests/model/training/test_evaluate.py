@@ -243,3 +243,31 @@ def test_evaluate_regenerates_the_whole_report_with_the_sweep_of_its_folder(
     assert main([*argv, "--out", str(out)]) == 0
     assert (out / "report.md").read_text() == first
     assert (out / "sweep.json").read_text() == sweep_text
+
+
+def test_the_last_shipped_model_is_scored_beside_the_previous_one(tmp_path: Path) -> None:
+    tax = fx.taxonomy()
+    mapping = fx.raw_mapping(tax)
+    predictor = Predictor.from_checkpoint(
+        fx.train_tiny(tmp_path / "t.pt", epochs=5), taxonomy=tax, mapping=mapping
+    )
+    report = evaluate_all(
+        predictor,
+        fx.graphs(8, 1, tax, mapping),
+        fx.graphs(4, 2, tax, mapping),
+        tax,
+        last=predictor,
+        draws=50,
+    )
+    for names in (report["object_names"], report["room_names"]):
+        keys = list(names)
+        assert keys.index("last") + 1 == keys.index("previous")
+        assert names["last"] == f"last shipped model (version {predictor.info.version})"
+    proper = report["proper_scores"]
+    assert set(proper["objects"]["scores"]) == set(report["object_names"])
+    same = proper["objects"]["differences"]["last"]["mean"]["brier"]
+    assert same == pytest.approx({"difference": 0.0, "low": 0.0, "high": 0.0}, abs=1e-5)
+    assert report["last_checkpoint"]["sha256"] == predictor.info.sha256
+    write_report(report, tax, tmp_path / "rep")
+    md = (tmp_path / "rep" / "report.md").read_text()
+    assert "last shipped model: `" in md and "| last shipped model (version" in md
