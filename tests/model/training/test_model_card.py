@@ -60,6 +60,18 @@ def test_the_previous_shipped_model_keeps_its_card() -> None:
     assert card == json.loads(card_json(model_card(v1, fx.taxonomy(), _v1_report(card))))
 
 
+def test_the_last_v2_keeps_its_card() -> None:
+    """2.0 (`ceci_v2.pt`, the v2 network without the class-type term): its card names its own
+    file and sha and the test results of its own report, and is what the generator writes."""
+    v2 = DEFAULT_CHECKPOINT.with_name("ceci_v2.pt")
+    card = json.loads(card_path(v2).read_text(encoding="utf-8"))
+    assert card["sha256"] == file_sha256(v2) and card["file"] == "ceci_v2.pt"
+    assert card["sha256"].startswith("67b20c99") and card["version"] == "2"
+    assert card["network"] == "context" and card["data_terms"] == HM3D_TERMS
+    assert not card["model_config"]["class_type_term"]
+    assert card == json.loads(card_json(model_card(v2, fx.taxonomy(), _v1_report(card))))
+
+
 def _v1_report(card: dict) -> dict:  # type: ignore[type-arg]
     """The parts of v1's evaluation report that its card summarizes (reports/ now holds v2's)."""
     ev = card["evaluation"]
