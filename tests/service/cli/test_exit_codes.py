@@ -148,6 +148,17 @@ def test_evaluate_loads_the_model_of_ceci_model_path(
     assert "ceci evaluate: error: invalid setting: CECI_PORT" in capsys.readouterr().err
 
 
+def test_evaluate_names_a_missing_last_model_and_writes_nothing(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out = tmp_path / "r"
+    argv = ["evaluate", "--last-model-path", str(tmp_path / "gone.pt"), "--out", str(out)]
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert "ceci evaluate: error: checkpoint" in err and "gone.pt" in err and "not found" in err
+    assert not (out / "report.md").exists()
+
+
 def test_the_old_evaluate_and_import_spellings_still_work(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
