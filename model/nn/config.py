@@ -65,8 +65,8 @@ class ContextConfig:
     num_outputs: int = 12  # concatenated affordance outputs over all categories (4 x 3)
     num_room_types: int = 10  # room types of model/taxonomy/room_types.toml
     category_sizes: tuple[int, ...] = (3, 3, 3, 3)  # affordances per category, in output order
-    hidden: int = 64  # width of every hidden layer
-    dropout: float = 0.5  # after every hidden layer, in training (masks seeded per graph)
+    hidden: int = 96  # width of every hidden layer (chosen on validation, see README)
+    dropout: float = 0.7  # after every hidden layer, in training (masks seeded per graph)
     unknown: str = "drop"  # UNKNOWN_MODES
     class_type_term: bool = False  # a learned logit per (class, room type, output) on success
 

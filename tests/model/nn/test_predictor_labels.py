@@ -36,7 +36,7 @@ def test_an_office_chair_is_dragged_even_in_a_kitchen(predictor: Predictor) -> N
     g = example([{"id": "oc", "layer": "object", "label": "chair", "raw_label": "office chair"}])
     ctx = predictor.predict(g).affordances["oc"]
     lab = predictor.predict(g, use_labels=True)
-    assert ctx["dragged"] < 0.2  # the kitchen says carried
+    assert ctx["dragged"] < 0.3 and ctx["carried"] > 2 * ctx["dragged"]  # the kitchen: carried
     assert lab.affordances["oc"]["dragged"] >= 0.9
     assert lab.sources["oc"] == "label"
 

@@ -37,7 +37,7 @@ def test_the_shipped_card_names_the_file_sha_and_the_hm3d_terms() -> None:
     assert card["sha256"] == file_sha256(DEFAULT_CHECKPOINT)
     assert card["size_bytes"] == DEFAULT_CHECKPOINT.stat().st_size
     assert card["data_terms"] == HM3D_TERMS
-    assert card["training"]["stopped"] == "early stop at epoch 78 (best 53, patience 25)"
+    assert card["training"]["stopped"] == "early stop at epoch 121 (best 96, patience 25)"
     assert card["network"] == "context" and card["version"] == "2.1"
     assert all(c["adopted"] for c in card["calibration"].values())
     assert len(card["training"]["folds"]) == 5
