@@ -79,3 +79,21 @@ def test_force_overwrites_a_tracked_file(cache: Path, tmp_path: Path) -> None:
     assert out.read_bytes() == b"old"
     assert main(["train", "--dataset", str(cache), "--out", str(out), "--force", *TINY]) == 0
     assert json.loads(out.with_suffix(".json").read_text())["sha256"] == file_sha256(out)
+
+
+def test_the_defaults_train_the_shipped_configuration() -> None:
+    """`ceci train` with no flags trains the shipped network (width, dropout, class-type term)
+    with the shipped optimisation settings."""
+    from model.nn.checkpoint import load_checkpoint
+    from model.taxonomy.room_types import load_room_types
+    from model.taxonomy.taxonomy import load_taxonomy
+    from service.cli.main import build_parser
+    from service.cli.train import _configs, _resolve_defaults
+
+    tax = load_taxonomy()
+    args = build_parser().parse_args(["train"])
+    _resolve_defaults(args)
+    config, train_config = _configs(args, tax, load_room_types())
+    ckpt = load_checkpoint(DEFAULT_CHECKPOINT, tax)
+    assert config == ckpt.config
+    assert train_config == ckpt.train_config
