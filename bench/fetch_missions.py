@@ -395,7 +395,7 @@ def run(
     """
     from model.data.dataset import DatasetConfig, build_dataset
     from model.nn.predictor import Predictor
-    from model.paths import DEFAULT_CHECKPOINT, data_dir
+    from model.paths import DEFAULT_CHECKPOINT, data_dir, last_checkpoint
     from model.taxonomy.taxonomy import load_taxonomy
     from model.training.baselines import ClassPrior
     from model.training.estimators import DistributionSuccess, checkpoint_estimator, full_graphs
@@ -412,10 +412,7 @@ def run(
     prev_file = previous_path or (v1 if v1.is_file() else DEFAULT_CHECKPOINT)
     model = checkpoint_estimator(Predictor.from_checkpoint(model_file, taxonomy=tax))
     previous = DistributionSuccess(Predictor.from_checkpoint(prev_file, taxonomy=tax))
-    v2 = DEFAULT_CHECKPOINT.with_name("ceci_v2.pt")
-    last_file = last_path or (v2 if v2.is_file() else None)
-    if last_file is not None and last_file.resolve() == model_file.resolve():
-        last_file = None
+    last_file = last_path or last_checkpoint(model_file)
     last = (
         checkpoint_estimator(Predictor.from_checkpoint(last_file, taxonomy=tax))
         if last_file is not None

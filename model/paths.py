@@ -7,9 +7,19 @@ from pathlib import Path
 
 ENV_VAR = "CECI_DATA_DIR"
 REPO_ROOT = Path(__file__).resolve().parent.parent
-# The shipped checkpoint (package data), and the previous shipped model (v1, the paper's GCN).
+# The shipped checkpoint (package data), the previous shipped model (v1, the paper's GCN) and
+# the last shipped v2 (2.0, compared against in evaluation and the fetch missions).
 DEFAULT_CHECKPOINT = Path(__file__).parent / "weights" / "ceci_default.pt"
 V1_CHECKPOINT = Path(__file__).parent / "weights" / "ceci_v1.pt"
+V2_CHECKPOINT = Path(__file__).parent / "weights" / "ceci_v2.pt"
+
+
+def last_checkpoint(evaluated: str | Path) -> Path | None:
+    """The last shipped v2 (`V2_CHECKPOINT`) to compare `evaluated` with: None when the file
+    is missing or is `evaluated` itself."""
+    if not V2_CHECKPOINT.is_file() or V2_CHECKPOINT.resolve() == Path(evaluated).resolve():
+        return None
+    return V2_CHECKPOINT
 
 
 def data_dir(explicit: str | Path | None = None) -> Path | None:

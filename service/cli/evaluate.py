@@ -111,6 +111,7 @@ def run(args: argparse.Namespace) -> int:
     # torch-heavy imports stay here so `ceci --help` and other commands start fast
     from model.nn.checkpoint import CheckpointError, load_checkpoint
     from model.nn.predictor import Predictor
+    from model.paths import last_checkpoint
     from model.taxonomy.taxonomy import load_taxonomy
     from model.training.evaluate import evaluate_all, write_report
     from model.training.model_card import how_training_stopped
@@ -120,7 +121,9 @@ def run(args: argparse.Namespace) -> int:
     check_outputs([args.out / "report.md"], force=True)
     checkpoint = model_path(args.model_path)
     previous_path = args.previous_model_path or previous_default()
-    last_path = last_default(checkpoint) if args.last_model_path is None else args.last_model_path
+    last_path = (
+        last_checkpoint(checkpoint) if args.last_model_path is None else args.last_model_path
+    )
     if last_path is not None and str(last_path) == "none":
         last_path = None
     taxonomy = load_taxonomy()
@@ -198,17 +201,6 @@ def previous_default() -> Path:
 
     v1 = DEFAULT_CHECKPOINT.with_name("ceci_v1.pt")
     return v1 if v1.is_file() else DEFAULT_CHECKPOINT
-
-
-def last_default(checkpoint: Path) -> Path | None:
-    """The last shipped v2 model, `ceci_v2.pt` beside the default checkpoint, unless it is
-    missing or is the evaluated file itself."""
-    from model.paths import DEFAULT_CHECKPOINT
-
-    v2 = DEFAULT_CHECKPOINT.with_name("ceci_v2.pt")
-    if not v2.is_file() or v2.resolve() == Path(checkpoint).resolve():
-        return None
-    return v2
 
 
 def _read_sweep(path: Path) -> Any:

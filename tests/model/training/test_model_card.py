@@ -9,7 +9,7 @@ from pathlib import Path
 import pytest
 
 from model.nn.checkpoint import file_sha256
-from model.paths import DEFAULT_CHECKPOINT, REPO_ROOT
+from model.paths import DEFAULT_CHECKPOINT, REPO_ROOT, V2_CHECKPOINT, last_checkpoint
 from model.training.model_card import (
     HM3D_TERMS,
     NO_DATA_TERMS,
@@ -63,7 +63,8 @@ def test_the_previous_shipped_model_keeps_its_card() -> None:
 def test_the_last_v2_keeps_its_card() -> None:
     """2.0 (`ceci_v2.pt`, the v2 network without the class-type term): its card names its own
     file and sha and the test results of its own report, and is what the generator writes."""
-    v2 = DEFAULT_CHECKPOINT.with_name("ceci_v2.pt")
+    v2 = V2_CHECKPOINT
+    assert last_checkpoint(DEFAULT_CHECKPOINT) == v2 and last_checkpoint(v2) is None
     card = json.loads(card_path(v2).read_text(encoding="utf-8"))
     assert card["sha256"] == file_sha256(v2) and card["file"] == "ceci_v2.pt"
     assert card["sha256"].startswith("67b20c99") and card["version"] == "2"
