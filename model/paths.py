@@ -8,7 +8,7 @@ from pathlib import Path
 ENV_VAR = "CECI_DATA_DIR"
 REPO_ROOT = Path(__file__).resolve().parent.parent
 # The shipped checkpoint (package data), the previous shipped model (v1, the paper's GCN) and
-# the last shipped v2 (2.0, compared against in evaluation and the fetch missions).
+# the last shipped v2 (2.1, compared against in evaluation and the fetch missions).
 DEFAULT_CHECKPOINT = Path(__file__).parent / "weights" / "ceci_default.pt"
 V1_CHECKPOINT = Path(__file__).parent / "weights" / "ceci_v1.pt"
 V2_CHECKPOINT = Path(__file__).parent / "weights" / "ceci_v2.pt"

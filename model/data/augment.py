@@ -14,7 +14,7 @@ room, for each such (room, category) with probability 1/2 (rooms with no observe
 Rooms are never deleted, so each keeps the room-level truth of the full graph (`room_target`).
 
 Ground truth stays on the target side: an augmented graph's input is still only `labels`,
-`room_label` and `edge_index`, and its `target`/`has_target` rows are those of the kept nodes.
+`room_label`, `room_label_extra` and `edge_index`, and its `target`/`has_target` rows are those of the kept nodes.
 """
 
 from __future__ import annotations
@@ -76,6 +76,7 @@ def drop_rows(graph: EncodedGraph, rows: np.ndarray) -> EncodedGraph:
         scene_id=graph.scene_id,
         room_type=None if graph.room_type is None else [graph.room_type[i] for i in kept_rows],
         room_label=None if graph.room_label is None else graph.room_label[keep],  # [N']
+        room_label_extra=None if graph.room_label_extra is None else graph.room_label_extra[keep],
         room_target=None if graph.room_target is None else graph.room_target[keep],  # [N', A]
         has_room_target=None if graph.has_room_target is None else graph.has_room_target[keep],
     )

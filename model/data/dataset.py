@@ -7,7 +7,8 @@ With `DatasetConfig.keep_unresolved`, instances whose raw name the mapping drops
 vents...) are kept too, labelled with that name, so that they encode as `unknown` input nodes.
 The statistics carry no positions, so none are set. Each room is labelled with HM3D's weighted
 room-type vote (`room` when there is none), which the encoder reads as the room type when the
-room-type taxonomy knows it; the vote is also kept as `metadata["hm3d_room_type"]` (and
+room-type taxonomy knows it (a tie, "Tie: Bedroom & Office", as the composite of its types); the
+vote is also kept as `metadata["hm3d_room_type"]` (and
 `EncodedGraph.room_type`) for the room-type reference baseline.
 
 Splits, by scene: HM3D `train` scenes are split (seeded) into train and validation by
@@ -42,10 +43,11 @@ from model.data.hm3d import HM3DFormatError, Region, read_regions, read_splits
 from model.graph.scene_graph import Edge, Layer, Node, Relation, SceneGraph, SceneGraphError
 from model.paths import hm3d_metadata, hm3d_zip
 from model.taxonomy.raw_mapping import LabelSource, RawMapping, load_raw_mapping
+from model.taxonomy.room_types import MAX_TYPES_PER_ROOM
 from model.taxonomy.taxonomy import Taxonomy, load_taxonomy
 
 FORMAT_NAME = "ceci-hm3d-dataset"
-FORMAT_VERSION = 2  # 2: room labels and room-level truth
+FORMAT_VERSION = 3  # 2: room labels and room-level truth; 3: composite room types
 SPLITS: tuple[str, ...] = ("train", "val", "test")
 BUILDING_ID = "building"
 ROOM_TYPE_KEY = "hm3d_room_type"
@@ -413,6 +415,7 @@ _NODE_KEYS = (
     "has_target",
     "room_type",
     "room_label",
+    "room_label_extra",
     "room_target",
     "has_room_target",
 )
@@ -442,6 +445,13 @@ def _pack_split(graphs: list[EncodedGraph], width: int) -> dict[str, np.ndarray]
         g.room_label if g.room_label is not None else np.full(g.num_nodes, -1, np.int64)
         for g in graphs
     ]
+    extra_width = MAX_TYPES_PER_ROOM - 1
+    room_extra = [
+        g.room_label_extra
+        if g.room_label_extra is not None
+        else np.full((g.num_nodes, extra_width), -1, np.int64)
+        for g in graphs
+    ]
     room_targets = [
         g.room_target if g.room_target is not None else np.zeros((g.num_nodes, width), np.float32)
         for g in graphs
@@ -466,6 +476,7 @@ def _pack_split(graphs: list[EncodedGraph], width: int) -> dict[str, np.ndarray]
         "has_target": cat(has, np.bool_, (0,)),
         "room_type": np.asarray(room_types, dtype=np.str_),
         "room_label": cat(room_labels, np.int64, (0,)),
+        "room_label_extra": cat(room_extra, np.int64, (0, extra_width)).reshape(total, extra_width),
         "room_target": cat(room_targets, np.float32, (0, width)).reshape(total, width),
         "has_room_target": cat(has_room, np.bool_, (0,)),
         "scene_id": np.asarray([g.scene_id for g in graphs], dtype=np.str_),
@@ -602,6 +613,12 @@ def _unpack_split(
     for k in ("target", "room_target"):
         if a[k].ndim != 2 or a[k].shape[1:] != (width,):
             problems.append(f"{s}.{k} has shape {a[k].shape}, expected [N, {width}]")
+    extra_shape = (total, MAX_TYPES_PER_ROOM - 1)
+    if a["room_label_extra"].shape != extra_shape:
+        problems.append(
+            f"{s}.room_label_extra has shape {a['room_label_extra'].shape}, expected "
+            f"[N, {extra_shape[1]}]"
+        )
     if a["flags"].shape != (n_graphs, _FLAGS):
         problems.append(f"{s}.flags has shape {a['flags'].shape}, expected [{n_graphs}, {_FLAGS}]")
     if problems:
@@ -626,6 +643,7 @@ def _unpack_split(
         lo, hi = int(node_ptr[g]), int(node_ptr[g + 1])
         elo, ehi = int(edge_ptr[g]), int(edge_ptr[g + 1])
         has_targets, has_room_type, has_label, has_room_truth = (bool(f) for f in a["flags"][g])
+        extra = a["room_label_extra"][lo:hi]  # [n, MAX_TYPES_PER_ROOM - 1]; all -1: None
         graphs.append(
             EncodedGraph(
                 node_ids=node_ids[lo:hi],
@@ -639,6 +657,7 @@ def _unpack_split(
                 scene_id=str(a["scene_id"][g]),
                 room_type=room_types[lo:hi] if has_room_type else None,
                 room_label=a["room_label"][lo:hi] if has_label else None,
+                room_label_extra=extra if has_label and bool((extra >= 0).any()) else None,
                 room_target=a["room_target"][lo:hi] if has_room_truth else None,
                 has_room_target=a["has_room_target"][lo:hi] if has_room_truth else None,
             )

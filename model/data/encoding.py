@@ -3,7 +3,9 @@
 Only building, room and object nodes enter the model. Place nodes (Hydra) are skipped: each
 object is linked to its nearest room ancestor (or the building, if it has no room), as in the
 building → room → object graphs the model is trained on. A room's `label` is its type when it
-names one in the room-type taxonomy (`model.taxonomy.room_types`; `room` names none).
+names one in the room-type taxonomy (`model.taxonomy.room_types`; `room` names none); a composite
+label ("Tie: Bedroom & Office") gives its first type in `room_label`, the others in
+`room_label_extra`.
 
 With targets, each labelled object carries its sub-category's distribution (`target`), and each
 room the truth of the room-level estimate (`room_target`): per category c and affordance a, 1
@@ -19,7 +21,7 @@ import numpy as np
 
 from model.graph.scene_graph import Layer, SceneGraph
 from model.taxonomy.raw_mapping import LabelSource, RawMapping
-from model.taxonomy.room_types import RoomTypes, load_room_types
+from model.taxonomy.room_types import MAX_TYPES_PER_ROOM, RoomTypes, load_room_types
 from model.taxonomy.taxonomy import UNKNOWN_LABEL, Taxonomy
 
 
@@ -40,6 +42,9 @@ class EncodedGraph:
     room_type: list[str] | None = None
     # int64 [N]: room-type index (model.taxonomy.room_types) of room rows; -1: none or not a room
     room_label: np.ndarray | None = None
+    # int64 [N, MAX_TYPES_PER_ROOM - 1]: a composite room's further types (-1 pad), read only
+    # where room_label >= 0; None: no room has a composite type
+    room_label_extra: np.ndarray | None = None
     # float32 [N, A]: room rows' truth (1: an object of the category affords it); 0 elsewhere
     room_target: np.ndarray | None = None
     has_room_target: np.ndarray | None = None  # bool [N]: the room rows, when with targets
@@ -163,14 +168,20 @@ def encode_graph(
     has_parent = np.flatnonzero(up >= 0)  # [E] in row order
     types = room_types if room_types is not None else load_room_types()
     is_room = layer == _ROOM  # [N]
-    type_of: dict[str, int] = {}
+    type_of: dict[str, tuple[int, ...]] = {}
     room_label = np.full(n, -1, dtype=np.int64)  # [N]
+    extra: np.ndarray | None = None  # [N, MAX_TYPES_PER_ROOM - 1], made at the first composite
     for i in np.flatnonzero(is_room).tolist():
         name = kept[i].label
         t = type_of.get(name)
         if t is None:
-            t = type_of[name] = types.index(name)
-        room_label[i] = t
+            t = type_of[name] = types.indices(name)
+        if t:
+            room_label[i] = t[0]
+        if len(t) > 1:
+            if extra is None:
+                extra = np.full((n, MAX_TYPES_PER_ROOM - 1), -1, dtype=np.int64)
+            extra[i, : len(t) - 1] = t[1:]
     enc = EncodedGraph(
         node_ids=node_ids,
         labels=labels,
@@ -179,6 +190,7 @@ def encode_graph(
         room=room,
         warnings=warnings,
         room_label=room_label,
+        room_label_extra=extra,
     )
     if with_targets:
         slices = list(taxonomy.output_slices.values())

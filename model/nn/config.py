@@ -69,6 +69,9 @@ class ContextConfig:
     dropout: float = 0.7  # after every hidden layer, in training (masks seeded per graph)
     unknown: str = "drop"  # UNKNOWN_MODES
     class_type_term: bool = False  # a learned logit per (class, room type, output) on success
+    # composite room labels ("Tie: Bedroom & Office") read as the mean of their types; off: as
+    # no type (the checkpoints before 2.2)
+    composite_room_types: bool = False
 
     def __post_init__(self) -> None:
         if min(self.num_labels, self.num_classes, self.num_outputs, self.hidden) < 1:

@@ -7,7 +7,8 @@ Messages go up as counts and come back down as hidden states:
   log(1 + rooms)); objects that resolve to no class are left out (`unknown="drop"`) or counted
   as one more class (`"input"`);
 - a building's state is `relu(W_b bldg_x)`; a room's is a two-layer MLP of its counts, its type
-  (an embedding added when `room_label` names one) and its building's state;
+  (an embedding added when `room_label` names one; the mean of its types' embeddings for a
+  composite label, with `composite_room_types`) and its building's state;
 - an object's state is a two-layer MLP of its class embedding, its room's and its building's
   states (zeros when it has none).
 
@@ -41,6 +42,7 @@ from torch import Tensor, nn
 
 from model.data.encoding import EncodedGraph
 from model.nn.config import ContextConfig
+from model.taxonomy.room_types import MAX_TYPES_PER_ROOM
 from model.taxonomy.taxonomy import UNKNOWN_LABEL, Taxonomy
 
 # Dropout sites, in forward order; each mask is [rows of that site, hidden].
@@ -80,6 +82,10 @@ class ContextInputs:
     bldg_x: np.ndarray  # float32 [B, F]: log1p counts per counted class, log1p(rooms)
     room_x: np.ndarray  # float32 [R, F]: log1p counts per counted class, log1p(objects)
     room_type: np.ndarray  # int64 [R]: room-type index, -1 none
+    # int64 [R, K]: a composite room's further types, -1 pad (K = MAX_TYPES_PER_ROOM - 1); read
+    # only where room_type >= 0. Without config.composite_room_types, all -1 and a composite
+    # room's room_type is -1
+    room_type_extra: np.ndarray
     room_bld: np.ndarray  # int64 [R]: building position, -1 none
     obj_label: np.ndarray  # int64 [M]: class index
     obj_room: np.ndarray  # int64 [M]: room position, -1 none
@@ -167,6 +173,13 @@ def context_inputs(
     )
     room_type = room_label[room_rows]
     room_type = np.where(room_type < config.num_room_types, room_type, -1)
+    extra = np.full((room_rows.size, MAX_TYPES_PER_ROOM - 1), -1, dtype=np.int64)  # [R, K]
+    if enc.room_label_extra is not None:
+        given = np.asarray(enc.room_label_extra, dtype=np.int64)[room_rows]  # [R, K]
+        if config.composite_room_types:
+            extra = np.where((given >= 0) & (given < config.num_room_types), given, -1)
+        else:  # as the checkpoints before 2.2 were trained: a composite is no type
+            room_type = np.where((given >= 0).any(axis=1), -1, room_type)
     return ContextInputs(
         bldg_rows=bldg_rows,
         room_rows=room_rows,
@@ -174,6 +187,7 @@ def context_inputs(
         bldg_x=bldg_x.astype(np.float32),
         room_x=room_x.astype(np.float32),
         room_type=room_type,
+        room_type_extra=extra,
         room_bld=room_bld,
         obj_label=labels[obj_rows],
         obj_room=obj_room_pos[obj_rows],
@@ -182,11 +196,25 @@ def context_inputs(
     )
 
 
-def object_room_types(x: ContextInputs) -> np.ndarray:
-    """int64 [M]: the type of each output object's room; -1 for no room or no type."""
-    if x.room_type.size == 0:
-        return np.full(len(x.obj_rows), -1, dtype=np.int64)
-    return np.where(x.obj_room >= 0, x.room_type[np.maximum(x.obj_room, 0)], -1)
+def room_type_mix(x: ContextInputs) -> tuple[np.ndarray, np.ndarray]:
+    """Each room's types and their weights: int64 [R, K + 1] (-1 pad) and float32 [R, K + 1],
+    1/k on each of a room's k types (one for a plain type), 0 on padding and on untyped rooms."""
+    types = np.concatenate([x.room_type[:, None], x.room_type_extra], axis=1)  # [R, K + 1]
+    valid = (types >= 0) & (x.room_type >= 0)[:, None]  # [R, K + 1]
+    count = np.maximum(valid.sum(axis=1, keepdims=True), 1)  # [R, 1]
+    return np.where(valid, types, -1), (valid / count).astype(np.float32)
+
+
+def object_room_mix(x: ContextInputs) -> tuple[np.ndarray, np.ndarray]:
+    """`room_type_mix` of each output object's room: int64 [M, K + 1], float32 [M, K + 1]
+    (no types, weight 0, for objects without a room)."""
+    types, weights = room_type_mix(x)
+    m, width = len(x.obj_rows), types.shape[1]
+    if types.shape[0] == 0:
+        return np.full((m, width), -1, dtype=np.int64), np.zeros((m, width), dtype=np.float32)
+    pos = np.maximum(x.obj_room, 0)
+    has = (x.obj_room >= 0)[:, None]  # [M, 1]
+    return np.where(has, types[pos], -1), np.where(has, weights[pos], 0.0).astype(np.float32)
 
 
 def _shift(index: np.ndarray, offset: int) -> np.ndarray:
@@ -211,6 +239,9 @@ def collate(items: Sequence[ContextInputs]) -> ContextInputs:
         bldg_x=np.concatenate([x.bldg_x for x in items]),
         room_x=np.concatenate([x.room_x for x in items]),
         room_type=cat("room_type"),
+        room_type_extra=np.concatenate([x.room_type_extra for x in items])
+        if items
+        else np.zeros((0, MAX_TYPES_PER_ROOM - 1), np.int64),
         room_bld=cat("room_bld", b_off),
         obj_label=cat("obj_label"),
         obj_room=cat("obj_room", r_off),
@@ -280,9 +311,10 @@ class ContextNet(nn.Module):
         dtype = self.building.weight.dtype  # float64 in training, float32 when served
         bldg_x = t(x.bldg_x).to(dtype)  # [B, F]
         hb = drop(F.relu(self.building(bldg_x)), "building")  # [B, H]
-        room_type = t(x.room_type)  # [R]
-        typed = (room_type >= 0).to(bldg_x.dtype)[:, None]  # [R, 1]
-        type_emb = self.room_types(room_type.clamp(min=0)) * typed  # [R, H]
+        room_types, room_weights = (t(v) for v in room_type_mix(x))  # [R, K + 1] each
+        type_emb = (
+            self.room_types(room_types.clamp(min=0)) * room_weights.to(dtype)[..., None]
+        ).sum(1)  # [R, H]: the mean of the room's type embeddings; 0 for none
         r = self.room_counts(t(x.room_x).to(dtype)) + type_emb  # [R, H]
         r = r + self.room_from_building(_padded(hb, t(x.room_bld)))
         hr = drop(F.relu(r), "room1")  # [R, H]
@@ -294,10 +326,11 @@ class ContextNet(nn.Module):
         ho = drop(F.relu(self.object_hidden(ho)), "object2")  # [M, H]
         raw_success = self.success_head(ho)  # [M, A]
         if self.config.class_type_term:
-            obj_type = t(object_room_types(x))  # [M]: -1 where the room has no type
-            cell = t(x.obj_label) * max(self.config.num_room_types, 1) + obj_type.clamp(min=0)
-            term = self.class_type(cell).to(dtype) * (obj_type >= 0).to(dtype)[:, None]  # [M, A]
-            raw_success = raw_success + term
+            obj_types, obj_weights = (t(v) for v in object_room_mix(x))  # [M, K + 1] each
+            num_types = max(self.config.num_room_types, 1)
+            cell = t(x.obj_label)[:, None] * num_types + obj_types.clamp(min=0)  # [M, K + 1]
+            term = (self.class_type(cell).to(dtype) * obj_weights.to(dtype)[..., None]).sum(1)
+            raw_success = raw_success + term  # [M, A]: the mean cell of the room's types
         success = raw_success * self.success_scale + self.success_shift  # [M, A]
         # Observed hazard per room: sum over its objects of softplus(raw logit), own slice only.
         obj_room = t(x.obj_room)  # [M]

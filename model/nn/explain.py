@@ -156,9 +156,12 @@ def _union_graph(
     keep = row >= 0  # [C, N]
     c = len(row)
     room = np.where(enc.room >= 0, row[:, np.maximum(enc.room, 0)], -1)  # [C, N]
-    room_label = None
+    room_label = extra = None
     if enc.room_label is not None:
         room_label = np.broadcast_to(enc.room_label, (c, enc.num_nodes))[keep]
+    if enc.room_label_extra is not None:
+        wide = enc.room_label_extra.shape[1]
+        extra = np.broadcast_to(enc.room_label_extra, (c, enc.num_nodes, wide))[keep]
     return EncodedGraph(
         node_ids=[""] * len(labels),
         labels=labels,
@@ -166,6 +169,7 @@ def _union_graph(
         category=np.broadcast_to(enc.category, (c, enc.num_nodes))[keep],
         room=room[keep],
         room_label=room_label,
+        room_label_extra=extra,
     )
 
 

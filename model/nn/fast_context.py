@@ -27,7 +27,8 @@ from model.nn.context import (
     category_slices,
     context_inputs,
     hazard_logit,
-    object_room_types,
+    object_room_mix,
+    room_type_mix,
 )
 
 __all__ = ["ContextResult", "FastContextNet", "expected_state_shapes"]
@@ -94,8 +95,9 @@ class FastContextNet:
         self.w_building, self.b_building = t(w["building.weight"]).contiguous(), w["building.bias"]
         self.w_room_counts = t(w["room_counts.weight"]).contiguous()
         self.b_room_counts = w["room_counts.bias"]
-        # Row -1 (no type) looks up the zero row appended at the end.
+        # Row -1 (no type) looks up the zero row appended at the end, `no_type`.
         self.room_types = torch.cat([w["room_types.weight"], torch.zeros(1, config.hidden)])
+        self.no_type = self.room_types.shape[0] - 1
         self.w_room_bld = t(w["room_from_building.weight"]).contiguous()
         self.w_room_hidden = t(w["room_hidden.weight"]).contiguous()
         self.b_room_hidden = w["room_hidden.bias"]
@@ -163,9 +165,13 @@ class FastContextNet:
                 return torch.from_numpy(np.where(index >= 0, index, size))
 
             room_bld = pad_index(x.room_bld, nb)  # [R]
-            room_type = pad_index(x.room_type, self.room_types.shape[0] - 1)  # [R]
             r = torch.addmm(self.b_room_counts, torch.from_numpy(x.room_x), self.w_room_counts)
-            r += self.room_types.index_select(0, room_type)
+            if (x.room_type_extra >= 0).any():  # composite types: the mean of their embeddings
+                types, weights = room_type_mix(x)  # [R, K + 1] each
+                emb = self.room_types.index_select(0, pad_index(types.ravel(), self.no_type))
+                r += (emb.view(*types.shape, -1) * torch.from_numpy(weights)[..., None]).sum(1)
+            else:
+                r += self.room_types.index_select(0, pad_index(x.room_type, self.no_type))
             r += (hb_pad @ self.w_room_bld).index_select(0, room_bld)  # [R, H]
             hr = torch.addmm(self.b_room_hidden, r.relu_(), self.w_room_hidden).relu_()  # [R, H]
             unseen = torch.nn.functional.softplus(
@@ -189,12 +195,21 @@ class FastContextNet:
             ho = torch.addmm(self.b_obj_hidden, o.relu_(), self.w_obj_hidden).relu_()  # [U, H]
             heads = torch.addmm(self.b_heads, ho, self.w_heads)  # [U, 2A]
             if self.class_type is not None:
-                obj_type = object_room_types(x)[first]  # [U]: -1 where no type
-                typed = np.flatnonzero(obj_type >= 0)
-                cell = torch.from_numpy(
-                    x.obj_label[first][typed] * self.num_types + obj_type[typed]
-                )
-                heads[torch.from_numpy(typed), a:] += self.class_type.index_select(0, cell)
+                obj_types, obj_weights = object_room_mix(x)  # [M, K + 1] each
+                obj_types, obj_weights = obj_types[first], obj_weights[first]  # [U, K + 1]
+                typed = np.flatnonzero(obj_types[:, 0] >= 0)
+                if obj_types.shape[1] > 1 and (obj_types[typed, 1:] >= 0).any():
+                    cells = x.obj_label[first][typed, None] * self.num_types + obj_types[typed]
+                    rows = self.class_type.index_select(
+                        0, torch.from_numpy(np.maximum(cells, 0).ravel())
+                    ).view(*cells.shape, a)  # [T', K + 1, A]
+                    w = torch.from_numpy(obj_weights[typed])[..., None]  # [T', K + 1, 1]
+                    heads[torch.from_numpy(typed), a:] += (rows * w).sum(1)
+                else:
+                    cell = x.obj_label[first][typed] * self.num_types + obj_types[typed, 0]
+                    heads[torch.from_numpy(typed), a:] += self.class_type.index_select(
+                        0, torch.from_numpy(cell)
+                    )
             # Observed hazard: each distinct row's softplus(raw success), times its multiplicity,
             # summed into its room (own category slice only; row R collects the roomless).
             inverse = inverse.reshape(-1)

@@ -1,13 +1,16 @@
 """Room types, read from `model/taxonomy/room_types.toml`: the optional room input of the model.
 
 A room node's `label` names its type when it matches (by `label_key`) a type's name or one of its
-synonyms; any other label, the plain `room` included, means the type is not known.
+synonyms. A label that matches none but joins two or more that do ("Tie: Bedroom & Office", HM3D's
+tied votes; "kitchen / dining room"; "office or bedroom") names each of them, a composite the
+model reads as their mean. Any other label, the plain `room` included, means the type is not known.
 """
 
 from __future__ import annotations
 
 import hashlib
 import json
+import re
 import tomllib
 from dataclasses import dataclass
 from functools import lru_cache
@@ -17,6 +20,12 @@ from typing import Any
 from model.taxonomy.taxonomy import label_key
 
 DEFAULT_ROOM_TYPES_PATH = Path(__file__).with_name("room_types.toml")
+# A composite label names at most this many types (HM3D's ties join up to 4); later ones are
+# left out.
+MAX_TYPES_PER_ROOM = 4
+# What joins the parts of a composite label, after an optional "Tie:" prefix (HM3D).
+_TIE_PREFIX = re.compile(r"^\s*tie\s*:", re.IGNORECASE)
+_JOINERS = re.compile(r"\s*(?:&|\+|,|;|/|\band\b|\bor\b)\s*", re.IGNORECASE)
 
 
 class RoomTypesError(ValueError):
@@ -33,8 +42,24 @@ class RoomTypes:
     _keys: dict[str, int]  # label_key of a name or synonym → type index
 
     def index(self, label: str) -> int:
-        """The type index a room label names, or -1 when it names none."""
+        """The type index a room label names, or -1 when it names none (or a composite)."""
         return self._keys.get(label_key(label), -1)
+
+    def indices(self, label: str) -> tuple[int, ...]:
+        """The type indices a room label names: one for a type, 2..MAX_TYPES_PER_ROOM distinct
+        ones (in the label's order) for a composite whose every part names a type, else ()."""
+        i = self.index(label)
+        if i >= 0:
+            return (i,)
+        parts = [p for p in _JOINERS.split(_TIE_PREFIX.sub("", label, count=1)) if p.strip()]
+        found: list[int] = []
+        for part in parts:
+            j = self.index(part)
+            if j < 0:
+                return ()
+            if j not in found:
+                found.append(j)
+        return tuple(found[:MAX_TYPES_PER_ROOM])
 
     def type_of(self, label: str) -> str | None:
         """The type a room label names, or None."""

@@ -53,6 +53,9 @@ def architecture(config: ModelConfig | ContextConfig) -> str:
             if config.class_type_term
             else ""
         )
+        if config.composite_room_types:
+            term += "; a composite room label (a tie of types) reads as the mean of its types"
+
         return (
             f"hierarchical message passing (v2): log1p class counts of each room and building "
             f"({config.count_columns} classes; {unknown}), an optional room type "

@@ -189,7 +189,8 @@ def empty_inputs(like: ContextInputs) -> ContextInputs:
     z = np.zeros(0, np.int64)
     f = like.room_x.shape[1]
     empty = np.zeros((0, f), np.float32)
-    return ContextInputs(z, z, z, empty, empty.copy(), z, z, z, z, z, z)
+    extra = np.zeros((0, like.room_type_extra.shape[1]), np.int64)
+    return ContextInputs(z, z, z, empty, empty.copy(), z, extra, z, z, z, z, z)
 
 
 def loss_sums(out: ContextOutputs, batch: Batch, cat_mask: Tensor) -> dict[str, Tensor]:

@@ -43,7 +43,7 @@ DEFAULT_SWEEP_OUT = Path("runs") / "sweep.json"
 ARCHITECTURES = ("context", "gcn")
 EXAMPLE = """\
 Examples:
-  ceci train --data ../shared/data --out runs/ceci.pt --name ceci-hm3d --version 2.1
+  ceci train --data ../shared/data --out runs/ceci.pt --name ceci-hm3d --version 2.2
   torchrun --standalone --nproc-per-node 2 -m service.cli.main train --dataset \\
       artifacts/hm3d_dataset.npz --out runs/ceci.pt
   ceci train --architecture gcn --out runs/ceci_v1.pt --version 1
@@ -65,7 +65,7 @@ DEFAULTS: dict[str, tuple[Any, Any]] = {
     "threads": (_CT.threads, _T.threads),
     "hidden": (_C.hidden, _M.hidden),
     "dropout": (_C.dropout, _M.dropout),
-    "version": ("2.1", "1"),
+    "version": ("2.2", "1"),
 }
 
 
@@ -214,6 +214,13 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
         help="context: a learned success logit per (class, room type), added where a room has "
         "a type (default: %(default)s)",
     )
+    add(
+        "--composite-room-types",
+        choices=("on", "off"),
+        default="on",
+        help="context: a composite room label ('Tie: Bedroom & Office', 'kitchen / dining "
+        "room') is read as the mean of its types; off: as no type (default: %(default)s)",
+    )
     add("--name", default="ceci-hm3d", help="model name in the checkpoint (default: %(default)s)")
     add("--version", default=None, help=f"model version in the checkpoint {_default('version')}")
     add(
@@ -280,6 +287,7 @@ def _configs(args: argparse.Namespace, taxonomy: Any, room_types: Any) -> tuple[
                 dropout=args.dropout,
                 unknown=args.unknown,
                 class_type_term=args.class_type_term == "on",
+                composite_room_types=args.composite_room_types == "on",
             ),
             ContextTrainConfig(
                 epochs=args.epochs,

@@ -115,7 +115,7 @@ def assert_same_graph(a: EncodedGraph, b: EncodedGraph) -> None:
     assert a.node_ids == b.node_ids
     assert a.scene_id == b.scene_id and a.room_type == b.room_type and a.warnings == b.warnings
     names = ("labels", "edge_index", "category", "room", "target", "has_target", "room_label")
-    for name in (*names, "room_target", "has_room_target"):
+    for name in (*names, "room_label_extra", "room_target", "has_room_target"):
         x, y = getattr(a, name), getattr(b, name)
         assert (x is None) == (y is None), name
         if x is not None:
@@ -355,12 +355,17 @@ def test_round_trip_keeps_graphs_without_targets_or_room_types(
 ) -> None:
     g = dataset.test[0]
     bare = EncodedGraph(g.node_ids, g.labels, g.edge_index, g.category, g.room, scene_id="x")
-    summary = replace(dataset.summary, graphs={"train": 0, "val": 0, "test": 2})
-    ds = HM3DDataset([], [], [bare, g], summary)
+    assert g.room_label is not None
+    tie = replace(g, room_label_extra=np.full((g.num_nodes, 3), -1, np.int64))
+    first_room = int(np.flatnonzero(g.room_label >= 0)[0])
+    tie.room_label_extra[first_room, :2] = [4, 7]  # a composite of three types
+    summary = replace(dataset.summary, graphs={"train": 0, "val": 0, "test": 3})
+    ds = HM3DDataset([], [], [bare, g, tie], summary)
     save_dataset(ds, tmp_path / "bare.npz")
     back = load_dataset(tmp_path / "bare.npz")
     assert_same_graph(back.test[0], bare)
     assert_same_graph(back.test[1], g)
+    assert_same_graph(back.test[2], tie)
 
 
 def _rewrite(path: Path, out: Path, change: dict[str, np.ndarray | None]) -> None:
@@ -388,7 +393,7 @@ def _header(path: Path, **changes: object) -> np.ndarray:
         ("truncated", "not a readable"),
         ("no_header", "no 'header'"),
         ("wrong_format", "format 'something-else'"),
-        ("old_version", "format version 1"),
+        ("old_version", f"format version {FORMAT_VERSION - 1}"),
         ("missing_array", r"missing arrays \['val.labels'\]"),
         ("edge_out_of_range", "edge_index out of range"),
         ("short_category", "test.category has"),

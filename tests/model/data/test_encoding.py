@@ -166,6 +166,28 @@ def test_room_labels_naming_a_type_become_room_label(
     assert enc.room_label.tolist() == [-1, 2, -1, 5, -1, -1]
     idx = taxonomy.label_index()
     assert enc.labels[1:5].tolist() == [idx["room"]] * 4  # the type is a separate input
+    assert enc.room_label_extra is None  # no composite label
+
+
+def test_composite_room_labels_give_their_first_type_and_the_others(
+    taxonomy: Taxonomy, mapping: RawMapping
+) -> None:
+    nodes = [Node("b", Layer.BUILDING, "building")]
+    labels = [("r1", "Tie: Bedroom & Office"), ("r2", "kitchen"), ("r3", "kitchen & closet")]
+    nodes += [Node(r, Layer.ROOM, lab) for r, lab in labels]
+    nodes.append(Node("r4", Layer.ROOM, "Tie: Laundry room & Bedroom & Kitchen"))
+    enc = encode_graph(
+        SceneGraph(nodes, [Edge("b", r) for r, _ in [*labels, ("r4", "")]]), taxonomy, mapping
+    )
+    assert enc.room_label is not None and enc.room_label_extra is not None
+    assert enc.room_label.tolist() == [-1, 0, 2, -1, 7]
+    assert enc.room_label_extra.tolist() == [
+        [-1, -1, -1],
+        [6, -1, -1],  # bedroom & office
+        [-1, -1, -1],
+        [-1, -1, -1],  # a part that names no type: no type
+        [0, 2, -1],  # laundry room & bedroom & kitchen
+    ]
 
 
 def test_room_truth_is_any_labelled_object_of_the_room_affording_it(

@@ -18,6 +18,7 @@ from model.nn.context import (
     context_inputs,
     hazard_logit,
     reference_outputs,
+    room_type_mix,
 )
 from model.nn.network import category_mask
 from tests.model import tiny_scenes as fx
@@ -148,3 +149,53 @@ def test_class_type_term_adds_its_cell_only_where_the_room_has_a_type() -> None:
             assert np.allclose(delta[i], want, atol=1e-6), name
         else:  # the desk (untyped room) and the roomless fabric
             assert not delta[i].any(), name
+
+
+def _tie_graph(label: str) -> SceneGraph:
+    nodes = [
+        Node("b", Layer.BUILDING, "building"),
+        Node("t", Layer.ROOM, label),
+        Node("k", Layer.ROOM, "kitchen"),
+        Node("c1", Layer.OBJECT, "chair"),
+        Node("c2", Layer.OBJECT, "chair"),
+    ]
+    parent = {"t": "b", "k": "b", "c1": "t", "c2": "k"}
+    return SceneGraph(nodes, [Edge(p, c) for c, p in parent.items()])
+
+
+def test_a_composite_room_reads_as_the_mean_of_its_types() -> None:
+    tax = fx.taxonomy()
+    enc = encode_graph(_tie_graph("Tie: Kitchen & Office"), tax, fx.raw_mapping(tax))
+    on = ContextConfig(class_type_term=True, composite_room_types=True)
+    x = context_inputs(enc, LabelLayout.of(tax), on)
+    types, weights = room_type_mix(x)  # rooms in row order: the tie, the kitchen
+    kitchen, office = 2, 6
+    assert types[0].tolist()[:2] == [kitchen, office] and weights[0].tolist()[:2] == [0.5, 0.5]
+    assert types[1].tolist()[0] == kitchen and weights[1].tolist() == [1.0, 0.0, 0.0, 0.0]
+    torch.manual_seed(0)
+    net = ContextNet(on).eval()
+    with torch.no_grad():
+        net.class_type.weight.normal_()
+        emb = net.room_types.weight
+        # the tie room's embedding is the mean of the kitchen's and the office's
+        net.room_types.weight[office] = emb[kitchen]
+    out = net(x).success.detach().numpy()  # [M, A]
+    c1, c2 = (list(x.obj_rows).index(enc.node_ids.index(n)) for n in ("c1", "c2"))
+    chair = int(x.obj_label[c1])
+    cells = net.class_type.weight.detach().numpy()
+    scale = net.success_scale.numpy()
+    want = 0.5 * (cells[chair * 10 + office] - cells[chair * 10 + kitchen]) * scale
+    # same counts, same (mean) embedding: the chairs differ by the cells' difference only
+    assert np.allclose(out[c1] - out[c2], want, atol=1e-5)
+    off = context_inputs(enc, LabelLayout.of(tax), ContextConfig(class_type_term=True))
+    # checkpoints before 2.2 read a composite as no type, as they were trained
+    assert not (off.room_type_extra >= 0).any() and off.room_type.tolist() == [-1, kitchen]
+
+
+def test_a_dropped_room_type_drops_the_whole_composite() -> None:
+    tax = fx.taxonomy()
+    enc = encode_graph(_tie_graph("bedroom or office"), tax, fx.raw_mapping(tax))
+    x = context_inputs(enc, LabelLayout.of(tax), ContextConfig(composite_room_types=True))
+    x.room_type = np.full_like(x.room_type, -1)  # room-type dropout hides the first type
+    types, weights = room_type_mix(x)
+    assert not weights.any() and (types == -1).all()

@@ -49,10 +49,11 @@ def _fast_outputs(fast: FastContextNet, enc: EncodedGraph, layout: LabelLayout, 
 
 @pytest.mark.parametrize(("nodes", "seed"), [(40, 0), (300, 1), (2_000, 2)])
 @pytest.mark.parametrize(
-    ("unknown", "class_type_term"), [("drop", False), ("input", False), ("drop", True)]
+    ("unknown", "class_type_term", "composite"),
+    [("drop", False, False), ("input", False, False), ("drop", True, False), ("drop", True, True)],
 )
 def test_fast_equals_reference_on_synthetic_buildings(
-    nodes: int, seed: int, unknown: str, class_type_term: bool
+    nodes: int, seed: int, unknown: str, class_type_term: bool, composite: bool
 ) -> None:
     tax = load_taxonomy()
     mapping = load_raw_mapping(taxonomy=tax)
@@ -61,10 +62,15 @@ def test_fast_equals_reference_on_synthetic_buildings(
     graph = generate_building(SyntheticConfig.for_nodes(nodes, seed=seed), tax)
     enc = encode_graph(graph, tax, mapping)
     rng = np.random.default_rng(seed)
-    enc.room_label = np.where(
-        enc.labels == tax.label_index()["room"], rng.integers(-1, 10, enc.num_nodes), -1
+    is_room = enc.labels == tax.label_index()["room"]
+    enc.room_label = np.where(is_room, rng.integers(-1, 10, enc.num_nodes), -1)
+    if composite:  # about a third of the rooms get 1-3 further types (-1 pads the rest)
+        extra = rng.integers(-1, 10, (enc.num_nodes, 3))
+        extra[rng.random(enc.num_nodes) < 0.67] = -1
+        enc.room_label_extra = np.where(is_room[:, None], extra, -1)
+    cfg = ContextConfig(
+        hidden=24, unknown=unknown, class_type_term=class_type_term, composite_room_types=composite
     )
-    cfg = ContextConfig(hidden=24, unknown=unknown, class_type_term=class_type_term)
     net = _random_net(cfg, seed)
     layout = LabelLayout.of(tax)
     mask = category_mask(list(tax.output_slices.values()), tax.num_outputs)

@@ -34,10 +34,10 @@ def test_without_labels_the_prediction_is_the_context_one(predictor: Predictor) 
 
 def test_an_office_chair_is_dragged_even_in_a_kitchen(predictor: Predictor) -> None:
     g = example([{"id": "oc", "layer": "object", "label": "chair", "raw_label": "office chair"}])
-    ctx = predictor.predict(g).affordances["oc"]
+    ctx = predictor.predict(g).success["oc"]  # the calibrated P(affords a) the planner ranks by
     lab = predictor.predict(g, use_labels=True)
-    assert ctx["dragged"] < 0.3 and ctx["carried"] > 2 * ctx["dragged"]  # the kitchen: carried
-    assert lab.affordances["oc"]["dragged"] >= 0.9
+    assert ctx["carried"] > ctx["dragged"] + 0.2  # the kitchen alone says carried
+    assert lab.affordances["oc"]["dragged"] >= 0.9 and lab.success["oc"]["dragged"] >= 0.9
     assert lab.sources["oc"] == "label"
 
 

@@ -38,7 +38,7 @@ def test_shipped_checkpoint_is_small_and_matches_the_taxonomy() -> None:
     tax = load_taxonomy()
     ckpt = load_checkpoint(DEFAULT_CHECKPOINT, tax)
     assert ckpt.taxonomy_sha256 == tax.sha256
-    assert ckpt.is_context and ckpt.version == "2.1"
+    assert ckpt.is_context and ckpt.version == "2.2"
     assert ckpt.calibration and set(ckpt.calibration) == {"success", "room"}
 
 
@@ -129,3 +129,13 @@ def test_a_room_type_label_moves_the_estimates(predictor: Predictor) -> None:
     typed = predictor.predict(_building(rooms, {"r": "Bathroom"})).success
     assert plain != typed
     assert typed["r_1"]["wet_surface"] > 0.3
+
+
+def test_a_composite_room_label_lies_between_its_types(predictor: Predictor) -> None:
+    def dragged(label: str) -> float:
+        g = _building({"r": ["table", "chair"]}, {"r": label})
+        return predictor.predict(g).success["r_1"]["dragged"]
+
+    kitchen, office, tie = dragged("kitchen"), dragged("office"), dragged("Tie: Kitchen & Office")
+    assert min(kitchen, office) + 0.02 < tie < max(kitchen, office) - 0.02
+    assert dragged("office or kitchen") == pytest.approx(tie, abs=1e-6)  # the order is not read

@@ -50,6 +50,33 @@ def test_labels_resolve_by_label_key(label: str, expected: str | None) -> None:
     assert types.index(label) == (types.names.index(expected) if expected else -1)
 
 
+@pytest.mark.parametrize(
+    ("label", "expected"),
+    [
+        ("Tie: Bedroom & Office", ("bedroom", "office")),
+        ("Tie: Laundry room & Bedroom & Kitchen", ("laundry_room", "bedroom", "kitchen")),
+        ("Tie: Living room & Hall/stairwell", ("living_room", "hallway")),
+        ("kitchen / dining room", ("kitchen", "dining_room")),
+        ("office or bedroom", ("office", "bedroom")),
+        ("Kitchen and Dining Room", ("kitchen", "dining_room")),
+        ("bath & toilet", ("bathroom",)),  # both name one type: a plain type
+        ("Hall/stairwell", ("hallway",)),  # a synonym as a whole, not a composite
+        ("kitchen & closet", ()),  # a part that names no type: no type at all
+        ("Unknown room", ()),
+        ("&", ()),
+        (
+            "Tie: Bedroom & Office & Kitchen & Garage & Bathroom",
+            ("bedroom", "office", "kitchen", "garage"),
+        ),
+    ],
+)
+def test_composite_labels_name_each_of_their_types(label: str, expected: tuple[str, ...]) -> None:
+    types = load_room_types()
+    assert tuple(types.names[i] for i in types.indices(label)) == expected
+    if len(expected) != 1:
+        assert types.index(label) == -1  # `index` names single types only
+
+
 def test_matterport_region_names_that_have_a_type() -> None:
     types = load_room_types()
     named = {name: types.type_of(name) for name in load_region_labels().values()}

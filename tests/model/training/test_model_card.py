@@ -37,8 +37,9 @@ def test_the_shipped_card_names_the_file_sha_and_the_hm3d_terms() -> None:
     assert card["sha256"] == file_sha256(DEFAULT_CHECKPOINT)
     assert card["size_bytes"] == DEFAULT_CHECKPOINT.stat().st_size
     assert card["data_terms"] == HM3D_TERMS
-    assert card["training"]["stopped"] == "early stop at epoch 121 (best 96, patience 25)"
-    assert card["network"] == "context" and card["version"] == "2.1"
+    assert card["training"]["stopped"] == "early stop at epoch 162 (best 137, patience 25)"
+    assert card["network"] == "context" and card["version"] == "2.2"
+    assert card["model_config"]["composite_room_types"] and card["model_config"]["class_type_term"]
     assert all(c["adopted"] for c in card["calibration"].values())
     assert len(card["training"]["folds"]) == 5
     assert card["evaluation"]["targets_met"] == {
@@ -61,15 +62,17 @@ def test_the_previous_shipped_model_keeps_its_card() -> None:
 
 
 def test_the_last_v2_keeps_its_card() -> None:
-    """2.0 (`ceci_v2.pt`, the v2 network without the class-type term): its card names its own
-    file and sha and the test results of its own report, and is what the generator writes."""
+    """2.1 (`ceci_v2.pt`, the v2 network that reads composite room labels as no type): its card
+    names its own file and sha and the test results of its own report, and is what the
+    generator writes."""
     v2 = V2_CHECKPOINT
     assert last_checkpoint(DEFAULT_CHECKPOINT) == v2 and last_checkpoint(v2) is None
     card = json.loads(card_path(v2).read_text(encoding="utf-8"))
     assert card["sha256"] == file_sha256(v2) and card["file"] == "ceci_v2.pt"
-    assert card["sha256"].startswith("67b20c99") and card["version"] == "2"
+    assert card["sha256"].startswith("c34de240") and card["version"] == "2.1"
     assert card["network"] == "context" and card["data_terms"] == HM3D_TERMS
-    assert not card["model_config"]["class_type_term"]
+    config = card["model_config"]
+    assert config["class_type_term"] and not config["composite_room_types"]
     assert card == json.loads(card_json(model_card(v2, fx.taxonomy(), _v1_report(card))))
 
 
