@@ -25,7 +25,7 @@ DEFAULT_ROOM_TYPES_PATH = Path(__file__).with_name("room_types.toml")
 MAX_TYPES_PER_ROOM = 4
 # What joins the parts of a composite label, after an optional "Tie:" prefix (HM3D).
 _TIE_PREFIX = re.compile(r"^\s*tie\s*:", re.IGNORECASE)
-_JOINERS = re.compile(r"\s*(?:&|\+|,|;|/|\band\b|\bor\b)\s*", re.IGNORECASE)
+_JOINERS = re.compile(r"&|\+|,|;|/|\band\b|\bor\b", re.IGNORECASE)
 
 
 class RoomTypesError(ValueError):
