@@ -14,7 +14,8 @@ room, for each such (room, category) with probability 1/2 (rooms with no observe
 Rooms are never deleted, so each keeps the room-level truth of the full graph (`room_target`).
 
 Ground truth stays on the target side: an augmented graph's input is still only `labels`,
-`room_label`, `room_label_extra` and `edge_index`, and its `target`/`has_target` rows are those of the kept nodes.
+`room_label`, `room_label_extra` and `edge_index`, and its `target`/`has_target` rows are those
+of the kept nodes.
 """
 
 from __future__ import annotations

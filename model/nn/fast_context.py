@@ -166,12 +166,10 @@ class FastContextNet:
 
             room_bld = pad_index(x.room_bld, nb)  # [R]
             r = torch.addmm(self.b_room_counts, torch.from_numpy(x.room_x), self.w_room_counts)
-            if (x.room_type_extra >= 0).any():  # composite types: the mean of their embeddings
-                types, weights = room_type_mix(x)  # [R, K + 1] each
-                emb = self.room_types.index_select(0, pad_index(types.ravel(), self.no_type))
-                r += (emb.view(*types.shape, -1) * torch.from_numpy(weights)[..., None]).sum(1)
-            else:
-                r += self.room_types.index_select(0, pad_index(x.room_type, self.no_type))
+            types, weights = room_type_mix(x)  # [R, K + 1] each; -1 picks the zero row
+            emb = self.room_types.index_select(0, pad_index(types.ravel(), self.no_type))
+            emb = emb.view(*types.shape, self.room_types.shape[1])  # [R, K + 1, H]
+            r += (emb * torch.from_numpy(weights)[..., None]).sum(1)
             r += (hb_pad @ self.w_room_bld).index_select(0, room_bld)  # [R, H]
             hr = torch.addmm(self.b_room_hidden, r.relu_(), self.w_room_hidden).relu_()  # [R, H]
             unseen = torch.nn.functional.softplus(
@@ -197,19 +195,10 @@ class FastContextNet:
             if self.class_type is not None:
                 obj_types, obj_weights = object_room_mix(x)  # [M, K + 1] each
                 obj_types, obj_weights = obj_types[first], obj_weights[first]  # [U, K + 1]
-                typed = np.flatnonzero(obj_types[:, 0] >= 0)
-                if obj_types.shape[1] > 1 and (obj_types[typed, 1:] >= 0).any():
-                    cells = x.obj_label[first][typed, None] * self.num_types + obj_types[typed]
-                    rows = self.class_type.index_select(
-                        0, torch.from_numpy(np.maximum(cells, 0).ravel())
-                    ).view(*cells.shape, a)  # [T', K + 1, A]
-                    w = torch.from_numpy(obj_weights[typed])[..., None]  # [T', K + 1, 1]
-                    heads[torch.from_numpy(typed), a:] += (rows * w).sum(1)
-                else:
-                    cell = x.obj_label[first][typed] * self.num_types + obj_types[typed, 0]
-                    heads[torch.from_numpy(typed), a:] += self.class_type.index_select(
-                        0, torch.from_numpy(cell)
-                    )
+                cells = x.obj_label[first][:, None] * self.num_types + np.maximum(obj_types, 0)
+                rows = self.class_type.index_select(0, torch.from_numpy(cells.ravel()))
+                w = torch.from_numpy(obj_weights)[..., None]  # [U, K + 1, 1]; 0 on no type
+                heads[:, a:] += (rows.view(*cells.shape, a) * w).sum(1)  # the mean cell
             # Observed hazard: each distinct row's softplus(raw success), times its multiplicity,
             # summed into its room (own category slice only; row R collects the roomless).
             inverse = inverse.reshape(-1)

@@ -46,8 +46,9 @@ class RoomTypes:
         return self._keys.get(label_key(label), -1)
 
     def indices(self, label: str) -> tuple[int, ...]:
-        """The type indices a room label names: one for a type, 2..MAX_TYPES_PER_ROOM distinct
-        ones (in the label's order) for a composite whose every part names a type, else ()."""
+        """The type indices a room label names: one for a type; for a composite whose every
+        part names a type, the distinct ones in the label's order (at most MAX_TYPES_PER_ROOM);
+        else ()."""
         i = self.index(label)
         if i >= 0:
             return (i,)
