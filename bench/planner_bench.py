@@ -38,15 +38,10 @@ from model.graph.scene_graph import SceneGraph
 from model.taxonomy.raw_mapping import load_raw_mapping
 from model.taxonomy.taxonomy import Taxonomy, load_taxonomy
 from planner import PlanOptions, StartError, StartNode, Task, TravelCosts, make_plan
-from planner.visit_order import (
-    Objective,
-    VisitProblem,
-    most_probable_first,
-    nearest_first,
-    order_cost,
-    solve_exact,
-    solve_heuristic,
-)
+from planner.visit_order.exact import solve_exact
+from planner.visit_order.greedy import most_probable_first, nearest_first
+from planner.visit_order.heuristic import solve_heuristic
+from planner.visit_order.problem import Objective, VisitProblem, order_cost
 
 OBJECTIVE = Objective.IF_FOUND  # the plans' default
 

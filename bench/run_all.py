@@ -161,7 +161,8 @@ def mission_rows(threads: int | None) -> list[Row]:
 
 
 def training_rows(threads: int | None) -> list[Row]:
-    from model.data.dataset import DatasetConfig, build_dataset, load_dataset
+    from model.data.dataset import DatasetConfig, build_dataset
+    from model.data.dataset_cache import load_dataset
     from model.nn.config import ModelConfig, TrainConfig
     from model.paths import data_dir
     from model.taxonomy.taxonomy import load_taxonomy

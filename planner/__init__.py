@@ -12,15 +12,15 @@ from planner.plan import Plan, PlanOptions, RoomVisit, Unreachable, make_plan
 from planner.ranking import DEFAULT_COST_WEIGHT, Target, score
 from planner.task import Task, parse_task, supported_tasks
 from planner.travel_cost import CostMode, StartNode, StartPosition, TravelCosts
-from planner.visit_order import (
+from planner.visit_order.exact import solve_exact
+from planner.visit_order.heuristic import solve_heuristic
+from planner.visit_order.problem import (
     Objective,
     SolveMethod,
     VisitProblem,
     expected_cost,
     expected_cost_if_found,
     order_cost,
-    solve_exact,
-    solve_heuristic,
 )
 
 __all__ = [

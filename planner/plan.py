@@ -64,7 +64,9 @@ from planner.room_probability import (
 )
 from planner.task import Task, parse_task
 from planner.travel_cost import CostMode, StartNode, StartPosition, TravelCosts
-from planner.visit_order import (
+from planner.visit_order.exact import solve_exact
+from planner.visit_order.heuristic import solve_heuristic
+from planner.visit_order.problem import (
     Objective,
     SolveMethod,
     VisitProblem,
@@ -72,8 +74,6 @@ from planner.visit_order import (
     expected_cost,
     expected_cost_if_found,
     legs,
-    solve_exact,
-    solve_heuristic,
 )
 
 # Largest room count the exact solver accepts (2^16 · 16 states).

@@ -317,7 +317,8 @@ def data_root(explicit: Path | None) -> Path:
 
 def load_data(args: argparse.Namespace, *, progress: bool) -> HM3DDataset:
     """The dataset from `--dataset`, else built from `--data`. Raises CliError."""
-    from model.data.dataset import DatasetError, build_dataset, load_dataset
+    from model.data.dataset import DatasetError, build_dataset
+    from model.data.dataset_cache import load_dataset
     from model.taxonomy.taxonomy import load_taxonomy
 
     with input_errors(DatasetError):

@@ -11,9 +11,8 @@ from model.data.dataset import (
     DatasetError,
     DatasetSummary,
     build_dataset,
-    load_dataset,
-    save_dataset,
 )
+from model.data.dataset_cache import load_dataset, save_dataset
 from service.cli.common import (
     add_alias,
     add_command,

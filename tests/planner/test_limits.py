@@ -23,7 +23,8 @@ from planner.limits import (
     WorkCancelled,
     check_path_work,
 )
-from planner.visit_order import VisitProblem, solve_heuristic
+from planner.visit_order.heuristic import solve_heuristic
+from planner.visit_order.problem import VisitProblem
 from tests.planner.builders import build, probs, tiny_mapping
 
 TAX = load_taxonomy()

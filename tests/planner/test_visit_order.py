@@ -8,21 +8,16 @@ import itertools
 import numpy as np
 import pytest
 
-from planner.visit_order import (
-    HeuristicSettings,
+from planner.visit_order.exact import solve_exact
+from planner.visit_order.greedy import most_probable_first, nearest_first, ratio_first
+from planner.visit_order.heuristic import HeuristicSettings, _Prefix, _Search, solve_heuristic
+from planner.visit_order.problem import (
     Objective,
     VisitProblem,
-    _Prefix,
-    _Search,
     arrival_costs,
     expected_cost,
     expected_cost_if_found,
-    most_probable_first,
-    nearest_first,
     order_cost,
-    ratio_first,
-    solve_exact,
-    solve_heuristic,
 )
 
 

@@ -13,20 +13,18 @@ import numpy as np
 import pytest
 
 from model.data.dataset import (
-    FORMAT_VERSION,
     DatasetConfig,
     DatasetError,
     HM3DDataset,
     build_dataset,
     build_ground_truth_graphs,
     encode_ground_truth,
-    file_sha256,
-    load_dataset,
-    save_dataset,
     split_scenes,
 )
+from model.data.dataset_cache import FORMAT_VERSION, load_dataset, save_dataset
 from model.data.encoding import EncodedGraph
 from model.data.hm3d import Instance, Region, read_regions, read_splits
+from model.files import file_sha256
 from model.graph.scene_graph import Layer, Relation
 from model.paths import data_dir, hm3d_metadata, hm3d_zip
 from model.taxonomy.raw_mapping import RawMapping

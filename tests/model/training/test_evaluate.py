@@ -174,7 +174,7 @@ def test_the_gaming_checks_win_the_improper_readings(tmp_path: Path) -> None:
 
 
 def test_cli_train_then_evaluate_on_a_tiny_cache(tmp_path: Path) -> None:
-    from model.data.dataset import load_dataset
+    from model.data.dataset_cache import load_dataset
     from service.cli.main import main
 
     cache = write_tiny_cache(tmp_path / "ds.npz")

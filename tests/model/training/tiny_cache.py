@@ -5,7 +5,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from model.data.dataset import DatasetConfig, HM3DDataset, save_dataset, summarize
+from model.data.dataset import DatasetConfig, HM3DDataset, summarize
+from model.data.dataset_cache import save_dataset
 from tests.model import tiny_scenes as fx
 
 

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import pytest
 
-from model.data.dataset import load_dataset
+from model.data.dataset_cache import load_dataset
 from service.cli.main import main
 from tests.model.data.test_dataset import TRAIN_SCENES, VAL_SCENES, write_fixture
 

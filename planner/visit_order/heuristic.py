@@ -1,51 +1,33 @@
-"""The room visit order that minimizes the expected travel cost until success.
+"""Room visit orders by local search on the problem's objective.
 
-Rooms i = 0..n-1 have success probabilities P_i (independent), a cost d0_i from the start and
-a symmetric cost matrix D. For an order π the expected cost is
-
-    E(π) = Σ_k d(π_{k-1}, π_k) · Π_{j<k} (1 - P_{π_j}),   π_{-1} = the start,
-
-the k-th leg being paid only if every earlier room failed. That counts the whole tour when
-no room succeeds. Given that one does (`Objective.IF_FOUND`, the default of the plans), the
-expected cost until success is
-
-    E_found(π) = Σ_k d(π_{k-1}, π_k) · (Π_{j<k}(1 - P_{π_j}) - S) / (1 - S),   S = Π_all (1 - P_j),
-
-the leg's chance of being walked before the success that is known to come; as S is the same
-for every order, minimizing it is minimizing E(π) - S·L(π), L the tour's length. Both solvers
-minimize the problem's objective: the DP with Q(S) - S in place of Q(S), the local search
-with the deltas of E less S times those of L (a twin prefix with every P = 0).
-
-- `solve_exact`: Held–Karp dynamic programming over subsets. With Q(S) = Π_{j∈S}(1 - P_j),
-  which depends only on the set S, f(S ∪ {j}, j) = min_{i∈S} f(S, i) + D[i, j]·Q(S) and
-  f({j}, j) = d0_j. O(2^n n^2) time, vectorized per subset size with numpy.
-- `solve_heuristic`: constructions (greedy on P/d, nearest first, most probable first; on
-  ≤ 24 rooms also a few seeded random orders), each improved by local search on the true
-  objective, the best kept. Moves: or-opt (move a run of rooms, either way round, to another
-  gap) and 2-opt (reverse a run). Their cost changes are O(1) each from prefix arrays of the
-  order, W_k = Π_{j<k}(1 - P_{π_j}), C_k = Σ_{j<k} d_j W_j and U_k = Σ_{j<k} d_j / W_j: moving
-  a run of survival f back multiplies the weights of the legs it jumps by f, moving it forward
-  divides them by f, reversing a..b weights the leg into k by W_a W_{b+1} / W_k. A sweep prices
-  every candidate at once with numpy, then applies the improving ones best first, each found
-  again in the changed order and re-priced exactly. Up to 24 movable rooms every move is tried
-  (runs of any length); beyond, only moves that make a room adjacent to one of its 8 nearest
-  (runs of 1–3), with an exact Held–Karp re-ordering of every window of 8 rooms while ≤ 40
-  are movable, and the search stops once a sweep gains < 0.1%. Optional seeded double-bridge
-  kicks. Moves only touch the head of the order where Π(1-P) ≥ 1e-12 (plus a margin); the
-  tail's weight is below that.
+`solve_heuristic`: constructions (greedy on P/d, nearest first, most probable first; on ≤ 24
+rooms also a few seeded random orders), each improved by local search on the true objective
+(the deltas of E less S times those of L, a twin prefix with every P = 0), the best kept.
+Moves: or-opt (move a run of rooms, either way round, to another gap) and 2-opt (reverse a
+run). Their cost changes are O(1) each from prefix arrays of the order,
+W_k = Π_{j<k}(1 - P_{π_j}), C_k = Σ_{j<k} d_j W_j and U_k = Σ_{j<k} d_j / W_j: moving a run of
+survival f back multiplies the weights of the legs it jumps by f, moving it forward divides
+them by f, reversing a..b weights the leg into k by W_a W_{b+1} / W_k. A sweep prices every
+candidate at once with numpy, then applies the improving ones best first, each found again in
+the changed order and re-priced exactly. Up to 24 movable rooms every move is tried (runs of
+any length); beyond, only moves that make a room adjacent to one of its 8 nearest (runs of
+1–3), with an exact Held–Karp re-ordering of every window of 8 rooms while ≤ 40 are movable,
+and the search stops once a sweep gains < 0.1%. Optional seeded double-bridge kicks. Moves only
+touch the head of the order where Π(1-P) ≥ 1e-12 (plus a margin); the tail's weight is below
+that.
 """
 
 from __future__ import annotations
 
 import itertools
-from collections.abc import Callable
 from dataclasses import dataclass
-from enum import StrEnum
-from functools import lru_cache
 
 import numpy as np
 
 from planner.limits import WorkBudget
+from planner.visit_order.exact import _held_karp
+from planner.visit_order.greedy import most_probable_first, nearest_first, ratio_first
+from planner.visit_order.problem import VisitProblem, objective
 
 # Survival factors (1 - P) are clamped to at least this inside the local search, so the
 # ratios it takes stay finite when some P = 1; reported costs use the exact P.
@@ -58,245 +40,8 @@ _REL_TOL = 1e-10
 # Forward moves of a run whose survival is below this are skipped (their delta divides by it).
 _MIN_FORWARD_SURVIVAL = 1e-3
 # E_found is defined (and minimized) only where the chance that a room succeeds is at least this.
-FOUND_MIN = 1e-9
 
 
-class SolveMethod(StrEnum):
-    EXACT = "exact"
-    HEURISTIC = "heuristic"
-
-
-class Objective(StrEnum):
-    """What the room order minimizes."""
-
-    IF_FOUND = "if_found"  # E_found: the expected cost until success, given a room succeeds
-    EXPECTED = "expected"  # E: also the whole tour, paid when no room succeeds
-
-
-@dataclass(frozen=True, slots=True)
-class VisitProblem:
-    """Room success probabilities [n], start costs [n] and room-to-room costs [n, n], and
-    the objective it is solved for (E by default).
-
-    ValueError on construction unless the shapes agree, P lies in [0, 1] and every cost is
-    finite and ≥ 0: the solvers return a permutation only for such input.
-    """
-
-    success: np.ndarray  # float64 [n], in [0, 1]
-    start_cost: np.ndarray  # float64 [n], finite, ≥ 0
-    dist: np.ndarray  # float64 [n, n], finite, symmetric, zero diagonal
-    objective: Objective = Objective.EXPECTED
-
-    def __post_init__(self) -> None:
-        n = self.success.shape[0] if self.success.ndim == 1 else -1
-        if self.start_cost.shape != (n,) or self.dist.shape != (n, n):
-            raise ValueError(
-                f"VisitProblem shapes disagree: success {self.success.shape}, start_cost "
-                f"{self.start_cost.shape}, dist {self.dist.shape}"
-            )
-        if not np.all((self.success >= 0.0) & (self.success <= 1.0)):
-            raise ValueError("VisitProblem success probabilities must lie in [0, 1]")
-        for name, costs in (("start_cost", self.start_cost), ("dist", self.dist)):
-            if not np.all(np.isfinite(costs) & (costs >= 0.0)):
-                raise ValueError(f"VisitProblem {name} must be finite and >= 0")
-
-    @property
-    def size(self) -> int:
-        return int(self.success.shape[0])
-
-    @property
-    def none_found(self) -> float:
-        """S = Π(1 - P_j) over every room: the chance that no room succeeds."""
-        return float(np.prod(1.0 - self.success))
-
-    @property
-    def offset(self) -> float:
-        """What the objective takes off each leg's weight: S for E_found (0 for E; where
-        1 - S < FOUND_MIN, as no room can succeed and E_found is undefined; and where
-        S < FOUND_MIN, as the two objectives then agree to that share of the cost)."""
-        s = self.none_found
-        found = self.objective is Objective.IF_FOUND
-        return s if found and FOUND_MIN <= s <= 1.0 - FOUND_MIN else 0.0
-
-
-def legs(order: list[int], problem: VisitProblem) -> np.ndarray:
-    """The travel cost of each leg of the order [n]: start → π_0, π_0 → π_1, ..."""
-    if not order:
-        return np.zeros(0)
-    idx = np.asarray(order, dtype=np.int64)
-    out = np.empty(len(order))  # [n]
-    out[0] = problem.start_cost[idx[0]]
-    out[1:] = problem.dist[idx[:-1], idx[1:]]
-    return out
-
-
-def expected_cost(order: list[int], problem: VisitProblem) -> float:
-    """E(π) for a permutation of the rooms (or a prefix of one)."""
-    if not order:
-        return 0.0
-    survival = np.cumprod(1.0 - problem.success[np.asarray(order, dtype=np.int64)])  # [n]
-    weights = np.concatenate(([1.0], survival[:-1]))  # [n]: Π_{j<k}(1 - P_{π_j})
-    return float(np.dot(legs(order, problem), weights))
-
-
-def expected_cost_if_found(order: list[int], problem: VisitProblem) -> float | None:
-    """E_found(π) for a permutation of the rooms: the expected cost until success, given that
-    a room succeeds (None where 1 - S < FOUND_MIN)."""
-    s = problem.none_found
-    if 1.0 - s < FOUND_MIN:
-        return None
-    if not order:
-        return 0.0
-    p = problem.success[np.asarray(order, dtype=np.int64)]  # [n]
-    # the chance that a room at position ≥ k succeeds: 1 - Π_{j≥k}(1 - P_j), without the
-    # cancellation of W_k - S where every P is small
-    with np.errstate(divide="ignore"):  # log(0) where P = 1: every later room is certain
-        later = -np.expm1(np.cumsum(np.log1p(-p)[::-1])[::-1])  # [n]
-    weights = np.concatenate(([1.0], np.cumprod(1.0 - p)[:-1])) * later / (1.0 - s)  # [n]
-    return float(np.dot(legs(order, problem), weights))
-
-
-def order_cost(order: list[int], problem: VisitProblem) -> float:
-    """The cost of an order as the problem's objective reads it: E_found for
-    `Objective.IF_FOUND` (E where no room can succeed), else E."""
-    if problem.objective is Objective.IF_FOUND:
-        found = expected_cost_if_found(order, problem)
-        if found is not None:
-            return found
-    return expected_cost(order, problem)
-
-
-def objective(order: list[int], problem: VisitProblem) -> float:
-    """The quantity the solvers minimize, up to the constant factor 1 / (1 - S): E(π) - S·L(π),
-    S = `problem.offset` (0 for E)."""
-    return expected_cost(order, problem) - problem.offset * float(legs(order, problem).sum())
-
-
-def arrival_costs(order: list[int], problem: VisitProblem) -> list[float]:
-    """Cumulative travel cost on arriving at each room of the order."""
-    return [float(x) for x in np.cumsum(legs(order, problem))]
-
-
-def solve_exact(problem: VisitProblem, end_cost: np.ndarray | None = None) -> list[int]:
-    """The optimal order by Held–Karp DP (exact; practical up to ~16 rooms).
-
-    `end_cost` [n], if given, is added for the room the order ends in, weighted by Q(all):
-    the cost of going on to a fixed next node (used by the heuristic's window search).
-    """
-    n = problem.size
-    if n == 0:
-        return []
-    end = np.zeros((1, n)) if end_cost is None else np.asarray(end_cost, dtype=np.float64)[None]
-    orders = _held_karp(
-        problem.success[None],
-        problem.start_cost[None],
-        problem.dist[None],
-        end,
-        np.asarray([problem.offset]),
-    )  # [1, n]
-    return [int(i) for i in orders[0]]
-
-
-def _held_karp(
-    success: np.ndarray,
-    start: np.ndarray,
-    dist: np.ndarray,
-    end: np.ndarray,
-    offset: np.ndarray | None = None,
-) -> np.ndarray:
-    """Optimal orders of B problems of n rooms at once: success, start, end [B, n], dist
-    [B, n, n], offset [B] (default 0). With Q(S) = Π_{j∈S}(1 - P_j) - offset:
-    f(S ∪ {j}, j) = min_{i∈S} f(S, i) + D[i, j]·Q(S), f({j}, j) = start_j·Q(∅); the answer is
-    min_j f(all, j) + Q(all)·end_j. Returns [B, n]."""
-    b, n = success.shape
-    full = (1 << n) - 1
-    members, layers = _subsets(n)
-    # [B, 2^n]: Q(S) per problem
-    survival = np.prod(np.where(members[None], 1.0 - success[:, None, :], 1.0), axis=2)
-    off = np.zeros(b) if offset is None else offset  # [B]
-    survival = np.maximum(survival - off[:, None], 0.0)
-    f = np.full((b, 1 << n, n), np.inf)  # [B, 2^n, n]: f(S, last)
-    parent = np.full((b, 1 << n, n), -1, dtype=np.int64)  # [B, 2^n, n]
-    f[:, 1 << np.arange(n), np.arange(n)] = start * (1.0 - off[:, None])  # Q(∅) = 1 - offset
-    for subsets, grow, room in layers:
-        # cand[p, s, i, j] = f(S_s, i) + D[i, j] · Q(S_s)   [B, m, n, n]
-        cand = f[:, subsets, :, None] + dist[:, None] * survival[:, subsets, None, None]
-        arg = cand.argmin(axis=2)  # [B, m, n]
-        best = np.take_along_axis(cand, arg[:, :, None, :], axis=2)[:, :, 0, :]  # [B, m, n]
-        nxt = subsets[grow] | (1 << room)  # every (S, j ∉ S) pair
-        f[:, nxt, room] = best[:, grow, room]
-        parent[:, nxt, room] = arg[:, grow, room]
-    last = np.argmin(f[:, full] + survival[:, full, None] * end, axis=1)  # [B]
-    orders = np.empty((b, n), dtype=np.int64)  # [B, n]
-    rows = np.arange(b)
-    state = np.full(b, full, dtype=np.int64)
-    for k in range(n - 1, -1, -1):
-        orders[:, k] = last
-        prev = parent[rows, state, last]
-        state ^= 1 << last
-        last = prev
-    return orders
-
-
-@lru_cache(maxsize=17)
-def _subsets(n: int) -> tuple[np.ndarray, list[tuple[np.ndarray, np.ndarray, np.ndarray]]]:
-    """Membership [2^n, n] and, per subset size 1..n-1: the subsets [m] and their (index into
-    them, room not in it) pairs, for the DP."""
-    masks = np.arange(1 << n, dtype=np.int64)  # [2^n]
-    members = ((masks[:, None] >> np.arange(n)) & 1).astype(bool)  # [2^n, n]
-    popcount = members.sum(axis=1)  # [2^n]
-    layers = []
-    for k in range(1, n):
-        subsets = masks[popcount == k]  # [m]
-        grow, room = np.nonzero(~members[subsets])
-        layers.append((subsets, grow, room))
-    return members, layers
-
-
-# ----------------------------------------------------------------------- naive orders
-def nearest_first(problem: VisitProblem) -> list[int]:
-    """Greedy: always go to the nearest unvisited room."""
-    return _greedy(problem, lambda p, d: -d)
-
-
-def most_probable_first(problem: VisitProblem) -> list[int]:
-    """Rooms by decreasing success probability (ties: nearer to the start first)."""
-    n = problem.size
-    return sorted(range(n), key=lambda i: (-problem.success[i], problem.start_cost[i], i))
-
-
-def ratio_first(problem: VisitProblem) -> list[int]:
-    """Greedy: always go to the room with the highest P / d from where the robot is."""
-
-    def key(p: np.ndarray, d: np.ndarray) -> np.ndarray:
-        with np.errstate(divide="ignore", invalid="ignore"):
-            r = np.where(d > 0, p / np.where(d > 0, d, 1.0), np.inf)
-        return np.where(np.isinf(r), 1e300 + p, r)
-
-    return _greedy(problem, key)
-
-
-def _greedy(
-    problem: VisitProblem, key: Callable[[np.ndarray, np.ndarray], np.ndarray]
-) -> list[int]:
-    """Always go to the unvisited room of highest key(P [n], cost from here [n, n])."""
-    n = problem.size
-    if n == 0:
-        return []
-    # [n+1, n]: row i = the key of each room from room i, row n = from the start
-    scores = key(problem.success[None, :], np.vstack((problem.dist, problem.start_cost[None])))
-    visited = np.zeros(n)  # [n]: -inf once visited
-    order: list[int] = []
-    here = n
-    for _ in range(n):
-        j = int(np.argmax(scores[here] + visited))
-        order.append(j)
-        visited[j] = -np.inf
-        here = j
-    return order
-
-
-# ----------------------------------------------------------------------- heuristic
 @dataclass(frozen=True, slots=True)
 class HeuristicSettings:
     """Tuning of `solve_heuristic` (the defaults meet its speed and gap targets)."""

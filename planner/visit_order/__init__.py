@@ -1,0 +1,1 @@
+"""The room visit order: the problem and its objectives, the exact and the heuristic solver."""
