@@ -8,7 +8,7 @@ STAMP := $(VENV)/.installed-stamp
 TORCH_INDEX ?= https://download.pytorch.org/whl/cpu
 TORCH_VERSION := $(shell sed -n 's/^torch==//p' constraints.txt)
 
-.PHONY: install serve test lint bench openapi train evaluate model-card clean
+.PHONY: install serve test lint bench openapi train evaluate model-card docs clean
 
 # torch alone first (--no-deps: its dependencies come from PyPI, pinned, in the second step).
 # The pip configuration's --find-links is searched too, so a wheel on disk also does.
@@ -24,8 +24,10 @@ install: $(STAMP)
 serve: $(STAMP)
 	$(VENV)/bin/ceci serve
 
+# The whole suite in one worker process per core (pytest-xdist); work stealing evens out the
+# long tests. A plain `pytest` runs in one process.
 test: $(STAMP)
-	$(PY) -m pytest -q
+	$(PY) -m pytest -q -n auto --dist worksteal
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .
@@ -45,12 +47,17 @@ train: $(STAMP)
 
 # Regenerates the committed report of the shipped model, then its model card.
 evaluate: $(STAMP)
-	$(VENV)/bin/ceci evaluate --model-path model/weights/ceci_default.pt --out reports
+	$(VENV)/bin/ceci evaluate --model-path model/weights/ceci_2.2.pt --out reports
 	$(MAKE) model-card
 
 # The shipped model's card, generated from the checkpoint and its report (never edited by hand).
 model-card: $(STAMP)
-	$(VENV)/bin/ceci model-card model/weights/ceci_default.pt --report reports/report.json
+	$(VENV)/bin/ceci model-card model/weights/ceci_2.2.pt --report reports/report.json
+
+# Refreshes the generated blocks of README.md and docs/*.md (settings, CLI help, example replies
+# of the app, reports/, bench/results.json, model cards) and writes no other file.
+docs: $(STAMP)
+	$(PY) -m service.docs
 
 clean:
 	rm -rf $(VENV) .mypy_cache .ruff_cache .pytest_cache

@@ -1,1 +1,1 @@
-"""Benchmarks: `make bench`."""
+"""Benchmarks (`make bench`) and the `ceci serve` launcher they and the tests share."""

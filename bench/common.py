@@ -1,30 +1,31 @@
-"""Shared benchmark helpers: result rows, bounded median timing, synthetic buildings, networks.
+"""Shared benchmark helpers: result rows, bounded median timing, percentiles, synthetic
+buildings, networks (torch is imported only by the network helpers).
 
 Every timing loop here stops after `repeats` runs or `budget_s` seconds, whichever comes first,
 and always reports a median. Alternating timings (`time_interleaved`) run each candidate once
-per round, so drift on a shared machine hits the fast path and its reference alike.
+per round, so drift on a shared machine hits a candidate and its reference alike.
 """
 
 from __future__ import annotations
 
 import statistics
 import time
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import torch
 
-from model.data.encoding import EncodedGraph, encode_graph
 from model.data.synthetic import SyntheticConfig, generate_building
 from model.graph.scene_graph import SceneGraph
-from model.nn.config import ModelConfig
-from model.nn.network import CECINet
 from model.paths import DEFAULT_CHECKPOINT, V1_CHECKPOINT
 from model.taxonomy.raw_mapping import RawMapping, load_raw_mapping
 from model.taxonomy.taxonomy import Taxonomy, load_taxonomy
+
+if TYPE_CHECKING:
+    from model.nn.config import ModelConfig
+    from model.nn.gcn import CECINet
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
 RESULTS_PATH = REPO_ROOT / "bench" / "results.json"
@@ -99,7 +100,7 @@ def time_interleaved(
     return {name: Timing(statistics.median(vals), len(vals)) for name, vals in samples.items()}
 
 
-def percentile(values: list[float], q: float) -> float:
+def percentile(values: Sequence[float], q: float) -> float:
     """The q-th percentile (0-100) of `values`, linear interpolation."""
     return float(np.percentile(np.asarray(values, dtype=np.float64), q))
 
@@ -129,13 +130,12 @@ def vocabulary() -> Vocabulary:
     return Vocabulary(tax, load_raw_mapping(taxonomy=tax))
 
 
-def encoded_building(nodes: int, vocab: Vocabulary, seed: int = 0) -> EncodedGraph:
-    """`building(nodes, seed)` encoded for the network."""
-    return encode_graph(building(nodes, seed), vocab.taxonomy, vocab.mapping)
-
-
 def random_network(config: ModelConfig, seed: int = 0) -> CECINet:
     """An eval-mode CECINet with random weights and non-trivial BatchNorm running statistics."""
+    import torch
+
+    from model.nn.gcn import CECINet
+
     gen = torch.Generator().manual_seed(seed)
     torch.manual_seed(seed)
     net = CECINet(config)
@@ -152,8 +152,10 @@ def random_network(config: ModelConfig, seed: int = 0) -> CECINet:
 
 def bench_network(taxonomy: Taxonomy) -> tuple[CECINet, str]:
     """The v1 GCN: the shipped checkpoint's when it is one, else the previous shipped model's
-    (`ceci_v1.pt`), else a random one; and which it is."""
+    (`ceci_1.pt`), else a random one; and which it is."""
     from model.nn.checkpoint import CheckpointError, load_checkpoint
+    from model.nn.config import ModelConfig
+    from model.nn.gcn import CECINet
 
     for path in (DEFAULT_CHECKPOINT, V1_CHECKPOINT):
         if path.is_file():

@@ -1,4 +1,4 @@
-"""Issue 13 bench: what `"explain": true` costs against a plain request, and label evidence.
+"""What `"explain": true` costs against a plain request, and what label evidence costs.
 
 `python -m bench.explain_bench` starts `ceci serve` (one worker, CECI_TORCH_THREADS) on
 loopback, then alternates plain and explained POST /affordance requests for the same 200-node

@@ -14,13 +14,13 @@ Strategies: `ceci` (the planner with the evaluated model's success probabilities
 probabilities, rooms ordered for the cost until success given one room succeeds, the default
 `Objective.IF_FOUND`), `ceci_expected` (the same, ordered for the unconditional expected cost,
 `Objective.EXPECTED`, which also prices the whole tour walked when nothing is found),
-`last` (the planner with the last shipped v2 model, `model/weights/ceci_v2.pt`, as `ceci`;
+`last` (the planner with the last shipped v2 model, `model/weights/ceci_2.1.pt`, as `ceci`;
 only when that file exists and is not the evaluated one), `previous` (the planner with the
 previous model's distribution, its independence product and
 the unconditional objective: the shipped behaviour before issue 12), `class_prior` (the planner with
 the class-prior success, independence product), `room_context` (a reference: the planner with
 the previous model's success and the room-level logistic regression on the room's observed
-class counts, `model.training.room_baselines.RoomContextRooms`, fitted on the training
+class counts, `model.evaluation.room_baselines.RoomContextRooms`, fitted on the training
 scenes), `nearest_first` (the nearest room holding an
 observed candidate of the category, repeatedly, then the rest nearest-first),
 `most_probable_first` (rooms by the evaluated model's room probability, nearer first on ties)
@@ -47,14 +47,10 @@ from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import shortest_path
 
 from model.data.encoding import EncodedGraph
+from model.evaluation.success_estimators import ObjectSuccess
+from model.evaluation.truth import observed, room_rows, room_truth
 from model.graph.scene_graph import Edge, Layer, Node, Position, Relation, SceneGraph
 from model.taxonomy.taxonomy import Taxonomy
-from model.training.estimators import (
-    ObjectSuccess,
-    observed,
-    room_rows,
-    room_truth,
-)
 from planner import Objective, PlanOptions, StartNode, Task, make_plan
 
 # One task per category is the headline; the JSON holds all 12 (category, affordance) pairs.
@@ -354,7 +350,7 @@ def summarize(
 ) -> dict[str, Any]:
     """Mean metres per strategy, and ratios to nearest-first and to the previous model with
     95% scene-bootstrap intervals, over the missions of `tasks` (default: all) pooled."""
-    from model.training.scores import bootstrap_weights, interval
+    from model.evaluation.scores import bootstrap_weights, interval
 
     keys = list(tasks) if tasks is not None else list(missions.distance)
     weights = bootstrap_weights(scenes, BOOTSTRAP, seed)
@@ -388,18 +384,19 @@ def run(
     last_path: Path | None = None,
 ) -> dict[str, Any]:
     """Load the test buildings, observe them, run every mission; the summary as a dict.
-    `last_path`: the last shipped v2 model (default: `ceci_v2.pt` beside the shipped one when
+    `last_path`: the last shipped v2 model (default: `ceci_2.1.pt` beside the shipped one when
     it exists and is not the evaluated file).
 
     Raises FileNotFoundError when the HM3D data is absent (the caller skips).
     """
     from model.data.dataset import DatasetConfig, build_dataset
+    from model.evaluation.object_baselines import ClassPrior
+    from model.evaluation.room_baselines import RoomContextRooms
+    from model.evaluation.success_estimators import DistributionSuccess, checkpoint_estimator
+    from model.evaluation.truth import full_graphs
     from model.nn.predictor import Predictor
-    from model.paths import DEFAULT_CHECKPOINT, data_dir, last_checkpoint
+    from model.paths import DEFAULT_CHECKPOINT, V1_CHECKPOINT, data_dir, last_checkpoint
     from model.taxonomy.taxonomy import load_taxonomy
-    from model.training.baselines import ClassPrior
-    from model.training.estimators import DistributionSuccess, checkpoint_estimator, full_graphs
-    from model.training.room_baselines import RoomContextRooms
 
     root = data_dir(data)
     if root is None or not (root / "hm3dsem" / "HM3DSem-v0.2.zip").is_file():
@@ -408,7 +405,7 @@ def run(
     tax = load_taxonomy()
     ds = build_dataset(root, DatasetConfig(augmentations=0), taxonomy=tax)
     model_file = model_path or DEFAULT_CHECKPOINT
-    v1 = DEFAULT_CHECKPOINT.with_name("ceci_v1.pt")
+    v1 = V1_CHECKPOINT
     prev_file = previous_path or (v1 if v1.is_file() else DEFAULT_CHECKPOINT)
     model = checkpoint_estimator(Predictor.from_checkpoint(model_file, taxonomy=tax))
     previous = DistributionSuccess(Predictor.from_checkpoint(prev_file, taxonomy=tax))

@@ -1,14 +1,16 @@
-"""Run `ceci serve` as a subprocess on a free loopback port: for the soak bench and the
-shutdown tests.
+"""`ceci serve` as a subprocess on a free loopback port: the one launcher of the benches and of
+the tests that need a real server.
 
-The server binds 127.0.0.1 on a port that was free a moment before (asked of the OS); it is ready
-when GET /healthz answers 200 (uvicorn binds only after the model has loaded, and /healthz needs
-no token). Its stderr is collected line by line in a background thread, so
-callers can wait for a log line.
+The server binds 127.0.0.1 on a port that was free a moment before (asked of the OS). It is
+ready when GET /readyz answers 200 (with the bearer token when `CECI_API_TOKEN` is set); uvicorn
+binds only once the model has loaded. `cold_start_s` is the time from the process start to that
+answer. Its output (stdout and stderr) is collected line by line in a background thread, so that
+callers can wait for a log line. Process figures come from psutil.
 """
 
 from __future__ import annotations
 
+import http.client
 import os
 import re
 import signal
@@ -17,13 +19,14 @@ import subprocess
 import sys
 import threading
 import time
-from collections.abc import Mapping
-from pathlib import Path
+from collections.abc import Mapping, Sequence
 from types import TracebackType
 
-import httpx
+import psutil
 
-REPO_ROOT = Path(__file__).resolve().parents[1]
+from bench.common import REPO_ROOT
+
+POLL_S = 0.01
 
 
 def free_port() -> int:
@@ -34,13 +37,16 @@ def free_port() -> int:
         return port
 
 
-def proc_status_kb(pid: int, key: str) -> int:
-    """A `kB` field of /proc/<pid>/status (e.g. VmRSS, VmHWM)."""
+def peak_rss_bytes(pid: int) -> int:
+    """The peak resident set size of a process (VmHWM), in bytes.
+
+    psutil reports only the current RSS; the kernel's high-water mark is in /proc/<pid>/status.
+    """
     with open(f"/proc/{pid}/status", encoding="ascii") as f:
         for line in f:
-            if line.startswith(key + ":"):
-                return int(line.split()[1])
-    raise LookupError(f"/proc/{pid}/status has no {key}")
+            if line.startswith("VmHWM:"):
+                return int(line.split()[1]) * 1024
+    raise LookupError(f"/proc/{pid}/status has no VmHWM")
 
 
 class LiveServerError(RuntimeError):
@@ -48,57 +54,72 @@ class LiveServerError(RuntimeError):
 
 
 class LiveServer:
-    """A `ceci serve` process; use as a context manager (it is killed on exit if still running)."""
+    """A `ceci serve` process; use as a context manager (it is killed on exit if still running).
 
-    def __init__(self, env: Mapping[str, str] | None = None, start_timeout_s: float = 90.0):
+    `env` is added to this process's environment; `args` follow `ceci serve --host --port`.
+    """
+
+    def __init__(
+        self,
+        env: Mapping[str, str] | None = None,
+        args: Sequence[str] = (),
+        start_timeout_s: float = 90.0,
+    ):
         self.env = {**os.environ, **(env or {})}
+        self.args = list(args)
         self.start_timeout_s = start_timeout_s
         self.lines: list[str] = []
         self.port = 0
+        self.cold_start_s = 0.0
         self._changed = threading.Condition()
         self._eof = False
         self.proc: subprocess.Popen[str] | None = None
 
     # ----------------------------------------------------------------- lifecycle
     def start(self) -> LiveServer:
-        """Start the process and wait for /healthz; LiveServerError if this one already runs
+        """Start the process and wait for /readyz; LiveServerError if this one already runs
         (a second start would leave the first process running, unowned)."""
         if self.proc is not None and self.proc.poll() is None:
             raise LiveServerError(f"the server (pid {self.proc.pid}) is already running")
         self.port = free_port()
-        cmd = [
-            sys.executable,
-            "-m",
-            "service.cli.main",
-            "serve",
-            "--host",
-            "127.0.0.1",
-            "--port",
-            str(self.port),
-        ]
+        cmd = [sys.executable, "-m", "service.cli.main", "serve"]
+        cmd += ["--host", "127.0.0.1", "--port", str(self.port), *self.args]
+        self.lines, self._eof = [], False
+        t0 = time.perf_counter()
         self.proc = subprocess.Popen(
             cmd,
             cwd=REPO_ROOT,
             env=self.env,
             stdin=subprocess.DEVNULL,
-            stdout=subprocess.DEVNULL,
-            stderr=subprocess.PIPE,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
             text=True,
         )
-        threading.Thread(target=self._read, daemon=True).start()
-        deadline = time.monotonic() + self.start_timeout_s
-        while time.monotonic() < deadline and self.proc.poll() is None:
-            try:
-                if httpx.get(f"{self.base_url}/healthz", timeout=5.0).status_code == 200:
-                    return self
-            except httpx.TransportError:
-                pass
-            time.sleep(0.2)
+        threading.Thread(target=self._read, args=(self.proc,), daemon=True).start()
+        token = self.env.get("CECI_API_TOKEN")
+        headers = {"Authorization": f"Bearer {token}"} if token else {}
+        while time.perf_counter() - t0 < self.start_timeout_s and self.proc.poll() is None:
+            if self._status("/readyz", headers) == 200:
+                self.cold_start_s = time.perf_counter() - t0
+                return self
+            time.sleep(POLL_S)
         raise LiveServerError(f"the server did not become ready; log tail:\n{self.tail()}")
 
-    def _read(self) -> None:
-        assert self.proc is not None and self.proc.stderr is not None
-        for line in self.proc.stderr:
+    def _status(self, path: str, headers: Mapping[str, str]) -> int | None:
+        conn = http.client.HTTPConnection("127.0.0.1", self.port, timeout=5.0)
+        try:
+            conn.request("GET", path, headers=dict(headers))
+            resp = conn.getresponse()
+            resp.read()
+            return resp.status
+        except OSError:
+            return None
+        finally:
+            conn.close()
+
+    def _read(self, proc: subprocess.Popen[str]) -> None:
+        assert proc.stdout is not None
+        for line in proc.stdout:
             with self._changed:
                 self.lines.append(line.rstrip("\n"))
                 self._changed.notify_all()
@@ -106,23 +127,28 @@ class LiveServer:
             self._eof = True
             self._changed.notify_all()
 
-    def wait_for(self, pattern: re.Pattern[str] | str, timeout_s: float) -> re.Match[str]:
-        """The first log line matching `pattern` (searched from the start of the log)."""
+    def wait_for(
+        self, pattern: re.Pattern[str] | str, timeout_s: float, count: int = 1
+    ) -> re.Match[str]:
+        """The `count`-th log line matching `pattern` (searched from the start of the log)."""
         regex = re.compile(pattern) if isinstance(pattern, str) else pattern
         deadline = time.monotonic() + timeout_s
-        seen = 0
+        seen = found = 0
         with self._changed:
             while True:
                 for line in self.lines[seen:]:
-                    found = regex.search(line)
-                    if found is not None:
-                        return found
+                    match = regex.search(line)
+                    found += match is not None
+                    if match is not None and found == count:
+                        return match
                 seen = len(self.lines)
                 left = deadline - time.monotonic()
                 if self._eof or left <= 0:
                     break
                 self._changed.wait(min(left, 0.5))
-        raise LiveServerError(f"no log line matched {regex.pattern!r}; log tail:\n{self.tail()}")
+        raise LiveServerError(
+            f"{found} of {count} log lines matched {regex.pattern!r}; log tail:\n{self.tail()}"
+        )
 
     def tail(self, n: int = 20) -> str:
         return "\n".join(self.lines[-n:])
@@ -145,9 +171,19 @@ class LiveServer:
         assert self.proc is not None
         return self.proc.wait(timeout=timeout_s)
 
-    def rss_kb(self) -> int:
-        """The server's resident set size now (VmRSS from /proc/<pid>/status), in KiB."""
-        return proc_status_kb(self.pid, "VmRSS")
+    # ----------------------------------------------------------------- process figures
+    def rss_bytes(self) -> int:
+        """The server's resident set size now."""
+        return int(psutil.Process(self.pid).memory_info().rss)
+
+    def peak_rss_bytes(self) -> int:
+        """The server's peak resident set size so far."""
+        return peak_rss_bytes(self.pid)
+
+    def cpu_s(self) -> float:
+        """User + system CPU seconds the server has used (all its threads)."""
+        times = psutil.Process(self.pid).cpu_times()
+        return float(times.user + times.system)
 
     def __enter__(self) -> LiveServer:
         return self.start()

@@ -8,8 +8,9 @@ hits both alike. It prints one JSON object: per app the p50, p25 and p75 of the 
 p50 of the CPU time per request in µs; the ratio of the wall p50s over the whole run (the
 verdict) and per block of consecutive rounds (how much it moves within a run); the CPU p50 ratio
 (other processes barely move it); and the metrics' own work per request timed alone (the
-middleware around a trivial app, plus one graph-size observation), a floor for the difference. The metrics' per-request work is the counter and the
-histogram in `MetricsMiddleware` and the graph-size histogram in the route.
+middleware around a trivial app, plus one graph-size observation), a floor for the difference.
+The metrics' per-request work is the counter and the histogram in `MetricsMiddleware` and the
+graph-size histogram in the route.
 """
 
 from __future__ import annotations
@@ -17,18 +18,66 @@ from __future__ import annotations
 import argparse
 import asyncio
 import json
+import logging
+import os
 import sys
 import time
 from typing import Any
 
 from bench.common import Row, building_json, percentile
-from bench.middleware_overhead import _call, _quiet_logs
 from model.nn.predictor import Predictor
 from model.paths import DEFAULT_CHECKPOINT
 
 WHAT = "metrics overhead: p50 of a 200-node POST /affordance, metrics on vs off"
 GOAL = "<= 5% slower"
 GOAL_RATIO = 1.05
+
+
+async def _call(app: Any, method: str, path: str, body: bytes, headers: Any) -> int:
+    """One request through the ASGI `app`, as uvicorn would deliver it; its status."""
+    scope = {
+        "type": "http",
+        "asgi": {"version": "3.0"},
+        "http_version": "1.1",
+        "method": method,
+        "scheme": "http",
+        "path": path,
+        "raw_path": path.encode(),
+        "root_path": "",
+        "query_string": b"",
+        "headers": [
+            (b"host", b"localhost"),  # an allowed host (CECI_ALLOWED_HOSTS)
+            (b"content-length", str(len(body)).encode()),
+            *headers,
+        ],
+        "client": ("127.0.0.1", 50000),
+        "server": ("127.0.0.1", 8000),
+        "state": {},
+    }
+    pending = [{"type": "http.request", "body": body, "more_body": False}]
+    status = 0
+
+    async def receive() -> dict[str, Any]:
+        if pending:
+            return pending.pop()
+        await asyncio.Event().wait()  # the client never disconnects
+        raise AssertionError("unreachable")
+
+    async def send(message: dict[str, Any]) -> None:
+        nonlocal status
+        if message["type"] == "http.response.start":
+            status = int(message["status"])
+
+    await app(scope, receive, send)
+    return status
+
+
+def _quiet_logs() -> None:
+    """Keep the request log's formatting in the timing, but write its lines to /dev/null."""
+    sink = open(os.devnull, "w", encoding="utf-8")  # noqa: SIM115 - lives as long as the process
+    for handler in logging.getLogger("ceci").handlers:
+        if isinstance(handler, logging.StreamHandler):
+            handler.setStream(sink)
 
 
 def _apps() -> dict[str, Any]:

@@ -3,20 +3,19 @@ and edges, up to the documented limits (`planner.limits`), and the time to refus
 
     python -m bench.plan_bounds [--repeats 3] [--out bench/plan_bounds.json]
 
-Each case runs in a fresh subprocess (so that its peak RSS, `ru_maxrss`, is its own): a building
+Each case runs in a fresh subprocess (so that its peak RSS, VmHWM, is its own): a building
 of R rooms on a square grid 5 m apart, one chair per room (so R candidate rooms), with P = 0.5
 (typical) or 0.01 (the whole order matters); `adjacent` edges along the grid (shortest paths)
 or none (straight lines); and the shortest-path worst case the limits admit: 700 candidate
 rooms among 18,000 places joined in a grid (rooms × (V + 2E) = 0.88 × MAX_PATH_WORK). Reported
 per case: median and max wall time of `make_plan` over the repeats, its peak traced allocation
 (tracemalloc, numpy included) and the process's peak RSS (VmHWM) above its peak before the
-plan. The
-model is not used: the probabilities are stand-ins.
+plan. The model is not used: the probabilities are stand-ins.
 
 Then the whole requests at the limits go once each through a fresh `ceci serve` (`http_peaks`):
 the two worst plans the limits admit, a refused one, and an 8 MB body of 4,000,000 bad edges;
 each reports its status, time, response size and the growth of the server's peak RSS (VmHWM)
-over its RSS once ready.
+over its peak once ready.
 """
 
 from __future__ import annotations
@@ -32,7 +31,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from bench.live_server import REPO_ROOT
+from bench.common import REPO_ROOT
 
 RESULTS = REPO_ROOT / "bench" / "plan_bounds.json"
 CASES: list[dict[str, Any]] = [
@@ -74,7 +73,8 @@ def building(rooms: int, adjacent: bool, places: int = 0) -> dict[str, Any]:
 
 
 _CHILD = """
-import json, sys, time, tracemalloc
+import json, os, sys, time, tracemalloc
+from bench.live_server import peak_rss_bytes
 from bench.plan_bounds import building
 from model.graph.scene_graph import SceneGraph
 from model.taxonomy.taxonomy import load_taxonomy
@@ -86,10 +86,7 @@ p = case["p"]
 aff = {f"c{r}": {"dragged": p, "carried": (1 - p) / 2, "stepped": (1 - p) / 2}
        for r in range(case["rooms"])}
 tax = load_taxonomy()
-def hwm_kb():  # this process's peak RSS (VmHWM: its own, unlike ru_maxrss across exec)
-    with open("/proc/self/status") as f:
-        return next(int(line.split()[1]) for line in f if line.startswith("VmHWM:"))
-before = hwm_kb()
+before = peak_rss_bytes(os.getpid())  # its own peak (ru_maxrss carries the parent's over exec)
 out = {}
 for traced in (False, True):
     if traced:
@@ -106,7 +103,7 @@ for traced in (False, True):
         tracemalloc.stop()
     else:
         out["seconds"] = time.perf_counter() - t
-        out["rss_growth_mb"] = (hwm_kb() - before) / 1024
+        out["rss_growth_mb"] = (peak_rss_bytes(os.getpid()) - before) / 2**20
 out["nodes"] = len(graph.nodes)
 out["edges"] = len(graph.edges)
 print(json.dumps(out))
@@ -176,14 +173,13 @@ def http_peaks() -> list[dict[str, Any]]:
     response's size, and the growth of the server's peak RSS (VmHWM) it caused."""
     import httpx
 
-    from bench.live_server import LiveServer, proc_status_kb
+    from bench.live_server import LiveServer
 
     rows = []
     for name, path, make, expect in _http_cases():
         body = make()
         with LiveServer(env={"CECI_LOG_LEVEL": "warning"}) as server:  # a fresh peak each
-            httpx.get(f"{server.base_url}/readyz", timeout=30)
-            before = proc_status_kb(server.pid, "VmHWM")
+            before = server.peak_rss_bytes()
             t = time.perf_counter()
             resp = httpx.post(
                 server.base_url + path,
@@ -192,7 +188,7 @@ def http_peaks() -> list[dict[str, Any]]:
                 timeout=120,
             )
             seconds = time.perf_counter() - t
-            grown = (proc_status_kb(server.pid, "VmHWM") - before) / 1024
+            grown = (server.peak_rss_bytes() - before) / 2**20
             rows.append(
                 {
                     "request": name,

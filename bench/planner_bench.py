@@ -12,10 +12,10 @@ Every problem is solved, and every cost measured, for the plans' default objecti
   the problem is close to a shortest Hamiltonian path and hardest for the local search).
 - Saving: expected cost of the optimal order vs nearest-room-first and most-probable-first,
   (E_naive - E_opt) / E_naive, on seeded synthetic buildings (a jittered 4 × 4 grid of rooms,
-  a comb of doors plus random side doors, Poisson(0.9) chairs per room, stand-in p) planned end to end with `make_plan`.
+  a comb of doors plus random side doors, Poisson(0.9) chairs per room, stand-in p) planned
+  end to end with `make_plan`.
 - Matterport3D: if the house file exists (default ../shared/data/mp3d/example_mp3d_scene.house)
-  and spark_dsg is installed, its regions become rooms at their bounding-box centres, joined by
-  `adjacent` edges where their boxes touch (within 0.3 m, same level), with its objects. The
+  and spark_dsg is installed, it is read as `ceci import` reads it (`model.interop.mp3d`). The
   model is not used: each object of a category gets a deterministic stand-in distribution,
   p_a ∝ 0.2 + u(id, a) with u from SHA-256 of "<id>:<a>" in [0, 1). Every task with ≥ 2
   candidate rooms is planned from every room.
@@ -26,7 +26,6 @@ from __future__ import annotations
 import argparse
 import hashlib
 import statistics
-import time
 from collections.abc import Callable
 from functools import partial
 from pathlib import Path
@@ -34,6 +33,7 @@ from typing import Any
 
 import numpy as np
 
+from bench.common import time_median
 from model.graph.scene_graph import SceneGraph
 from model.taxonomy.raw_mapping import load_raw_mapping
 from model.taxonomy.taxonomy import Taxonomy, load_taxonomy
@@ -86,13 +86,9 @@ def _gaps(make: Callable[[np.random.Generator], VisitProblem], count: int, seed:
     }
 
 
-def _median_time(fn: Callable[[], object], repeats: int) -> float:
-    times = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times)
+def _median_s(fn: Callable[[], object], repeats: int) -> float:
+    """Median seconds of `repeats` calls (no warm-up, no time budget)."""
+    return time_median(fn, repeats, warmup=0, budget_s=float("inf")).median_s
 
 
 def synthetic_building(rng: np.random.Generator, rows: int = 4, cols: int = 4) -> SceneGraph:
@@ -182,59 +178,12 @@ def _summarize(rows: list[dict]) -> dict[str, float]:
 
 
 # --------------------------------------------------------------------------- Matterport3D
-def mp3d_scene_graph(path: Path, touch: float = 0.3) -> SceneGraph:
-    """Regions as rooms (bbox centres, adjacent where boxes touch) with their objects."""
-    from spark_dsg.mp3d import load_mp3d_info  # optional dependency, imported lazily
-
-    info = load_mp3d_info(str(path))
-    cats = {c["category_index"]: c for c in info["C"]}
-    nodes: list[dict[str, Any]] = [{"id": "b", "layer": "building", "label": "building"}]
-    edges: list[dict[str, str]] = []
-    regions = info["R"]
-    for reg in regions:
-        centre = (np.asarray(reg["bbox_min"]) + np.asarray(reg["bbox_max"])) / 2.0
-        rid = f"region{reg['region_index']}"
-        nodes.append({"id": rid, "layer": "room", "label": "room", "position": centre.tolist()})
-        edges.append({"source": "b", "target": rid})
-    for a in regions:
-        for b in regions:
-            if a["region_index"] >= b["region_index"] or a["level_index"] != b["level_index"]:
-                continue
-            gap = np.maximum(
-                np.asarray(a["bbox_min"][:2]) - np.asarray(b["bbox_max"][:2]),
-                np.asarray(b["bbox_min"][:2]) - np.asarray(a["bbox_max"][:2]),
-            )
-            if np.all(gap <= touch):
-                edges.append(
-                    {
-                        "source": f"region{a['region_index']}",
-                        "target": f"region{b['region_index']}",
-                        "relation": "adjacent",
-                    }
-                )
-    known = {r["region_index"] for r in regions}
-    for obj in info["O"]:
-        cat = cats.get(obj["category_index"])
-        if cat is None or obj["region_index"] not in known:
-            continue
-        oid = f"object{obj['object_index']}"
-        nodes.append(
-            {
-                "id": oid,
-                "layer": "object",
-                "label": cat["category_mapping_name"].replace("#", " "),
-                "raw_label": cat["mpcat40_name"],
-                "position": np.asarray(obj["pos"]).tolist(),
-            }
-        )
-        edges.append({"source": f"region{obj['region_index']}", "target": oid})
-    return SceneGraph.from_dict({"nodes": nodes, "edges": edges})
-
-
 def _mp3d(path: Path, tax: Taxonomy) -> dict[str, Any] | None:
+    from model.interop.mp3d import load_mp3d_house
+
     try:
-        graph = mp3d_scene_graph(path)
-    except ImportError:
+        graph = load_mp3d_house(path)
+    except ImportError:  # spark_dsg, the optional hydra extra
         return None
     aff = stand_in_affordances(graph, tax)
     rows: list[dict] = []
@@ -260,10 +209,10 @@ def run(house: Path | None = DEFAULT_HOUSE, seed: int = 0) -> dict[str, Any]:
     out: dict[str, Any] = {}
 
     p12 = random_problem(12, rng)
-    out["exact_12_rooms_s"] = _median_time(partial(solve_exact, p12), 11)
+    out["exact_12_rooms_s"] = _median_s(partial(solve_exact, p12), 11)
     for n, reps in ((100, 7), (1000, 3)):
         pn = random_problem(n, rng)
-        out[f"heuristic_{n}_rooms_s"] = _median_time(partial(solve_heuristic, pn), reps)
+        out[f"heuristic_{n}_rooms_s"] = _median_s(partial(solve_heuristic, pn), reps)
         h = order_cost(solve_heuristic(pn), pn)
         out[f"heuristic_{n}_saving_vs_nearest"] = 1 - h / order_cost(nearest_first(pn), pn)
         out[f"heuristic_{n}_saving_vs_most_probable"] = 1 - h / order_cost(
@@ -276,7 +225,7 @@ def run(house: Path | None = DEFAULT_HOUSE, seed: int = 0) -> dict[str, Any]:
     )
     for n, reps in ((100, 7), (1000, 3)):
         low = low_probability_problem(n, np.random.default_rng(seed + 1), 0.01)
-        out[f"heuristic_{n}_rooms_low_p_s"] = _median_time(partial(solve_heuristic, low), reps)
+        out[f"heuristic_{n}_rooms_low_p_s"] = _median_s(partial(solve_heuristic, low), reps)
         h = order_cost(solve_heuristic(low), low)
         out[f"heuristic_{n}_low_p_saving_vs_nearest"] = 1 - h / order_cost(nearest_first(low), low)
 

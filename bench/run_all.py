@@ -1,12 +1,11 @@
 """`make bench`: run every benchmark, print one table (what, goal, measured, met?) and save JSON.
 
-`python -m bench.run_all [--only model,http,planner,missions,training,viewer,metrics,explain,
-profile] [--threads N] [--out bench/results.json]`. Rows come from `bench.model_forward`,
+`python -m bench.run_all [--only model,http,planner,missions,training,viewer,metrics,explain]
+[--threads N] [--out bench/results.json]`. Rows come from `bench.model_forward`,
 `bench.http_latency`, `bench.planner_bench`, `bench.fetch_missions` (simulated fetch missions on
 the HM3D test scenes; skipped without the data), the training epoch below, `bench.viewer_bench`
 (in headless Chromium; skipped, saying why, without one), `bench.metrics_bench` and
-`bench.explain_bench`; `bench.request_profile`'s section timings go to the JSON only. A part
-that fails becomes rows marked "skipped: <reason>", so the table
+`bench.explain_bench`. A part that fails becomes rows marked "skipped: <reason>", so the table
 always has every row. `--threads` sets torch's threads here and CECI_TORCH_THREADS for the
 server (default: $CECI_TORCH_THREADS, else 1; see DEFAULT_THREADS).
 """
@@ -38,17 +37,15 @@ PARTS = (
     "viewer",
     "metrics",
     "explain",
-    "profile",
 )
 # One intra-op thread: on a 2-core machine shared by the server, the load client and whatever
 # else runs, a second OpenMP thread stalls at every barrier and makes timings swing by 10x.
 DEFAULT_THREADS = 1
 
 MODEL_ROWS = [
-    ("model forward, 200 nodes (fast vs torch_geometric)", ">= 3x faster"),
-    ("model forward, 2,000 nodes (fast vs torch_geometric)", ">= 3x faster"),
-    ("model forward, 10,000 nodes (fast vs torch_geometric)", ">= 3x faster"),
-    ("arithmetic efficiency, 10,000 nodes (vs torch.mm, same shapes)", ">= 60% of matmul rate"),
+    (f"Predictor.predict ({m}), {n} nodes (vs one torch_geometric GCN-128 pass)", "<= 1x")
+    for n in ("200", "10,000")
+    for m in ("v2", "v1")
 ]
 PLANNER_ROWS = [
     # (results key, what, goal in ms)
@@ -90,26 +87,34 @@ def explain_rows(threads: int | None) -> list[Row]:
     return explain_bench.run(threads)
 
 
+def _in_subprocess(snippet: str, timeout_s: float) -> dict[str, Any] | None:
+    """The JSON object a Python snippet prints last, run in a subprocess; None past `timeout_s`."""
+    try:
+        out = subprocess.run(
+            [sys.executable, "-c", snippet],
+            capture_output=True,
+            timeout=timeout_s,
+            check=True,
+            cwd=REPO_ROOT,
+        )
+    except subprocess.TimeoutExpired:
+        return None
+    except subprocess.CalledProcessError as exc:
+        raise RuntimeError(f"the subprocess failed: {exc.stderr.decode()[-500:]}") from exc
+    result: dict[str, Any] = json.loads(out.stdout.decode().strip().splitlines()[-1])
+    return result
+
+
 PLANNER_TIMEOUT_S = 150.0
 PLANNER_SNIPPET = "import json; from bench import planner_bench as b; print(json.dumps(b.run()))"
 
 
 def planner_rows(threads: int | None) -> list[Row]:
     """`bench.planner_bench.run()` in a subprocess, bounded by PLANNER_TIMEOUT_S."""
-    try:
-        out = subprocess.run(
-            [sys.executable, "-c", PLANNER_SNIPPET],
-            capture_output=True,
-            timeout=PLANNER_TIMEOUT_S,
-            check=True,
-            cwd=REPO_ROOT,
-        )
-    except subprocess.TimeoutExpired:
+    res = _in_subprocess(PLANNER_SNIPPET, PLANNER_TIMEOUT_S)
+    if res is None:
         why = f"planner_bench.run() took over {PLANNER_TIMEOUT_S:.0f} s"
         return [skipped(what, f"<= {ms:g} ms", why) for _, what, ms in PLANNER_ROWS]
-    except subprocess.CalledProcessError as exc:
-        raise RuntimeError(f"planner_bench failed: {exc.stderr.decode()[-500:]}") from exc
-    res: dict[str, Any] = json.loads(out.stdout.decode().strip().splitlines()[-1])
     rows = []
     for key, what, goal_ms in PLANNER_ROWS:
         if key not in res:
@@ -119,8 +124,7 @@ def planner_rows(threads: int | None) -> list[Row]:
         rows.append(
             Row(what, f"<= {goal_ms:g} ms", f"{ms:.2f} ms", ms <= goal_ms, {"median_ms": ms})
         )
-    extra = {k: v for k, v in res.items() if isinstance(v, int | float | str | bool)}
-    rows[-1].details["planner_bench"] = extra
+    rows[-1].details["planner_bench"] = res  # every figure (gaps, savings), for the docs
     return rows
 
 
@@ -134,20 +138,10 @@ MISSIONS_SNIPPET = (
 
 def mission_rows(threads: int | None) -> list[Row]:
     """`bench.fetch_missions.run()` in a subprocess, bounded by MISSIONS_TIMEOUT_S."""
-    try:
-        out = subprocess.run(
-            [sys.executable, "-c", MISSIONS_SNIPPET],
-            capture_output=True,
-            timeout=MISSIONS_TIMEOUT_S,
-            check=True,
-            cwd=REPO_ROOT,
-        )
-    except subprocess.TimeoutExpired:
+    res = _in_subprocess(MISSIONS_SNIPPET, MISSIONS_TIMEOUT_S)
+    if res is None:
         why = f"fetch_missions.run() took over {MISSIONS_TIMEOUT_S:.0f} s"
         return [skipped(what, goal, why) for what, goal in MISSION_ROWS]
-    except subprocess.CalledProcessError as exc:
-        raise RuntimeError(f"fetch_missions failed: {exc.stderr.decode()[-500:]}") from exc
-    res: dict[str, Any] = json.loads(out.stdout.decode().strip().splitlines()[-1])
     if "skipped" in res:
         return [skipped(what, goal, res["skipped"]) for what, goal in MISSION_ROWS]
     from bench.fetch_missions import rows
@@ -166,7 +160,7 @@ def training_rows(threads: int | None) -> list[Row]:
     from model.nn.config import ModelConfig, TrainConfig
     from model.paths import data_dir
     from model.taxonomy.taxonomy import load_taxonomy
-    from model.training.train import train
+    from model.training.gcn import train_gcn as train
 
     tax = load_taxonomy()
     cache = Path("artifacts") / "hm3d_dataset.npz"
@@ -241,9 +235,9 @@ def _expected(part: str) -> list[tuple[str, str]]:
 
         return [(what, f"<= {ms:g} ms") for what, ms in CASES.values()]
     if part == "metrics":
-        from bench.metrics_bench import GOAL, WHAT
+        from bench import metrics_bench
 
-        return [(WHAT, GOAL)]
+        return [(metrics_bench.WHAT, metrics_bench.GOAL)]
     if part == "explain":
         from bench.explain_bench import ROWS
 
@@ -311,21 +305,11 @@ def main(argv: list[str] | None = None) -> int:
     rows: list[Row] = []
     timings: dict[str, float] = {}
     for part in PARTS:
-        if part not in parts or part not in runners:
+        if part not in parts:
             continue
         t0 = time.perf_counter()
         rows += _guarded(part, runners[part], args.threads)
         timings[part] = time.perf_counter() - t0
-    profile: dict[str, Any] = {}
-    if "profile" in parts:
-        t0 = time.perf_counter()
-        try:
-            from bench import request_profile
-
-            profile = request_profile.run()
-        except Exception as exc:
-            profile = {"error": f"{type(exc).__name__}: {exc}"}
-        timings["profile"] = time.perf_counter() - t0
     total = time.perf_counter() - started
     print(format_table(rows))
     met = [r.met for r in rows if r.met is not None]
@@ -335,13 +319,12 @@ def main(argv: list[str] | None = None) -> int:
     )
     out = {
         "rows": [r.to_dict() for r in rows],
-        "request_profile_ms": profile,
         "seconds": {**timings, "total": total},
         "machine": {
             "python": platform.python_version(),
             "torch": torch.__version__,
             "torch_threads": threads,
-            "cpu_count": _cpu_count(),
+            "cpu_count": os.cpu_count(),
             "platform": platform.platform(),
         },
         "when": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
@@ -350,10 +333,6 @@ def main(argv: list[str] | None = None) -> int:
     args.out.write_text(json.dumps(out, indent=2) + "\n", encoding="utf-8")
     print(f"results written to {args.out}")
     return 0
-
-
-def _cpu_count() -> int | None:
-    return os.cpu_count()
 
 
 if __name__ == "__main__":

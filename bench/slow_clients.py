@@ -8,7 +8,7 @@ sends POST /plan with the example graph over one keep-alive connection, `--reque
 phase. Each slow sender opens a connection, sends the headers of a 10 kB /plan body and then one
 byte a second; when the server closes it (408 after CECI_BODY_TIMEOUT_S) it reconnects at once,
 so `--senders` of them are connected throughout the loaded phase. Phases alternate (unloaded,
-loaded) for `--rounds` rounds; reported: p50 and p99 of each phase (nearest rank), their medians
+loaded) for `--rounds` rounds; reported: p50 and p99 of each phase, their medians
 over the rounds, and the ratio of the loaded p99 to the unloaded p99 (goal: < 2), plus the
 senders' connections and the 408s they got. Every measured request must be 200.
 """
@@ -28,8 +28,8 @@ from typing import Any
 
 import httpx
 
-from bench.live_server import REPO_ROOT, LiveServer
-from bench.soak import percentile
+from bench.common import REPO_ROOT, percentile
+from bench.live_server import LiveServer
 
 RESULTS = REPO_ROOT / "bench" / "slow_clients_results.json"
 EXAMPLE = REPO_ROOT / "examples" / "office_floor.json"
@@ -107,15 +107,18 @@ def run(senders: int, requests: int, rounds: int) -> dict[str, Any]:
                 s.join(timeout=5)
             total_connections += sum(s.connections for s in pool)
             total_timeouts += sum(s.timeouts for s in pool)
+    p99 = {
+        name: round(statistics.median(r["p99"] for r in runs), 2) for name, runs in phases.items()
+    }
     summary = {
         name: {
             "p50_ms": round(statistics.median(r["p50"] for r in runs), 2),
-            "p99_ms": round(statistics.median(r["p99"] for r in runs), 2),
+            "p99_ms": p99[name],
             "rounds": [{k: round(v, 2) for k, v in r.items()} for r in runs],
         }
         for name, runs in phases.items()
     }
-    ratio = summary["loaded"]["p99_ms"] / summary["unloaded"]["p99_ms"]
+    ratio = p99["loaded"] / p99["unloaded"]
     return {
         "config": {
             "senders": senders,

@@ -4,20 +4,20 @@
 
 Starts the service as a subprocess on a free 127.0.0.1 port (bench/live_server.py), then each
 client thread sends a seeded random mix over keep-alive connections: POST /affordance (the
-example graph and a 210-node building), POST /plan (text and {category, affordance} tasks) and
-bad requests that must get their 4xx (malformed JSON, NaN, 1e308 coordinates, an extra field,
-an unknown start node, an unsupported task). Besides them, `--oversized-clients` (default 1)
-send an oversized plan back to back (9,999 rooms with a chair each, within every input limit:
-413 `plan_too_large`, counted with the bad requests), and `--slow-senders` (default 4)
-connections trickle a body a byte a second (bench/slow_clients.py), getting 408 and
-reconnecting. It stops by itself after the warm-up plus `--seconds`, or after
+example graph and a 211-node synthetic building), POST /plan (text and {category, affordance}
+tasks) and bad requests that must get their 4xx (malformed JSON, NaN, 1e308 coordinates, an
+extra field, an unknown start node, an unsupported task). Besides them, `--oversized-clients`
+(default 1) send an oversized plan back to back (9,999 rooms with a chair each, within every
+input limit: 413 `plan_too_large`, counted with the bad requests), and `--slow-senders`
+(default 4) connections trickle a body a byte a second (bench/slow_clients.py), getting 408
+and reconnecting. It stops by itself after the warm-up plus `--seconds`, or after
 `--max-requests`, then sends SIGTERM and waits for exit code 0.
 
 Reported (and written to bench/soak_results.json): requests, errors of valid requests (any
 status but 200, or a transport error; must be 0), bad requests that got another status than
-expected, 503s shed, p50/p99 latency of valid requests, and the server's RSS (VmRSS from
-/proc/<pid>/status) at the end of the warm-up and at the end. Exit status 1 when a valid request
-failed, a bad request got an unexpected status, or RSS grew by 10% or more.
+expected, 503s shed, p50/p99 latency of valid requests, and the server's RSS at the end of the
+warm-up and at the end. Exit status 1 when a valid request failed, a bad request got an
+unexpected status, or RSS grew by 10% or more.
 """
 
 from __future__ import annotations
@@ -36,8 +36,10 @@ from typing import Any
 
 import httpx
 
-from bench.live_server import REPO_ROOT, LiveServer
+from bench.common import REPO_ROOT, building_json, percentile
+from bench.live_server import LiveServer
 from bench.plan_bounds import building
+from bench.slow_clients import SlowSender
 
 RESULTS = REPO_ROOT / "bench" / "soak_results.json"
 EXAMPLE = REPO_ROOT / "examples" / "office_floor.json"
@@ -60,35 +62,10 @@ class Request:
         return self.expect == 200
 
 
-def _building(rooms: int, per_room: int) -> dict[str, Any]:
-    classes = ["chair", "sofa", "bed", "mug", "bottle", "table", "towel", "lamp", "book", "box"]
-    nodes: list[dict[str, Any]] = [{"id": "b", "layer": "building", "label": "building"}]
-    edges: list[dict[str, str]] = []
-    for r in range(rooms):
-        rid = f"room_{r}"
-        nodes.append({"id": rid, "layer": "room", "label": "room", "position": [4.0 * r, 0, 0]})
-        edges.append({"source": "b", "target": rid})
-        if r:
-            edges.append({"source": f"room_{r - 1}", "target": rid, "relation": "adjacent"})
-        for k in range(per_room):
-            oid = f"obj_{r}_{k}"
-            label = classes[(r * per_room + k) % len(classes)]
-            nodes.append(
-                {
-                    "id": oid,
-                    "layer": "object",
-                    "label": label,
-                    "position": [4.0 * r + 0.1 * k, 1, 0],
-                }
-            )
-            edges.append({"source": rid, "target": oid})
-    return {"nodes": nodes, "edges": edges}
-
-
 def request_mix() -> list[Request]:
     """The requests the clients draw from (weights: ~75% valid, ~25% bad)."""
     office = json.loads(EXAMPLE.read_text(encoding="utf-8"))
-    big = _building(10, 20)
+    big = building_json(210)
     plan = {"task": "fetch a chair to drag", "start": {"node": "corridor"}}
     huge = json.loads(json.dumps(office))
     huge["nodes"][1]["position"] = [1e308, 0.0, 0.0]
@@ -165,9 +142,13 @@ def _client(
     seed: int,
     measure_from: float,
     stop_at: float,
-    max_requests: int,
+    max_requests: int | None,
     tally: Tally,
 ) -> None:
+    """Send requests drawn from `mix` until `stop_at`; those after `measure_from` are tallied.
+
+    With `max_requests` None (the oversized-plan clients) they are left out of the total.
+    """
     rng = random.Random(seed)
     weights = [r.weight for r in mix]
     headers = {"content-type": "application/json"}
@@ -184,9 +165,10 @@ def _client(
             if time.monotonic() < measure_from:
                 continue  # warm-up
             with tally.lock:
-                if tally.total >= max_requests:
-                    return
-                tally.total += 1
+                if max_requests is not None:
+                    if tally.total >= max_requests:
+                        return
+                    tally.total += 1
                 tally.sent[req.name] += 1
                 tally.statuses[f"{req.name}:{status}"] += 1
                 if status != req.expect:
@@ -195,35 +177,6 @@ def _client(
                     )
                 elif req.valid:
                     tally.latencies_ms.setdefault(req.name, []).append(elapsed_ms)
-
-
-def _oversized_client(
-    base_url: str, req: Request, measure_from: float, stop_at: float, tally: Tally
-) -> None:
-    """One client sending the oversized plan back to back, counted with the bad requests."""
-    headers = {"content-type": "application/json"}
-    with httpx.Client(base_url=base_url, timeout=60.0) as http:
-        while time.monotonic() < stop_at:
-            try:
-                status: int | str = http.post(
-                    req.path, content=req.content, headers=headers
-                ).status_code
-            except httpx.HTTPError as exc:
-                status = type(exc).__name__
-            if time.monotonic() < measure_from:
-                continue
-            with tally.lock:
-                tally.sent[req.name] += 1
-                tally.statuses[f"{req.name}:{status}"] += 1
-                if status != req.expect:
-                    tally.unexpected.append(f"{req.name}: {status}")
-
-
-def percentile(values: Sequence[float], q: float) -> float:
-    """Nearest-rank percentile (q in 0..100) of a non-empty sequence."""
-    ordered = sorted(values)
-    rank = max(1, min(len(ordered), round(q / 100.0 * len(ordered) + 0.5)))
-    return ordered[rank - 1]
 
 
 def run(
@@ -235,8 +188,6 @@ def run(
     oversized_clients: int = 1,
 ) -> dict[str, Any]:
     """Run the soak and return the results (see the module docstring)."""
-    from bench.slow_clients import SlowSender
-
     mix = request_mix()
     tally = Tally()
     rss_samples: list[tuple[float, int]] = []
@@ -247,31 +198,26 @@ def run(
             sender.start()
         t0 = time.monotonic()
         measure_from, stop_at = t0 + warmup_s, t0 + warmup_s + seconds
+        big = [oversized_plan()]
+        loads = [(mix, max_requests)] * clients + [(big, None)] * oversized_clients
         threads = [
             threading.Thread(
                 target=_client,
-                args=(server.base_url, mix, 1000 + i, measure_from, stop_at, max_requests, tally),
+                args=(server.base_url, m, 1000 + i, measure_from, stop_at, cap, tally),
                 daemon=True,
             )
-            for i in range(clients)
-        ]
-        big = oversized_plan()
-        threads += [
-            threading.Thread(
-                target=_oversized_client,
-                args=(server.base_url, big, measure_from, stop_at, tally),
-                daemon=True,
-            )
-            for _ in range(oversized_clients)
+            for i, (m, cap) in enumerate(loads)
         ]
         for t in threads:
             t.start()
         time.sleep(max(0.0, measure_from - time.monotonic()))
-        rss_start = server.rss_kb()
+        rss_start = server.rss_bytes() // 1024
         while time.monotonic() < stop_at and any(t.is_alive() for t in threads):
             time.sleep(min(5.0, max(0.0, stop_at - time.monotonic())))
-            rss_samples.append((round(time.monotonic() - measure_from, 1), server.rss_kb()))
-        rss_end = server.rss_kb()
+            rss_samples.append(
+                (round(time.monotonic() - measure_from, 1), server.rss_bytes() // 1024)
+            )
+        rss_end = server.rss_bytes() // 1024
         for t in threads:
             t.join(timeout=120)
         stop_senders.set()

@@ -1,4 +1,5 @@
-"""Where the licensed real data lives: a CLI flag, `CECI_DATA_DIR`, or `../shared/data`."""
+"""Paths: the shipped checkpoints, and where the licensed real data lives (a CLI flag,
+`CECI_DATA_DIR`, or `../shared/data`)."""
 
 from __future__ import annotations
 
@@ -7,11 +8,12 @@ from pathlib import Path
 
 ENV_VAR = "CECI_DATA_DIR"
 REPO_ROOT = Path(__file__).resolve().parent.parent
-# The shipped checkpoint (package data), the previous shipped model (v1, the paper's GCN) and
-# the last shipped v2 (2.1, compared against in evaluation and the fetch missions).
-DEFAULT_CHECKPOINT = Path(__file__).parent / "weights" / "ceci_default.pt"
-V1_CHECKPOINT = Path(__file__).parent / "weights" / "ceci_v1.pt"
-V2_CHECKPOINT = Path(__file__).parent / "weights" / "ceci_v2.pt"
+WEIGHTS = Path(__file__).parent / "weights"  # package data, each checkpoint named by release
+# The shipped checkpoint, the previous shipped model (v1, the paper's GCN) and the v2 release
+# before the default (compared against in evaluation and the fetch missions).
+DEFAULT_CHECKPOINT = WEIGHTS / "ceci_2.2.pt"
+V1_CHECKPOINT = WEIGHTS / "ceci_1.pt"
+V2_CHECKPOINT = WEIGHTS / "ceci_2.1.pt"
 
 
 def last_checkpoint(evaluated: str | Path) -> Path | None:

@@ -1,32 +1,20 @@
 """The jobs behind the HTTP routes and the CLI: parse a graph, estimate affordances, plan.
 
 Everything here raises typed domain errors; the routes and commands turn them into HTTP errors or
-exit codes. `parse_graph` is where parsed graph JSON becomes a `SceneGraph`, under the service's
-`GraphLimits`: our own shape (`"scene_graph"`, checked by `model.graph.document`) or a saved
-Spark-DSG (Hydra) document (`"spark_dsg"`), chosen by `graph_format` or detected by the
-document's `SPARK_DSG_header` key. The HTTP body path decodes our shape straight from the
-request bytes (`service.api.json_body`) and hands the routes a `SceneGraph` already.
+exit codes. `parse_graph` is where a request's parsed graph JSON becomes a `SceneGraph`, under
+the service's `GraphLimits`, in the format `model.interop.formats.detect` finds. The HTTP body
+path decodes our shape straight from the request bytes (`service.api.json_body`) and hands the
+routes a `SceneGraph` already.
 """
 
 from __future__ import annotations
 
-import os
 from collections.abc import Mapping
-from dataclasses import dataclass
-from typing import Any, Literal
+from typing import Any
 
-from model.graph.document import limit_problems, parse_graph_data
-from model.graph.errors import GraphTooLargeError as GraphTooLargeError  # re-exported
-from model.graph.errors import Problem, SceneGraphError
 from model.graph.scene_graph import SceneGraph
 from model.graph.types import GraphLimits
-from model.interop.spark_dsg import (
-    ConvertedGraph,
-    SparkDsgError,
-    from_spark_dsg,
-    is_spark_dsg_document,
-    load_spark_dsg,
-)
+from model.interop import formats
 from model.nn.predictor import ModelInfo, Prediction, Predictor
 from planner import (
     Plan,
@@ -39,13 +27,6 @@ from planner import (
 )
 from planner.limits import WorkBudget
 
-GraphFormat = Literal["scene_graph", "spark_dsg"]
-GRAPH_FORMATS: tuple[GraphFormat, ...] = ("scene_graph", "spark_dsg")
-SPARK_DSG_WARNING_PREFIX = "Spark-DSG import: "
-# What a malformed document can make spark_dsg's loader or the converter raise besides
-# SparkDsgError (e.g. TypeError for a graph `metadata` that is not an object).
-_UNREADABLE = (RuntimeError, TypeError, ValueError, KeyError, AttributeError, OverflowError)
-
 
 def graph_limits(settings: Any) -> GraphLimits:
     """The graph limits a `Settings` configures (`CECI_MAX_NODES`, `CECI_MAX_NAME_CHARS`,
@@ -53,75 +34,21 @@ def graph_limits(settings: Any) -> GraphLimits:
     return GraphLimits.from_settings(settings)
 
 
-def detect_format(data: Any) -> GraphFormat:
-    """`"spark_dsg"` for a document with a `SPARK_DSG_header` key (or the older Spark-DSG shape)."""
-    return "spark_dsg" if is_spark_dsg_document(data) else "scene_graph"
-
-
-@dataclass(frozen=True, slots=True)
-class SparkDsgInput:
-    """A Spark-DSG graph as read (`dsg`, a `spark_dsg.DynamicSceneGraph`) and converted to ours.
-
-    `converted.graph.warnings` also carries the conversion warnings, so that predictions and plans
-    report them.
-    """
-
-    dsg: Any
-    converted: ConvertedGraph
-
-
 def parse_graph(
-    data: SceneGraph | Mapping[str, Any],
-    limits: GraphLimits | None = None,
-    graph_format: GraphFormat | None = None,
+    data: SceneGraph | Mapping[str, Any], limits: GraphLimits | None = None
 ) -> SceneGraph:
-    """Validate graph JSON in `graph_format` (default: `detect_format`); a `SceneGraph` (as the
-    HTTP body path gives) is returned as it is.
+    """Validate a request's graph JSON in the format `formats.detect` finds; a `SceneGraph` (as
+    the HTTP body path gives) is returned as it is.
 
     Raises GraphTooLargeError (checked first, on the document's `nodes` list), SceneGraphError
-    listing every problem (for a Spark-DSG document: what is unreadable, at the graph root, or
-    values over the limits) or, for Spark-DSG without the `ceci-planner[hydra]` extra,
-    MissingExtraError.
+    listing every problem (for another format: what is unreadable, at the graph root, or values
+    over the limits) or MissingExtraError (the format's optional package is not installed).
     """
     if isinstance(data, SceneGraph):
         return data
-    fmt = graph_format if graph_format is not None else detect_format(data)
-    if fmt == "spark_dsg":
-        nodes = data.get("nodes") if isinstance(data, Mapping) else None
-        if limits is not None and isinstance(nodes, list) and len(nodes) > limits.max_nodes:
-            raise GraphTooLargeError(len(nodes), limits.max_nodes)
-        return read_spark_dsg_input(data, limits).converted.graph
-    return parse_graph_data(data, limits)
-
-
-def read_spark_dsg_input(
-    source: Mapping[str, Any] | str | os.PathLike[str], limits: GraphLimits | None = None
-) -> SparkDsgInput:
-    """Read a Spark-DSG document (parsed JSON, or a `.json`/`.sparkdsg` file) and convert it.
-
-    Raises SceneGraphError naming what is unreadable or which values are over `limits`,
-    GraphTooLargeError (on the converted graph) or MissingExtraError.
-    """
-    try:
-        loaded = load_spark_dsg(source)
-        dsg = loaded.dsg
-        converted = from_spark_dsg(dsg, load_warnings=loaded.warnings)
-    except SceneGraphError:
-        raise
-    except SparkDsgError as exc:
-        raise SceneGraphError(Problem((), p) for p in exc.problems) from exc
-    except _UNREADABLE as exc:
-        msg = f"not a readable Spark-DSG graph ({type(exc).__name__}: {exc})"
-        raise SceneGraphError([Problem((), msg)]) from exc
-    graph = converted.graph
-    if limits is not None:
-        if len(graph.nodes) > limits.max_nodes:
-            raise GraphTooLargeError(len(graph.nodes), limits.max_nodes)
-        problems = limit_problems(graph, limits)
-        if problems:
-            raise SceneGraphError(problems)
-    graph.warnings.extend(SPARK_DSG_WARNING_PREFIX + w for w in converted.warnings)
-    return SparkDsgInput(dsg, converted)
+    read = formats.detect(data).read
+    assert read is not None  # `detect` finds served formats only
+    return read(data, limits).graph
 
 
 def merge_warnings(*groups: list[str]) -> list[str]:

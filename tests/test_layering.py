@@ -21,10 +21,13 @@ HTTP = ("fastapi", "starlette", "uvicorn")
 
 
 def modules_of(package: str) -> list[str]:
-    """Every module under `package` (its `__init__` and each `.py` file below it)."""
+    """Every module under `package`: its `__init__` and each `.py` file below it, less the
+    `__main__` scripts (importing one runs it)."""
     base = ROOT.joinpath(*package.split("."))
     names = []
     for path in sorted(base.rglob("*.py")):
+        if path.name == "__main__.py":
+            continue
         parts = path.relative_to(ROOT).with_suffix("").parts
         names.append(".".join(parts[:-1] if parts[-1] == "__init__" else parts))
     return names

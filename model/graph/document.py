@@ -1,19 +1,17 @@
 """The JSON document a scene graph travels in: decoding it, naming every problem, its schema.
 
 `{"nodes": [...], "edges": [...], "metadata": {...}}` with nodes and edges as `model.graph.types`
-declares them. Two ways in:
+declares them; other top-level keys are ignored. Two ways in, both giving the checked parts of
+a graph (`GraphParts`, which `SceneGraph.from_dict` and `SceneGraph.from_document` assemble):
 
 - `document_type(limits)`: the msgspec struct a JSON decoder builds in one pass, checking types
-  and limits as it parses; `graph_from_document` then checks what the struct types cannot
-  (control characters, blank labels) and the graph as a whole. Any doubt returns None, and
-  the caller explains the parsed JSON with `parse_graph_data`.
-- `parse_graph_data(data, limits)`: parsed JSON (or any Python mapping), converted in one call
+  and limits as it parses; `document_parts` then checks what the struct types cannot (control
+  characters, blank labels) and the graph as a whole. Any doubt returns None, and the caller
+  explains the parsed JSON with `parse_document`.
+- `parse_document(data, limits)`: parsed JSON (or any Python mapping), converted in one call
   when it is valid; otherwise `explain` lists every problem, naming nodes by id where the id is
   usable (`("nodes", "chair_1", "position")`) and edges by index (`("edges", 3)`), together with
   the graph-level problems among the nodes and edges that did parse.
-
-A document with a `SPARK_DSG_header` (or `layer_ids`) key may be a saved Spark-DSG graph:
-`graph_from_document` leaves it to the caller, who detects the format.
 """
 
 from __future__ import annotations
@@ -23,17 +21,15 @@ import re
 from collections.abc import Iterable, Iterator, Mapping, Sequence
 from functools import lru_cache
 from operator import attrgetter
-from typing import Annotated, Any, TypeVar
+from typing import Annotated, Any, NamedTuple, TypeVar
 
 import msgspec
 
-from model.graph.checks import check_structure
+from model.graph.checks import Structure, check_structure
 from model.graph.errors import MAX_PROBLEMS, GraphTooLargeError, Loc, Problem, SceneGraphError
 from model.graph.names import ids_visible, invisible_problem
-from model.graph.scene_graph import SceneGraph
 from model.graph.types import Edge, GraphLimits, Layer, Node, Relation, node_type
 
-SPARK_DSG_MARKERS = ("SPARK_DSG_header", "layer_ids")  # top-level keys of saved Spark-DSG files
 _CONTROL = re.compile(r"[\x00-\x1f\x7f-\x9f]")
 _MAX_FLOAT = 1.7976931348623157e308
 _ID = attrgetter("id")
@@ -47,33 +43,29 @@ GRAPH_DESCRIPTION = (
     "Validated as a whole: every problem is reported, naming the node id or edge."
 )
 
-
-class _Unset:
-    """Marker default: the key is absent."""
-
-
-_UNSET = _Unset()
 _LAYERS = frozenset(v.value for v in Layer)
 _RELATIONS = frozenset(v.value for v in Relation)
 
 
+class GraphParts(NamedTuple):
+    """A graph's nodes, edges and metadata, their values and structure checked."""
+
+    nodes: list[Node]
+    edges: list[Edge]
+    metadata: dict[str, Any]
+    structure: Structure
+
+
 @lru_cache(maxsize=8)
 def document_type(limits: GraphLimits | None) -> type[msgspec.Struct]:
-    """The struct our graph JSON decodes to under `limits` (None: no limits).
-
-    Fields `nodes`, `edges`, `metadata` (any JSON; only an object is kept), and the Spark-DSG
-    marker keys, which only say whether they are present.
-    """
+    """The struct our graph JSON decodes to under `limits` (None: no limits): fields `nodes`,
+    `edges` and `metadata` (any JSON; only an object is kept)."""
     node_list: Any = list[node_type(limits)]  # type: ignore[misc]
     if limits is not None:
         node_list = Annotated[node_list, msgspec.Meta(max_length=limits.max_nodes)]
-    markers = [
-        (f"marker_{i}", Any, msgspec.field(default=_UNSET, name=name))
-        for i, name in enumerate(SPARK_DSG_MARKERS)
-    ]
     return msgspec.defstruct(
         "SceneGraphDocument",
-        [("nodes", node_list), ("edges", list[Edge], []), ("metadata", Any, None), *markers],
+        [("nodes", node_list), ("edges", list[Edge], []), ("metadata", Any, None)],
         module=__name__,
         gc=False,
     )
@@ -104,12 +96,10 @@ def _names_clean(ids: list[str], labels: list[str], raw_labels: Iterable[str]) -
     return text.isprintable() if text.isascii() else _CONTROL.search(text) is None
 
 
-def graph_from_document(doc: Any) -> SceneGraph | None:
-    """The graph of a decoded `document_type` struct, or None when a value needs a closer look
-    (a control character, a blank label, an integer beyond float range) or the document may be
-    Spark-DSG. Raises SceneGraphError for graph-level problems (then the only ones)."""
-    if any(getattr(doc, f"marker_{i}") is not _UNSET for i in range(len(SPARK_DSG_MARKERS))):
-        return None
+def document_parts(doc: Any) -> GraphParts | None:
+    """The parts of a decoded `document_type` struct, or None when a value needs a closer look
+    (a control character, a blank label, an integer beyond float range). Raises SceneGraphError
+    for graph-level problems (then the only ones)."""
     nodes: list[Node] = doc.nodes
     ids: list[str] = list(map(_ID, nodes))
     if not _names_clean(ids, list(map(_LABEL, nodes)), filter(None, map(_RAW_LABEL, nodes))):
@@ -119,11 +109,10 @@ def graph_from_document(doc: Any) -> SceneGraph | None:
         [metadata, *filter(None, map(_METADATA, nodes))]
     ):
         return None
-    structure = check_structure(nodes, doc.edges, ids=ids)
-    return SceneGraph.from_checked(nodes, doc.edges, metadata, structure)
+    return GraphParts(nodes, doc.edges, metadata, check_structure(nodes, doc.edges, ids=ids))
 
 
-def parse_graph_data(data: Any, limits: GraphLimits | None = None) -> SceneGraph:
+def parse_document(data: Any, limits: GraphLimits | None = None) -> GraphParts:
     """The graph in parsed JSON `data`. Raises GraphTooLargeError (checked first) or
     SceneGraphError listing every problem."""
     if isinstance(data, Mapping):
@@ -132,29 +121,21 @@ def parse_graph_data(data: Any, limits: GraphLimits | None = None) -> SceneGraph
             raise GraphTooLargeError(len(nodes), limits.max_nodes)
         doc: Any
         try:
-            doc = msgspec.convert(_plain(data), document_type(limits))
+            doc = msgspec.convert(data, document_type(limits))
         except msgspec.ValidationError:
             pass
         else:
-            graph = graph_from_document(doc)
-            if graph is not None:
-                return graph
+            parts = document_parts(doc)
+            if parts is not None:
+                return parts
     problems, omitted = explain_counted(data, limits)
     if problems:
         raise SceneGraphError(problems, omitted)
     # Nothing is wrong: only an integer beyond float range in metadata stood in the way, which
     # Python data may hold (JSON from the service's strict decoder never does).
-    doc = msgspec.convert(_plain(data), document_type(limits))
-    structure = check_structure(doc.nodes, doc.edges)
+    doc = msgspec.convert(data, document_type(limits))
     meta = doc.metadata if isinstance(doc.metadata, dict) else {}
-    return SceneGraph.from_checked(doc.nodes, doc.edges, meta, structure)
-
-
-def _plain(data: Mapping[str, Any]) -> Mapping[str, Any]:
-    """`data` without the Spark-DSG markers (our shape ignores them)."""
-    if any(k in data for k in SPARK_DSG_MARKERS):
-        return {k: v for k, v in data.items() if k not in SPARK_DSG_MARKERS}
-    return data
+    return GraphParts(doc.nodes, doc.edges, meta, check_structure(doc.nodes, doc.edges))
 
 
 # ------------------------------------------------------------------------------ explaining
@@ -275,7 +256,6 @@ def explain_counted(data: Any, limits: GraphLimits | None = None) -> tuple[list[
     """
     if not isinstance(data, Mapping):
         return [Problem((), "scene graph must be a JSON object")], 0
-    data = _plain(data)
     problems: list[Problem] = []
     omitted = 0
     raw_nodes, raw_edges = data.get("nodes"), data.get("edges", [])
@@ -369,11 +349,11 @@ def _leftover(data: Mapping[str, Any], limits: GraphLimits | None) -> list[Probl
 
 
 # ------------------------------------------------------------------------------ limits
-def limit_problems(graph: SceneGraph, limits: GraphLimits) -> list[Problem]:
+def limit_problems(nodes: Iterable[Node], limits: GraphLimits) -> list[Problem]:
     """Problems at `nodes.<id or index>.<field>` for node values over `limits` in a graph built
-    in code (e.g. converted from Spark-DSG)."""
+    in code (e.g. converted from another format)."""
     out: list[Problem] = []
-    for i, node in enumerate(graph.nodes):
+    for i, node in enumerate(nodes):
         id_msg = name_problem("id", node.id, limits)
         if id_msg is not None:
             out.append(Problem(("nodes", i, "id"), id_msg, _LIMIT))

@@ -7,14 +7,12 @@ document in `model.graph.document`; their names are re-exported here.
 from __future__ import annotations
 
 from collections.abc import Iterable, Iterator, Mapping
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 from model.graph.checks import Structure, check_structure, node_value_problems
+from model.graph.document import document_parts, parse_document
 from model.graph.errors import Problem, SceneGraphError
 from model.graph.types import LAYER_RANK, Edge, GraphLimits, Layer, Node, Position, Relation
-
-if TYPE_CHECKING:  # imported where used: parsing and validation never need networkx
-    import networkx as nx
 
 __all__ = [
     "LAYER_RANK",
@@ -170,9 +168,15 @@ class SceneGraph:
         With `limits`, names and coordinates must be within them too (GraphTooLargeError for
         too many nodes). Raises SceneGraphError.
         """
-        from model.graph.document import parse_graph_data
+        return cls.from_checked(*parse_document(data, limits))
 
-        return parse_graph_data(data, limits)
+    @classmethod
+    def from_document(cls, doc: Any) -> SceneGraph | None:
+        """The graph of a decoded `model.graph.document.document_type` struct, or None when a
+        value needs a closer look (`from_dict` then explains it). Raises SceneGraphError for
+        graph-level problems."""
+        parts = document_parts(doc)
+        return None if parts is None else cls.from_checked(*parts)
 
     def to_dict(self) -> dict[str, Any]:
         """The JSON form; optional fields appear only when set."""
@@ -194,35 +198,3 @@ class SceneGraph:
         if self.metadata:
             out["metadata"] = dict(self.metadata)
         return out
-
-    # ------------------------------------------------------------------ networkx
-    def to_networkx(self) -> nx.DiGraph:
-        """A DiGraph with node attributes layer/label/position/raw_label/metadata, edge `relation`."""
-        import networkx as nx
-
-        g = nx.DiGraph(**self.metadata)
-        for n in self.nodes:
-            g.add_node(
-                n.id,
-                layer=n.layer.value,
-                label=n.label,
-                position=list(n.position) if n.position is not None else None,
-                raw_label=n.raw_label,
-                metadata=dict(n.metadata),
-            )
-        for e in self.edges:
-            g.add_edge(e.source, e.target, relation=e.relation.value)
-        return g
-
-    @classmethod
-    def from_networkx(cls, g: nx.DiGraph) -> SceneGraph:
-        """Inverse of `to_networkx`. Node ids are converted to strings."""
-        nodes = []
-        for nid, attrs in g.nodes(data=True):
-            d = {"id": str(nid), **{k: v for k, v in attrs.items() if v is not None}}
-            nodes.append(d)
-        edges = [
-            {"source": str(u), "target": str(v), "relation": a.get("relation", "contains")}
-            for u, v, a in g.edges(data=True)
-        ]
-        return cls.from_dict({"nodes": nodes, "edges": edges, "metadata": dict(g.graph)})

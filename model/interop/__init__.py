@@ -1,1 +1,1 @@
-"""Converters for foreign scene-graph formats: Spark-DSG (Hydra) and Matterport3D houses."""
+"""Other graph formats: one module each (Spark-DSG, Matterport3D, node-link), and their registry."""

@@ -32,7 +32,7 @@ from pathlib import Path
 from typing import Any
 
 from model.graph.scene_graph import Edge, Layer, Node, Relation, SceneGraph, SceneGraphError
-from model.interop.spark_dsg import import_spark_dsg
+from model.interop.extras import import_extra
 from model.taxonomy.raw_mapping import LabelSource, RawMapping, load_raw_mapping
 
 DEFAULT_REGION_LABELS_PATH = Path(__file__).with_name("mp3d_region_labels.tsv")
@@ -115,7 +115,7 @@ def read_mp3d_info(path: str | os.PathLike[str]) -> dict[str, list[dict[str, Any
     """The parsed house file, as `spark_dsg.mp3d.load_mp3d_info` returns it, after checking
     that it holds as many region, category, object and level records as its `H` header
     declares (a truncated file does not). Raises Mp3dHouseError naming the file and the count."""
-    mp3d = import_spark_dsg("reading Matterport3D house files", "spark_dsg.mp3d")
+    mp3d = import_extra("reading Matterport3D house files", "spark_dsg.mp3d")
     p = Path(path)
     if not p.is_file():
         raise Mp3dHouseError(f"{p}: no such house file")

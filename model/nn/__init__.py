@@ -1,1 +1,1 @@
-"""The CECI network, its fast inference path, checkpoints and the predictor."""
+"""The CECI networks (the paper's GCN and the v2 context network), checkpoints and the predictor."""

@@ -4,20 +4,18 @@ A checkpoint is a plain dict written with `torch.save` and read back with
 `torch.load(weights_only=True)`, so loading never runs pickled code. Its bytes depend only on
 what it holds: no wall time, and the zip's folder name is fixed (torch would otherwise write the
 file's name into it), so the same weights and metadata always give the same file and the same
-`file_sha256`, the model's identity in `/readyz`, responses and the model card. `load_checkpoint_state`
-checks a checkpoint and returns its weights as a state dict without importing the network
-(nor torch_geometric), for serving; `load_checkpoint` also rebuilds the reference network,
-for training and evaluation.
+`file_sha256`, the model's identity in `/readyz`, responses and the model card.
 
-Two architectures: `gcn` (v1, the paper's GCN `CECINet`, `ModelConfig`: per-category
-distributions only) and `context` (v2, `ContextNet`, `ContextConfig`: distributions, success
-probabilities and room-level estimates; it also records the room-type vocabulary it reads and
-its calibration). Format 1 files (written before v2) hold a `gcn` network and are still read.
+A checkpoint describes itself: its architecture (`gcn`: v1, the paper's GCN `CECINet`,
+`ModelConfig`, distributions only; `context`: v2, `ContextNet`, `ContextConfig`,
+distributions, success probabilities and room-level estimates, plus the room types it reads and
+its calibration), the network's configuration, and the taxonomy it was trained with
+(`model.nn.trained_taxonomy`). Formats 1 and 2 (a taxonomy hash only) are still read against
+a taxonomy with that hash.
 """
 
 from __future__ import annotations
 
-import hashlib
 import io
 import os
 import pickle
@@ -25,38 +23,45 @@ import struct
 import zipfile
 from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import torch
-from torch import Tensor
+from torch import Tensor, nn
 
+from model.files import file_sha256 as file_sha256  # re-exported: the one file hash
 from model.nn.config import ContextConfig, ContextTrainConfig, ModelConfig, TrainConfig
-from model.taxonomy.room_types import RoomTypes
-from model.taxonomy.taxonomy import Taxonomy
+from model.nn.context import ContextNet
+from model.nn.gcn import CECINet
+from model.nn.trained_taxonomy import (
+    Comparison,
+    compare,
+    taxonomy_record,
+    trained_room_types,
+    trained_taxonomy,
+)
+from model.taxonomy.room_types import RoomTypes, load_room_types
+from model.taxonomy.taxonomy import Taxonomy, TaxonomyError, load_taxonomy, parse_taxonomy
 
-if TYPE_CHECKING:  # the network imports torch_geometric; only `load_checkpoint` needs it
-    from model.nn.context import ContextNet
-    from model.nn.network import CECINet
-
-FORMAT_VERSION = 2
-READABLE_VERSIONS = (1, 2)
+FORMAT_VERSION = 3
+READABLE_VERSIONS = (1, 2, 3)
 GCN, CONTEXT = "gcn", "context"
 ARCHITECTURES = (GCN, CONTEXT)
-# Keys every format holds; format 2 adds ARCHITECTURE_KEYS, and `context` ones CONTEXT_KEYS.
+# Keys of every format-3 checkpoint; a `context` one adds CONTEXT_KEYS. Formats 1 and 2 hold
+# `labels` and `taxonomy_sha256` where format 3 holds `taxonomy`.
 REQUIRED_KEYS = (
     "format_version",
+    "architecture",
     "model",
     "config",
     "train_config",
-    "labels",
-    "taxonomy_sha256",
+    "taxonomy",
     "data_summary",
     "val_metrics",
     "name",
     "version",
 )
-ARCHITECTURE_KEYS = ("architecture",)
-CONTEXT_KEYS = ("room_types", "room_types_sha256", "calibration")
+LEGACY_KEYS = ("labels", "taxonomy_sha256")
+CONTEXT_KEYS = ("room_types", "calibration")
 
 
 # What `torch.load(weights_only=True)` raises on a damaged or foreign file: its restricted
@@ -84,6 +89,11 @@ class CheckpointError(Exception):
     """A checkpoint is missing, unreadable, malformed or made for another taxonomy."""
 
 
+class TaxonomyMismatchError(CheckpointError):
+    """The taxonomy (or room types) given contradicts the one the checkpoint was trained with;
+    the message names every difference."""
+
+
 @dataclass(slots=True)
 class CheckpointState:
     """A checked checkpoint with its weights as a state dict (no network built)."""
@@ -91,24 +101,34 @@ class CheckpointState:
     state: dict[str, Tensor]  # the network's state_dict(): parameter/buffer name → tensor
     config: ModelConfig | ContextConfig  # ModelConfig for `gcn`, ContextConfig for `context`
     train_config: TrainConfig | ContextTrainConfig | None
-    labels: list[str]
-    taxonomy_sha256: str
+    taxonomy: Taxonomy  # the one it was trained with, with today's phrases
     name: str
     version: str
     data_summary: dict[str, Any] = field(default_factory=dict)
     val_metrics: dict[str, Any] = field(default_factory=dict)
     architecture: str = GCN
     room_types: list[str] = field(default_factory=list)  # `context`: the room types it reads
+    room_vocabulary: RoomTypes | None = None  # `context`: those types, with today's synonyms
     calibration: dict[str, Any] = field(default_factory=dict)  # `context`: what was fitted
+    notes: list[str] = field(default_factory=list)  # today's additions the model does not know
 
     @property
     def is_context(self) -> bool:
         return self.architecture == CONTEXT
 
+    @property
+    def labels(self) -> list[str]:
+        """The input-label vocabulary (classes, structural labels, `unknown`)."""
+        return list(self.taxonomy.input_labels)
+
+    @property
+    def taxonomy_sha256(self) -> str:
+        return self.taxonomy.sha256
+
 
 @dataclass(slots=True, kw_only=True)
 class Checkpoint(CheckpointState):
-    """A loaded checkpoint with its network rebuilt, in eval mode (training and evaluation)."""
+    """A loaded checkpoint with its network rebuilt, in eval mode."""
 
     model: CECINet | ContextNet
 
@@ -142,8 +162,7 @@ def save_checkpoint(
         "model": {k: v.detach().cpu().clone() for k, v in model.state_dict().items()},
         "config": asdict(model.config),
         "train_config": asdict(train_config) if train_config is not None else None,
-        "labels": list(taxonomy.input_labels),
-        "taxonomy_sha256": taxonomy.sha256,
+        "taxonomy": taxonomy_record(taxonomy),
         "data_summary": dict(data_summary or {}),
         "val_metrics": dict(val_metrics or {}),
         "name": name,
@@ -152,7 +171,6 @@ def save_checkpoint(
     if context:
         assert room_types is not None
         payload["room_types"] = list(room_types.names)
-        payload["room_types_sha256"] = room_types.sha256
         payload["calibration"] = dict(calibration or {})
     p.parent.mkdir(parents=True, exist_ok=True)
     buffer = io.BytesIO()  # a stream: the zip's folder is "archive/", not the file's name
@@ -167,13 +185,12 @@ def save_checkpoint(
     return p
 
 
-def file_sha256(path: str | Path) -> str:
-    """SHA-256 of a file's bytes."""
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for chunk in iter(lambda: f.read(1 << 20), b""):
-            h.update(chunk)
-    return h.hexdigest()
+def stop_summary(best_epoch: int, epochs_run: int, max_epochs: int, patience: int) -> str:
+    """How training ended: `early stop at epoch 27 (best 12, patience 15)`, or
+    `ran all 60 epochs (best 41)`."""
+    if epochs_run < max_epochs:
+        return f"early stop at epoch {epochs_run} (best {best_epoch}, patience {patience})"
+    return f"ran all {max_epochs} epochs (best {best_epoch})"
 
 
 def _dataclass_from(cls: type, raw: Any, where: str) -> Any:
@@ -223,19 +240,29 @@ def weight_problem(state: dict[str, Tensor]) -> str | None:
     return None
 
 
-def load_checkpoint_state(
-    path: str | Path, taxonomy: Taxonomy, room_types: RoomTypes | None = None
-) -> CheckpointState:
-    """Read and check a checkpoint, returning its weights as a state dict; builds no network.
+def build_network(config: ModelConfig | ContextConfig) -> CECINet | ContextNet:
+    """A fresh network for `config` (ContextConfig: ContextNet; ModelConfig: CECINet)."""
+    return ContextNet(config) if isinstance(config, ContextConfig) else CECINet(config)
 
-    Raises CheckpointError when the file is missing or corrupt, keys are missing, the
-    taxonomy hash or label vocabulary differs (for a v2 network: also the room types, when
-    `room_types` is given), the config or weights are malformed, or a weight is not finite or
-    a batch-norm variance not positive (`weight_problem`). (That the weights fit the config is
-    checked by whoever builds a network from them.)
-    """
-    p = Path(path)
-    where = f"checkpoint {str(p)!r}"
+
+def fit_problems(state: dict[str, Tensor], net: nn.Module) -> list[str]:
+    """Every tensor of `state` that does not fit `net`: missing, unexpected or misshapen."""
+    expected = {k: tuple(v.shape) for k, v in net.state_dict().items()}
+    problems = [
+        f"{k}: missing"
+        for k in expected
+        if k not in state and not k.endswith("num_batches_tracked")  # BatchNorm fills it in
+    ]
+    for k, v in state.items():
+        if k not in expected:
+            problems.append(f"{k}: unexpected key")
+        elif tuple(v.shape) != expected[k]:
+            problems.append(f"{k}: shape {tuple(v.shape)}, expected {expected[k]}")
+    return problems
+
+
+def _read(p: Path, where: str) -> tuple[dict[str, Any], int, str]:
+    """The checkpoint's dict, format version and architecture, with every required key."""
     if not p.is_file():
         raise CheckpointError(f"{where} not found (expected a .pt file)")
     try:
@@ -246,52 +273,76 @@ def load_checkpoint_state(
         ) from exc
     if not isinstance(raw, dict):
         raise CheckpointError(f"{where}: expected a dict, got {type(raw).__name__}")
-    missing = [k for k in REQUIRED_KEYS if k not in raw]
-    if missing:
-        raise CheckpointError(f"{where}: missing key(s) {missing}")
-    version = raw["format_version"]
+    version = raw.get("format_version")
     if version not in READABLE_VERSIONS:
         raise CheckpointError(
             f"{where}: format_version {version!r}; this code reads {list(READABLE_VERSIONS)}"
         )
     architecture = GCN if version == 1 else raw.get("architecture")
+    required = [k for k in REQUIRED_KEYS if version == 3 or k != "taxonomy"]
+    required += [k for k in LEGACY_KEYS if version != 3]
+    required += [k for k in CONTEXT_KEYS if architecture == CONTEXT]
+    missing = [k for k in required if k not in raw and (version != 1 or k != "architecture")]
+    if missing:
+        raise CheckpointError(f"{where}: missing key(s) {missing}")
     if architecture not in ARCHITECTURES:
         raise CheckpointError(
             f"{where}: architecture {architecture!r}; expected one of {list(ARCHITECTURES)}"
         )
-    context = architecture == CONTEXT
-    missing = [k for k in CONTEXT_KEYS if context and k not in raw]
-    if missing:
-        raise CheckpointError(f"{where}: missing key(s) {missing}")
-    if raw["taxonomy_sha256"] != taxonomy.sha256:
+    return raw, int(version), str(architecture)
+
+
+def _taxonomy(
+    raw: dict[str, Any], version: int, where: str, reference: Taxonomy
+) -> tuple[Taxonomy, Comparison]:
+    """The taxonomy the checkpoint was trained with, and how `reference` compares with it."""
+    if version < 3:  # a hash and the label list only: `reference` must be that taxonomy
+        if raw["taxonomy_sha256"] != reference.sha256:
+            raise TaxonomyMismatchError(
+                f"{where} was trained for taxonomy {str(raw['taxonomy_sha256'])[:12]}…, "
+                f"but the loaded taxonomy ({reference.source}) is {reference.sha256[:12]}…; "
+                "retrain with `ceci train` or load the matching taxonomy"
+            )
+        labels = raw["labels"]
+        if not isinstance(labels, list | tuple) or list(labels) != list(reference.input_labels):
+            raise CheckpointError(f"{where}: label vocabulary differs from the taxonomy")
+        return reference, Comparison([])
+    record = raw["taxonomy"]
+    try:  # the record's shape and names
+        parse_taxonomy(record, source=where)
+    except (TaxonomyError, TypeError, AttributeError) as exc:
+        raise CheckpointError(f"{where}: taxonomy: {exc}") from exc
+    found = compare(record, reference)
+    same = list(reference.classes) == record["classes"] and list(reference.categories) == list(
+        record["categories"]
+    )
+    if found.conflicts or same:
+        return reference, found
+    return trained_taxonomy(record, reference, f"{where} (as trained)"), found
+
+
+def _room_types(
+    raw: dict[str, Any], config: ContextConfig, taxonomy: Taxonomy, reference: RoomTypes, where: str
+) -> tuple[list[str], RoomTypes, list[str], tuple[str, ...]]:
+    """A v2 checkpoint's room-type names, those types with today's synonyms, the conflicts with
+    `reference` and the reference's types the model does not know."""
+    names = raw["room_types"]
+    if not isinstance(names, list | tuple) or not all(isinstance(n, str) for n in names):
+        raise CheckpointError(f"{where}: room_types must be a list of names")
+    names = list(names)
+    if len(names) != config.num_room_types or config.num_classes != len(taxonomy.classes):
         raise CheckpointError(
-            f"{where} was trained for taxonomy {str(raw['taxonomy_sha256'])[:12]}…, "
-            f"but the loaded taxonomy ({taxonomy.source}) is {taxonomy.sha256[:12]}…; "
-            "retrain with `ceci train` or load the matching taxonomy"
+            f"{where}: config reads {config.num_room_types} room types and "
+            f"{config.num_classes} classes; the checkpoint lists {len(names)} room types "
+            f"and the taxonomy has {len(taxonomy.classes)} classes"
         )
-    labels = raw["labels"]
-    if not isinstance(labels, list | tuple) or list(labels) != list(taxonomy.input_labels):
-        raise CheckpointError(f"{where}: label vocabulary differs from the taxonomy")
-    config_cls: type = ContextConfig if context else ModelConfig
-    config = _dataclass_from(config_cls, raw["config"], f"{where} config")
-    names: list[str] = []
-    if context:
-        names = raw["room_types"]
-        if not isinstance(names, list | tuple) or not all(isinstance(n, str) for n in names):
-            raise CheckpointError(f"{where}: room_types must be a list of names")
-        names = list(names)
-        if len(names) != config.num_room_types or config.num_classes != len(taxonomy.classes):
-            raise CheckpointError(
-                f"{where}: config reads {config.num_room_types} room types and "
-                f"{config.num_classes} classes; the checkpoint lists {len(names)} room types "
-                f"and the taxonomy has {len(taxonomy.classes)} classes"
-            )
-        if room_types is not None and names != list(room_types.names):
-            raise CheckpointError(
-                f"{where} was trained for room types {names}, but the loaded room-type "
-                f"taxonomy ({room_types.source}) has {list(room_types.names)}; retrain with "
-                "`ceci train` or load the matching room types"
-            )
+    if names == list(reference.names):
+        return names, reference, [], ()
+    vocabulary, conflicts, new = trained_room_types(names, reference, f"{where} (as trained)")
+    return names, vocabulary, conflicts, new
+
+
+def _check_config(config: ModelConfig | ContextConfig, taxonomy: Taxonomy, where: str) -> None:
     if (
         config.num_labels != len(taxonomy.input_labels)
         or config.num_outputs != taxonomy.num_outputs
@@ -307,6 +358,44 @@ def load_checkpoint_state(
             f"{where}: config has categories of {list(config.category_sizes)} affordances; "
             f"the taxonomy has {list(sizes)}"
         )
+
+
+def load_checkpoint_state(
+    path: str | Path, taxonomy: Taxonomy | None = None, room_types: RoomTypes | None = None
+) -> CheckpointState:
+    """Read and check a checkpoint, returning its weights as a state dict.
+
+    `taxonomy` and `room_types` (default: the packaged files) are what the caller reads today:
+    they may add to what the model was trained with (`CheckpointState.notes` says what), but
+    not contradict it (TaxonomyMismatchError, naming every difference). Raises CheckpointError
+    when the file is missing or corrupt, keys are missing, the config or weights are malformed
+    or do not fit each other, or a weight is not finite or a batch-norm variance not positive
+    (`weight_problem`).
+    """
+    p = Path(path)
+    where = f"checkpoint {str(p)!r}"
+    raw, version, architecture = _read(p, where)
+    reference = taxonomy if taxonomy is not None else load_taxonomy()
+    served, found = _taxonomy(raw, version, where, reference)
+    context = architecture == CONTEXT
+    config_cls: type = ContextConfig if context else ModelConfig
+    config = _dataclass_from(config_cls, raw["config"], f"{where} config")
+    names: list[str] = []
+    vocabulary, conflicts = None, list(found.conflicts)
+    new_types: tuple[str, ...] = ()
+    sources = [reference.source]
+    if context:
+        types = room_types if room_types is not None else load_room_types()
+        names, vocabulary, more, new_types = _room_types(raw, config, served, types, where)
+        conflicts += more
+        sources.append(types.source)
+    if conflicts:
+        raise TaxonomyMismatchError(
+            f"{where} was trained with a taxonomy that {' and '.join(sources)} contradict: "
+            + "; ".join(conflicts)
+            + ". Load the taxonomy it was trained with, or retrain with `ceci train`"
+        )
+    _check_config(config, served, where)
     train_cls: type = ContextTrainConfig if context else TrainConfig
     train_config = (
         _dataclass_from(train_cls, raw["train_config"], f"{where} train_config")
@@ -321,44 +410,39 @@ def load_checkpoint_state(
             f"{where}: weights do not fit its config: 'model' must map parameter names to "
             f"tensors, got {type(state).__name__}"
         )
+    problems = fit_problems(state, build_network(config))
+    if problems:
+        raise CheckpointError(
+            f"{where}: weights do not fit its config {config}: " + "; ".join(problems[:20])
+        )
     bad = weight_problem(state)
     if bad is not None:
         raise CheckpointError(f"{where}: {bad}; the weights are unusable, retrain or restore them")
+    name, model_version = str(raw["name"]), str(raw["version"])
+    additions = Comparison([], found.new_categories, found.new_classes, new_types)
     return CheckpointState(
         state=state,  # as loaded (an OrderedDict keeps its `_metadata` for load_state_dict)
         config=config,
         train_config=train_config,
-        labels=list(labels),
-        taxonomy_sha256=str(raw["taxonomy_sha256"]),
-        name=str(raw["name"]),
-        version=str(raw["version"]),
+        taxonomy=served,
+        name=name,
+        version=model_version,
         data_summary=_metadata_dict(raw["data_summary"], f"{where} data_summary"),
         val_metrics=_metadata_dict(raw["val_metrics"], f"{where} val_metrics"),
         architecture=architecture,
         room_types=names,
+        room_vocabulary=vocabulary,
         calibration=_metadata_dict(raw.get("calibration"), f"{where} calibration"),
+        notes=additions.notes(f"{name} {model_version}"),
     )
 
 
 def load_checkpoint(
-    path: str | Path, taxonomy: Taxonomy, room_types: RoomTypes | None = None
+    path: str | Path, taxonomy: Taxonomy | None = None, room_types: RoomTypes | None = None
 ) -> Checkpoint:
-    """Read a checkpoint and rebuild its network, checking it against `taxonomy` (and, for a
-    v2 network, `room_types` when given).
-
-    Raises CheckpointError when the file is missing or corrupt, keys are missing, the
-    taxonomy hash or label vocabulary differs, or the weights do not fit the config.
-    """
+    """`load_checkpoint_state`, with its network rebuilt in eval mode."""
     ckpt = load_checkpoint_state(path, taxonomy, room_types)
-    model: CECINet | ContextNet
-    if isinstance(ckpt.config, ContextConfig):
-        from model.nn.context import ContextNet
-
-        model = ContextNet(ckpt.config)
-    else:
-        from model.nn.network import CECINet  # imports torch_geometric: training, evaluation
-
-        model = CECINet(ckpt.config)
+    model = build_network(ckpt.config)
     try:
         model.load_state_dict(ckpt.state)
     except (RuntimeError, TypeError, AttributeError) as exc:

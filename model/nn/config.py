@@ -70,7 +70,7 @@ class ContextConfig:
     unknown: str = "drop"  # UNKNOWN_MODES
     class_type_term: bool = False  # a learned logit per (class, room type, output) on success
     # composite room labels ("Tie: Bedroom & Office") read as the mean of their types; off: as
-    # no type (the checkpoints before 2.2)
+    # no type (as a network trained without it read them)
     composite_room_types: bool = False
 
     def __post_init__(self) -> None:
@@ -102,7 +102,7 @@ class ContextConfig:
 
 @dataclass(frozen=True, slots=True)
 class ContextTrainConfig:
-    """Optimisation of the v2 network (`model.training.trainer`).
+    """Optimisation of the v2 network (`model.training.context`).
 
     The loss is the sum of three means over the (global) batch: the soft-target cross-entropy
     of the per-category distribution over labelled objects, the binary cross-entropy of the
@@ -120,7 +120,7 @@ class ContextTrainConfig:
     room_type_dropout: float = 0.5  # chance that a training room's type is hidden, per epoch
     room_weight: float = 1.0  # weight of the room-level loss
     folds: int = 5  # scene folds for the out-of-fold calibration data (0: no calibration)
-    precision: str = "float64"  # training arithmetic (float64 keeps DDP runs equal; see trainer)
+    precision: str = "float64"  # training arithmetic; float64 keeps DDP runs equal
 
     def __post_init__(self) -> None:
         if min(self.epochs, self.batch_size, self.patience, self.threads) < 1:

@@ -26,8 +26,10 @@ Heads, all [*, A] over the concatenated affordances of every category:
 
 Success and room logits pass through per-output affine calibration (`scale * z + shift`, buffers:
 identity until `model.training.calibration` fits them). HM3D statistics carry no positions, so
-objects of one class in one room get equal estimates. This module is the reference (training,
-autograd); `model.nn.fast_context` is the folded inference path, equal to it within 1e-5.
+objects of one class in one room get equal estimates: without dropout masks (evaluation and
+serving) the object MLP runs once per distinct (class, room, building), and the room and
+building terms are projected once per room and building. One forward serves training and
+inference.
 """
 
 from __future__ import annotations
@@ -41,6 +43,7 @@ import torch.nn.functional as F
 from torch import Tensor, nn
 
 from model.data.encoding import EncodedGraph
+from model.nn.categories import category_mask
 from model.nn.config import ContextConfig
 from model.taxonomy.room_types import MAX_TYPES_PER_ROOM
 from model.taxonomy.taxonomy import UNKNOWN_LABEL, Taxonomy
@@ -178,7 +181,7 @@ def context_inputs(
         given = np.asarray(enc.room_label_extra, dtype=np.int64)[room_rows]  # [R, K]
         if config.composite_room_types:
             extra = np.where((given >= 0) & (given < config.num_room_types), given, -1)
-        else:  # as the checkpoints before 2.2 were trained: a composite is no type
+        else:  # as a network trained without composites reads them: no type
             room_type = np.where((given >= 0).any(axis=1), -1, room_type)
     return ContextInputs(
         bldg_rows=bldg_rows,
@@ -205,10 +208,11 @@ def room_type_mix(x: ContextInputs) -> tuple[np.ndarray, np.ndarray]:
     return np.where(valid, types, -1), (valid / count).astype(np.float32)
 
 
-def object_room_mix(x: ContextInputs) -> tuple[np.ndarray, np.ndarray]:
-    """`room_type_mix` of each output object's room: int64 [M, K + 1], float32 [M, K + 1]
-    (no types, weight 0, for objects without a room)."""
-    types, weights = room_type_mix(x)
+def object_room_mix(
+    x: ContextInputs, types: np.ndarray, weights: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """`room_type_mix` (types, weights [R, K + 1]) of each output object's room: int64
+    [M, K + 1], float32 [M, K + 1] (no types, weight 0, for objects without a room)."""
     m, width = len(x.obj_rows), types.shape[1]
     if types.shape[0] == 0:
         return np.full((m, width), -1, dtype=np.int64), np.zeros((m, width), dtype=np.float32)
@@ -259,10 +263,27 @@ class ContextOutputs:
     room: Tensor  # [R, A]
 
 
-def _padded(h: Tensor, index: Tensor) -> Tensor:
-    """Rows `index` of h [K, H]; -1 picks a zero row. index: int64 [M] → [M, H]."""
-    table = torch.cat([h, h.new_zeros(1, h.shape[1])])  # [K + 1, H]
-    return table.index_select(0, torch.where(index >= 0, index, h.shape[0]))
+def _pad(h: Tensor) -> Tensor:
+    """h [K, H] with a zero row appended: [K + 1, H] (row K stands for "none")."""
+    return torch.cat([h, h.new_zeros(1, h.shape[1])])
+
+
+def _rows(index: np.ndarray, none: int) -> Tensor:
+    """int64 [M] positions with -1 (none) replaced by `none`, the padding row of a table."""
+    return torch.from_numpy(np.where(index >= 0, index, none))
+
+
+# Below this many output objects, finding the distinct ones costs more than it saves.
+DISTINCT_MIN_OBJECTS = 256
+
+
+def distinct_objects(x: ContextInputs) -> tuple[np.ndarray, np.ndarray]:
+    """Objects with the same (class, room, building) have the same inputs, hence outputs:
+    int64 [U] the first object of each distinct triple, and int64 [M] each object's triple."""
+    nr, nb = len(x.room_rows), len(x.bldg_rows)
+    key = (x.obj_label * (nr + 1) + (x.obj_room + 1)) * (nb + 1) + (x.obj_bld + 1)  # [M]
+    _, first, inverse = np.unique(key, return_index=True, return_inverse=True)
+    return first, inverse.reshape(-1)
 
 
 class ContextNet(nn.Module):
@@ -301,47 +322,55 @@ class ContextNet(nn.Module):
         for name in ("success", "room"):
             self.register_buffer(f"{name}_scale", torch.ones(a))
             self.register_buffer(f"{name}_shift", torch.zeros(a))
-        self._slices = category_slices(config)  # bool [C, A]; from the config, not saved
+        self._slices = category_mask(config.category_sizes)  # bool [C, A]; not saved
 
     def forward(self, x: ContextInputs, masks: dict[str, Tensor] | None = None) -> ContextOutputs:
         def drop(h: Tensor, site: str) -> Tensor:
             return h * masks[site].to(h.dtype) if masks is not None else h
 
-        t = torch.as_tensor
+        t = torch.from_numpy
         dtype = self.building.weight.dtype  # float64 in training, float32 when served
-        bldg_x = t(x.bldg_x).to(dtype)  # [B, F]
-        hb = drop(F.relu(self.building(bldg_x)), "building")  # [B, H]
-        room_types, room_weights = (t(v) for v in room_type_mix(x))  # [R, K + 1] each
-        type_emb = (
-            self.room_types(room_types.clamp(min=0)) * room_weights.to(dtype)[..., None]
-        ).sum(1)  # [R, H]: the mean of the room's type embeddings; 0 for none
-        r = self.room_counts(t(x.room_x).to(dtype)) + type_emb  # [R, H]
-        r = r + self.room_from_building(_padded(hb, t(x.room_bld)))
+        nb, nr = len(x.bldg_rows), len(x.room_rows)
+        hb = drop(F.relu(self.building(t(x.bldg_x).to(dtype))), "building")  # [B, H]
+        hb_pad = _pad(hb)  # [B + 1, H]
+        types, weights = room_type_mix(x)  # [R, K + 1] each
+        type_emb = self.room_types(t(np.maximum(types, 0)))  # [R, K + 1, H]
+        r = self.room_counts(t(x.room_x).to(dtype))  # [R, H]
+        r = r + (type_emb * t(weights).to(dtype)[..., None]).sum(1)  # the mean type embedding
+        r = r + self.room_from_building(hb_pad).index_select(0, _rows(x.room_bld, nb))
         hr = drop(F.relu(r), "room1")  # [R, H]
         hr = drop(F.relu(self.room_hidden(hr)), "room2")  # [R, H]
-        o = self.object_class(t(x.obj_label))  # [M, H]
-        o = o + self.object_from_room(_padded(hr, t(x.obj_room)))
-        o = o + self.object_from_building(_padded(hb, t(x.obj_bld)))
-        ho = drop(F.relu(o), "object1")  # [M, H]
-        ho = drop(F.relu(self.object_hidden(ho)), "object2")  # [M, H]
-        raw_success = self.success_head(ho)  # [M, A]
+        # Without dropout masks, each distinct (class, room, building) runs once (U <= M rows).
+        first: np.ndarray | slice = slice(None)
+        expand = None
+        if masks is None and len(x.obj_rows) >= DISTINCT_MIN_OBJECTS:
+            first, expand = distinct_objects(x)
+        label = x.obj_label[first]  # [U]
+        o = self.object_class(t(label))  # [U, H]
+        room_term = self.object_from_room(_pad(hr))  # [R + 1, H]: per room; row R, none: bias
+        o = o + room_term.index_select(0, _rows(x.obj_room[first], nr))
+        o = o + self.object_from_building(hb_pad).index_select(0, _rows(x.obj_bld[first], nb))
+        ho = drop(F.relu(o), "object1")  # [U, H]
+        ho = drop(F.relu(self.object_hidden(ho)), "object2")  # [U, H]
+        distribution, raw_success = self.distribution_head(ho), self.success_head(ho)  # [U, A]
         if self.config.class_type_term:
-            obj_types, obj_weights = (t(v) for v in object_room_mix(x))  # [M, K + 1] each
+            obj_types, obj_weights = object_room_mix(x, types, weights)  # [M, K + 1] each
             num_types = max(self.config.num_room_types, 1)
-            cell = t(x.obj_label)[:, None] * num_types + obj_types.clamp(min=0)  # [M, K + 1]
-            term = (self.class_type(cell).to(dtype) * obj_weights.to(dtype)[..., None]).sum(1)
-            raw_success = raw_success + term  # [M, A]: the mean cell of the room's types
+            cell = label[:, None] * num_types + np.maximum(obj_types[first], 0)  # [U, K + 1]
+            w = t(obj_weights[first]).to(dtype)[..., None]  # [U, K + 1, 1]; 0 on no type
+            raw_success = raw_success + (self.class_type(t(cell)).to(dtype) * w).sum(1)
+        if expand is not None:
+            index = t(expand)
+            distribution, raw_success = distribution[index], raw_success[index]  # [M, A]
         success = raw_success * self.success_scale + self.success_shift  # [M, A]
         # Observed hazard per room: sum over its objects of softplus(raw logit), own slice only.
-        obj_room = t(x.obj_room)  # [M]
-        in_room = obj_room >= 0
-        own = self.cat_mask_of(t(x.obj_cat)) & in_room[:, None]  # [M, A]
+        own = self._slices.index_select(0, t(x.obj_cat)) & t(x.obj_room >= 0)[:, None]  # [M, A]
         contrib = F.softplus(raw_success.detach()) * own  # [M, A]
-        observed = hr.new_zeros(hr.shape[0], contrib.shape[1])  # [R, A]
-        observed = observed.index_add(0, obj_room.clamp(min=0), contrib)
+        observed = hr.new_zeros(nr + 1, contrib.shape[1])  # [R + 1, A]; row R: the roomless
+        observed = observed.index_add(0, _rows(x.obj_room, nr), contrib)[:nr]  # [R, A]
         hazard = F.softplus(self.room_observed) * observed + F.softplus(self.room_head(hr))
         room = hazard_logit(hazard) * self.room_scale + self.room_shift  # [R, A]
-        return ContextOutputs(self.distribution_head(ho), success, room)
+        return ContextOutputs(distribution, success, room)
 
     def cat_mask_of(self, category: Tensor) -> Tensor:
         """bool [M, A]: each row's own category slice."""
@@ -356,45 +385,3 @@ def hazard_logit(hazard: Tensor) -> Tensor:
     """logit(1 - exp(-h)) = h + log(1 - exp(-h)), stably, for h >= 0 (clamped at HAZARD_MIN)."""
     h = hazard.clamp(min=HAZARD_MIN)
     return h + torch.log(-torch.expm1(-h))
-
-
-def category_slices(config: ContextConfig) -> Tensor:
-    """bool [C, A]: row c marks category c's outputs (consecutive, `config.category_sizes`)."""
-    sizes = config.category_sizes
-    mask = torch.zeros(len(sizes), config.num_outputs, dtype=torch.bool)
-    start = 0
-    for c, size in enumerate(sizes):
-        mask[c, start : start + size] = True
-        start += size
-    return mask
-
-
-def category_log_softmax(logits: Tensor, category: Tensor, cat_mask: Tensor) -> Tensor:
-    """Log-softmax of each row within its category's slice; 0 outside it (autograd-safe).
-
-    logits: [M, A]; category: int64 [M] (each >= 0); cat_mask: bool [C, A] → [M, A].
-    """
-    mask = cat_mask.index_select(0, category)  # [M, A]
-    z = logits.masked_fill(~mask, float("-inf"))  # [M, A]
-    logp = z - torch.logsumexp(z, dim=1, keepdim=True)  # [M, A]; -inf outside the slice
-    return logp.masked_fill(~mask, 0.0)
-
-
-@torch.no_grad()
-def reference_outputs(
-    net: ContextNet, enc: EncodedGraph, layout: LabelLayout, cat_mask: Tensor
-) -> dict[str, np.ndarray]:
-    """Eval-mode outputs over all N rows (0 where a row has none), as float32 arrays:
-    `distribution` [N, A] (per-category softmax), `success` [N, A] and `room` [N, A]
-    (probabilities). The yardstick of the fast path's tests."""
-    net.eval()
-    x = context_inputs(enc, layout, net.config)
-    out = net(x)
-    n, a = enc.num_nodes, net.config.num_outputs
-    mask = cat_mask.index_select(0, torch.as_tensor(x.obj_cat))  # [M, A]
-    dist = category_log_softmax(out.distribution, torch.as_tensor(x.obj_cat), cat_mask).exp()
-    result = {k: np.zeros((n, a), dtype=np.float32) for k in ("distribution", "success", "room")}
-    result["distribution"][x.obj_rows] = (dist * mask).numpy()
-    result["success"][x.obj_rows] = (torch.sigmoid(out.success) * mask).numpy()
-    result["room"][x.room_rows] = torch.sigmoid(out.room).numpy()
-    return result

@@ -1,7 +1,7 @@
 """Why an estimate is what it is: leave-one-out deletion of context nodes, in one batched forward.
 
-For every object node j of the graph (the context), the graph without j is run through the fast
-path, and a node's reason "j raised affordance a by x" means its estimate of a drops by x when
+For every object node j of the graph (the context), the graph without j is run through the
+network, and a node's reason "j raised affordance a by x" means its estimate of a drops by x when
 j is deleted. All deletions go through the network at once, as one disjoint union of copies of
 the graph, each missing one node. The estimate explained is the success probability P(affords
 a) that targets are ranked by (`Prediction.success`; a v1 model's is its distribution).
@@ -24,24 +24,31 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import Any, Protocol
 
 import numpy as np
-import torch
 
 from model.data.encoding import EncodedGraph
 from model.graph.errors import Problem, SceneGraphError
 from model.graph.scene_graph import Layer, SceneGraph
-from model.nn.fast_inference import aggregation, category_probs
 from model.taxonomy.label_evidence import Evidence, pool, pool_bernoulli
-
-if TYPE_CHECKING:
-    from model.nn.predictor import Predictor
+from model.taxonomy.taxonomy import Taxonomy
 
 DEFAULT_TOP_K = 5
 DEFAULT_MAX_NODES = 1000
 # Rows per batched forward: bounds the memory of one chunk of copies (~40 MB at width 32).
 CHUNK_ROWS = 200_000
+
+
+class ContextModel(Protocol):
+    """What explaining needs of a predictor: its taxonomy and its success estimates."""
+
+    taxonomy: Taxonomy
+
+    @property
+    def has_success_head(self) -> bool: ...
+
+    def forward_success(self, enc: EncodedGraph) -> np.ndarray: ...
 
 
 class ExplainLimitError(SceneGraphError):
@@ -174,43 +181,24 @@ def _union_graph(
 
 
 def _context_probs(
-    predictor: Predictor, enc: EncodedGraph, deleted: np.ndarray, targets: np.ndarray
+    model: ContextModel, enc: EncodedGraph, deleted: np.ndarray, targets: np.ndarray
 ) -> np.ndarray:
-    """float64 [C, K, A]: the target rows' estimates in each copy (v2: success probabilities;
-    v1: per-category distributions, which are its success).
+    """float64 [C, K, A]: the target rows' success estimates in each copy (a v1 model's are its
+    per-category distributions).
 
     A target that copy c deletes is read at its twin's row (`twin[c, k]`, precomputed by the
     caller into `targets` as int64 [C, K]).
     """
-    from model.nn.fast_context import FastContextNet
-
     labels, edges, row = _copies(enc, deleted)
     c = np.arange(len(deleted))[:, None]  # [C, 1]
     # A lone target deleted by its own copy has no row: read row 0, the caller drops it.
     at = np.maximum(row[c, targets], 0).ravel()  # [C·K]: rows of the union
-    cats = torch.from_numpy(np.broadcast_to(enc.category[targets[0]], targets.shape).ravel())
-    predictor._apply_threads()
-    model = predictor.model
-    if isinstance(model, FastContextNet):  # v2: the hierarchy's counts, on the union
-        union = _union_graph(enc, labels, edges, row)
-        res = model.forward_encoded(union, predictor._layout)
-        pos = np.zeros(union.num_nodes, dtype=np.int64)  # [R']: union row → output row
-        pos[res.inputs.obj_rows] = np.arange(len(res.inputs.obj_rows))
-        logits = res.success.index_select(0, torch.from_numpy(pos[at]))  # [C·K, A]
-        with torch.inference_mode():
-            mask = predictor._cat_mask.index_select(0, cats)  # [C·K, A]
-            probs = torch.sigmoid(logits) * mask  # success probabilities
-    else:  # v1: the GCN's normalized aggregation; its success is its distribution
-        agg = aggregation(edges, len(labels))
-        out = model.forward_aggregation(torch.from_numpy(labels), agg)  # [R', A]
-        logits = out.index_select(0, torch.from_numpy(at))  # [C·K, A]
-        with torch.inference_mode():
-            probs = category_probs(logits, cats, predictor._cat_mask)
-    return probs.to(torch.float64).numpy().reshape(*targets.shape, -1)  # [C, K, A]
+    success = model.forward_success(_union_graph(enc, labels, edges, row))  # [R', A]
+    return success[at].reshape(*targets.shape, -1)  # [C, K, A]
 
 
 def explain(
-    predictor: Predictor,
+    predictor: ContextModel,
     graph: SceneGraph,
     enc: EncodedGraph,
     evidence: Mapping[str, Evidence],
@@ -273,7 +261,7 @@ def _chunks(total: int, size: int) -> list[slice]:
 
 
 def _explanations(
-    predictor: Predictor,
+    predictor: ContextModel,
     graph: SceneGraph,
     enc: EncodedGraph,
     targets: np.ndarray,
@@ -288,10 +276,13 @@ def _explanations(
     out: dict[str, Explanation] = {}
     ids = enc.node_ids
     bernoulli = predictor.has_success_head  # v2: independent success probabilities
+    tax = predictor.taxonomy
+    categories = [
+        (c.affordances, s.start)
+        for c, s in zip(tax.categories.values(), tax.output_slices.values(), strict=True)
+    ]
     for k, t in enumerate(targets.tolist()):
-        cat = int(enc.category[t])
-        names = predictor._cat_affs[cat]
-        start = int(predictor._cat_start[cat])
+        names, start = categories[int(enc.category[t])]
         dist = probs[:, k, start : start + len(names)]  # [C, A_c]
         nid = ids[t]
         ev = evidence.get(nid)

@@ -1,1 +1,1 @@
-"""Training, baselines, evaluation metrics and the report."""
+"""Training of the networks and the calibration of their heads."""

@@ -17,8 +17,10 @@ from typing import Any
 
 import numpy as np
 from scipy.optimize import minimize
+from scipy.special import expit
 
-ECE_BINS = 10
+from model.evaluation.scores import scores
+
 HEADS = ("success", "room")
 
 
@@ -44,11 +46,6 @@ class OutOfFold:
         )
 
 
-def _sigmoid(z: np.ndarray) -> np.ndarray:
-    out: np.ndarray = 0.5 * (1.0 + np.tanh(0.5 * z))  # overflow-free logistic
-    return out
-
-
 def fit_platt(z: np.ndarray, y: np.ndarray, l2: float = 1e-4) -> tuple[float, float]:
     """(scale, shift) minimizing the mean binary cross-entropy of sigmoid(scale·z + shift) vs y,
     plus `l2`·((scale − 1)² + shift²); (1, 0) when there is nothing to fit."""
@@ -61,7 +58,7 @@ def fit_platt(z: np.ndarray, y: np.ndarray, l2: float = 1e-4) -> tuple[float, fl
         t = a * z + b
         # log(1 + e^t) - y t, stably; its derivative is sigmoid(t) - y
         value = np.mean(np.logaddexp(0.0, t) - y * t) + l2 * ((a - 1) ** 2 + b**2)
-        g = _sigmoid(t) - y
+        g = expit(t) - y
         grad = np.array(
             [np.mean(g * z) + 2 * l2 * (a - 1), np.mean(g) + 2 * l2 * b], dtype=np.float64
         )
@@ -71,28 +68,10 @@ def fit_platt(z: np.ndarray, y: np.ndarray, l2: float = 1e-4) -> tuple[float, fl
     return float(res.x[0]), float(res.x[1])
 
 
-def ece(p: np.ndarray, y: np.ndarray, bins: int = ECE_BINS) -> float:
-    """Expected calibration error: equal-width bins over [0, 1], each |mean p − mean y| weighted
-    by its share of the entries."""
-    p, y = np.asarray(p, np.float64).ravel(), np.asarray(y, np.float64).ravel()
-    if p.size == 0:
-        return float("nan")
-    idx = np.minimum((p * bins).astype(np.int64), bins - 1)
-    count = np.bincount(idx, minlength=bins)
-    gap = np.abs(np.bincount(idx, p, bins) - np.bincount(idx, y, bins))
-    return float(gap.sum() / p.size) if count.any() else float("nan")
-
-
-def scores(p: np.ndarray, y: np.ndarray) -> dict[str, float]:
-    """Mean log loss, mean Brier score and ECE over entries."""
-    p, y = np.asarray(p, np.float64), np.asarray(y, np.float64)
-    q = np.clip(p, 1e-12, 1 - 1e-12)
-    return {
-        "log_loss": float(np.mean(-(y * np.log(q) + (1 - y) * np.log(1 - q)))),
-        "brier": float(np.mean((p - y) ** 2)),
-        "ece": ece(p, y),
-        "entries": int(p.size),
-    }
+def _entry_scores(p: np.ndarray, y: np.ndarray) -> dict[str, float]:
+    """Mean log loss, mean Brier score and ECE over the entries of p, y (any shape)."""
+    s = scores(np.reshape(p, (-1, 1)), np.reshape(y, (-1, 1)))  # one entry per row
+    return {"log_loss": s.log_loss, "brier": s.brier, "ece": s.ece, "entries": s.rows}
 
 
 @dataclass(slots=True)
@@ -130,14 +109,14 @@ def calibrate_head(oof: OutOfFold) -> HeadCalibration:
     """Fit per-output Platt maps; adopt them when the cross-fitted log loss is lower."""
     a = oof.logits.shape[1]
     m = oof.mask
-    raw_p = _sigmoid(oof.logits)
+    raw_p = expit(oof.logits)
     cross = np.zeros_like(raw_p)
     for f in np.unique(oof.fold).tolist():
         train_rows = np.flatnonzero(oof.fold != f)
         test_rows = np.flatnonzero(oof.fold == f)
         scale, shift = _fit_all(oof, train_rows)
-        cross[test_rows] = _sigmoid(oof.logits[test_rows] * scale + shift)
-    raw, calibrated = scores(raw_p[m], oof.target[m]), scores(cross[m], oof.target[m])
+        cross[test_rows] = expit(oof.logits[test_rows] * scale + shift)
+    raw, calibrated = _entry_scores(raw_p[m], oof.target[m]), _entry_scores(cross[m], oof.target[m])
     scale, shift = _fit_all(oof, np.arange(len(oof.fold)))
     adopted = calibrated["log_loss"] < raw["log_loss"]
     fitted = {"scale": scale.tolist(), "shift": shift.tolist()}

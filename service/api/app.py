@@ -16,7 +16,7 @@ from starlette.types import ASGIApp
 
 from model.nn.checkpoint import CheckpointError
 from model.nn.predictor import Predictor
-from service.api import errors
+from service.api import error_handlers
 from service.api.config import Settings
 from service.api.faults import FaultInjectingPredictor, parse_faults
 from service.api.metrics import Metrics, MetricsMiddleware
@@ -92,6 +92,8 @@ def load_predictor(settings: Settings) -> Predictor:
     unavailable = configure_labels(predictor, settings)
     if unavailable is not None:
         logging.getLogger("ceci.labels").warning(unavailable)
+    for note in predictor.notes:  # what today's taxonomy adds that the model does not know
+        logging.getLogger("ceci.model").warning(note)
     return predictor
 
 
@@ -151,7 +153,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         if cfg.metrics
         else None
     )
-    errors.install(app)
+    error_handlers.install(app)
     # The body limit (413 while the body streams in, FastAPI's) applies where a body is read.
     for router in (affordance.router, plan.router):
         app.include_router(router, max_body_size=cfg.max_body_bytes)

@@ -32,85 +32,193 @@ class Settings(BaseSettings):
 
     model_config = SettingsConfigDict(env_prefix="CECI_", extra="ignore", frozen=True)
 
-    # Interface to bind; 127.0.0.1 keeps the sidecar local to the robot's computer.
-    host: str = "127.0.0.1"
-    # TCP port (0 lets the OS pick one).
-    port: int = Field(default=8000, ge=0, le=65535)
-    # The CECI checkpoint loaded at start-up (default: the shipped model). The API takes no paths.
-    model_path: Path = DEFAULT_CHECKPOINT
-    # Requests with a larger body get 413 while the body streams in, before it is parsed.
-    max_body_bytes: int = Field(default=8 * 1024 * 1024, ge=1)
-    # Graphs with more nodes get 413 before validation and inference.
-    max_nodes: int = Field(default=20_000, ge=1)
-    # Node ids, labels and raw labels longer than this many characters get 422.
-    max_name_chars: int = Field(default=256, ge=1)
-    # Coordinates (node and start positions) with an absolute value above this, in metres, get 422.
-    max_coordinate_m: float = Field(default=1.0e6, gt=0.0, allow_inf_nan=False)
-    # Worker processes of `ceci serve`, each with its own copy of the model (and its own
-    # concurrency limit and queue).
-    workers: int = Field(default=1, ge=1, le=64)
-    # Level of the JSON log lines (and of uvicorn's own messages).
-    log_level: LogLevel = "info"
-    # torch intra-op threads for inference. 1 by default: with 2 threads on a loaded 2-core
-    # machine OpenMP stalls cost far more than they gain (bench/model_forward.py); None keeps
-    # torch's default (one per core).
-    torch_threads: int | None = Field(default=1, ge=1)
-    # Requests handled at once; /healthz is never limited.
-    max_concurrency: int = Field(default=8, ge=1)
-    # Requests that may wait for a free slot; any beyond get 503 with Retry-After at once.
-    max_queue: int = Field(default=32, ge=0)
-    # Time limit of one request (receiving its body and computing the answer) → 504; also the
-    # longest a request waits for a slot (→ 503).
-    request_timeout_s: float = Field(default=30.0, gt=0.0, allow_inf_nan=False)
-    # Requests whose body has at most this many bytes are parsed and computed on the event loop
-    # (no worker-thread hop, ~1 ms less CPU per request under load); larger ones in a worker
-    # thread, so the loop keeps answering and the time limit can fire. 0: always a thread.
-    inline_max_bytes: int = Field(default=64 * 1024, ge=0)
-    # The body must arrive within this long after the headers (→ 408). A request takes a
-    # concurrency slot only once its body is here.
-    body_timeout_s: float = Field(default=10.0, gt=0.0, allow_inf_nan=False)
-    # Requests that may be receiving their body at once; any beyond get 503 with Retry-After.
-    max_receiving: int = Field(default=64, ge=1)
-    # A connection must send a request's headers within this long of opening or of starting
-    # that request (else it is closed; partial headers get 408); also the longest a new
-    # connection may stay silent.
-    header_timeout_s: float = Field(default=10.0, gt=0.0, allow_inf_nan=False)
-    # Request headers larger than this many bytes get 431 and the connection closes.
-    max_header_bytes: int = Field(default=64 * 1024, ge=1024)
-    # An idle keep-alive connection is closed after this long (uvicorn's timeout_keep_alive).
-    keep_alive_s: float = Field(default=5.0, gt=0.0, allow_inf_nan=False)
-    # On SIGTERM, requests in flight get this long to finish; then they get 503 and their work
-    # is told to stop.
-    shutdown_grace_s: float = Field(default=30.0, gt=0.0, allow_inf_nan=False)
-    # Host header values (names or addresses, without the port; "*" any, "*.example.com" a
-    # domain; IPv6 with or without brackets) the service answers; others get 400, against DNS
-    # rebinding. Comma-separated.
-    # Unset: the loopback names when `host` is a loopback address, else any.
-    allowed_hosts: Annotated[list[str] | None, NoDecode] = None
-    # When set, every route but /healthz needs `Authorization: Bearer <token>` (else 401).
-    api_token: SecretStr | None = None
-    # Serve /docs, /redoc and /openapi.json (false → 404).
-    docs: bool = True
-    # Serve the browser viewer at /viewer (see `viewer_enabled`). Unset: on when `host` is a
-    # loopback address, off otherwise.
-    viewer: bool | None = None
-    # The example graphs the viewer offers (`*.json`); none when the folder is absent.
-    viewer_examples_dir: Path = REPO_ROOT / "examples"
-    # Serve Prometheus metrics at GET /metrics (false → 404, and nothing is counted).
-    metrics: bool = True
-    # Label evidence (issue 13, model/taxonomy/label_evidence.py): the weight of an annotated
-    # label against the context (0: context only, 1: the annotation alone), and of a label
-    # matched by the open vocabulary; labels are read unless a request says "use_labels": false.
-    label_weight: float = Field(default=0.9, ge=0.0, le=1.0)
-    open_vocab_weight: float = Field(default=0.5, ge=0.0, le=1.0)
-    # Cosine similarity at or above which an unknown label takes its nearest raw name's class.
-    open_vocab_threshold: float = Field(default=0.7, ge=0.0, le=1.0)
-    # "explain": true: reasons per estimate, and the largest graph explained (else 422).
-    explain_top_k: int = Field(default=5, ge=1, le=100)
-    explain_max_nodes: int = Field(default=1000, ge=1)
-    # Test-only fault injection for the reliability tests (`delay=<s>`, `error`); never set it in
-    # production. See service/faults.py.
-    fault_injection: str | None = None
+    host: str = Field(
+        default="127.0.0.1",
+        description="Interface to bind; loopback keeps the sidecar local to the robot's computer.",
+    )
+    port: int = Field(default=8000, ge=0, le=65535, description="TCP port (0: the OS picks one).")
+    model_path: Path = Field(
+        default=DEFAULT_CHECKPOINT,
+        description="The CECI checkpoint loaded at start-up (default: the shipped model). "
+        "The API takes no paths.",
+    )
+    max_body_bytes: int = Field(
+        default=8 * 1024 * 1024,
+        ge=1,
+        description="Larger request bodies get 413 while they stream in, before parsing (up to "
+        "as many bytes again are read and discarded first, so that a client that sends before "
+        "it reads sees the 413).",
+    )
+    max_nodes: int = Field(
+        default=20_000,
+        ge=1,
+        description="Graphs with more nodes get 413 before validation and inference.",
+    )
+    max_name_chars: int = Field(
+        default=256,
+        ge=1,
+        description="Node ids, labels and raw labels longer than this many characters get 422.",
+    )
+    max_coordinate_m: float = Field(
+        default=1.0e6,
+        gt=0.0,
+        allow_inf_nan=False,
+        description="Coordinates (node and start positions) with an absolute value above this, "
+        "in metres, get 422.",
+    )
+    workers: int = Field(
+        default=1,
+        ge=1,
+        le=64,
+        description="Worker processes of `ceci serve`, each with its own copy of the model, "
+        "concurrency limit and queue.",
+    )
+    log_level: LogLevel = Field(
+        default="info",
+        description="Level of the JSON log lines (one per request, with its `X-Request-ID`) "
+        "and of uvicorn's own messages.",
+    )
+    torch_threads: int | None = Field(
+        default=1,
+        ge=1,
+        description="torch intra-op threads for inference; unset keeps torch's default (one "
+        "per core). On a loaded machine with few cores, more threads cost more in OpenMP "
+        "stalls than they gain (`bench/model_forward.py`).",
+    )
+    max_concurrency: int = Field(
+        default=8,
+        ge=1,
+        description="Requests computed at once; `/healthz` and `/metrics` are never limited.",
+    )
+    max_queue: int = Field(
+        default=32,
+        ge=0,
+        description="Requests that may wait for a free slot; any beyond get 503 with "
+        "`Retry-After` at once.",
+    )
+    request_timeout_s: float = Field(
+        default=30.0,
+        gt=0.0,
+        allow_inf_nan=False,
+        description="Time limit of computing one answer, in seconds (504; the planner's work "
+        "stops too); also the longest a request waits for a slot (503).",
+    )
+    inline_max_bytes: int = Field(
+        default=64 * 1024,
+        ge=0,
+        description="Bodies of at most this many bytes are parsed and computed on the event "
+        "loop (no worker-thread hop); larger ones in a worker thread, so that the loop keeps "
+        "answering and the time limit can fire. 0: always a thread.",
+    )
+    body_timeout_s: float = Field(
+        default=10.0,
+        gt=0.0,
+        allow_inf_nan=False,
+        description="The body must arrive within this many seconds after the headers (408, "
+        "connection closed). A request takes a concurrency slot only once its body is here.",
+    )
+    max_receiving: int = Field(
+        default=64,
+        ge=1,
+        description="Requests that may be receiving their bodies at once; any beyond get 503 "
+        "with `Retry-After`.",
+    )
+    header_timeout_s: float = Field(
+        default=10.0,
+        gt=0.0,
+        allow_inf_nan=False,
+        description="A connection must send a request's headers within this many seconds of "
+        "opening or of that request's first byte (partial headers: 408; silence: closed).",
+    )
+    max_header_bytes: int = Field(
+        default=64 * 1024,
+        ge=1024,
+        description="Request headers larger than this many bytes get 431 and the connection "
+        "closes.",
+    )
+    keep_alive_s: float = Field(
+        default=5.0,
+        gt=0.0,
+        allow_inf_nan=False,
+        description="An idle keep-alive connection is closed after this many seconds "
+        "(uvicorn's `timeout_keep_alive`).",
+    )
+    shutdown_grace_s: float = Field(
+        default=30.0,
+        gt=0.0,
+        allow_inf_nan=False,
+        description="On SIGTERM, requests in flight get this many seconds to finish; then "
+        "they get a JSON 503 with `Retry-After` and their request id, their work is told to "
+        "stop, and the process exits.",
+    )
+    allowed_hosts: Annotated[list[str] | None, NoDecode] = Field(
+        default=None,
+        description="Comma-separated `Host` values answered (names or addresses without the "
+        "port; `*` any, `*.example.com` a domain; IPv6 with or without brackets); others get "
+        "400, against DNS rebinding. Unset: the loopback names when `host` is a loopback "
+        "address, else any.",
+    )
+    api_token: SecretStr | None = Field(
+        default=None,
+        description="When set, every route but `/healthz` (and the viewer's page and static "
+        "files) needs `Authorization: Bearer <token>` (401 otherwise); compared in constant "
+        "time.",
+    )
+    docs: bool = Field(
+        default=True, description="Serve `/docs`, `/redoc` and `/openapi.json` (false: 404)."
+    )
+    viewer: bool | None = Field(
+        default=None,
+        description="Serve the browser viewer at `GET /viewer`. Unset: on when `host` is a "
+        "loopback address, off otherwise.",
+    )
+    viewer_examples_dir: Path = Field(
+        default=REPO_ROOT / "examples",
+        description="The example graphs (`*.json`) the viewer offers; none when the folder is "
+        "absent (the Docker image sets `/opt/ceci/examples`).",
+    )
+    metrics: bool = Field(
+        default=True,
+        description="Serve Prometheus metrics at `GET /metrics` (false: 404, and nothing is "
+        "counted).",
+    )
+    label_weight: float = Field(
+        default=0.9,
+        ge=0.0,
+        le=1.0,
+        description="Weight of an annotated label against the context (0: context only, 1: "
+        "the annotation alone); labels are read unless a request says "
+        '`"use_labels": false`.',
+    )
+    open_vocab_weight: float = Field(
+        default=0.5,
+        ge=0.0,
+        le=1.0,
+        description="The same weight for a label matched by the open vocabulary.",
+    )
+    open_vocab_threshold: float = Field(
+        default=0.7,
+        ge=0.0,
+        le=1.0,
+        description="Cosine similarity at or above which an unknown label takes its nearest "
+        "raw name's class.",
+    )
+    explain_top_k: int = Field(
+        default=5,
+        ge=1,
+        le=100,
+        description='Reasons listed per estimate with `"explain": true`.',
+    )
+    explain_max_nodes: int = Field(
+        default=1000,
+        ge=1,
+        description='Larger graphs get 422 with `"explain": true`.',
+    )
+    fault_injection: str | None = Field(
+        default=None,
+        description="Test only: fault injection for the reliability tests (`delay=<s>`, "
+        "`error`; see `service/api/faults.py`). Never set it in production.",
+    )
 
     @property
     def viewer_enabled(self) -> bool:

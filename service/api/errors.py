@@ -1,9 +1,7 @@
 """HTTP errors: one body shape, `{"detail": [{"loc", "msg", "type"}], **extra}`, built one way.
 
-Every error response, from a route, a handler or a middleware, is an `ApiError` rendered by
-`error_body`. `install` registers, once, the handlers that map each domain exception to its
-status and items, reshape FastAPI's own errors alike, and answer any other exception with a
-500 that carries the request id (its traceback is logged under that id).
+Every error response, from a route, a handler (`service.api.error_handlers`) or a middleware,
+is an `ApiError` rendered by `error_body`; the functions below build each one.
 
 Errors are bounded: a body lists at most MAX_ERROR_ITEMS items, each message and location
 part cut to a fixed length, and only as many as fit in the larger of the request's size and
@@ -14,25 +12,19 @@ runs.
 
 from __future__ import annotations
 
-import logging
-from collections.abc import Awaitable, Callable, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import orjson
-from fastapi import FastAPI, Request, Response
-from fastapi.exceptions import RequestValidationError
+from fastapi import Request, Response
 from starlette.exceptions import HTTPException
-from starlette.middleware.body_limit import MAX_BODY_SIZE_SCOPE_KEY
 
-from model.graph.scene_graph import SceneGraphError
-from model.interop.spark_dsg import MissingExtraError
-from planner import AffordanceError, OptionsError, PlannerError, StartError, TaskParseError
+from model.graph.errors import GraphTooLargeError, SceneGraphError
+from model.interop.extras import MissingExtraError
+from planner import OptionsError, PlannerError, StartError, TaskParseError
 from planner.limits import PlanTooLargeError, WorkCancelled
-from service.api.middleware.request_log import current_request_id
-from service.pipeline import GraphTooLargeError
 
 Loc = Sequence[str | int]
-INTERNAL_ERROR_LOGGER = "ceci.error"
 MAX_ERROR_ITEMS = 100  # items listed in one error body; the rest are counted
 MIN_ERROR_BYTES = 16 * 1024  # the items may take this many bytes, or the request's size if larger
 MAX_MSG_CHARS = 1000
@@ -307,49 +299,6 @@ def internal_error(request_id: str | None) -> ApiError:
     return ApiError(500, [error_item((), msg, "internal_error")], {"request_id": request_id})
 
 
-# --------------------------------------------------------------------------- handlers
-DOMAIN_ERRORS: dict[type[Exception], Callable[[Any], ApiError]] = {
-    SceneGraphError: invalid_graph,
-    GraphTooLargeError: graph_too_large,
-    TaskParseError: task_not_understood,
-    StartError: invalid_start,
-    OptionsError: invalid_options,
-    PlannerError: plan_failed,  # any other planner input error (AffordanceError excepted)
-    MissingExtraError: missing_extra,
-    PlanTooLargeError: plan_too_large,
-    WorkCancelled: work_stopped,
-}
-
-
-def _domain_handler(
-    mapping: Callable[[Any], ApiError],
-) -> Callable[[Request, Exception], Awaitable[Response]]:
-    async def handle(request: Request, exc: Exception) -> Response:
-        return error_response(mapping(exc), request=request)
-
-    return handle
-
-
-async def _handle_api_error(request: Request, exc: Exception) -> Response:
-    assert isinstance(exc, ApiError)
-    return error_response(exc, request=request)
-
-
-async def _handle_internal_error(request: Request, exc: Exception) -> Response:
-    """Log the traceback under the request id; answer 500 with that id."""
-    request_id = current_request_id()
-    fields = {
-        "request_id": request_id,
-        "method": request.scope.get("method"),
-        "path": request.scope.get("path"),
-        "error": f"{type(exc).__name__}: {exc}",
-    }
-    logging.getLogger(INTERNAL_ERROR_LOGGER).error(
-        "unhandled exception", exc_info=exc, extra={"fields": fields}
-    )
-    return error_response(internal_error(request_id))
-
-
 def _validation_item(err: dict[str, Any]) -> dict[str, Any]:
     """FastAPI's error minus the echoed `input` (which may be a whole graph)."""
     loc = list(err.get("loc", ()))
@@ -362,59 +311,8 @@ def _validation_item(err: dict[str, Any]) -> dict[str, Any]:
     return error_item(loc, msg, kind)
 
 
-def _is_json(request: Request) -> bool:
-    media = request.headers.get("content-type", "").split(";")[0].strip().lower()
-    return media == "application/json" or media.endswith("+json")
-
-
 def validation_error(errors: Sequence[Mapping[str, Any]]) -> ApiError:
     """422 for pydantic's (or FastAPI's) validation errors: the first MAX_ERROR_ITEMS reshaped,
     the rest counted."""
     items = [_validation_item(dict(e)) for e in errors[:MAX_ERROR_ITEMS]]
     return ApiError(422, items, omitted=max(0, len(errors) - MAX_ERROR_ITEMS))
-
-
-async def _handle_validation_error(request: Request, exc: Exception) -> Response:
-    assert isinstance(exc, RequestValidationError)
-    error = validation_error(exc.errors())
-    items = error.items
-    if not _is_json(request) and any(i["loc"] == ["body"] for i in items):
-        media = request.headers.get("content-type") or "none"
-        items = [
-            error_item(
-                ("header", "content-type"),
-                f"the body must be JSON sent with Content-Type: application/json (got {media})",
-                "content_type",
-            )
-        ]
-        error = ApiError(422, items)
-    return error_response(error, request=request)
-
-
-async def _handle_http_error(request: Request, exc: Exception) -> Response:
-    """The body limit's 413, 404, 405 and other framework errors, in the same body shape."""
-    assert isinstance(exc, HTTPException)
-    limit = request.scope.get(MAX_BODY_SIZE_SCOPE_KEY)
-    if exc.status_code == 413 and isinstance(limit, int):
-        # The route's body limit refused the body. Its limiter replaces any response it sees
-        # to a request declaring too long a body with a plain-text 413, so this one is raised
-        # past it, for the ApiError handler outside the route to send.
-        raise body_too_large(limit) from exc
-    if exc.status_code == 400 and isinstance(exc.__cause__, UnicodeDecodeError):
-        # FastAPI's "There was an error parsing the body": the bytes are not UTF-8 text.
-        msg = f"malformed JSON: the body is not UTF-8 text (byte {exc.__cause__.start})"
-        return error_response(invalid_body([error_item(("body",), msg, "json_invalid")]))
-    items = [error_item((), str(exc.detail), "http_error")]
-    return error_response(ApiError(exc.status_code, items, headers=exc.headers), request=request)
-
-
-def install(app: FastAPI) -> None:
-    """Register every error handler on `app`, once."""
-    for exc_class, mapping in DOMAIN_ERRORS.items():
-        app.add_exception_handler(exc_class, _domain_handler(mapping))
-    # The model and the planner disagree: a server fault, not bad input.
-    app.add_exception_handler(AffordanceError, _handle_internal_error)
-    app.add_exception_handler(Exception, _handle_internal_error)  # Starlette's 500 handler
-    app.add_exception_handler(ApiError, _handle_api_error)
-    app.add_exception_handler(HTTPException, _handle_http_error)
-    app.add_exception_handler(RequestValidationError, _handle_validation_error)

@@ -12,11 +12,11 @@ A route whose body model is a `GraphRequest` gets its body validated here, befor
 handler (which then finds the model instance as the request's JSON and keeps it as it is):
 
 - Fast path: one msgspec pass over the bytes builds the graph's nodes and edges (types, names
-  and coordinates within the configured `GraphLimits`, node count); `graph_from_document` checks
-  the graph as a whole; the other fields (small) go through the pydantic model.
-- Any doubt (a refused value, a Spark-DSG document, JSON msgspec refuses, such as 1,000-deep
-  nesting) takes the full path: strict orjson decoding as above, the pydantic model, and for our
-  graph shape `parse_graph_data`, which names every problem.
+  and coordinates within the configured `GraphLimits`, node count); `SceneGraph.from_document`
+  checks the graph as a whole; the other fields (small) go through the pydantic model.
+- Any doubt (a refused value, a key that marks another format, JSON msgspec refuses, such as
+  1,000-deep nesting) takes the full path: strict orjson decoding as above, the pydantic model,
+  and for our graph shape `SceneGraph.from_dict`, which names every problem.
 
 Bodies over `CECI_INLINE_MAX_BYTES` are validated in a worker thread, not on the event loop
 (`service.api.compute`).
@@ -39,14 +39,15 @@ from fastapi.routing import APIRoute
 from pydantic import ValidationError
 from starlette.concurrency import run_in_threadpool
 
-from model.graph.document import document_type, graph_from_document, parse_graph_data
 from model.graph.errors import SceneGraphError
+from model.graph.scene_graph import SceneGraph
 from model.graph.types import GraphLimits
+from model.interop import formats
 from service.api import errors
 from service.api.compute import mark_body_size
 from service.api.deps import check_content_length
-from service.api.schemas import GraphRequest
-from service.pipeline import detect_format, graph_limits
+from service.api.schemas.requests import GraphRequest
+from service.pipeline import graph_limits
 
 MAX_JSON_DEPTH = 1024  # orjson's nesting limit
 _FLOAT_MAX = 1.7976931348623157e308
@@ -150,9 +151,9 @@ def _json_invalid(exc: json.JSONDecodeError) -> RequestValidationError:
 
 @functools.lru_cache(maxsize=16)
 def _envelope(model: type[GraphRequest], limits: GraphLimits) -> msgspec.json.Decoder[Any]:
-    """A decoder of `model`'s body: the graph as `document_type(limits)`, every other field
-    kept as raw JSON, unknown fields refused."""
-    fields: list[Any] = [("graph", document_type(limits))]
+    """A decoder of `model`'s body: the graph as `formats.marked_document_type(limits)`, every
+    other field kept as raw JSON, unknown fields refused."""
+    fields: list[Any] = [("graph", formats.marked_document_type(limits))]
     fields += [(name, msgspec.Raw, msgspec.Raw()) for name in model.model_fields if name != "graph"]
     struct = msgspec.defstruct(f"{model.__name__}Body", fields, forbid_unknown_fields=True)
     return msgspec.json.Decoder(struct)
@@ -162,7 +163,7 @@ def _fast(raw: bytes, model: type[GraphRequest], limits: GraphLimits) -> GraphRe
     """The body when it is valid and our graph shape, else None (the full path decides)."""
     try:
         body = _envelope(model, limits).decode(raw)
-        graph = graph_from_document(body.graph)
+        graph = None if formats.is_marked(body.graph) else SceneGraph.from_document(body.graph)
         if graph is None:
             return None
         values: dict[str, Any] = {"graph": graph}
@@ -192,8 +193,8 @@ def _full(raw: bytes, model: type[GraphRequest], limits: GraphLimits) -> GraphRe
     except ValidationError as exc:
         found = exc.errors(include_url=False, include_input=False)
         raise errors.validation_error([{**e, "loc": ("body", *e["loc"])} for e in found]) from exc
-    if isinstance(body.graph, dict) and detect_format(body.graph) == "scene_graph":
-        body.graph = parse_graph_data(body.graph, limits)  # errors: the registered handlers
+    if isinstance(body.graph, dict) and formats.detect(body.graph) is formats.DEFAULT:
+        body.graph = SceneGraph.from_dict(body.graph, limits)  # errors: the registered handlers
     return body
 
 

@@ -174,7 +174,7 @@ def add_model_path(parser: argparse.ArgumentParser) -> None:
         metavar="PT",
         default=None,
         help="CECI checkpoint (default: $CECI_MODEL_PATH, else the shipped "
-        "model/weights/ceci_default.pt)",
+        "model/weights/ceci_2.2.pt)",
     )
 
 

@@ -62,16 +62,16 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
         type=Path,
         default=None,
         metavar="PT",
-        help="the previous shipped model to compare against (default: "
-        "model/weights/ceci_v1.pt when it exists, else the shipped default)",
+        help="the previous shipped model to compare against (default: the shipped v1, the "
+        "paper's GCN, when it exists, else the shipped default)",
     )
     parser.add_argument(
         "--last-model-path",
         type=Path,
         default=None,
         metavar="PT",
-        help="the last shipped v2 model, scored beside the others (default: "
-        "model/weights/ceci_v2.pt when it exists and is not --model-path; 'none': left out)",
+        help="the last shipped v2 model, scored beside the others (default: the shipped 2.1 "
+        "when it exists and is not --model-path; 'none': left out)",
     )
     parser.add_argument(
         "--bootstrap",
@@ -109,12 +109,13 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
 
 def run(args: argparse.Namespace) -> int:
     # torch-heavy imports stay here so `ceci --help` and other commands start fast
+    from model.evaluation.evaluate import evaluate_all
+    from model.evaluation.model_card import how_training_stopped
+    from model.evaluation.report import write_report
     from model.nn.checkpoint import CheckpointError, load_checkpoint
     from model.nn.predictor import Predictor
     from model.paths import last_checkpoint
     from model.taxonomy.taxonomy import load_taxonomy
-    from model.training.evaluate import evaluate_all, write_report
-    from model.training.model_card import how_training_stopped
 
     sweep_path = args.sweep if args.sweep is not None else args.out / "sweep.json"
     sweep = _read_sweep(sweep_path) if args.sweep is not None or sweep_path.is_file() else None
@@ -146,8 +147,8 @@ def run(args: argparse.Namespace) -> int:
         )
     house = _example_house(args)
     if house is not None:
-        from model.interop.spark_dsg import MissingExtraError
-        from model.training.robustness import shift_goal, unresolvable_shift
+        from model.evaluation.robustness import shift_goal, unresolvable_shift
+        from model.interop.extras import MissingExtraError
 
         try:
             shift = unresolvable_shift({"ceci": predictor, "previous": previous}, house)
@@ -196,11 +197,10 @@ def _example_house(args: argparse.Namespace) -> Path | None:
 
 
 def previous_default() -> Path:
-    """The previous shipped model: `ceci_v1.pt` beside the default checkpoint when present."""
-    from model.paths import DEFAULT_CHECKPOINT
+    """The previous shipped model: v1 (`V1_CHECKPOINT`) when present, else the default."""
+    from model.paths import DEFAULT_CHECKPOINT, V1_CHECKPOINT
 
-    v1 = DEFAULT_CHECKPOINT.with_name("ceci_v1.pt")
-    return v1 if v1.is_file() else DEFAULT_CHECKPOINT
+    return V1_CHECKPOINT if V1_CHECKPOINT.is_file() else DEFAULT_CHECKPOINT
 
 
 def _read_sweep(path: Path) -> Any:

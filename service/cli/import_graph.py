@@ -1,4 +1,5 @@
-"""`ceci import`: convert a Matterport3D house, a Spark-DSG graph or node-link JSON to our graph JSON."""
+"""`ceci import`: convert a graph in an importable format of `model.interop.formats` (a
+Matterport3D house, a Spark-DSG graph, node-link JSON) to our graph JSON."""
 
 from __future__ import annotations
 
@@ -10,10 +11,10 @@ from typing import Any
 
 from model.graph.document import limit_problems
 from model.graph.errors import GraphTooLargeError
-from model.graph.node_link import NodeLinkError, from_node_link
-from model.graph.scene_graph import Layer, SceneGraph, SceneGraphError
-from model.interop.mp3d import Mp3dHouseError, Mp3dImportConfig, load_mp3d_house
-from model.interop.spark_dsg import MissingExtraError, SparkDsgError, load_spark_dsg_json
+from model.graph.scene_graph import SceneGraph, SceneGraphError
+from model.interop import formats
+from model.interop.extras import MissingExtraError
+from model.interop.mp3d import Mp3dImportConfig
 from model.taxonomy.raw_mapping import RawMapping, RawMappingError, load_raw_mapping
 from service.cli.common import (
     NON_NEGATIVE_FLOAT,
@@ -28,7 +29,6 @@ from service.cli.common import (
 )
 from service.cli.graph_input import cli_limits, problem_lines
 
-FORMATS = ("mp3d", "spark-dsg", "node-link")
 EXAMPLE = (
     "Example:\n"
     "  ceci import --from mp3d ../shared/data/mp3d/example_mp3d_scene.house --out graph.json\n"
@@ -53,7 +53,7 @@ def register(subparsers: Any) -> None:
     parser.add_argument(
         "--from",
         dest="source_format",
-        choices=FORMATS,
+        choices=[f.cli_name for f in formats.importable()],
         required=True,
         help="the input's format",
     )
@@ -82,21 +82,17 @@ def register(subparsers: Any) -> None:
 def run(args: argparse.Namespace) -> int:
     """Convert, check the graph against the service's limits, write `--out`, print counts."""
     out = prepare_output(args.out)  # before the work: not a folder, writable
-    with input_errors(
-        MissingExtraError,
-        SparkDsgError,
-        Mp3dHouseError,
-        NodeLinkError,
-        RawMappingError,
-    ):
+    source_format = formats.get(args.source_format)
+    with input_errors(MissingExtraError, RawMappingError, *source_format.errors):
         mapping = load_raw_mapping(args.mapping) if args.mapping else None
         try:
-            graph, summary = _convert(args, mapping)
+            graph = _convert(args, source_format, mapping)
         except (OSError, UnicodeDecodeError) as exc:
             raise CliError(f"{args.input}: {exc}") from exc
         except SceneGraphError as exc:
             raise CliError(f"{args.input}: not a valid scene graph:\n{problem_lines(exc)}") from exc
     _check_limits(args.input, graph)
+    summary = source_format.summary(graph)
     started = time.time()
     out.write_text(json.dumps(graph.to_dict(), indent=2) + "\n", encoding="utf-8")
     check_written(out, started)
@@ -112,7 +108,7 @@ def _check_limits(source: Path, graph: SceneGraph) -> None:
     limits = cli_limits()
     if len(graph.nodes) > limits.max_nodes:
         raise CliError(f"{source}: {GraphTooLargeError(len(graph.nodes), limits.max_nodes)}")
-    problems = limit_problems(graph, limits)
+    problems = limit_problems(graph.nodes, limits)
     if problems:
         exc = SceneGraphError(problems)
         raise CliError(
@@ -121,27 +117,13 @@ def _check_limits(source: Path, graph: SceneGraph) -> None:
 
 
 def _convert(
-    args: argparse.Namespace, mapping: RawMapping | None
-) -> tuple[SceneGraph, dict[str, Any]]:
-    if args.source_format == "mp3d":
-        config = Mp3dImportConfig(
-            adjacency_tolerance_m=args.adjacency_tolerance, room_labels=args.room_labels
-        )
-        graph = load_mp3d_house(args.input, config, mapping)
-        c = graph.metadata["mp3d_counts"]
-        summary = {
-            "rooms": c["rooms"],
-            "objects mapped": c["objects_mapped"],
-            "objects unknown": c["objects_unknown"],
-            "objects dropped": c["objects_dropped"],
-            "objects without category": c["objects_without_category"],
-            "adjacency edges": c["adjacent_edges"],
-        }
-        return graph, summary
-    if args.source_format == "spark-dsg":
-        graph = load_spark_dsg_json(args.input, mapping).graph
-    else:
-        graph = from_node_link(read_json(args.input))
-    summary = {layer.value + "s": len(graph.nodes_in(layer)) for layer in Layer}
-    summary["adjacency edges"] = len(graph.adjacent_edges())
-    return graph, summary
+    args: argparse.Namespace, source_format: formats.GraphFormat, mapping: RawMapping | None
+) -> SceneGraph:
+    """The input as our graph; the mp3d flags go to every format, read by those that know them."""
+    assert source_format.load is not None  # `--from` offers importable formats only
+    options = formats.ImportOptions(
+        mapping,
+        {"adjacency_tolerance_m": args.adjacency_tolerance, "room_labels": args.room_labels},
+    )
+    source = read_json(args.input) if source_format.reads_json else args.input
+    return source_format.load(source, options)

@@ -10,9 +10,9 @@ from service.cli.common import CliError, add_command, input_errors
 
 EXAMPLE = """\
 Example:
-  ceci model-card model/weights/ceci_default.pt --report reports/report.json
+  ceci model-card model/weights/ceci_2.2.pt --report reports/report.json
 
-writes model/weights/ceci_default.json (`make model-card` runs exactly this).
+writes model/weights/ceci_2.2.json (`make model-card` runs exactly this).
 """
 
 
@@ -48,9 +48,9 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
 
 
 def run(args: argparse.Namespace) -> int:
+    from model.evaluation.model_card import ModelCardError, write_model_card
     from model.nn.checkpoint import CheckpointError
     from model.taxonomy.taxonomy import load_taxonomy
-    from model.training.model_card import ModelCardError, write_model_card
 
     report = None
     if args.report is not None:

@@ -1,29 +1,26 @@
 """`ceci plan --png`: draw a plan on the floor (x, y), with matplotlib's Agg backend.
 
-The drawing rules are the viewer's (service/api/static/viewer.js):
-
-- rooms are squares named "id · label" (a Matterport room's generic label "room" gives way to
-  its region label), over a light area: their bounding box when the metadata has one
-  (`bbox_min`/`bbox_max`), else the hull of their objects;
-- objects are dots, the task's candidates coloured by p(affordance) on one scale with a colour
-  bar, the ranked targets ringed and labelled "#k id";
-- the route follows each leg's travel path (`room_order[i].path`, the shortest path over
-  `adjacent` edges that the cost measures), legs numbered, with the arrival cost at each room;
-- labels are placed greedily, most important first (rooms, start, targets, arrival costs, other
-  candidates, other objects), each at the first spot around its anchor that overlaps no other
-  label, no marker (the start marker included) and no route line; a label with no free spot is
-  left out;
-- axes are in metres.
+What is drawn follows the viewer (service/api/static/viewer.js): rooms are squares named
+"id · label" (a Matterport room's generic label "room" gives way to its region label) over a
+light area, their bounding box when the metadata has one (`bbox_min`/`bbox_max`), else the
+convex hull of their objects (scipy); objects are dots, the task's candidates coloured by
+p(affordance) with a colour bar, the ranked targets ringed and labelled "#k id"; the route
+follows each leg's travel path (`room_order[i].path`), legs numbered part-way along, with the
+arrival cost at each room; axes are in metres. adjustText spreads the labels clear of the
+markers and the route, the important ones first (rooms, start, targets, arrival costs), the
+other objects' around them; a label still overlapping a more important one or the start
+marker moves the least way clear, else is left out.
 """
 
 from __future__ import annotations
 
-import itertools
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from itertools import pairwise
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
+
+import numpy as np
 
 from model.graph.scene_graph import Layer, Node, SceneGraph
 from service.cli.plan_reasons import reason_lines
@@ -31,13 +28,65 @@ from service.cli.plan_reasons import reason_lines
 if TYPE_CHECKING:
     from matplotlib.axes import Axes
     from matplotlib.figure import Figure
+    from matplotlib.transforms import Bbox
 
 XY = tuple[float, float]
 ROUTE_COLOUR = "#c0392b"
+AREA_COLOUR = "#eef2f6"
 GENERIC_ROOM_LABELS = frozenset({"room", "region", "unknown", ""})
 REGION_LABEL_KEYS = ("mp3d_region_label", "region_label")
-LABEL_GID = "label"  # gid prefix of every placed label (the tests read them back)
+LABEL_GID = "label"  # gid prefix of every label ("label:<anchor id>"; the tests read them)
 START_GID = "start"
+# Scatter keywords of each kind of marker.
+_MARK: dict[str, dict[str, Any]] = {
+    "place": {"marker": "s", "s": 10, "color": "#95a5a6", "zorder": 3},
+    "other": {"s": 14, "color": "#a3acb5", "zorder": 4, "label": "other object"},
+    "candidate": {"cmap": "viridis", "vmin": 0, "vmax": 1, "ec": "#1d2733", "lw": 0.8, "zorder": 5},
+    "target": {"s": 210, "fc": "none", "ec": ROUTE_COLOUR, "lw": 1.8, "zorder": 5},
+    "room": {"marker": "s", "s": 70, "fc": "white", "ec": "#34495e", "lw": 1.4, "zorder": 6},
+    "start": {"marker": "*", "s": 260, "c": ROUTE_COLOUR, "ec": "white", "lw": 0.8, "zorder": 9},
+}
+# Text keywords of each kind of label, and the side of its anchor it starts on.
+_LABEL: dict[str, tuple[dict[str, Any], str]] = {
+    "room": ({"fontsize": 9.5, "fontweight": "bold", "color": "#1d2733"}, "right"),
+    "start": ({"fontsize": 9, "color": ROUTE_COLOUR}, "left"),
+    "target": ({"fontsize": 9, "fontweight": "bold", "color": "#7b1f15"}, "right"),
+    "reasons": ({"fontsize": 7.5, "color": "#3d4853"}, "below"),
+    "cost": ({"fontsize": 8.5, "color": ROUTE_COLOUR}, "below"),
+    "minor": ({"fontsize": 8, "color": "#5b6776"}, "right"),
+}
+# A label's first place: pixels from its anchor (clear of the start's star, the largest
+# marker), and its alignment there.
+_SIDES = {"right": ((14, 0), "left", "center"), "left": ((-14, 0), "right", "center")}
+_SIDES["below"] = ((0, -14), "center", "top")
+_BOX: dict[str, Any] = {"boxstyle": "square,pad=0.15", "fc": "white", "ec": "none", "alpha": 0.85}
+_CIRCLE: dict[str, Any] = {
+    "boxstyle": "circle,pad=0.25",
+    "fc": "white",
+    "ec": ROUTE_COLOUR,
+    "lw": 1.2,
+}
+_NUMBER: dict[str, Any] = {
+    "ha": "center",
+    "va": "center",
+    "fontsize": 8.5,
+    "fontweight": "bold",
+    "zorder": 10,
+}
+_NUMBER |= {"color": ROUTE_COLOUR, "bbox": _CIRCLE}
+_ROUTE: dict[str, Any] = {"color": ROUTE_COLOUR, "lw": 2.4, "solid_joinstyle": "round", "zorder": 7}
+_ARROW: dict[str, Any] = {
+    "arrowstyle": "-|>",
+    "color": ROUTE_COLOUR,
+    "lw": 0,
+    "mutation_scale": 16,
+    "shrinkB": 7,
+}
+# adjustText's settings: a fixed number of steps, so that the drawing is reproducible; labels
+# start beside their anchors, which are obstacles, so they are not pushed off their start.
+_ADJUST: dict[str, Any] = {"iter_lim": 120, "expand": (1.1, 1.3), "force_static": (0.3, 0.5)}
+_ADJUST |= {"force_pull": 0.002, "pull_threshold": 25, "avoid_self": False}
+_ADJUST |= {"prevent_crossings": False}  # no arrows of its own: the leaders are drawn after
 
 
 class PlotError(ValueError):
@@ -56,146 +105,68 @@ def room_name(node: Node) -> str:
     return f"{node.id} · {label}" if label and label != node.id else node.id
 
 
-def _mean(points: Sequence[XY]) -> XY:
-    return (sum(p[0] for p in points) / len(points), sum(p[1] for p in points) / len(points))
-
-
 def node_positions(graph: SceneGraph) -> dict[str, XY]:
     """(x, y) of every node that has one; a room or place without one gets the mean of its
     positioned objects (as the planner's travel costs do)."""
     out: dict[str, XY] = {n.id: (n.position[0], n.position[1]) for n in graph if n.position}
-    for layer in (Layer.PLACE, Layer.ROOM):
-        for node in graph.nodes_in(layer):
-            if node.id in out:
-                continue
-            if layer is Layer.ROOM:
-                objs = graph.objects_in_room(node.id)
-            else:
-                objs = [c for c in graph.children(node.id) if graph.node(c).layer is Layer.OBJECT]
-            pts = [out[o] for o in objs if o in out]
-            if pts:
-                out[node.id] = _mean(pts)
+    for node in [*graph.nodes_in(Layer.PLACE), *graph.nodes_in(Layer.ROOM)]:
+        if node.layer is Layer.ROOM:
+            objs = graph.objects_in_room(node.id)
+        else:
+            objs = [c for c in graph.children(node.id) if graph.node(c).layer is Layer.OBJECT]
+        pts = [out[o] for o in objs if o in out]
+        if node.id not in out and pts:
+            out[node.id] = tuple(map(float, np.mean(pts, axis=0)))  # type: ignore[assignment]
     return out
 
 
-def room_positions(graph: SceneGraph) -> dict[str, XY]:
-    """Each room's (x, y): its own position, else the mean of its objects' positions."""
-    positions = node_positions(graph)
-    return {r.id: positions[r.id] for r in graph.nodes_in(Layer.ROOM) if r.id in positions}
-
-
-# ---------------------------------------------------------------------- label placement
-@dataclass(frozen=True, slots=True)
-class Box:
-    """A rectangle in display pixels (y up), owned by a marker or a label."""
-
-    x: float
-    y: float
-    w: float
-    h: float
-    owner: str
-
-    def overlaps(self, other: Box) -> bool:
-        return (
-            self.x < other.x + other.w
-            and other.x < self.x + self.w
-            and self.y < other.y + other.h
-            and other.y < self.y + self.h
-        )
-
-
-class LabelPlacer:
-    """Greedy placement: boxes kept in a grid of `cell`-pixel buckets; the viewer's rule."""
-
-    def __init__(self, bounds: tuple[float, float, float, float], cell: float = 40.0):
-        self.bounds = bounds  # x0, y0, x1, y1: labels stay inside
-        self.cell = cell
-        self.grid: dict[tuple[int, int], list[Box]] = {}
-
-    def _cells(self, b: Box) -> list[tuple[int, int]]:
-        c = self.cell
-        xs = range(math.floor(b.x / c), math.floor((b.x + b.w) / c) + 1)
-        ys = range(math.floor(b.y / c), math.floor((b.y + b.h) / c) + 1)
-        return [(i, j) for i in xs for j in ys]
-
-    def add(self, box: Box) -> None:
-        for key in self._cells(box):
-            self.grid.setdefault(key, []).append(box)
-
-    def free(self, box: Box, ignore: str) -> bool:
-        x0, y0, x1, y1 = self.bounds
-        if box.x < x0 or box.y < y0 or box.x + box.w > x1 or box.y + box.h > y1:
-            return False
-        return not any(
-            o.owner != ignore and box.overlaps(o)
-            for k in self._cells(box)
-            for o in self.grid.get(k, ())
-        )
-
-    def place(
-        self, x: float, y: float, w: float, h: float, r: float, anchor: str, owner: str, rings: int
-    ) -> tuple[Box, bool] | None:
-        """The first free w×h spot around (x, y), beside a marker of radius r: (box, far)."""
-        for ring in range(rings):
-            g = r + 3 + ring * (h + 4)
-            d = g * 0.7
-            spots = [
-                (x + g, y - h / 2),
-                (x - g - w, y - h / 2),
-                (x - w / 2, y + g),
-                (x - w / 2, y - g - h),
-                (x + d, y + d),
-                (x + d, y - d - h),
-                (x - d - w, y + d),
-                (x - d - w, y - d - h),
-            ]
-            for bx, by in spots:
-                box = Box(bx, by, w, h, owner)
-                if self.free(box, anchor):
-                    self.add(box)
-                    return box, ring > 0
-        return None
-
-
-# ---------------------------------------------------------------------- drawing
-def _hull(points: list[XY]) -> list[XY]:
-    pts = sorted(set(points))
-    if len(pts) < 3:
-        return pts
-
-    def cross(o: XY, a: XY, b: XY) -> float:
-        return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
-
-    lower: list[XY] = []
-    for p in pts:
-        while len(lower) >= 2 and cross(lower[-2], lower[-1], p) <= 0:
-            lower.pop()
-        lower.append(p)
-    upper: list[XY] = []
-    for p in reversed(pts):
-        while len(upper) >= 2 and cross(upper[-2], upper[-1], p) <= 0:
-            upper.pop()
-        upper.append(p)
-    return lower[:-1] + upper[:-1]
-
-
 def _bbox(node: Node) -> tuple[XY, XY] | None:
-    meta = node.metadata or {}
-    lo, hi = meta.get("bbox_min"), meta.get("bbox_max")
-    ok = all(
-        isinstance(v, list | tuple)
-        and len(v) >= 2
-        and all(isinstance(c, int | float) and math.isfinite(c) for c in v[:2])
-        for v in (lo, hi)
-    )
-    if not ok:
+    meta: Mapping[str, Any] = node.metadata or {}
+    try:
+        box = np.asarray([meta["bbox_min"][:2], meta["bbox_max"][:2]], dtype=np.float64)
+    except (KeyError, TypeError, ValueError, IndexError):
         return None
-    assert isinstance(lo, list | tuple) and isinstance(hi, list | tuple)
-    return (float(lo[0]), float(lo[1])), (float(hi[0]), float(hi[1]))
+    ok = box.shape == (2, 2) and np.isfinite(box).all()
+    return ((box[0, 0], box[0, 1]), (box[1, 0], box[1, 1])) if ok else None
 
 
-def _objects_under(graph: SceneGraph, room: str) -> list[str]:
-    return graph.objects_in_room(room)
+def _area(ax: Axes, graph: SceneGraph, room: Node, pos: dict[str, XY]) -> None:
+    """A room's light area: its bounding box, else the convex hull of it and its objects."""
+    from matplotlib.patches import Polygon, Rectangle
+    from scipy.spatial import ConvexHull, QhullError
+
+    box = _bbox(room)
+    if box is not None:
+        (x0, y0), (x1, y1) = box
+        ax.add_patch(Rectangle((x0, y0), x1 - x0, y1 - y0, fc=AREA_COLOUR, ec="#c3ccd6", zorder=1))
+        return
+    pts = np.array([pos[o] for o in graph.objects_in_room(room.id) if o in pos] + [pos[room.id]])
+    try:
+        hull = pts[ConvexHull(pts).vertices]
+    except (QhullError, ValueError):  # fewer than 3 points, or all on a line
+        return
+    ax.add_patch(Polygon(hull, fc=AREA_COLOUR, ec=AREA_COLOUR, lw=18, joinstyle="round", zorder=1))
+
+
+def _legs(plan: Mapping[str, Any], pos: dict[str, XY], start: Sequence[float] | str) -> list[Any]:
+    """Each leg of the route as an [n, 2] array: the positions along its travel path, the
+    first leg from the start position when the start is a point."""
+    legs, prev = [], start if isinstance(start, str) else None
+    for i, visit in enumerate(plan["room_order"]):
+        path = visit.get("path") or ([prev, visit["room"]] if prev else [visit["room"]])
+        pts = [pos[n] for n in path if n in pos]
+        if i == 0 and not isinstance(start, str):
+            pts.insert(0, (float(start[0]), float(start[1])))
+        legs.append(np.array(pts, dtype=float).reshape(-1, 2))
+        prev = str(visit["room"])
+    return legs
+
+
+def _along(pts: Any, fraction: float) -> XY:
+    """The point `fraction` of the way along the polyline `pts` ([n, 2], n ≥ 2)."""
+    run = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(pts, axis=0).T))])  # [n]
+    x, y = (np.interp(fraction * run[-1], run, pts[:, i]) for i in (0, 1))
+    return float(x), float(y)
 
 
 def render_plan(graph: SceneGraph, plan: Mapping[str, Any], start: Sequence[float] | str) -> Figure:
@@ -205,382 +176,179 @@ def render_plan(graph: SceneGraph, plan: Mapping[str, Any], start: Sequence[floa
     """
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
-    from matplotlib.patches import Polygon, Rectangle
 
     pos = node_positions(graph)
     if not pos:
         raise PlotError("the graph has no node positions, so it cannot be drawn")
-    task = plan["task"]
-    aff = str(task["affordance"])
+    task, aff = plan["task"], str(plan["task"]["affordance"])
     probs = {str(n["id"]): float(n["affordances"].get(aff, 0.0)) for n in plan["affordances"]}
     ranks = {str(t["id"]): i + 1 for i, t in enumerate(plan["targets"])}
     unit = "hops" if any("hop counts" in w for w in plan.get("warnings", ())) else "m"
-
-    start_node: str | None = None
-    start_xy: XY | None = None
-    if isinstance(start, str):
-        start_node = start
-        start_xy = pos.get(start)
-    else:
-        start_xy = (float(start[0]), float(start[1]))
-
+    start_xy = pos.get(start) if isinstance(start, str) else (float(start[0]), float(start[1]))
     rooms = [r for r in graph.nodes_in(Layer.ROOM) if r.id in pos]
     objects = [o for o in graph.nodes_in(Layer.OBJECT) if o.id in pos]
-    extent: list[XY] = list(pos.values()) + ([start_xy] if start_xy else [])
-    for r in rooms:
-        box = _bbox(r)
-        if box is not None:
-            extent += list(box)
-    xs, ys = [p[0] for p in extent], [p[1] for p in extent]
-    span = max(max(xs) - min(xs), max(ys) - min(ys), 1.0)
-    pad = 0.08 * span
+    extent = [*pos.values(), *([start_xy] if start_xy else [])]
+    extent += [p for r in rooms for p in (_bbox(r) or ())]
+    (x0, y0), (x1, y1) = np.min(extent, axis=0), np.max(extent, axis=0)
+    pad = 0.08 * max(x1 - x0, y1 - y0, 1.0)
 
     fig = Figure(figsize=(11.0, 8.0), dpi=110)
     FigureCanvasAgg(fig)
     ax = fig.add_subplot()
-    ax.set_aspect("equal", adjustable="box")
-    ax.set_xlim(min(xs) - pad, max(xs) + pad)
-    ax.set_ylim(min(ys) - pad, max(ys) + pad)
-    ax.set_xlabel("x (m)")
-    ax.set_ylabel("y (m)")
+    ax.set(aspect="equal", xlim=(x0 - pad, x1 + pad), ylim=(y0 - pad, y1 + pad))
+    ax.set(xlabel="x (m)", ylabel="y (m)")
     ax.grid(True, color="0.93", lw=0.8, zorder=0)
-    title = task.get("text") or f"{task['category']}:{aff}"
-    ax.set_title(
-        f"{title}: {task['category']} → {aff}   (expected cost {plan['expected_cost']:.1f} "
-        f"{unit}, success {plan['success_probability']:.2f})",
-        fontsize=11,
-    )
+    title = f"{task.get('text') or task['category'] + ':' + aff}: {task['category']} → {aff}"
+    figures = f"expected cost {plan['expected_cost']:.1f} {unit}, success "
+    ax.set_title(f"{title}   ({figures}{plan['success_probability']:.2f})", fontsize=11)
 
-    # Room areas, adjacency.
+    def mark(kind: str, nodes: Sequence[Node], **extra: Any) -> Any:
+        xs, ys = [pos[n.id][0] for n in nodes], [pos[n.id][1] for n in nodes]
+        return ax.scatter(xs, ys, **(_MARK[kind] | extra))
+
     for r in rooms:
-        box = _bbox(r)
-        if box is not None:
-            (x0, y0), (x1, y1) = box
-            ax.add_patch(
-                Rectangle((x0, y0), x1 - x0, y1 - y0, fc="#eef2f6", ec="#c3ccd6", lw=1, zorder=1)
-            )
-            continue
-        pts = [pos[o] for o in _objects_under(graph, r.id) if o in pos] + [pos[r.id]]
-        hull = _hull(pts)
-        if len(hull) >= 3:
-            ax.add_patch(
-                Polygon(
-                    hull,
-                    closed=True,
-                    fc="#eef2f6",
-                    ec="#eef2f6",
-                    lw=18,
-                    joinstyle="round",
-                    zorder=1,
-                )
-            )
+        _area(ax, graph, r, pos)
     for e in graph.adjacent_edges():
         if e.source in pos and e.target in pos:
-            (x0, y0), (x1, y1) = pos[e.source], pos[e.target]
-            ax.plot([x0, x1], [y0, y1], ls=(0, (5, 4)), lw=1.1, color="#a8b3bf", zorder=2)
-    places = [pos[p.id] for p in graph.nodes_in(Layer.PLACE) if p.id in pos]
-    if places:
-        ax.scatter(
-            [p[0] for p in places],
-            [p[1] for p in places],
-            marker="s",
-            s=10,
-            color="#95a5a6",
-            zorder=3,
-        )
-
-    # Objects.
+            xs, ys = zip(pos[e.source], pos[e.target], strict=True)
+            ax.plot(xs, ys, ls=(0, (5, 4)), lw=1.1, color="#a8b3bf", zorder=2)
+    mark("place", [p for p in graph.nodes_in(Layer.PLACE) if p.id in pos])
     others = [o for o in objects if o.id not in probs]
     cands = [o for o in objects if o.id in probs]
-    if others:
-        ax.scatter(
-            [pos[o.id][0] for o in others],
-            [pos[o.id][1] for o in others],
-            s=14,
-            color="#a3acb5",
-            zorder=4,
-            label="other object",
-        )
+    markers = [mark("other", others), mark("room", rooms, label="room (id · label)")]
     if cands:
-        coloured = ax.scatter(
-            [pos[o.id][0] for o in cands],
-            [pos[o.id][1] for o in cands],
-            c=[probs[o.id] for o in cands],
-            cmap="viridis",
-            vmin=0.0,
-            vmax=1.0,
-            s=[90 if o.id in ranks else 55 for o in cands],
-            edgecolors="#1d2733",
-            linewidths=0.8,
-            zorder=5,
-            label=f"{task['category']} (colour: p({aff}))",
-        )
-        fig.colorbar(coloured, ax=ax, label=f"p({aff}) of each {task['category']}", shrink=0.7)
-        tg = [o for o in cands if o.id in ranks]
-        if tg:
-            ax.scatter(
-                [pos[o.id][0] for o in tg],
-                [pos[o.id][1] for o in tg],
-                s=210,
-                facecolors="none",
-                edgecolors=ROUTE_COLOUR,
-                linewidths=1.8,
-                zorder=5,
-                label="#k target (ranked)",
-            )
-    ax.scatter(
-        [pos[r.id][0] for r in rooms],
-        [pos[r.id][1] for r in rooms],
-        marker="s",
-        s=70,
-        facecolors="white",
-        edgecolors="#34495e",
-        linewidths=1.4,
-        zorder=6,
-        label="room (id · label)",
-    )
-
-    # The route along the travel paths.
-    legs: list[list[XY]] = []
-    prev = start_node
-    for i, visit in enumerate(plan["room_order"]):
-        path = list(visit.get("path") or ([prev, visit["room"]] if prev else [visit["room"]]))
-        pts = [pos[n] for n in path if n in pos]
-        if i == 0 and start_xy is not None and start_node is None:
-            pts.insert(0, start_xy)
-        prev = str(visit["room"])
-        legs.append(pts)
+        sizes, colours = [90 if o.id in ranks else 55 for o in cands], [probs[o.id] for o in cands]
+        what = f"{task['category']} (colour: p({aff}))"
+        markers.append(mark("candidate", cands, c=colours, s=sizes, label=what))
+        fig.colorbar(markers[-1], ax=ax, label=f"p({aff}) of each {task['category']}", shrink=0.7)
+        mark("target", [o for o in cands if o.id in ranks], label="#k target (ranked)")
+    legs = _legs(plan, pos, start)
     for k, pts in enumerate(legs):
-        if len(pts) < 2:
-            continue
-        ax.plot(
-            [p[0] for p in pts],
-            [p[1] for p in pts],
-            color=ROUTE_COLOUR,
-            lw=2.4,
-            solid_joinstyle="round",
-            zorder=7,
-            label="route along travel paths" if k == 0 else None,
-        )
-        ax.annotate(
-            "",
-            xy=pts[-1],
-            xytext=pts[-2],
-            zorder=7,
-            arrowprops={
-                "arrowstyle": "-|>",
-                "color": ROUTE_COLOUR,
-                "lw": 0,
-                "mutation_scale": 16,
-                "shrinkA": 0,
-                "shrinkB": 7,
-            },
-        )
+        if len(pts) >= 2:
+            label = "route along travel paths" if k == len(legs) - 1 else None
+            ax.plot(*pts.T, **_ROUTE, label=label)
+            ax.annotate("", xy=pts[-1], xytext=pts[-2], zorder=7, arrowprops=_ARROW)
+            markers.append(ax.text(*_along(pts, 0.4), str(k + 1), **_NUMBER))
+    start_marker = None
     if start_xy is not None:
-        ax.scatter(
-            [start_xy[0]],
-            [start_xy[1]],
-            marker="*",
-            s=260,
-            color=ROUTE_COLOUR,
-            edgecolors="white",
-            linewidths=0.8,
-            zorder=9,
-            label="start",
-            gid=START_GID,
-        )
+        start_marker = ax.scatter(*start_xy, **_MARK["start"], label="start", gid=START_GID)
+        markers.append(start_marker)
 
-    _place_labels(fig, ax, graph, plan, pos, rooms, objects, probs, ranks, legs, start_xy, unit)
+    # (text, anchor id, where, kind), most important first.
+    labels = [(room_name(r), r.id, pos[r.id], "room") for r in rooms]
+    labels += [("start", START_GID, start_xy, "start")] if start_xy is not None else []
+    labels += [(f"#{ranks[t]} {t}", t, pos[t], "target") for t in ranks if t in pos]
+    labels += [(text, t, pos[t], "reasons") for t, text in reason_lines(plan).items()]
+    for k, v in enumerate(plan["room_order"]):
+        if str(v["room"]) in pos:
+            text = f"visit {k + 1}: {float(v['arrival_cost']):.1f} {unit}"
+            labels.append((text, str(v["room"]), pos[str(v["room"])], "cost"))
+    major = len(labels)
+    labels += [(o.id, o.id, pos[o.id], "minor") for o in cands if o.id not in ranks]
+    labels += [(o.id, o.id, pos[o.id], "minor") for o in others]
+    _place_labels(fig, ax, labels, major, markers, legs, start_marker)
     ax.legend(loc="upper left", bbox_to_anchor=(1.22, 1.0), fontsize=9, frameon=False)
     return fig
+
+
+Label = tuple[str, str, XY, str]  # text, anchor id, where, kind (a key of `_LABEL`)
 
 
 def _place_labels(
     fig: Figure,
     ax: Axes,
-    graph: SceneGraph,
-    plan: Mapping[str, Any],
-    pos: dict[str, XY],
-    rooms: list[Node],
-    objects: list[Node],
-    probs: dict[str, float],
-    ranks: dict[str, int],
-    legs: list[list[XY]],
-    start_xy: XY | None,
-    unit: str,
+    labels: list[Label],
+    major: int,
+    obstacles: list[Any],
+    legs: list[Any],
+    start: Any,
 ) -> None:
-    """Leg numbers and labels, placed in display pixels clear of each other and the markers."""
-    from matplotlib.font_manager import FontProperties
+    """Spread the first `major` labels with adjustText, clear of `obstacles` and the route.
+    Then, most important first, move each label the least way clear of those kept and the
+    `start` marker (a minor label: of the obstacles and the route too), or leave it out; join
+    a moved label to its anchor."""
+    from adjustText import adjust_text
+    from matplotlib.patches import FancyArrowPatch
+    from matplotlib.transforms import Bbox
 
-    ax.apply_aspect()
-    renderer = fig.canvas.get_renderer()  # type: ignore[attr-defined]
-    to_px = ax.transData.transform
-    bb = ax.get_window_extent(renderer)
-    placer = LabelPlacer((bb.x0 + 2, bb.y0 + 2, bb.x1 - 2, bb.y1 - 2))
-    px_per_pt = fig.dpi / 72.0
-
-    def marker(xy: XY, radius_pt: float, owner: str) -> None:
-        x, y = to_px(xy)
-        r = radius_pt * px_per_pt
-        placer.add(Box(x - r, y - r, 2 * r, 2 * r, owner))
-
-    for o in objects:
-        marker(pos[o.id], 7.5 if o.id in ranks else 4.5 if o.id in probs else 2.5, o.id)
-    for r in rooms:
-        marker(pos[r.id], 5.0, r.id)
-    if start_xy is not None:
-        marker(start_xy, 9.0, START_GID)
-
-    # Leg numbers, part-way along each leg where they cover nothing.
-    for k, pts in enumerate(legs):
-        spot = _along_free([tuple(to_px(p)) for p in pts], placer, f"leg{k}", 9.0 * px_per_pt)
-        if spot is None:
+    fig.draw_without_rendering()  # the final transforms
+    to_px, to_data = ax.transData.transform, ax.transData.inverted().transform
+    texts = []
+    for text, anchor, where, kind in labels:
+        style, side = _LABEL[kind]
+        offset, ha, va = _SIDES[side]
+        at = to_data(np.add(to_px(where), offset))
+        gid = f"{LABEL_GID}:{anchor}"
+        texts.append(
+            ax.text(at[0], at[1], text, gid=gid, ha=ha, va=va, zorder=11, bbox=_BOX, **style)
+        )
+    # The route, sampled every metre: points to keep clear of.
+    pairs = [(a, b) for leg in legs for a, b in pairwise(leg)]
+    route = [np.linspace(a, b, 2 + int(math.dist(a, b))) for a, b in pairs]
+    xs, ys = np.concatenate(route).T if route else ([], [])
+    fixed = _pixel_boxes(ax, obstacles)  # the obstacles, then the route's points
+    fixed += [Bbox([p - 2, p + 2]) for p in to_px(np.column_stack([xs, ys]))]
+    if major:  # the obstacles with 3-pixel margins, in data coordinates
+        boxes = [b.padded(3).transformed(ax.transData.inverted()) for b in fixed]
+        adjust_text(texts[:major], objects=boxes, ax=ax, **_ADJUST)
+    kept = [] if start is None else _pixel_boxes(ax, [start])
+    for i, (artist, (_, _, where, _)) in enumerate(zip(texts, labels, strict=True)):
+        extent = _pixel_boxes(ax, [artist])[0]
+        shift = _clearing_shift(extent, kept if i < major else kept + fixed)
+        if shift is None:
+            artist.remove()
             continue
-        xd, yd = ax.transData.inverted().transform(spot)
-        ax.text(
-            xd,
-            yd,
-            str(k + 1),
-            ha="center",
-            va="center",
-            fontsize=8.5,
-            fontweight="bold",
-            color=ROUTE_COLOUR,
-            zorder=10,
-            bbox={"boxstyle": "circle,pad=0.25", "fc": "white", "ec": ROUTE_COLOUR, "lw": 1.2},
-        )
-
-    # The route's lines, sampled every 8 px: labels keep off them where they can.
-    for pts in legs:
-        px = [tuple(to_px(p)) for p in pts]
-        for (x0, y0), (x1, y1) in itertools.pairwise(px):
-            steps = math.ceil(math.dist((x0, y0), (x1, y1)) / 8.0)
-            for k in range(steps + 1):
-                t = k / steps if steps else 0.0
-                cx, cy = x0 + (x1 - x0) * t, y0 + (y1 - y0) * t
-                placer.add(Box(cx - 2, cy - 2, 4, 4, "route"))
-
-    # (text, anchor, xy, marker radius in points, rings to try, text style)
-    labels: list[tuple[str, str, XY, float, int, dict[str, Any]]] = []
-    room_style = {"fontsize": 9.5, "fontweight": "bold", "color": "#1d2733"}
-    for r in rooms:
-        labels.append((room_name(r), r.id, pos[r.id], 6.0, 4, room_style))
-    if start_xy is not None:
-        labels.append(
-            ("start", START_GID, start_xy, 9.0, 3, {"fontsize": 9, "color": ROUTE_COLOUR})
-        )
-    for t in plan["targets"]:
-        tid = str(t["id"])
-        if tid in pos:
-            labels.append(
-                (
-                    f"#{ranks[tid]} {tid}",
-                    tid,
-                    pos[tid],
-                    7.5,
-                    3,
-                    {"fontsize": 9, "fontweight": "bold", "color": "#7b1f15"},
-                )
+        artist.set_position(tuple(to_data(to_px(artist.get_position()) + shift)))
+        kept.append(extent.translated(*shift))
+        if math.dist(to_px(where), kept[-1].get_points().mean(axis=0)) > 18:
+            leader = FancyArrowPatch(
+                artist.get_position(), where, patchA=artist.get_bbox_patch(), arrowstyle="-"
             )
-    reason_style = {"fontsize": 7.5, "color": "#3d4853"}
-    for tid, text in reason_lines(plan).items():  # `--explain`: each target's top reasons
-        if tid in pos:
-            labels.append((text, tid, pos[tid], 7.5, 3, reason_style))
-    for k, v in enumerate(plan["room_order"]):
-        rid = str(v["room"])
-        if rid in pos:
-            text = f"visit {k + 1}: {float(v['arrival_cost']):.1f} {unit}"
-            labels.append((text, rid, pos[rid], 6.0, 4, {"fontsize": 8.5, "color": ROUTE_COLOUR}))
-    minor = {"fontsize": 8, "color": "#5b6776"}
-    labels += [
-        (o.id, o.id, pos[o.id], 4.5, 1, minor)
-        for o in objects
-        if o.id in probs and o.id not in ranks
-    ]
-    labels += [(o.id, o.id, pos[o.id], 2.5, 1, minor) for o in objects if o.id not in probs]
-
-    pad_pt = 1.5
-    for i, (text, anchor, xy, r_pt, rings, style) in enumerate(labels):
-        props = FontProperties(size=style["fontsize"], weight=style.get("fontweight", "normal"))
-        sizes = [  # per line: matplotlib measures a newline as a missing glyph
-            renderer.get_text_width_height_descent(line, props, ismath=False)
-            for line in text.split("\n")
-        ]
-        w = max(s[0] for s in sizes) + 2 * pad_pt * px_per_pt
-        line_h = max(s[1] for s in sizes)
-        h = line_h * (1 + 1.2 * (len(sizes) - 1)) + 2 * pad_pt * px_per_pt  # line spacing 1.2
-        x, y = to_px(xy)
-        placed = placer.place(x, y, w, h, r_pt * px_per_pt, anchor, f"{LABEL_GID}:{i}", rings)
-        if placed is None:
-            continue
-        box, far = placed
-        # Offsets in points from the anchor to the box's lower-left corner, text inside the pad.
-        dx = (box.x - x) / px_per_pt + pad_pt
-        dy = (box.y - y) / px_per_pt + pad_pt
-        artist = ax.annotate(
-            text,
-            xy,
-            xytext=(dx, dy),
-            textcoords="offset points",
-            ha="left",
-            va="bottom",
-            zorder=11,
-            annotation_clip=False,
-            bbox={
-                "boxstyle": f"square,pad={pad_pt / style['fontsize']:.3f}",
-                "fc": "white",
-                "ec": "none",
-                "alpha": 0.85,
-            },
-            **{k: v for k, v in style.items() if k != "fontsize"},
-            fontsize=style["fontsize"],
-        )
-        artist.set_gid(f"{LABEL_GID}:{anchor}")
-        if far:
-            cx = min(max(x, box.x), box.x + box.w)
-            cy = min(max(y, box.y), box.y + box.h)
-            inv = ax.transData.inverted()
-            (x0, y0), (x1, y1) = inv.transform((x, y)), inv.transform((cx, cy))
-            ax.plot([x0, x1], [y0, y1], color="#8795a1", lw=0.7, zorder=10)
+            ax.add_patch(leader).set(color="#8795a1", lw=0.7, zorder=10)
 
 
-def _along_free(
-    pts: list[tuple[float, float]], placer: LabelPlacer, owner: str, radius: float
-) -> tuple[float, float] | None:
-    """A free spot 40% (else 25%, 60%, 75%, 50%) of the way along the polyline."""
-    if len(pts) < 2:
-        return None
-    seg = [math.dist(a, b) for a, b in itertools.pairwise(pts)]
-    total = sum(seg)
-    if total < 3 * radius:
-        return None
-    for f in (0.4, 0.25, 0.6, 0.75, 0.5):
-        left = total * f
-        for i, d in enumerate(seg):
-            if left <= d or i == len(seg) - 1:
-                t = min(1.0, left / d) if d else 0.0
-                x = pts[i][0] + (pts[i + 1][0] - pts[i][0]) * t
-                y = pts[i][1] + (pts[i + 1][1] - pts[i][1]) * t
-                box = Box(x - radius, y - radius, 2 * radius, 2 * radius, owner)
-                if placer.free(box, owner):
-                    placer.add(box)
-                    return x, y
-                break
-            left -= d
+def _clearing_shift(extent: Bbox, kept: list[Bbox]) -> tuple[float, float] | None:
+    """The shortest shift along x or y (pixels, at most two label heights) that takes `extent`
+    clear of every box in `kept`: (0, 0) when it is clear, None when there is none."""
+    hits = [b for b in kept if extent.overlaps(b)]
+    shifts = [(0.0, 0.0)] if not hits else []
+    for b in hits:
+        shifts += [(b.x1 - extent.x0 + 1, 0.0), (b.x0 - extent.x1 - 1, 0.0)]
+        shifts += [(0.0, b.y1 - extent.y0 + 1), (0.0, b.y0 - extent.y1 - 1)]
+    for dx, dy in sorted(shifts, key=lambda d: abs(d[0]) + abs(d[1])):
+        if abs(dx) + abs(dy) > 2 * extent.height:
+            break
+        if not any(extent.translated(dx, dy).overlaps(b) for b in kept):
+            return dx, dy
     return None
 
 
+def _pixel_boxes(ax: Axes, artists: list[Any]) -> list[Bbox]:
+    """The extents in display pixels of each marker of the scatter collections, and of each
+    other artist, in `artists`."""
+    from matplotlib.collections import PathCollection
+    from matplotlib.transforms import Bbox
+
+    renderer = ax.figure.canvas.get_renderer()  # type: ignore[attr-defined]
+    boxes = []
+    for artist in artists:
+        if not isinstance(artist, PathCollection):
+            boxes.append(artist.get_window_extent(renderer))
+            continue
+        centres = ax.transData.transform(artist.get_offsets())  # [n, 2]
+        sizes = np.broadcast_to(artist.get_sizes(), len(centres))  # [n], points²
+        radii = np.sqrt(sizes) / 2 * ax.figure.dpi / 72  # [n], pixels
+        boxes += [Bbox([c - r, c + r]) for c, r in zip(centres, radii, strict=True)]
+    return boxes
+
+
 def draw_plan(
-    graph: SceneGraph,
-    plan: Mapping[str, Any],
-    start: Sequence[float] | str,
-    path: str | Path,
+    graph: SceneGraph, plan: Mapping[str, Any], start: Sequence[float] | str, path: str | Path
 ) -> Path:
     """Write a PNG of `plan` (the POST /plan body) over `graph`. `start` is a point or node id.
 
     Raises PlotError when no node has a position.
     """
-    fig = render_plan(graph, plan, start)
     out = Path(path)
-    fig.savefig(out, format="png", bbox_inches="tight")
+    render_plan(graph, plan, start).savefig(out, format="png", bbox_inches="tight")
     return out

@@ -11,8 +11,10 @@ CECI_SHUTDOWN_GRACE_S), runs the app's shutdown and exits 0.
 from __future__ import annotations
 
 import argparse
+import logging
 import os
 import signal
+import sys
 import threading
 from types import FrameType
 from typing import TYPE_CHECKING, Any
@@ -34,7 +36,7 @@ Example:
   CECI_MODEL_PATH=runs/ceci.pt CECI_MAX_NODES=5000 ceci serve
   CECI_API_TOKEN=$(cat token.txt) CECI_DOCS=false ceci serve   # bearer token, no /docs
 
-Flags override the CECI_* environment variables (see the README's configuration table).
+Flags override the CECI_* environment variables (see docs/configuration.md).
 """
 
 
@@ -176,7 +178,33 @@ def worker_app() -> ASGIApp:
     from service.api.app import create_app
     from service.api.config import Settings
 
-    return _without_startup_traceback(create_app(Settings()))
+    return _exit_on_startup_failure(_without_startup_traceback(create_app(Settings())))
+
+
+def _exit_on_startup_failure(app: ASGIApp) -> ASGIApp:
+    """End a worker process at once when its start-up fails, with uvicorn's STARTUP_FAILURE.
+
+    uvicorn's supervisor reads that exit code to stop instead of restarting the worker; a worker
+    that is slow to finish its interpreter shutdown under load would otherwise miss the
+    supervisor's health-check and be killed (exit -9) and restarted, again and again.
+    """
+    from uvicorn.config import STARTUP_FAILURE
+
+    async def wrapped(scope: Scope, receive: Receive, send: Send) -> None:
+        if scope["type"] != "lifespan":
+            await app(scope, receive, send)
+            return
+
+        async def send_or_exit(message: Message) -> None:
+            await send(message)
+            if message["type"] == "lifespan.startup.failed":
+                logging.shutdown()  # flush the reason the lifespan logged
+                sys.stderr.flush()
+                os._exit(STARTUP_FAILURE)
+
+        await app(scope, receive, send_or_exit)
+
+    return wrapped
 
 
 def _absorb_reraised_signals() -> None:

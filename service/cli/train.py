@@ -1,9 +1,10 @@
 """`ceci train`: train the CECI network on the HM3D dataset; write a checkpoint and its model card.
 
 The default architecture is v2 (`context`: distributions, calibrated success probabilities and
-room-level estimates; `model.training.fit`); `--architecture gcn` trains the paper's v1 GCN
-(distributions only). v2 training also runs under `torchrun` (DDP over gloo, CPU), with the same
-result as one process up to float rounding; rank 0 writes the outputs.
+room-level estimates; `model.training.calibrated_run`); `--architecture gcn` trains the paper's
+v1 GCN (distributions only; `model.training.gcn`). v2 training also runs under `torchrun` (DDP
+over gloo, CPU), with the same result as one process up to float rounding; rank 0 writes the
+outputs.
 """
 
 from __future__ import annotations
@@ -46,12 +47,12 @@ Examples:
   ceci train --data ../shared/data --out runs/ceci.pt --name ceci-hm3d --version 2.2
   torchrun --standalone --nproc-per-node 2 -m service.cli.main train --dataset \\
       artifacts/hm3d_dataset.npz --out runs/ceci.pt
-  ceci train --architecture gcn --out runs/ceci_v1.pt --version 1
+  ceci train --architecture gcn --out runs/ceci_1.pt --version 1
   ceci train --data ../shared/data --sweep-hidden 32,64,128 --sweep-dropout 0,0.3,0.5 \\
       --sweep-out runs/sweep.json
 
 The checkpoint's model card is written beside it (runs/ceci.json). A file that git tracks (such
-as the shipped model/weights/ceci_default.pt) is overwritten only with --force.
+as the shipped model/weights/ceci_2.2.pt) is overwritten only with --force.
 """
 _M, _T = ModelConfig(), TrainConfig()
 _C, _CT = ContextConfig(), ContextTrainConfig()
@@ -324,9 +325,9 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _run(args: argparse.Namespace, process: Any, taxonomy: Any, room_types: Any) -> int:
+    from model.evaluation.model_card import card_path, write_model_card
     from model.nn.checkpoint import save_checkpoint
-    from model.training.model_card import card_path, write_model_card
-    from model.training.train import TrainingError
+    from model.training.loop import TrainingError
 
     context = args.architecture == "context"
     if process.distributed and not context:
@@ -360,16 +361,16 @@ def _run(args: argparse.Namespace, process: Any, taxonomy: Any, room_types: Any)
     extra: dict[str, Any] = {}
     with input_errors(TrainingError):
         if context:
-            from model.training.fit import fit
+            from model.training.calibrated_run import train_calibrated
 
-            result: Any = fit(
+            result: Any = train_calibrated(
                 ds.train, ds.val, taxonomy, model_config, train_config, process, progress
             )
             extra = {"room_types": room_types, "calibration": result.calibration_dict()}
         else:
-            from model.training.train import train
+            from model.training.gcn import train_gcn
 
-            result = train(ds.train, ds.val, taxonomy, model_config, train_config, progress)
+            result = train_gcn(ds.train, ds.val, taxonomy, model_config, train_config, progress)
     if not process.is_main:
         return 0
     path = save_checkpoint(
@@ -401,27 +402,23 @@ def _sweep(
     process: Any,
     progress: bool,
 ) -> list[dict[str, float | int]]:
-    from model.training.train import TrainingError
+    from dataclasses import replace
 
-    hiddens = args.sweep_hidden or [args.hidden]
-    dropouts = args.sweep_dropout or [args.dropout]
+    from model.training.loop import TrainingError, TrainResult, sweep
+
+    def train_one(hidden: int, dropout: float) -> TrainResult[Any]:
+        config = replace(model_config, hidden=hidden, dropout=dropout)
+        if args.architecture == "gcn":
+            from model.training.gcn import train_gcn
+
+            return train_gcn(ds.train, ds.val, taxonomy, config, train_config, progress)
+        from model.training.context import prepare, train_context
+
+        items = prepare(ds.train, taxonomy, config, "train")
+        val_items = prepare(ds.val, taxonomy, config, "val")
+        return train_context(items, val_items, config, train_config, process, progress)
+
     with input_errors(TrainingError):
-        if args.architecture == "context":
-            from model.training.fit import sweep as sweep_context
-
-            return sweep_context(
-                ds.train,
-                ds.val,
-                taxonomy,
-                model_config,
-                train_config,
-                hiddens,
-                dropouts,
-                process,
-                progress,
-            )
-        from model.training.train import sweep
-
         return sweep(
-            ds.train, ds.val, taxonomy, model_config, train_config, hiddens, dropouts, progress
+            train_one, args.sweep_hidden or [args.hidden], args.sweep_dropout or [args.dropout]
         )

@@ -8,9 +8,10 @@ import numpy as np
 import pytest
 
 from bench import fetch_missions as fm
+from model.evaluation.object_baselines import ClassPrior
+from model.evaluation.success_estimators import IndependenceRooms
+from model.evaluation.truth import room_rows
 from model.graph.scene_graph import Layer
-from model.training.baselines import ClassPrior
-from model.training.estimators import IndependenceRooms, room_rows
 from tests.model import tiny_scenes as fx
 
 TAX = fx.taxonomy()

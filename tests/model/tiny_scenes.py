@@ -18,8 +18,8 @@ from model.nn.config import ContextConfig, ContextTrainConfig, ModelConfig, Trai
 from model.taxonomy.raw_mapping import RawMapping, parse_raw_mapping
 from model.taxonomy.room_types import load_room_types
 from model.taxonomy.taxonomy import Taxonomy, load_taxonomy
-from model.training.fit import fit
-from model.training.train import train
+from model.training.calibrated_run import train_calibrated
+from model.training.gcn import train_gcn
 
 RAW_TSV = """raw_name\tclass\taffordances\tnote
 office chair\tchair\tdragged\twheels
@@ -119,7 +119,7 @@ def train_tiny(path: Path, epochs: int = 30) -> Path:
     tax = taxonomy()
     mapping = raw_mapping(tax)
     model_config, train_config = tiny_context_configs(epochs)
-    result = fit(
+    result = train_calibrated(
         graphs(32, 1, tax, mapping), graphs(6, 2, tax, mapping), tax, model_config, train_config
     )
     return save_checkpoint(
@@ -141,7 +141,7 @@ def train_tiny_gcn(path: Path, epochs: int = 30) -> Path:
     tax = taxonomy()
     mapping = raw_mapping(tax)
     model_config, train_config = tiny_configs(epochs)
-    result = train(
+    result = train_gcn(
         graphs(32, 1, tax, mapping), graphs(6, 2, tax, mapping), tax, model_config, train_config
     )
     return save_checkpoint(

@@ -5,12 +5,10 @@ sending an `ApiError` before the app has answered.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import TYPE_CHECKING
 
 from starlette.types import Message, Scope, Send
 
-if TYPE_CHECKING:  # the errors module imports the request id from this package
-    from service.api.errors import ApiError
+from service.api.errors import ApiError
 
 
 class ResponseWatch:

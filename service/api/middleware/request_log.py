@@ -20,7 +20,8 @@ from typing import Any
 import orjson
 from starlette.types import ASGIApp, Receive, Scope, Send
 
-from service.api.middleware.asgi import ResponseWatch, header
+from service.api import errors
+from service.api.middleware.asgi import ResponseWatch, header, send_error
 
 LOGGER_NAME = "ceci"
 REQUEST_LOGGER_NAME = "ceci.request"
@@ -105,9 +106,6 @@ class RequestLogMiddleware:
         except asyncio.CancelledError:
             if watch.started:
                 raise
-            from service.api import errors  # the errors module imports this one
-            from service.api.middleware.asgi import send_error
-
             await send_error(watch, errors.shutting_down(request_id, SHUTDOWN_RETRY_AFTER_S))
         except Exception:
             if not watch.complete:

@@ -12,7 +12,8 @@ from service.api.json_body import StrictJsonRoute
 from service.api.json_response import json_response
 from service.api.metrics import record_graph_nodes
 from service.api.routes.responses import GRAPH_ERRORS
-from service.api.schemas import AffordanceRequest, AffordanceResponse
+from service.api.schemas.requests import AffordanceRequest
+from service.api.schemas.responses import AffordanceResponse
 from service.pipeline import affordance_body, graph_limits, parse_graph
 
 router = APIRouter(tags=["estimation"], route_class=StrictJsonRoute)
@@ -33,7 +34,7 @@ async def post_affordance(
     limits = graph_limits(settings)
 
     def job() -> dict[str, Any]:
-        graph = parse_graph(body.graph, limits)  # checked already, unless Spark-DSG
+        graph = parse_graph(body.graph, limits)  # checked already, unless in another format
         record_graph_nodes(request, len(graph.nodes))
         return affordance_body(graph, predictor, body.use_labels, body.explain)
 

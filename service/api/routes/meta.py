@@ -9,7 +9,7 @@ from fastapi import APIRouter
 from service.api.deps import PredictorDep
 from service.api.json_body import StrictJsonRoute
 from service.api.routes.responses import META_ERRORS
-from service.api.schemas import HealthResponse, ReadyResponse, TaxonomyResponse
+from service.api.schemas.responses import HealthResponse, ReadyResponse, TaxonomyResponse
 from service.pipeline import model_info
 
 router = APIRouter(tags=["meta"], route_class=StrictJsonRoute)

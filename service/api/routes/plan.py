@@ -14,7 +14,8 @@ from service.api.json_response import json_response
 from service.api.metrics import record_graph_nodes
 from service.api.middleware.timeouts import work_budget
 from service.api.routes.responses import GRAPH_ERRORS
-from service.api.schemas import PlanRequest, PlanResponse, TaskErrorResponse
+from service.api.schemas.requests import PlanRequest
+from service.api.schemas.responses import PlanResponse, TaskErrorResponse
 from service.pipeline import graph_limits, parse_graph, plan_body
 
 router = APIRouter(tags=["planning"], route_class=StrictJsonRoute)
@@ -68,7 +69,7 @@ async def post_plan(
             include_unobserved=opts.include_unobserved,
             objective=opts.objective,
         )
-        graph = parse_graph(body.graph, limits)  # checked already, unless Spark-DSG
+        graph = parse_graph(body.graph, limits)  # checked already, unless in another format
         record_graph_nodes(request, len(graph.nodes))
         return plan_body(
             graph, predictor, task, start, options, body.use_labels, body.explain, budget

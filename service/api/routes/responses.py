@@ -6,7 +6,7 @@ from typing import Any
 
 from pydantic import Field
 
-from service.api.schemas import ErrorResponse
+from service.api.schemas.responses import ErrorResponse
 
 
 class InternalErrorResponse(ErrorResponse):

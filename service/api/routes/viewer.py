@@ -20,13 +20,14 @@ from typing import Any
 from fastapi import APIRouter, FastAPI, HTTPException, Request, Response
 from starlette.staticfiles import StaticFiles
 
+from model.interop import formats
 from service.api.compute import run_job
 from service.api.deps import SettingsDep
 from service.api.json_body import StrictJsonRoute
 from service.api.json_response import json_response
 from service.api.metrics import record_graph_nodes
-from service.api.schemas import AffordanceRequest
-from service.pipeline import detect_format, graph_limits, parse_graph
+from service.api.schemas.requests import AffordanceRequest
+from service.pipeline import graph_limits, parse_graph
 
 STATIC_DIR = Path(__file__).resolve().parent.parent / "static"
 PAGE_PATH = "/viewer"
@@ -94,7 +95,7 @@ def list_examples(folder: Path) -> list[dict[str, Any]]:
         nodes = data.get("nodes") if isinstance(data, dict) else None
         if not isinstance(nodes, list):
             continue
-        out.append({"name": path.stem, "format": detect_format(data), "nodes": len(nodes)})
+        out.append({"name": path.stem, "format": formats.detect(data).name, "nodes": len(nodes)})
     return out
 
 

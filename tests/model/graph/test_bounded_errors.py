@@ -7,8 +7,9 @@ from typing import Any
 
 import pytest
 
-from model.graph.document import explain_counted, parse_graph_data
+from model.graph.document import explain_counted
 from model.graph.errors import MAX_PROBLEMS, Problem, ProblemsError, SceneGraphError
+from model.graph.scene_graph import SceneGraph
 from model.graph.types import DEFAULT_LIMITS
 
 
@@ -43,7 +44,7 @@ def test_many_bad_nodes_are_counted_exactly() -> None:
     data = base()
     data["nodes"] += [{"id": f"n{i}", "layer": "room", "label": ""} for i in range(5_000)]
     with pytest.raises(SceneGraphError) as info:
-        parse_graph_data(data, DEFAULT_LIMITS)
+        SceneGraph.from_dict(data, DEFAULT_LIMITS)
     assert len(info.value.problems) == MAX_PROBLEMS
     assert info.value.total == 5_000
 
@@ -52,7 +53,7 @@ def test_graph_level_problems_are_capped_where_they_are_found() -> None:
     data = base()
     data["edges"] = data["edges"] * 300_001  # 300,000 duplicates of one edge
     with pytest.raises(SceneGraphError) as info:
-        parse_graph_data(data, DEFAULT_LIMITS)
+        SceneGraph.from_dict(data, DEFAULT_LIMITS)
     err = info.value
     assert len(err.problems) == MAX_PROBLEMS
     assert err.problems[0].loc == ("edges", 1) and "duplicate" in err.problems[0].msg

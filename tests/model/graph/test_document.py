@@ -8,13 +8,7 @@ from typing import Any
 import msgspec
 import pytest
 
-from model.graph.document import (
-    document_type,
-    explain,
-    graph_from_document,
-    parse_graph_data,
-    scene_graph_schema,
-)
+from model.graph.document import document_type, explain, scene_graph_schema
 from model.graph.errors import GraphTooLargeError, SceneGraphError
 from model.graph.scene_graph import Layer, Node, SceneGraph
 from model.graph.types import GraphLimits, node_type
@@ -28,7 +22,7 @@ def _decode(data: Any, limits: GraphLimits | None = LIMITS) -> Any:
 
 
 def test_decoded_graph_equals_the_parsed_one() -> None:
-    decoded = graph_from_document(_decode(small_graph()))
+    decoded = SceneGraph.from_document(_decode(small_graph()))
     parsed = SceneGraph.from_dict(small_graph(), LIMITS)
     assert decoded is not None
     assert decoded.to_dict() == parsed.to_dict() == SceneGraph.from_dict(small_graph()).to_dict()
@@ -55,7 +49,7 @@ def test_too_many_nodes_is_its_own_error_checked_first() -> None:
     with pytest.raises(msgspec.ValidationError):
         _decode(data)
     with pytest.raises(GraphTooLargeError, match="11 nodes; at most 10"):
-        parse_graph_data(data, LIMITS)
+        SceneGraph.from_dict(data, LIMITS)
 
 
 @pytest.mark.parametrize(
@@ -71,17 +65,20 @@ def test_what_the_struct_types_cannot_say_is_checked_after_decoding(
 ) -> None:
     data = small_graph()
     data["nodes"][4].update(edit)
-    assert graph_from_document(_decode(data)) is None  # the caller explains
+    assert SceneGraph.from_document(_decode(data)) is None  # the caller explains
     problems = explain(data, LIMITS)
     assert problems[0].loc == loc and fragment in problems[0].msg
 
 
-def test_spark_dsg_markers_and_huge_integers_are_left_to_the_caller() -> None:
-    for key in ("SPARK_DSG_header", "layer_ids"):
-        assert graph_from_document(_decode({**small_graph(), key: {}})) is None
+def test_other_top_level_keys_are_ignored() -> None:
+    graph = SceneGraph.from_document(_decode({**small_graph(), "SPARK_DSG_header": {}}))
+    assert graph is not None and graph.to_dict() == SceneGraph.from_dict(small_graph()).to_dict()
+
+
+def test_huge_integers_are_left_to_the_caller() -> None:
     data = small_graph()
     data["nodes"][0]["metadata"] = {"big": [10**400]}
-    assert graph_from_document(_decode(data, None)) is None
+    assert SceneGraph.from_document(_decode(data, None)) is None
     assert SceneGraph.from_dict(data).node("b").metadata == {"big": [10**400]}
 
 
@@ -89,7 +86,7 @@ def test_graph_level_problems_come_from_the_decoded_document_directly() -> None:
     data = small_graph()
     data["edges"].append({"source": "r1", "target": "ghost"})
     with pytest.raises(SceneGraphError) as info:
-        graph_from_document(_decode(data))
+        SceneGraph.from_document(_decode(data))
     assert [p.loc for p in info.value.problems] == [("edges", 7)]
 
 

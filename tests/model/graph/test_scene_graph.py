@@ -1,11 +1,10 @@
-"""Scene-graph validation, JSON and networkx conversion."""
+"""Scene-graph validation and its JSON form."""
 
 from __future__ import annotations
 
 import math
 from typing import Any
 
-import networkx as nx
 import pytest
 
 from model.graph.scene_graph import Edge, Layer, Node, Relation, SceneGraph, SceneGraphError
@@ -62,18 +61,6 @@ def test_json_round_trip() -> None:
     assert [n.id for n in again.nodes] == [n["id"] for n in data["nodes"]]
     # relation defaults to contains and is always written out
     assert all("relation" in e for e in g.to_dict()["edges"])
-
-
-def test_networkx_round_trip() -> None:
-    g = SceneGraph.from_dict(small_graph())
-    dg = g.to_networkx()
-    assert isinstance(dg, nx.DiGraph)
-    assert dg.nodes["c1"]["label"] == "chair"
-    assert dg.edges["r1", "r2"]["relation"] == "adjacent"
-    back = SceneGraph.from_networkx(dg)
-    assert back.to_dict()["nodes"] == g.to_dict()["nodes"]
-    # networkx orders edges by adjacency, not input order
-    assert set(back.edges) == set(g.edges)
 
 
 def test_object_without_room_warns_and_lies_in_building() -> None:

@@ -10,8 +10,8 @@ from pathlib import Path
 import pytest
 
 from model.graph.scene_graph import Layer, SceneGraph
+from model.interop.extras import MissingExtraError
 from model.interop.mp3d import Mp3dHouseError, Mp3dImportConfig, load_mp3d_house
-from model.interop.spark_dsg import MissingExtraError
 from model.paths import data_dir, mp3d_example_house
 from model.taxonomy.taxonomy import load_taxonomy
 from tests.model.interop.mappings import small_mapping

@@ -10,18 +10,16 @@ from typing import Any
 import pytest
 
 from model.graph.scene_graph import Edge, Layer, Node, Relation, SceneGraph
-from model.interop.spark_dsg import (
+from model.interop.extras import MissingExtraError
+from model.interop.spark_dsg import from_spark_dsg, load_spark_dsg_json
+from model.interop.spark_dsg_export import annotate_spark_dsg, to_spark_dsg
+from model.interop.spark_dsg_io import (
     SPARK_DSG_HEADER,
-    MissingExtraError,
     SparkDsgError,
-    annotate_spark_dsg,
     dump_spark_dsg_json,
-    from_spark_dsg,
     is_spark_dsg_document,
-    load_spark_dsg_json,
-    read_spark_dsg,
+    load_spark_dsg,
     save_spark_dsg,
-    to_spark_dsg,
 )
 from tests.model.interop.mappings import small_mapping
 
@@ -207,7 +205,7 @@ def test_existing_building_gets_the_parentless_rooms() -> None:
 )
 def test_unreadable_sources_raise_spark_dsg_error(source: Any, fragment: str) -> None:
     with pytest.raises(SparkDsgError, match=fragment):
-        read_spark_dsg(source)
+        load_spark_dsg(source)
 
 
 # ----------------------------------------------------------------------------- round trip

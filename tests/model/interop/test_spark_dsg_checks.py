@@ -14,12 +14,8 @@ from typing import Any
 import pytest
 
 from model.interop.captured_output import library_output
-from model.interop.spark_dsg import (
-    SPARK_DSG_HEADER,
-    SparkDsgError,
-    load_spark_dsg,
-    load_spark_dsg_json,
-)
+from model.interop.spark_dsg import load_spark_dsg_json
+from model.interop.spark_dsg_io import SPARK_DSG_HEADER, SparkDsgError, load_spark_dsg
 from model.paths import REPO_ROOT
 
 try:

@@ -9,12 +9,9 @@ from typing import Any
 
 import pytest
 
-from model.interop.spark_dsg import (
-    annotate_spark_dsg,
-    extra_metadata,
-    from_spark_dsg,
-    save_spark_dsg,
-)
+from model.interop.spark_dsg import from_spark_dsg
+from model.interop.spark_dsg_export import annotate_spark_dsg, extra_metadata
+from model.interop.spark_dsg_io import save_spark_dsg
 from model.nn.predictor import Predictor
 from service.pipeline import node_affordances
 

@@ -1,5 +1,5 @@
-"""Checkpoints: round trip, and typed errors for missing, corrupt and mismatched files
-(both loaders: `load_checkpoint` and the network-free `load_checkpoint_state`)."""
+"""Checkpoints: round trip, the taxonomy they carry, and typed errors for missing, corrupt and
+mismatched files (both loaders: `load_checkpoint` and the network-free `load_checkpoint_state`)."""
 
 from __future__ import annotations
 
@@ -17,6 +17,7 @@ import torch
 from model.nn.checkpoint import (
     REQUIRED_KEYS,
     CheckpointError,
+    TaxonomyMismatchError,
     file_sha256,
     load_checkpoint,
     load_checkpoint_state,
@@ -24,9 +25,10 @@ from model.nn.checkpoint import (
 )
 from model.nn.config import ContextConfig, ContextTrainConfig, ModelConfig, TrainConfig
 from model.nn.context import ContextNet
-from model.nn.network import CECINet, category_mask, graph_data, predict
+from model.nn.gcn import CECINet, normalized_adjacency
+from model.nn.trained_taxonomy import taxonomy_record
 from model.taxonomy.room_types import load_room_types, parse_room_types
-from model.taxonomy.taxonomy import load_taxonomy, parse_taxonomy
+from model.taxonomy.taxonomy import Taxonomy, load_taxonomy, parse_taxonomy
 from tests.model import tiny_scenes as fx
 
 LOADERS = [load_checkpoint, load_checkpoint_state]
@@ -59,15 +61,23 @@ def test_round_trip_restores_config_metadata_and_outputs(tmp_path: Path) -> None
     assert ckpt.taxonomy_sha256 == tax.sha256
     assert ckpt.data_summary == {"graphs": {"train": 2}}
     assert ckpt.val_metrics == {"val_loss": 0.5}
-    data = graph_data(fx.encode(fx.scene(["office"], 0), tax, fx.raw_mapping(tax), "s"))
-    mask = category_mask(list(tax.output_slices.values()), tax.num_outputs)
-    assert torch.equal(predict(net, data, mask), predict(ckpt.model, data, mask))
+    assert ckpt.taxonomy is tax and ckpt.notes == []
+    enc = fx.encode(fx.scene(["office"], 0), tax, fx.raw_mapping(tax), "s")
+    labels = torch.as_tensor(enc.labels)
+    adj = normalized_adjacency(enc.edge_index, enc.num_nodes)
+    with torch.no_grad():
+        assert torch.equal(net(labels, adj), ckpt.model(labels, adj))
 
 
-def test_payload_holds_every_documented_key(tmp_path: Path) -> None:
+def test_payload_holds_every_documented_key_and_its_taxonomy(tmp_path: Path) -> None:
     path, _ = _saved(tmp_path)
     raw = torch.load(path, weights_only=True)
-    assert set(REQUIRED_KEYS) <= set(raw)
+    assert set(REQUIRED_KEYS) == set(raw)
+    tax = load_taxonomy()
+    assert raw["taxonomy"] == taxonomy_record(tax)
+    assert list(raw["taxonomy"]["categories"]["chair"]["affordances"]) == list(
+        tax.categories["chair"].affordances
+    )
 
 
 @pytest.mark.parametrize("loader", LOADERS)
@@ -132,7 +142,8 @@ def test_state_loader_returns_weights_config_and_metadata(tmp_path: Path) -> Non
         ("model", [1, 2], "weights do not fit.*must map parameter names to tensors"),
         ("model", {"convs.0.bias": "x"}, "weights do not fit"),
         ("data_summary", [1], "data_summary: expected a dict"),
-        ("labels", 3, "label vocabulary differs"),
+        ("taxonomy", 3, "taxonomy:"),
+        ("taxonomy", {"classes": ["a"], "structural_labels": [1]}, "taxonomy:"),
         ("config", {"hidden": 8, "width": 2}, r"unknown field\(s\) \['width'\]"),
     ],
 )
@@ -159,26 +170,69 @@ def test_pickled_objects_are_refused(tmp_path: Path, loader: Any) -> None:
         loader(path, load_taxonomy())
 
 
+def _edited(tax: Taxonomy, **categories: dict[str, Any]) -> Taxonomy:
+    """`tax` with categories replaced or added (name → {"classes", "affordances"})."""
+    record = taxonomy_record(tax)
+    for name, cat in tax.categories.items():
+        phrases = {a: list(p) for a, p in cat.phrases.items()}
+        record["categories"][name] |= {"question": cat.question, "phrases": phrases}
+    record["categories"] |= categories
+    record["classes"] += [
+        c for cat in categories.values() for c in cat["classes"] if c not in record["classes"]
+    ]
+    return parse_taxonomy(record, source="edited.toml")
+
+
 @pytest.mark.parametrize("loader", LOADERS)
-def test_taxonomy_mismatch_raises_naming_both_hashes(tmp_path: Path, loader: Any) -> None:
+def test_a_contradicting_taxonomy_raises_once_naming_every_difference(
+    tmp_path: Path, loader: Any
+) -> None:
     path, _ = _saved(tmp_path)
     tax = load_taxonomy()
+    chair = {"classes": ["chair"], "affordances": ["dragged", "carried", "sat_on"]}
     other = parse_taxonomy(
-        {
-            "classes": [*tax.classes[:-1], "vase"],
-            "structural_labels": list(tax.structural_labels),
-            "categories": {
-                n: {"classes": list(c.classes), "affordances": list(c.affordances)}
-                for n, c in tax.categories.items()
-            },
-        }
+        {**taxonomy_record(_edited(tax, chair=chair)), "classes": [*tax.classes[:-1], "vase"]},
+        source="edited.toml",
     )
-    with pytest.raises(CheckpointError, match=f"{other.sha256[:12]}.*ceci train"):
+    with pytest.raises(TaxonomyMismatchError) as info:
         loader(path, other)
+    msg = str(info.value)
+    assert "edited.toml contradict" in msg and "['toy'] are missing" in msg
+    assert "category 'chair' has affordances ['dragged', 'carried', 'sat_on']" in msg
+    assert "retrain with `ceci train`" in msg
+
+
+def test_a_taxonomy_that_only_adds_is_served_as_trained_with_notes(tmp_path: Path) -> None:
+    path, _ = _saved(tmp_path)
+    tax = load_taxonomy()
+    lamp = {"classes": ["lamp", "lantern"], "affordances": ["on", "off"]}
+    ckpt = load_checkpoint(path, _edited(tax, lighting=lamp))
+    assert list(ckpt.taxonomy.categories) == list(tax.categories)
+    assert ckpt.taxonomy.input_labels == tax.input_labels and ckpt.taxonomy_sha256 == tax.sha256
+    assert ckpt.taxonomy.categories["chair"].phrases == tax.categories["chair"].phrases
+    assert ckpt.notes == [
+        "taxonomy category 'lighting' (classes lamp, lantern) is unknown to model unit 7: "
+        "objects of those classes get no estimate until a model is retrained with it",
+        "taxonomy class(es) lantern are unknown to model unit 7: objects of them are read as "
+        "unknown",
+    ]
+
+
+def test_format_2_files_are_read_against_the_taxonomy_of_their_hash(tmp_path: Path) -> None:
+    path, net = _saved(tmp_path)
+    raw = torch.load(path, weights_only=True)
+    tax = load_taxonomy()
+    raw |= {"format_version": 2, "labels": list(tax.input_labels), "taxonomy_sha256": tax.sha256}
+    del raw["taxonomy"]
+    torch.save(raw, path)
+    assert load_checkpoint(path, tax).config == net.config
+    other = _edited(tax, lighting={"classes": ["lamp"], "affordances": ["on", "off"]})
+    with pytest.raises(CheckpointError, match=f"{other.sha256[:12]}.*ceci train"):
+        load_checkpoint_state(path, other)
 
 
 @pytest.mark.parametrize("loader", LOADERS)
-@pytest.mark.parametrize("key", ["taxonomy_sha256", "config", "model"])
+@pytest.mark.parametrize("key", ["taxonomy", "config", "model"])
 def test_missing_key_raises(tmp_path: Path, key: str, loader: Any) -> None:
     path, _ = _saved(tmp_path)
     raw = torch.load(path, weights_only=True)
@@ -250,14 +304,30 @@ def test_context_round_trip_keeps_room_types_calibration_and_buffers(tmp_path: P
     assert isinstance(ckpt.model, ContextNet)
     assert torch.equal(ckpt.model.success_scale, torch.full((12,), 0.7))
     raw = torch.load(path, weights_only=True)
-    assert raw["format_version"] == 2 and raw["architecture"] == "context"
+    assert raw["format_version"] == 3 and raw["architecture"] == "context"
+    assert raw["room_types"] == list(load_room_types().names)
 
 
 def test_context_checkpoint_for_other_room_types_is_refused(tmp_path: Path) -> None:
     path, _ = _saved_context(tmp_path)
-    other = parse_room_types({"types": {f"t{i}": {} for i in range(10)}})
-    with pytest.raises(CheckpointError, match=r"trained for room types.*retrain"):
+    other = parse_room_types({"types": {f"t{i}": {} for i in range(10)}}, source="other.toml")
+    with pytest.raises(TaxonomyMismatchError, match=r"other.toml contradict.*room type.*retrain"):
         load_checkpoint_state(path, load_taxonomy(), other)
+
+
+def test_added_room_types_leave_the_trained_ones_with_a_note(tmp_path: Path) -> None:
+    path, _ = _saved_context(tmp_path)
+    today = load_room_types()
+    types = {n: {"synonyms": list(today.synonyms[n])} for n in today.names}
+    more = parse_room_types({"types": {**types, "attic": {"synonyms": ["loft"]}}})
+    ckpt = load_checkpoint_state(path, load_taxonomy(), more)
+    assert ckpt.room_vocabulary is not None
+    assert ckpt.room_vocabulary.names == today.names and ckpt.room_types == list(today.names)
+    assert ckpt.room_vocabulary.index("master bedroom") == 0  # synonyms read from today's file
+    assert ckpt.room_vocabulary.index("loft") == -1
+    assert ckpt.notes == [
+        "room type(s) attic are unknown to model unit 2: rooms of them are read as of no known type"
+    ]
 
 
 def test_saving_a_context_network_needs_room_types(tmp_path: Path) -> None:
@@ -271,7 +341,10 @@ def test_saving_a_context_network_needs_room_types(tmp_path: Path) -> None:
         (lambda raw: raw.update(architecture="transformer"), "architecture 'transformer'"),
         (lambda raw: raw.pop("room_types"), r"missing key\(s\) \['room_types'\]"),
         (lambda raw: raw.update(room_types=["a"]), "lists 1 room types"),
-        (lambda raw: raw.update(format_version=3), r"format_version 3; this code reads \[1, 2\]"),
+        (
+            lambda raw: raw.update(format_version=4),
+            r"format_version 4; this code reads \[1, 2, 3\]",
+        ),
         (lambda raw: raw["config"].update(category_sizes=[6, 6]), "categories of"),
     ],
 )
@@ -289,8 +362,9 @@ def test_malformed_context_checkpoints_are_refused(
 def test_format_1_files_are_read_as_the_gcn(tmp_path: Path) -> None:
     path, net = _saved(tmp_path)
     raw = torch.load(path, weights_only=True)
-    raw["format_version"] = 1
-    del raw["architecture"]
+    tax = load_taxonomy()
+    raw |= {"format_version": 1, "labels": list(tax.input_labels), "taxonomy_sha256": tax.sha256}
+    del raw["architecture"], raw["taxonomy"]
     torch.save(raw, path)
     ckpt = load_checkpoint(path, load_taxonomy())
     assert ckpt.architecture == "gcn" and isinstance(ckpt.model, CECINet)

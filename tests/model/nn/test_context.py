@@ -1,4 +1,5 @@
-"""The v2 network's inputs (counts, positions, room types, unknown objects) and its heads."""
+"""The v2 network's inputs (counts, positions, room types, unknown objects), its heads, and its
+shortcut of running each distinct (class, room, building) once."""
 
 from __future__ import annotations
 
@@ -6,21 +7,25 @@ import numpy as np
 import pytest
 import torch
 
-from model.data.encoding import encode_graph
+import model.nn.context as context_module
+from model.data.encoding import EncodedGraph, encode_graph
+from model.data.synthetic import SyntheticConfig, generate_building
 from model.graph.scene_graph import Edge, Layer, Node, SceneGraph
+from model.nn.categories import category_mask, category_softmax
 from model.nn.config import ContextConfig
 from model.nn.context import (
+    DROPOUT_SITES,
     ContextInputError,
+    ContextInputs,
     ContextNet,
     LabelLayout,
-    category_log_softmax,
     collate,
     context_inputs,
     hazard_logit,
-    reference_outputs,
     room_type_mix,
 )
-from model.nn.network import category_mask
+from model.taxonomy.raw_mapping import load_raw_mapping
+from model.taxonomy.taxonomy import load_taxonomy
 from tests.model import tiny_scenes as fx
 
 
@@ -103,29 +108,19 @@ def test_hazard_logit_is_the_logit_of_one_minus_exp_minus_h() -> None:
     ).all()  # where the naive form fails
 
 
-def test_category_log_softmax_is_normalized_within_the_slice() -> None:
-    mask = category_mask([slice(0, 3), slice(3, 6)], 6)
-    z = torch.randn(4, 6, requires_grad=True)
-    cat = torch.tensor([0, 1, 1, 0])
-    logp = category_log_softmax(z, cat, mask)
-    assert torch.allclose(logp.exp().masked_fill(~mask[cat], 0).sum(1), torch.ones(4))
-    logp.sum().backward()  # autograd-safe
-    assert z.grad is not None and torch.isfinite(z.grad).all()
-
-
-def test_reference_outputs_cover_rows_and_rooms_see_unobserved_objects() -> None:
-    tax, enc, cfg, _ = _inputs()
+def test_outputs_cover_category_objects_and_rooms_see_unobserved_objects() -> None:
+    _, _, cfg, x = _inputs()
     torch.manual_seed(0)
-    net = ContextNet(cfg)
-    mask = category_mask(list(tax.output_slices.values()), tax.num_outputs)
-    out = reference_outputs(net, enc, LabelLayout.of(tax), mask)
-    rows = [enc.node_ids.index(n) for n in ("c1", "c2", "t")]
-    assert np.allclose(out["distribution"][rows].sum(1), 1.0, atol=1e-6)
-    assert np.array_equal(out["success"][rows[0]] > 0, mask[0].numpy())
-    rooms = [enc.node_ids.index(n) for n in ("k", "o")]
-    assert (out["room"][rooms] > 0).all()  # every room, fabric never observed there included
-    others = np.setdiff1d(np.arange(enc.num_nodes), rooms)
-    assert not out["room"][others].any()
+    net = ContextNet(cfg).eval()
+    with torch.no_grad():
+        out = net(x)
+    cat = torch.as_tensor(x.obj_cat)
+    dist = category_softmax(out.distribution, cat, category_mask(cfg.category_sizes))
+    assert out.distribution.shape == out.success.shape == (3, 12)  # c1, c2, t
+    assert torch.allclose(dist.sum(1), torch.ones(3), atol=1e-6)
+    assert torch.equal(dist > 0, net.cat_mask_of(cat))
+    assert out.room.shape == (2, 12)  # every room, fabric never observed there included
+    assert (torch.sigmoid(out.room) > 0).all()
 
 
 def test_class_type_term_adds_its_cell_only_where_the_room_has_a_type() -> None:
@@ -188,7 +183,7 @@ def test_a_composite_room_reads_as_the_mean_of_its_types() -> None:
     # same counts, same (mean) embedding: the chairs differ by the cells' difference only
     assert np.allclose(out[c1] - out[c2], want, atol=1e-5)
     off = context_inputs(enc, LabelLayout.of(tax), ContextConfig(class_type_term=True))
-    # checkpoints before 2.2 read a composite as no type, as they were trained
+    # without the option a composite reads as no type, as such networks were trained
     assert not (off.room_type_extra >= 0).any() and off.room_type.tolist() == [-1, kitchen]
 
 
@@ -199,3 +194,94 @@ def test_a_dropped_room_type_drops_the_whole_composite() -> None:
     x.room_type = np.full_like(x.room_type, -1)  # room-type dropout hides the first type
     types, weights = room_type_mix(x)
     assert not weights.any() and (types == -1).all()
+
+
+def _random_net(config: ContextConfig, seed: int) -> ContextNet:
+    """Random weights, biases and non-trivial calibration maps."""
+    torch.manual_seed(seed)
+    net = ContextNet(config)
+    with torch.no_grad():
+        for p in net.parameters():
+            p.uniform_(-0.6, 0.6)
+        for name in ("success", "room"):
+            getattr(net, f"{name}_scale").uniform_(0.5, 1.5)
+            getattr(net, f"{name}_shift").uniform_(-0.5, 0.5)
+    return net.eval()
+
+
+def _per_object(net: ContextNet, x: ContextInputs) -> tuple[torch.Tensor, ...]:
+    """The forward without the distinct-object shortcut: dropout masks of ones."""
+    h = net.config.hidden
+    rows = {"building": len(x.bldg_rows), "room1": len(x.room_rows), "room2": len(x.room_rows)}
+    rows |= {"object1": len(x.obj_rows), "object2": len(x.obj_rows)}
+    masks = {site: torch.ones(rows[site], h) for site in DROPOUT_SITES}
+    out = net(x, masks)
+    return out.distribution, out.success, out.room
+
+
+@pytest.mark.parametrize(("nodes", "seed"), [(40, 0), (2_000, 2)])
+@pytest.mark.parametrize(
+    ("unknown", "class_type_term", "composite"),
+    [("drop", False, False), ("input", False, False), ("drop", True, True)],
+)
+def test_running_each_distinct_object_once_changes_no_output(
+    monkeypatch: pytest.MonkeyPatch,
+    nodes: int,
+    seed: int,
+    unknown: str,
+    class_type_term: bool,
+    composite: bool,
+) -> None:
+    monkeypatch.setattr(context_module, "DISTINCT_MIN_OBJECTS", 0)  # small graphs too
+    tax = load_taxonomy()
+    graph = generate_building(SyntheticConfig.for_nodes(nodes, seed=seed), tax)
+    enc = encode_graph(graph, tax, load_raw_mapping(taxonomy=tax))
+    rng = np.random.default_rng(seed)
+    is_room = enc.labels == tax.label_index()["room"]
+    enc.room_label = np.where(is_room, rng.integers(-1, 10, enc.num_nodes), -1)
+    if composite:  # about a third of the rooms get 1-3 further types (-1 pads the rest)
+        extra = rng.integers(-1, 10, (enc.num_nodes, 3))
+        extra[rng.random(enc.num_nodes) < 0.67] = -1
+        enc.room_label_extra = np.where(is_room[:, None], extra, -1)
+    cfg = ContextConfig(
+        hidden=24, unknown=unknown, class_type_term=class_type_term, composite_room_types=composite
+    )
+    net = _random_net(cfg, seed)
+    x = context_inputs(enc, LabelLayout.of(tax), cfg)
+    first, _ = context_module.distinct_objects(x)
+    assert len(first) < len(x.obj_rows)  # the shortcut has work to save
+    with torch.no_grad():
+        out = net(x)
+        for got, ref in zip(
+            (out.distribution, out.success, out.room), _per_object(net, x), strict=True
+        ):
+            assert torch.allclose(got, ref, atol=1e-5, rtol=0)
+
+
+@pytest.mark.parametrize("class_type_term", [False, True])
+def test_graphs_without_objects_rooms_or_buildings(class_type_term: bool) -> None:
+    tax = load_taxonomy()
+    net = _random_net(ContextConfig(hidden=8, class_type_term=class_type_term), 3)
+    idx = tax.label_index()
+    cases = [
+        (np.array([idx["building"], idx["room"]]), np.array([[0], [1]])),  # no object
+        (np.array([idx["chair"], idx["fabric"]]), np.zeros((2, 0))),  # no room, no building
+        (np.zeros(0), np.zeros((2, 0))),  # nothing
+    ]
+    for labels, edges in cases:
+        n = len(labels)
+        enc = EncodedGraph(
+            node_ids=[f"n{i}" for i in range(n)],
+            labels=labels.astype(np.int64),
+            edge_index=edges.astype(np.int64),
+            category=np.array(
+                [0 if lab == idx["chair"] else 1 if lab == idx["fabric"] else -1 for lab in labels],
+                dtype=np.int64,
+            ),
+            room=np.full(n, -1, dtype=np.int64),
+        )
+        x = context_inputs(enc, LabelLayout.of(tax), net.config)
+        with torch.no_grad():
+            out = net(x)
+        assert out.distribution.shape == out.success.shape == (len(x.obj_rows), 12)
+        assert out.room.shape == (len(x.room_rows), 12) and torch.isfinite(out.room).all()

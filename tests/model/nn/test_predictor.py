@@ -1,5 +1,6 @@
-"""Predictor: output form, raw-label resolution, unknown labels, order and id invariance, and
-the fast serving path: same numbers as the reference network, no torch_geometric import."""
+"""Predictor: output form, raw-label resolution, unknown labels, order and id invariance, the
+same numbers as the network's own forward, the taxonomy it serves with, and no torch_geometric
+import."""
 
 from __future__ import annotations
 
@@ -18,8 +19,12 @@ from model.nn.predictor import (
     DEFAULT_CHECKPOINT,
     CheckpointError,
     Predictor,
-    bound_rooms_by_objects,
+    TaxonomyMismatchError,
+    set_torch_threads,
 )
+from model.paths import V1_CHECKPOINT
+from model.taxonomy.raw_mapping import parse_raw_mapping
+from model.taxonomy.taxonomy import parse_taxonomy
 from tests.model import tiny_scenes as fx
 
 
@@ -112,7 +117,7 @@ def test_model_info_hashes_the_checkpoint_file(
     assert (p.info.name, p.info.version) == ("tiny", "0")
 
 
-# ----------------------------------------------------- fast serving path vs the reference
+# ----------------------------------------------------- the predictor vs the network's forward
 def _random_graph(seed: int, labels: list[str]) -> SceneGraph:
     """A building with 1–3 rooms; objects (some through a place, some roomless) with random labels."""
     rng = np.random.default_rng(seed)
@@ -138,20 +143,31 @@ def _random_graph(seed: int, labels: list[str]) -> SceneGraph:
 
 
 def _reference_arrays(net: object, graph: SceneGraph, predictor: Predictor) -> dict[str, Any]:
-    """The reference network's [N, A] outputs: `distribution`, `success`, `room` (for the v1
-    GCN through `model.nn.network.predict`: only `distribution`), and the encoded graph."""
+    """The network's own [N, A] outputs: `distribution`, `success`, `room` (for the v1 GCN:
+    only `distribution`), and the encoded graph."""
     from model.data.encoding import encode_graph
-    from model.nn.context import ContextNet, LabelLayout, reference_outputs
-    from model.nn.network import category_mask, graph_data, predict
+    from model.nn.categories import category_mask, category_softmax
+    from model.nn.context import ContextNet, LabelLayout, context_inputs
+    from model.nn.gcn import CECINet, normalized_adjacency
 
     tax = predictor.taxonomy
     enc = encode_graph(graph, tax, predictor.mapping)
-    mask = category_mask(list(tax.output_slices.values()), tax.num_outputs)
-    if isinstance(net, ContextNet):
-        out = reference_outputs(net, enc, LabelLayout.of(tax), mask)
-        return {k: v.astype(np.float64) for k, v in out.items()} | {"enc": enc}
-    probs = predict(net, graph_data(enc), mask).to(torch.float64).numpy()  # type: ignore[arg-type]
-    return {"distribution": probs, "enc": enc}
+    mask = category_mask([len(c.affordances) for c in tax.categories.values()])
+    n, a = enc.num_nodes, tax.num_outputs
+    with torch.no_grad():
+        if isinstance(net, CECINet):
+            logits = net(torch.as_tensor(enc.labels), normalized_adjacency(enc.edge_index, n))
+            probs = category_softmax(logits, torch.as_tensor(enc.category), mask)
+            return {"distribution": probs.double().numpy(), "enc": enc}
+        assert isinstance(net, ContextNet)
+        x = context_inputs(enc, LabelLayout.of(tax), net.config)
+        out = net(x)
+        cat = torch.as_tensor(x.obj_cat)
+        result = {k: np.zeros((n, a)) for k in ("distribution", "success", "room")}
+        result["distribution"][x.obj_rows] = category_softmax(out.distribution, cat, mask)
+        result["success"][x.obj_rows] = torch.sigmoid(out.success) * mask[cat]
+        result["room"][x.room_rows] = torch.sigmoid(out.room)
+    return result | {"enc": enc}
 
 
 def _per_node(
@@ -174,7 +190,7 @@ def _per_node(
 def _reference_affordances(
     net: object, graph: SceneGraph, predictor: Predictor
 ) -> dict[str, dict[str, float]]:
-    """The reference network's per-category distributions, per node."""
+    """The network's per-category distributions, per node."""
     return _per_node(_reference_arrays(net, graph, predictor), predictor)
 
 
@@ -191,7 +207,7 @@ def _labels(p: Predictor) -> list[str]:
 
 
 @pytest.mark.parametrize("seed", range(6))
-def test_predict_equals_reference_network_on_random_graphs(
+def test_predict_equals_the_networks_forward_on_random_graphs(
     predictor: Predictor, tiny_path: Path, seed: int
 ) -> None:
     from model.nn.checkpoint import load_checkpoint
@@ -221,7 +237,7 @@ def shipped() -> Predictor:
 
 
 @pytest.mark.parametrize("seed", range(4))
-def test_shipped_checkpoint_predicts_as_reference_network(shipped: Predictor, seed: int) -> None:
+def test_shipped_checkpoint_predicts_as_its_network(shipped: Predictor, seed: int) -> None:
     from model.nn.checkpoint import load_checkpoint
 
     net = load_checkpoint(DEFAULT_CHECKPOINT, shipped.taxonomy).model
@@ -229,7 +245,7 @@ def test_shipped_checkpoint_predicts_as_reference_network(shipped: Predictor, se
     _assert_same(shipped.predict(g).affordances, _reference_affordances(net, g, shipped))
 
 
-def test_shipped_checkpoint_on_synthetic_building_matches_reference(shipped: Predictor) -> None:
+def test_shipped_checkpoint_on_synthetic_building_matches_its_network(shipped: Predictor) -> None:
     from model.data.synthetic import SyntheticConfig, generate_building
     from model.nn.checkpoint import load_checkpoint
 
@@ -240,7 +256,9 @@ def test_shipped_checkpoint_on_synthetic_building_matches_reference(shipped: Pre
     _assert_same(got, _reference_affordances(net, g, shipped))
 
 
-def test_predictor_from_a_reference_network_folds_it(predictor: Predictor, tiny_path: Path) -> None:
+def test_predictor_from_a_network_equals_from_its_checkpoint(
+    predictor: Predictor, tiny_path: Path
+) -> None:
     from model.nn.checkpoint import load_checkpoint
 
     net = load_checkpoint(tiny_path, predictor.taxonomy).model
@@ -285,24 +303,90 @@ def test_weights_not_fitting_config_raise_checkpoint_error(
     assert needle in str(info.value)
 
 
-def test_serving_imports_no_torch_geometric() -> None:
+@pytest.mark.parametrize("path", [DEFAULT_CHECKPOINT, V1_CHECKPOINT], ids=["v2", "v1"])
+def test_serving_imports_no_torch_geometric(path: Path) -> None:
     code = (
         "import sys\n"
         "from model.nn.predictor import Predictor\n"
         "from model.graph.scene_graph import Edge, Layer, Node, SceneGraph\n"
-        "p = Predictor.from_checkpoint()\n"
+        f"p = Predictor.from_checkpoint({str(path)!r})\n"
         "g = SceneGraph([Node('b', Layer.BUILDING, 'building'), Node('r', Layer.ROOM, 'room'),"
         " Node('c', Layer.OBJECT, 'chair')], [Edge('b', 'r'), Edge('r', 'c')])\n"
-        "pred = p.predict(g)\n"
+        "pred = p.predict(g, use_labels=True, explain=True)\n"
         "print(sorted(pred.affordances), 'torch_geometric' in sys.modules,"
-        " 'model.nn.network' in sys.modules)\n"
+        " any(m.startswith('model.training') for m in sys.modules))\n"
     )
-    if not DEFAULT_CHECKPOINT.is_file():
-        pytest.skip(f"{DEFAULT_CHECKPOINT} not present")
     out = subprocess.run(
         [sys.executable, "-c", code], capture_output=True, text=True, check=True, timeout=120
     )
     assert out.stdout.split() == ["['c']", "False", "False"]
+
+
+def test_set_torch_threads_sets_and_validates() -> None:
+    before = torch.get_num_threads()
+    try:
+        set_torch_threads(1)
+        assert torch.get_num_threads() == 1
+    finally:
+        torch.set_num_threads(before)
+    with pytest.raises(ValueError, match=">= 1"):
+        set_torch_threads(0)
+
+
+# ----------------------------------------------------- the taxonomy it serves with
+def _with_category(name: str, classes: list[str]) -> Any:
+    """The packaged taxonomy plus one category (`classes` are added when new)."""
+    tax = fx.taxonomy()
+    data: dict[str, Any] = {
+        "classes": [*tax.classes, *(c for c in classes if c not in tax.classes)],
+        "structural_labels": list(tax.structural_labels),
+        "categories": {
+            n: {"classes": list(c.classes), "affordances": list(c.affordances)}
+            for n, c in tax.categories.items()
+        },
+    }
+    data["categories"][name] = {"classes": classes, "affordances": ["on", "off"]}
+    return parse_taxonomy(data, source="grown.toml")
+
+
+def test_a_taxonomy_with_a_new_category_serves_the_model_as_trained(tiny_path: Path) -> None:
+    grown = _with_category("lighting", ["lamp", "lantern"])
+    p = Predictor.from_checkpoint(tiny_path, taxonomy=grown, mapping=fx.raw_mapping(grown))
+    assert list(p.taxonomy.categories) == list(fx.taxonomy().categories)
+    assert any(
+        "'lighting' (classes lamp, lantern) is unknown to model tiny 0" in n for n in p.notes
+    )
+    g = _graph()
+    extra = [Node("l1", Layer.OBJECT, "lamp"), Node("l2", Layer.OBJECT, "lantern")]
+    grown_graph = SceneGraph(
+        [*g.nodes, *extra], [*g.edges, Edge("office", "l1"), Edge("bath", "l2")]
+    )
+    pred = p.predict(grown_graph)
+    assert set(pred.affordances) == {"ch1", "ch2", "towel"}
+    for node in ("l1", "l2"):
+        assert any(
+            f"node {node!r}" in w and "category 'lighting'" in w and "no estimate" in w
+            for w in pred.warnings
+        )
+
+
+def test_a_mapping_for_a_contradicting_taxonomy_is_one_error(tiny_path: Path) -> None:
+    tax = fx.taxonomy()
+    data: dict[str, Any] = {
+        "classes": list(tax.classes),
+        "structural_labels": list(tax.structural_labels),
+        "categories": {
+            n: {"classes": list(c.classes), "affordances": list(c.affordances)}
+            for n, c in tax.categories.items()
+        },
+    }
+    data["categories"]["fabric"]["affordances"] = ["floor", "furniture", "window"]
+    other = parse_taxonomy(data, source="edited.toml")
+    mapping = parse_raw_mapping("raw_name\tclass\taffordances\tnote\n", other)
+    with pytest.raises(TaxonomyMismatchError) as info:
+        Predictor.from_checkpoint(tiny_path, taxonomy=tax, mapping=mapping)
+    assert "edited.toml" in str(info.value)
+    assert "category 'fabric' has affordances ['floor', 'furniture', 'window']" in str(info.value)
 
 
 # ----------------------------------------------------- v2 estimates: success and rooms
@@ -330,7 +414,8 @@ def test_success_and_rooms_equal_the_reference_network(
     slices = predictor.taxonomy.output_slices
     # Served rooms are at least each of their objects' success (the coherence bound).
     bounded = ref["room"].copy()
-    bound_rooms_by_objects(enc, ref["success"], bounded)
+    inside = np.flatnonzero((enc.room >= 0) & (enc.category >= 0))
+    np.maximum.at(bounded, enc.room[inside], ref["success"][inside])
     for r in rooms:
         row = enc.node_ids.index(r)
         for cat, values in pred.rooms[r].items():
@@ -411,7 +496,7 @@ def gcn(gcn_path: Path) -> Predictor:
 
 
 @pytest.mark.parametrize("seed", range(3))
-def test_gcn_predicts_as_its_reference_network(gcn: Predictor, gcn_path: Path, seed: int) -> None:
+def test_gcn_predicts_as_its_network(gcn: Predictor, gcn_path: Path, seed: int) -> None:
     from model.nn.checkpoint import load_checkpoint
 
     net = load_checkpoint(gcn_path, gcn.taxonomy).model

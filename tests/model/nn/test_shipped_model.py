@@ -1,10 +1,14 @@
-"""The shipped default checkpoint (v2): loads, matches the taxonomy, shows room context, room
-types and room-level expectation; the previous shipped model (v1) still loads."""
+"""The shipped default checkpoint (v2): loads, carries its taxonomy, shows room context, room
+types and room-level expectation, and keeps serving when the taxonomy grows; the previous
+shipped model (v1) still loads."""
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import pytest
 
+import model.taxonomy.taxonomy as taxonomy_module
 from model.graph.scene_graph import Edge, Layer, Node, SceneGraph
 from model.nn.checkpoint import file_sha256, load_checkpoint
 from model.nn.predictor import DEFAULT_CHECKPOINT, Predictor
@@ -33,11 +37,12 @@ def _building(rooms: dict[str, list[str]], labels: dict[str, str] | None = None)
     return SceneGraph(nodes, edges)
 
 
-def test_shipped_checkpoint_is_small_and_matches_the_taxonomy() -> None:
+def test_shipped_checkpoint_is_small_and_carries_the_taxonomy() -> None:
     assert DEFAULT_CHECKPOINT.stat().st_size < MAX_BYTES
     tax = load_taxonomy()
     ckpt = load_checkpoint(DEFAULT_CHECKPOINT, tax)
-    assert ckpt.taxonomy_sha256 == tax.sha256
+    assert ckpt.taxonomy_sha256 == tax.sha256 and ckpt.notes == []
+    assert DEFAULT_CHECKPOINT.name == f"ceci_{ckpt.version}.pt"  # named by release
     assert ckpt.is_context and ckpt.version == "2.2"
     assert ckpt.calibration and set(ckpt.calibration) == {"success", "room"}
 
@@ -46,7 +51,7 @@ def test_the_previous_shipped_model_still_loads_and_answers() -> None:
     tax = load_taxonomy()
     ckpt = load_checkpoint(V1_CHECKPOINT, tax)
     assert ckpt.architecture == "gcn" and ckpt.config.layers == 9  # type: ignore[union-attr]
-    assert file_sha256(V1_CHECKPOINT).startswith("cf186223")
+    assert V1_CHECKPOINT.name == f"ceci_{ckpt.version}.pt"
     v1 = Predictor.from_checkpoint(V1_CHECKPOINT)
     pred = v1.predict(_building({"r": ["chair", "chair", "desk"]}))
     assert pred.success == pred.affordances and set(pred.rooms) == {"r"}
@@ -98,8 +103,8 @@ def test_shipped_model_beats_the_class_prior_on_real_validation_scenes(
     if root is None or not (root / "hm3dsem" / "HM3DSem-v0.2.zip").is_file():
         pytest.skip("HM3D data not available (set CECI_DATA_DIR or place ../shared/data)")
     from model.data.dataset import DatasetConfig, build_dataset
-    from model.training.baselines import ClassPrior
-    from model.training.evaluate import PredictorEstimator, evaluate_estimator
+    from model.evaluation.object_baselines import ClassPrior
+    from model.evaluation.paper_tables import PredictorEstimator, evaluate_estimator
 
     ds = build_dataset(root, DatasetConfig(augmentations=0))
     tax = predictor.taxonomy
@@ -139,3 +144,50 @@ def test_a_composite_room_label_lies_between_its_types(predictor: Predictor) -> 
     kitchen, office, tie = dragged("kitchen"), dragged("office"), dragged("Tie: Kitchen & Office")
     assert min(kitchen, office) + 0.02 < tie < max(kitchen, office) - 0.02
     assert dragged("office or kitchen") == pytest.approx(tie, abs=1e-6)  # the order is not read
+
+
+def _grown_taxonomy(tmp_path: Path) -> Path:
+    """A copy of taxonomy.toml with one more class and one more category (over it and `lamp`)."""
+    text = taxonomy_module.DEFAULT_TAXONOMY_PATH.read_text(encoding="utf-8")
+    assert '"toy",\n]' in text
+    text = text.replace('"toy",\n]', '"toy", "lantern",\n]', 1)
+    text += (
+        "\n[categories.lighting]\n"
+        'classes = ["lamp", "lantern"]\n'
+        'question = "Which light should I take?"\n'
+        'affordances = ["reading", "ambient"]\n'
+        'nouns = ["light", "lamp"]\n'
+    )
+    path = tmp_path / "taxonomy.toml"
+    path.write_text(text, encoding="utf-8")
+    return path
+
+
+def test_a_category_added_to_the_taxonomy_leaves_the_shipped_model_serving(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The service reads the grown file as today's taxonomy: the model serves as trained, says
+    at start-up that it does not know the category, and warns on each object of it."""
+    from fastapi.testclient import TestClient
+
+    from service.api.app import create_app
+    from tests.service.support import captured_json_log, make_settings
+
+    monkeypatch.setattr(taxonomy_module, "DEFAULT_TAXONOMY_PATH", _grown_taxonomy(tmp_path))
+    assert "lighting" in load_taxonomy().categories
+    graph = _building({"office": ["desk", "chair", "lamp", "lantern"]})
+    app = create_app(make_settings())
+    with captured_json_log("ceci.model") as log, TestClient(app) as client:
+        reply = client.post("/affordance", json={"graph": graph.to_dict(), "use_labels": False})
+        categories = client.get("/taxonomy").json()["categories"]
+    assert any("'lighting' (classes lamp, lantern) is unknown to model" in x["msg"] for x in log)
+    assert reply.status_code == 200, reply.text
+    body = reply.json()
+    estimated = {n["id"]: n for n in body["nodes"]}
+    assert set(estimated) == {"office_1"} and estimated["office_1"]["category"] == "chair"
+    for node in ("office_2", "office_3"):
+        assert any(
+            f"node {node!r}" in w and "category 'lighting'" in w and "no estimate" in w
+            for w in body["warnings"]
+        ), body["warnings"]
+    assert "lighting" not in categories and "chair" in categories

@@ -1,47 +1,28 @@
-"""Platt maps, ECE, cross-fitted adoption and scene folds."""
+"""Platt maps, cross-fitted adoption and scene folds."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
+from scipy.special import expit
 
-from model.training.calibration import (
-    OutOfFold,
-    calibrate_head,
-    ece,
-    fit_platt,
-    scene_folds,
-    scores,
-)
-
-
-def _sigmoid(z: np.ndarray) -> np.ndarray:
-    return np.asarray(1 / (1 + np.exp(-z)))
+from model.training.calibration import OutOfFold, calibrate_head, fit_platt, scene_folds
 
 
 def test_fit_platt_recovers_the_map_that_generated_the_labels() -> None:
     rng = np.random.default_rng(0)
     z = rng.normal(0, 2, 40_000)
-    y = (rng.random(z.size) < _sigmoid(0.5 * z - 0.7)).astype(float)
+    y = (rng.random(z.size) < expit(0.5 * z - 0.7)).astype(float)
     a, b = fit_platt(z, y, l2=0.0)
     assert a == pytest.approx(0.5, abs=0.03) and b == pytest.approx(-0.7, abs=0.05)
     assert fit_platt(z, np.ones_like(z)) == (1.0, 0.0)  # nothing to fit
     assert fit_platt(np.zeros(0), np.zeros(0)) == (1.0, 0.0)
 
 
-def test_ece_of_exact_and_biased_probabilities() -> None:
-    p = np.array([0.05, 0.05, 0.95, 0.95])
-    assert ece(p, np.array([0, 0, 1, 1])) == pytest.approx(0.05)
-    assert ece(np.full(10, 0.7), np.r_[np.ones(7), np.zeros(3)]) == pytest.approx(0.0)
-    assert ece(np.full(4, 0.9), np.zeros(4)) == pytest.approx(0.9)
-    s = scores(np.array([0.5, 0.5]), np.array([0.0, 1.0]))
-    assert s["brier"] == pytest.approx(0.25) and s["log_loss"] == pytest.approx(np.log(2))
-
-
 def _oof(scale: float, shift: float, n: int = 6_000, seed: int = 1) -> OutOfFold:
     rng = np.random.default_rng(seed)
     z = rng.normal(0, 2, (n, 3))
-    y = (rng.random(z.shape) < _sigmoid(scale * z + shift)).astype(float)
+    y = (rng.random(z.shape) < expit(scale * z + shift)).astype(float)
     mask = np.ones(z.shape, dtype=bool)
     mask[: n // 3, 2] = False  # entries outside an object's category do not count
     return OutOfFold(z, y, mask, np.arange(n) % 4)
@@ -61,6 +42,8 @@ def test_a_calibrated_head_keeps_the_identity() -> None:
     assert c.scale == [1.0] * 3 and c.shift == [0.0] * 3
     assert c.fitted["scale"] == pytest.approx([1.0] * 3, abs=0.1)  # what was found, recorded
     assert set(c.to_dict()) >= {"adopted", "out_of_fold_raw", "out_of_fold_calibrated"}
+    assert c.raw["entries"] == c.calibrated["entries"] == 6_000 * 3 - 2_000  # masked out: 2,000
+    assert set(c.raw) == {"log_loss", "brier", "ece", "entries"}
 
 
 def test_scene_folds_deal_scenes_evenly_and_seeded() -> None:

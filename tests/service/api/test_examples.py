@@ -1,13 +1,38 @@
-"""examples/: the example graph is valid; the Dockerfile is sound. (The client's tests, against a
-live server, are in tests/examples/test_client.py.)"""
+"""The example graphs: package data (the OpenAPI examples), linked from the top-level
+examples/, and valid; the Dockerfile is sound. (The client's tests, against a live server, are
+in tests/examples/test_client.py.)"""
 
 from __future__ import annotations
 
+import json
 import re
+import tomllib
+from importlib.resources import files
 from typing import Any
 
+import pytest
+
 from model.graph.scene_graph import Layer, SceneGraph
+from service.api.schemas import examples
 from tests.service.support import REPO_ROOT
+
+PACKAGE_EXAMPLES = REPO_ROOT / "service" / "api" / "examples"
+
+
+@pytest.mark.parametrize("name", [examples.EXAMPLE_GRAPH, examples.EXAMPLE_SPARK_DSG])
+def test_each_example_graph_has_one_copy_the_package_data(name: str) -> None:
+    packaged = PACKAGE_EXAMPLES / f"{name}.json"
+    top_level = REPO_ROOT / "examples" / f"{name}.json"
+    assert top_level.is_symlink() and top_level.resolve() == packaged.resolve()
+    assert not packaged.is_symlink()
+    resource = files("service.api").joinpath("examples", f"{name}.json")
+    assert resource.read_bytes() == packaged.read_bytes()
+    assert examples.example(name) == json.loads(packaged.read_text("utf-8"))
+
+
+def test_the_examples_are_listed_as_package_data() -> None:
+    pyproject = tomllib.loads((REPO_ROOT / "pyproject.toml").read_text(encoding="utf-8"))
+    assert "examples/*.json" in pyproject["tool"]["setuptools"]["package-data"]["service.api"]
 
 
 def test_example_graph_is_an_office_floor_with_kitchen_and_meeting_room(
@@ -75,69 +100,3 @@ def test_makefile_takes_torch_from_the_dockerfiles_cpu_index() -> None:
     assert make_index.group(1) == docker_index.group(1) == "https://download.pytorch.org/whl/cpu"
     assert "--index-url $(TORCH_INDEX) torch==$(TORCH_VERSION)" in make
     assert "TORCH_VERSION := $(shell sed -n 's/^torch==//p' constraints.txt)" in make
-
-
-def _readme_section(title: str) -> str:
-    text = (REPO_ROOT / "README.md").read_text(encoding="utf-8")
-    return text.split(f"\n## {title}\n", 1)[1].split("\n## ", 1)[0]
-
-
-def test_readme_layout_names_existing_folders_and_files() -> None:
-    layout = _readme_section("Layout")
-    paths = [p for p in re.findall(r"`([^`\s]+)`", layout) if "/" in p or p.endswith(".py")]
-    assert len(paths) >= 10
-    for p in paths:
-        for expanded in _expand_braces(p):
-            candidates = [REPO_ROOT / expanded] + [
-                REPO_ROOT / d / expanded for d in ("model/taxonomy", "service/cli")
-            ]
-            assert any(c.exists() for c in candidates), f"README layout: {p} does not exist"
-
-
-def test_readme_cli_lists_every_command_with_its_real_flags() -> None:
-    import argparse
-
-    from service.cli.main import build_parser
-
-    block = _readme_section("CLI").split("```text\n", 1)[1].split("```", 1)[0]
-    parser = build_parser()
-    commands: dict[str, set[str]] = {}
-    for line in block.splitlines():
-        words = line.split()
-        if words[0] == "ceci":
-            sub = parser
-            name = ["ceci"]
-            for w in words[1:]:
-                subs = [a for a in sub._actions if isinstance(a, argparse._SubParsersAction)]
-                if not subs or w not in subs[0].choices:
-                    break
-                sub, name = subs[0].choices[w], [*name, w]
-            current = " ".join(name)
-            commands[current] = {o for a in sub._actions for o in a.option_strings}
-            flags_of = commands[current]
-        for flag in re.findall(r"(?<![\w-])(--[a-z][a-z-]*)", line):
-            assert flag in flags_of, f"README: {current} has no {flag}"
-    assert set(commands) == {
-        "ceci serve",
-        "ceci affordance",
-        "ceci plan",
-        "ceci import",
-        "ceci dataset build",
-        "ceci dataset info",
-        "ceci train",
-        "ceci evaluate",
-        "ceci model-card",
-        "ceci taxonomy report",
-    }
-
-
-def test_readme_says_where_ceci_is() -> None:
-    assert ".venv/bin/ceci" in (REPO_ROOT / "README.md").read_text(encoding="utf-8")
-
-
-def _expand_braces(path: str) -> list[str]:
-    match = re.search(r"\{([^}]*)\}", path)
-    if not match:
-        return [path]
-    head, tail = path[: match.start()], path[match.end() :]
-    return [x for part in match.group(1).split(",") for x in _expand_braces(head + part + tail)]

@@ -26,7 +26,7 @@ from model.graph.scene_graph import SceneGraph
 from model.nn.predictor import Predictor
 from service.api.app import StartupError, create_app
 from service.api.deps import get_predictor
-from service.api.errors import INTERNAL_ERROR_LOGGER as ERROR_LOGGER
+from service.api.error_handlers import INTERNAL_ERROR_LOGGER as ERROR_LOGGER
 from tests.service.support import CHECKPOINT, REPO_ROOT, captured_json_log, make_settings
 
 
@@ -82,7 +82,7 @@ def _client_with(stub: StubPredictor, **settings: Any) -> TestClient:
 # ---------------------------------------------------------------------- start-up
 def _mismatched_checkpoint(tmp_path: Path) -> Path:
     raw = torch.load(CHECKPOINT, map_location="cpu", weights_only=True)
-    raw["taxonomy_sha256"] = "0" * 64
+    raw["taxonomy"]["classes"][-1] = "vase"  # a class today's taxonomy lacks
     path = tmp_path / "other_taxonomy.pt"
     torch.save(raw, path)
     return path
@@ -103,7 +103,7 @@ def _checkpoint(kind: str, tmp_path: Path) -> Path:
     [
         ("missing", r"not found"),
         ("corrupt", r"corrupt or not a checkpoint"),
-        ("taxonomy_mismatch", r"trained for taxonomy 000000000000"),
+        ("taxonomy_mismatch", r"contradict: class\(es\) \['vase'\] are missing"),
     ],
 )
 def test_unusable_checkpoint_fails_startup(tmp_path: Path, kind: str, says: str) -> None:
@@ -134,7 +134,7 @@ def test_taxonomy_mismatch_makes_ceci_serve_exit_nonzero(tmp_path: Path) -> None
         timeout=120,
     )
     assert proc.returncode != 0
-    assert "other_taxonomy.pt" in proc.stderr and "trained for taxonomy" in proc.stderr
+    assert "other_taxonomy.pt" in proc.stderr and "contradict: class(es) ['vase']" in proc.stderr
     assert "Uvicorn running" not in proc.stderr  # it never listened
 
 

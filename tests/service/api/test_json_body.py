@@ -10,7 +10,7 @@ import pytest
 from model.graph.scene_graph import SceneGraph
 from model.graph.types import GraphLimits
 from service.api.json_body import _fast, _full, parse_graph_body
-from service.api.schemas import AffordanceRequest, GraphRequest, PlanRequest
+from service.api.schemas.requests import AffordanceRequest, GraphRequest, PlanRequest
 
 LIMITS = GraphLimits(max_nodes=1_000)
 PLAN = {

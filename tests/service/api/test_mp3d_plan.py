@@ -13,7 +13,8 @@ from fastapi.testclient import TestClient
 
 from model.graph.scene_graph import Layer, SceneGraph
 from model.interop.mp3d import load_mp3d_house
-from model.interop.spark_dsg import dump_spark_dsg_json, to_spark_dsg
+from model.interop.spark_dsg_export import to_spark_dsg
+from model.interop.spark_dsg_io import dump_spark_dsg_json
 from model.paths import data_dir, mp3d_example_house
 from model.taxonomy.taxonomy import load_taxonomy
 

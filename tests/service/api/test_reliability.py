@@ -1,6 +1,6 @@
-"""The reliability probes of issue 14 that run in process: bounded errors, bounded plans, strict
-types, look-alike ids, reserved labels, HEAD, the Host policy, Spark-DSG output captured, and a
-504 that stops the work."""
+"""Reliability probes that run in process: bounded errors, bounded plans, strict types,
+look-alike ids, reserved labels, HEAD, the Host policy, Spark-DSG output captured, and a 504 that
+stops the work."""
 
 from __future__ import annotations
 
@@ -55,7 +55,7 @@ def test_four_million_bad_edges_give_a_small_exact_error(
     assert len(body) < 8 * 1024 * 1024
     resp = big_client.post("/affordance", content=body, headers=JSON)
     assert resp.status_code == 422
-    assert len(resp.content) < min(len(body), 64 * 1024)  # was 393 MB
+    assert len(resp.content) < min(len(body), 64 * 1024)
     detail = resp.json()["detail"]
     assert len(detail) <= errors.MAX_ERROR_ITEMS + 1
     assert detail[0]["loc"] == ["body", "graph", "edges", 0]
@@ -80,7 +80,7 @@ def test_duplicate_edges_give_a_small_error(big_client: TestClient, graph: dict[
     body = json.dumps({"graph": graph}).encode()
     resp = big_client.post("/affordance", content=body, headers=JSON)
     assert resp.status_code == 422
-    assert len(resp.content) < 64 * 1024  # was 35 MB for 300k
+    assert len(resp.content) < 64 * 1024
     detail = resp.json()["detail"]
     assert "duplicate edge" in detail[0]["msg"]
     assert len(detail) - 1 + _more(detail) == 100_000
@@ -114,7 +114,7 @@ def test_an_over_long_field_name_is_clipped(client: TestClient, graph: dict[str,
 
 # ------------------------------------------------------------------ bounded plans
 def test_a_plan_over_the_room_limit_is_413_naming_it(big_client: TestClient) -> None:
-    """Within every input limit (9,999 rooms, ~20,000 nodes), this took 35 s and 4.3 GB."""
+    """A plan within every input limit (9,999 rooms, ~20,000 nodes) but over the room limit."""
     body = {
         "graph": building(9_999, adjacent=True),
         "task": {"category": "chair", "affordance": "dragged"},

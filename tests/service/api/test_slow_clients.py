@@ -21,9 +21,9 @@ LIMITS = {
     "CECI_MAX_CONCURRENCY": "1",
     "CECI_MAX_QUEUE": "0",
     "CECI_MAX_RECEIVING": "3",
-    "CECI_BODY_TIMEOUT_S": "2",
-    "CECI_HEADER_TIMEOUT_S": "2",
-    "CECI_KEEP_ALIVE_S": "2",
+    "CECI_BODY_TIMEOUT_S": "1",
+    "CECI_HEADER_TIMEOUT_S": "1",
+    "CECI_KEEP_ALIVE_S": "1",
     "CECI_MAX_BODY_BYTES": "1000000",
     "CECI_LOG_LEVEL": "warning",
 }
@@ -78,7 +78,7 @@ def read_response(sock: socket.socket) -> tuple[int, dict[str, str], bytes]:
 
 
 def test_slow_senders_hold_no_slot(server: LiveServer, plan_body: bytes) -> None:
-    """With one slot and no queue, two stalled bodies used to make every request a 503."""
+    """With one slot and no queue, two stalled bodies still leave the slot to a whole request."""
     stalled = [slow_sender(server), slow_sender(server)]
     try:
         resp = httpx.post(f"{server.base_url}/plan", content=plan_body, headers=JSON, timeout=30)
@@ -140,8 +140,8 @@ def test_oversized_headers_get_431(server: LiveServer) -> None:
 
 
 def test_a_plain_client_sees_the_413_of_an_over_limit_body(server: LiveServer) -> None:
-    """httpx sends the whole body before reading (no Expect: 100-continue); an unread body
-    used to end in a reset connection instead of the answer."""
+    """httpx sends the whole body before reading (no Expect: 100-continue): the server reads and
+    discards it, so the client gets the answer, not a reset connection."""
     body = b'{"graph": {"nodes": [], "pad": "' + b"x" * 1_500_000 + b'"}}'
     resp = httpx.post(
         f"{server.base_url}/affordance",
@@ -161,12 +161,12 @@ def test_head_answers_on_a_live_server(server: LiveServer) -> None:
 def test_sigterm_answers_a_request_past_the_grace_with_json_503_then_exits(
     plan_body: bytes,
 ) -> None:
-    """The request's work (an injected 30 s delay, in a worker thread) outlives the 2 s grace:
+    """The request's work (an injected 30 s delay, in a worker thread) outlives the 1 s grace:
     it gets 503 with Retry-After and its request id, and the process exits long before the
-    delay would have ended (it stayed up 33 s with a 3 s grace)."""
+    delay would have ended."""
     env = {
         "CECI_FAULT_INJECTION": "delay=30",
-        "CECI_SHUTDOWN_GRACE_S": "2",
+        "CECI_SHUTDOWN_GRACE_S": "1",
         "CECI_INLINE_MAX_BYTES": "0",
         "CECI_LOG_LEVEL": "info",
     }

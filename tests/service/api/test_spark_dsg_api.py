@@ -14,7 +14,7 @@ import pytest
 from fastapi.testclient import TestClient
 
 from service.api.app import create_app
-from service.api.schemas import EXAMPLE_SPARK_DSG_PATH
+from service.api.schemas import examples
 from tests.service.support import make_settings
 
 try:
@@ -286,7 +286,7 @@ def test_spark_dsg_node_count_limit_is_413(doc: dict[str, Any]) -> None:
 def test_spark_dsg_without_the_extra_is_422_naming_it(
     client: TestClient, monkeypatch: pytest.MonkeyPatch, path: str
 ) -> None:
-    doc = json.loads(EXAMPLE_SPARK_DSG_PATH.read_text(encoding="utf-8"))
+    doc = examples.example(examples.EXAMPLE_SPARK_DSG)
     monkeypatch.setitem(sys.modules, "spark_dsg", None)  # makes `import spark_dsg` fail
     body: dict[str, Any] = {"graph": doc}
     if path == "/plan":

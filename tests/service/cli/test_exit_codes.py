@@ -100,7 +100,7 @@ def test_an_output_that_cannot_be_written_is_exit_1(
     argv: list[str],
     needle: str,
 ) -> None:
-    from model.graph.node_link import to_node_link
+    from model.interop.node_link import to_node_link
     from tests.model.interop.test_spark_dsg import our_graph
 
     files["{cache}"] = str(write_tiny_cache(tmp_path / "ds.npz", train=2))
@@ -116,17 +116,19 @@ def test_an_output_that_cannot_be_written_is_exit_1(
 def test_a_crash_inside_training_is_exit_1_with_its_traceback(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    import model.training.fit as fitting
-    import model.training.train as training
+    import model.training.context as context_training
+    import model.training.gcn as gcn_training
 
     def crash(*args: object, **kwargs: object) -> None:
         raise RuntimeError("simulated failure inside the training loop")
 
-    monkeypatch.setattr(training, "train", crash)
-    monkeypatch.setattr(fitting, "fit", crash)
+    # The one training loop, where each network's recipe calls it.
+    monkeypatch.setattr(context_training, "train_loop", crash)
+    monkeypatch.setattr(gcn_training, "train_loop", crash)
     cache = write_tiny_cache(tmp_path / "ds.npz", train=2)
     out = tmp_path / "c.pt"
-    assert main(["train", "--dataset", str(cache), "--out", str(out), "--quiet"]) == 1
+    argv = ["train", "--dataset", str(cache), "--out", str(out), "--folds", "0", "--quiet"]
+    assert main(argv) == 1
     err = capsys.readouterr().err
     assert "Traceback" in err  # a bug keeps its traceback, then the one error line
     assert err.rstrip().splitlines()[-1] == (

@@ -7,8 +7,8 @@ from pathlib import Path
 
 import pytest
 
-from model.graph.node_link import to_node_link
 from model.graph.scene_graph import Layer, SceneGraph
+from model.interop.node_link import to_node_link
 from service.cli.main import main
 from tests.model.interop.test_mp3d import write_house
 from tests.model.interop.test_spark_dsg import hydra_dsg, our_graph, requires_dsg

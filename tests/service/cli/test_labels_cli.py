@@ -83,15 +83,15 @@ def test_explain_over_the_bound_is_a_usage_error(
     capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
 ) -> None:
     from model.nn.explain import ExplainConfig
-    from model.nn.label_layers import LabelLayers
+    from model.nn.labelled import LabelOptions
 
-    real = LabelLayers.__init__
+    real = LabelOptions.__init__
 
-    def small(self: LabelLayers) -> None:
+    def small(self: LabelOptions) -> None:
         real(self)
         self.explain_config = ExplainConfig(max_nodes=5)
 
-    monkeypatch.setattr(LabelLayers, "__init__", small)
+    monkeypatch.setattr(LabelOptions, "__init__", small)
     code, _, err = ceci(capsys, "affordance", str(EXAMPLE_GRAPH), "--explain")
     assert code == 2
     assert "ceci affordance: error:" in err and "CECI_EXPLAIN_MAX_NODES" in err

@@ -1,6 +1,6 @@
-"""`ceci plan --png` drawing rules: labels never overlap (nor the start marker), rooms read
-"id · label" (a Matterport room's region label, not "room"), the route follows the travel paths,
-and the axes are in metres."""
+"""`ceci plan --png` drawing rules: labels never overlap each other (nor the start marker), the
+important ones are all there, rooms read "id · label" (a Matterport room's region label, not
+"room"), the route follows the travel paths, and the axes are in metres."""
 
 from __future__ import annotations
 
@@ -13,7 +13,6 @@ from typing import Any
 
 import pytest
 from matplotlib.collections import PathCollection
-from matplotlib.text import Annotation
 from matplotlib.transforms import Bbox
 
 from model.graph.scene_graph import SceneGraph
@@ -59,7 +58,7 @@ def drawn(fig: Any) -> dict[str, Any]:
     labels = [
         (t.get_text(), t.get_gid().split(":", 1)[1], t.get_window_extent(renderer))
         for t in ax.texts
-        if isinstance(t, Annotation) and (t.get_gid() or "").startswith(LABEL_GID + ":")
+        if (t.get_gid() or "").startswith(LABEL_GID + ":")
     ]
     starts = [
         c for c in ax.collections if isinstance(c, PathCollection) and c.get_gid() == START_GID
@@ -103,6 +102,14 @@ def test_office_example(office: SceneGraph, predictor: Predictor, tmp_path: Path
     assert any(len(leg) == 3 for leg in legs)  # meeting_room → corridor → kitchen
     out = draw_plan(office, plan, "corridor", tmp_path / "plan.png")
     assert out.read_bytes()[:8] == PNG_MAGIC
+
+
+def test_the_drawing_is_reproducible(office: SceneGraph, predictor: Predictor) -> None:
+    plan = plan_of(office, predictor, StartNode("corridor"))
+    first, again = (drawn(render_plan(office, plan, "corridor")) for _ in range(2))
+    assert [(t, a, b.bounds) for t, a, b in first["labels"]] == [
+        (t, a, b.bounds) for t, a, b in again["labels"]
+    ]
 
 
 def test_from_a_start_position_the_first_leg_starts_there(

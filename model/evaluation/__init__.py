@@ -1,0 +1,1 @@
+"""Evaluation: scores, baselines, the paper's tables, reports, label evaluation, model cards."""

@@ -1,0 +1,82 @@
+"""Ground truth of success probabilities on encoded graphs, and the partial copies of a full
+graph that the estimators observe.
+
+Arrays are [N, A]: N rows of an `EncodedGraph`, A = taxonomy.num_outputs columns, each column
+one affordance of one category. An object affords a when the binary annotation of its raw name
+has a (target > 0); a room holds a suitable object when an object of its *full* graph does
+(objects without an annotated sub-category, e.g. a plain "chair", count as not suitable).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from model.data.augment import augmentation_rng, delete_random_objects
+from model.data.encoding import EncodedGraph
+from model.taxonomy.taxonomy import Taxonomy
+
+
+def room_rows(enc: EncodedGraph, taxonomy: Taxonomy) -> np.ndarray:
+    """int64 [R]: the room rows of `enc`."""
+    return np.flatnonzero(enc.labels == taxonomy.label_index()["room"])
+
+
+def labelled_rows(enc: EncodedGraph) -> np.ndarray:
+    """int64 [M]: object rows with ground truth and a category."""
+    if enc.has_target is None:
+        raise ValueError(f"graph {enc.scene_id!r} has no targets (encode with_targets)")
+    return np.flatnonzero(enc.has_target & (enc.category >= 0))
+
+
+def object_truth(enc: EncodedGraph) -> np.ndarray:
+    """float64 [N, A]: 1 where the object's annotation has the affordance."""
+    if enc.target is None:
+        raise ValueError(f"graph {enc.scene_id!r} has no targets (encode with_targets)")
+    return (enc.target > 0).astype(np.float64)
+
+
+def room_truth(full: EncodedGraph) -> np.ndarray:
+    """float64 [N, A] on the room rows of a full graph: 1 where one of its labelled objects
+    affords the column's affordance."""
+    y = object_truth(full)  # [N, A]
+    rows = labelled_rows(full)
+    rows = rows[full.room[rows] >= 0]
+    out = np.zeros_like(y)
+    np.maximum.at(out, full.room[rows], y[rows])
+    return out
+
+
+def has_candidate(enc: EncodedGraph, taxonomy: Taxonomy) -> np.ndarray:
+    """bool [N, C]: per room row, whether an object of category c is observed in the room."""
+    has = np.zeros((enc.num_nodes, len(taxonomy.categories)), dtype=bool)
+    obj = np.flatnonzero((enc.room >= 0) & (enc.category >= 0))
+    has[enc.room[obj], enc.category[obj]] = True
+    return has
+
+
+def full_graphs(graphs: Sequence[EncodedGraph]) -> list[EncodedGraph]:
+    """One graph per scene: the one with the most nodes (a dataset split's complete graph)."""
+    best: dict[str, EncodedGraph] = {}
+    for g in graphs:
+        if g.scene_id not in best or g.num_nodes > best[g.scene_id].num_nodes:
+            best[g.scene_id] = g
+    return list(best.values())
+
+
+def observed(
+    full: EncodedGraph, taxonomy: Taxonomy, fraction: float, seed: int, draw: int = 0
+) -> EncodedGraph:
+    """A partial copy of a full graph: `fraction` of its nodes' worth of objects deleted
+    (`model.data.augment`), seeded by (seed, scene, draw); the graph itself for 0."""
+    if fraction == 0.0:
+        return full
+    rng = augmentation_rng(seed, full.scene_id, draw)
+    return delete_random_objects(full, taxonomy, fraction, rng)
+
+
+def rows_by_id(full: EncodedGraph, part: EncodedGraph) -> np.ndarray:
+    """int64 [N_part]: the row in `full` of each row of `part` (matched by node id)."""
+    index = {nid: i for i, nid in enumerate(full.node_ids)}
+    return np.asarray([index[nid] for nid in part.node_ids], dtype=np.int64)

@@ -1,0 +1,1 @@
+"""The HTTP API's bodies (pydantic): requests, responses and their OpenAPI examples."""

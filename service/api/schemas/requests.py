@@ -1,0 +1,332 @@
+"""Request bodies of the HTTP API (pydantic), with their OpenAPI examples
+(`service.api.schemas.examples`).
+
+The request models compose the graph types of `model.graph`: the `graph` field's schema is
+generated from them (`model.graph.document.scene_graph_schema`, at the default limits) and from
+`SparkDsgGraph` below; `graph_format` offers the served formats of `model.interop.formats`.
+`service.api.json_body` decodes our graph shape from the request bytes in one pass (with the
+configured limits) and hands these models a `SceneGraph`; a document in another format stays a
+JSON object here, converted in the route. Validated with the context `{"limits": GraphLimits}`,
+the start position is held to the coordinate limit too.
+"""
+
+from __future__ import annotations
+
+from typing import Annotated, Any, Literal
+
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Discriminator,
+    Field,
+    PlainValidator,
+    StrictBool,
+    Tag,
+    ValidationInfo,
+    WithJsonSchema,
+    field_validator,
+    model_validator,
+)
+from pydantic_core import PydanticCustomError
+
+from model.graph.document import inline_refs, position_problem, scene_graph_schema
+from model.graph.scene_graph import SceneGraph
+from model.graph.types import DEFAULT_LIMITS, GraphLimits
+from model.interop import formats
+from model.interop.extras import HYDRA_EXTRA, MissingExtraError, import_extra
+from model.interop.spark_dsg_io import SPARK_DSG_HEADER
+from planner import Objective, PlanOptions
+from planner.plan import CostWeight, MaxTargets, MinProbability
+from service.api.schemas.examples import with_graph_examples
+
+# The served formats' names (pydantic checks and documents a Literal).
+FormatName = Literal[tuple(f.name for f in formats.served())]  # type: ignore[valid-type]
+
+
+class SparkDsgNode(BaseModel):
+    """A Spark-DSG node as saved."""
+
+    model_config = ConfigDict(extra="allow")
+
+    id: int = Field(description="The NodeSymbol as an integer.")
+    layer: int = Field(description="2 objects, 3 places, 4 rooms, 5 buildings.")
+    partition: int | None = None
+    attributes: dict[str, Any] = Field(
+        description="Spark-DSG node attributes; read here: `type`, `name`, `semantic_label`, "
+        "`position`, `metadata`, `is_active`, `is_predicted`."
+    )
+
+
+_SPARK_DSG_DESCRIPTION = (
+    "A Spark-DSG (Hydra) scene graph exactly as `spark_dsg.DynamicSceneGraph.save(path)` writes "
+    f"a `.json` file. Recognised by its `{SPARK_DSG_HEADER}` key, or forced with "
+    '`"graph_format": "spark_dsg"`. Layers OBJECTS, PLACES, ROOMS and BUILDINGS (partition 0) '
+    "become object, place, room and building nodes; other layers (agents, mesh places, ...) "
+    "are skipped with a warning, and a building is added when there is none. Node ids in the "
+    'response are NodeSymbol strings such as `"O(12)"`. A node\'s label is its `name`, else '
+    "its `semantic_label` through the layer's labelspace, mapped to a class like a detector's "
+    "raw label. Parent links become `contains` edges (object → place → room, or room → "
+    "object); edges within the room or place layer become `adjacent`. Conversion warnings "
+    "appear in the response `warnings`. A document Spark-DSG cannot read is 422 at "
+    "`body.graph`. Needs the server's optional extra "
+    f"`{HYDRA_EXTRA}`; without it the request is 422 with type `missing_extra`."
+)
+
+
+class SparkDsgGraph(BaseModel):
+    """A saved Spark-DSG document: its schema only, Spark-DSG's own loader reads it."""
+
+    model_config = ConfigDict(
+        extra="allow", json_schema_extra={"description": _SPARK_DSG_DESCRIPTION}
+    )
+
+    header: dict[str, Any] = Field(
+        alias="SPARK_DSG_header",
+        description="Spark-DSG's file header: `project_name` and `version`.",
+    )
+    nodes: list[SparkDsgNode]
+    edges: list[dict[str, Any]]
+    layer_names: dict[str, Any] | None = None
+    metadata: dict[str, Any] | None = Field(default=None, description="Holds the labelspaces.")
+
+
+def _spark_dsg_schema() -> dict[str, Any]:
+    schema = SparkDsgGraph.model_json_schema(by_alias=True)
+    return inline_refs(schema)
+
+
+GRAPH_SCHEMA: dict[str, Any] = {
+    "description": (
+        "The scene graph: our own JSON shape, or a saved Spark-DSG (Hydra) document. "
+        "`graph_format` says which; by default a document with a "
+        f"`{SPARK_DSG_HEADER}` key is read as Spark-DSG."
+    ),
+    "anyOf": [scene_graph_schema(DEFAULT_LIMITS), _spark_dsg_schema()],
+}
+
+
+def _graph_value(value: Any) -> SceneGraph | dict[str, Any]:
+    """A decoded `SceneGraph` as it is, or a JSON object (parsed later, in its format)."""
+    if isinstance(value, SceneGraph | dict):
+        return value
+    raise PydanticCustomError("dict_type", "Input should be a valid dictionary")
+
+
+GraphJson = Annotated[
+    SceneGraph | dict[str, Any], PlainValidator(_graph_value), WithJsonSchema(GRAPH_SCHEMA)
+]
+# Numbers are strict: JSON `true` is not 1 and "0.1" is not 0.1 (an integer is a float).
+FiniteFloat = Annotated[float, Field(allow_inf_nan=False, strict=True)]
+NodeId = Annotated[str, Field(min_length=1, max_length=256)]
+
+_PLANNER_DEFAULTS = PlanOptions()
+
+
+class Strict(BaseModel):
+    """Base for request bodies: unknown fields are errors."""
+
+    model_config = ConfigDict(extra="forbid")
+
+
+# --------------------------------------------------------------------------- requests
+class GraphRequest(Strict):
+    """A body with a `graph`, in our shape or another served format (`graph_format`, default:
+    `formats.detect`).
+
+    After validation `graph` is a `SceneGraph` (decoded from the body by `json_body`) or a JSON
+    object in which `formats.detect` finds the effective format: a graph forced to
+    `"scene_graph"` loses the top-level keys that mark other formats (which our shape ignores).
+    """
+
+    # Declared before `graph` so that the `graph` validator sees it.
+    graph_format: FormatName | None = Field(  # type: ignore[valid-type]
+        default=None,
+        description=(
+            "How to read `graph`: `scene_graph` (our shape) or `spark_dsg` (a saved Spark-DSG "
+            f"document). Omitted: `spark_dsg` when the graph has a `{SPARK_DSG_HEADER}` key."
+        ),
+        examples=[f.name for f in formats.served()],
+    )
+    graph: GraphJson
+
+    @field_validator("graph")
+    @classmethod
+    def _graph_matches_format(
+        cls, graph: SceneGraph | dict[str, Any], info: ValidationInfo
+    ) -> SceneGraph | dict[str, Any]:
+        if "graph_format" not in info.data:  # graph_format itself was invalid
+            return graph
+        name: str | None = info.data["graph_format"]
+        detected = formats.DEFAULT if isinstance(graph, SceneGraph) else formats.detect(graph)
+        forced = formats.get(name) if name is not None else detected
+        if forced is not detected:
+            if forced is formats.DEFAULT:  # read as our shape: drop what marks another format
+                assert isinstance(graph, dict)
+                return formats.without_markers(graph, formats.served())
+            raise PydanticCustomError(
+                "graph_format_mismatch",
+                f"graph_format is {forced.name!r} but the graph is not {forced.expected}; "
+                "omit graph_format for our own graph shape",
+            )
+        if detected.extra_module is not None:
+            try:
+                import_extra(
+                    f"{detected.title} graphs (graph_format {detected.name!r})",
+                    detected.extra_module,
+                )
+            except MissingExtraError as exc:
+                raise PydanticCustomError("missing_extra", str(exc)) from exc
+        return graph
+
+
+_USE_LABELS = Field(
+    default=True,
+    description=(
+        "Read each object's `label` and `raw_label` beyond its class: a label that names an "
+        "annotated sub-category (`office chair` → dragged, `stool` → carried or stepped) is "
+        "evidence pooled with the context estimate, and a label the raw mapping does not know "
+        "goes through the open vocabulary (nearest raw name by a shipped word embedding, "
+        "named in `warnings`). `false`: the paper's context-only estimate, exactly as before."
+    ),
+)
+_EXPLAIN = Field(
+    default=False,
+    description=(
+        "Add to each estimate its `explanation`: the context nodes whose deletion would change "
+        "it most (leave-one-out, `effect` = estimate with the node − without it), and what the "
+        "label itself changed. Graphs over CECI_EXPLAIN_MAX_NODES nodes get 422."
+    ),
+)
+
+
+class AffordanceRequest(GraphRequest):
+    """Body of POST /affordance."""
+
+    model_config = ConfigDict(
+        json_schema_extra=with_graph_examples({}, {"use_labels": False, "explain": True})
+    )
+
+    use_labels: bool = _USE_LABELS
+    explain: bool = _EXPLAIN
+
+
+class TaskSpec(Strict):
+    """A task given by name: one affordance of one category (see GET /taxonomy)."""
+
+    category: str = Field(min_length=1, max_length=100, examples=["chair"])
+    affordance: str = Field(min_length=1, max_length=100, examples=["dragged"])
+
+
+TaskText = Annotated[
+    str,
+    Field(
+        min_length=1,
+        max_length=500,
+        description="Free text, matched against the taxonomy's task phrases, or "
+        "`name:affordance` (a category, class or noun, then one of its affordances).",
+        examples=["fetch a chair to drag", "towel:wet_surface"],
+    ),
+]
+
+
+class StartIn(Strict):
+    """Where the robot starts: exactly one of `node` (a room or place id) or `position`.
+
+    From a position, the planner attaches the start to the nearest room or place.
+    """
+
+    model_config = ConfigDict(
+        json_schema_extra={"oneOf": [{"required": ["node"]}, {"required": ["position"]}]}
+    )
+
+    node: NodeId | None = Field(default=None, examples=["corridor"])
+    position: list[FiniteFloat] | None = Field(
+        default=None,
+        min_length=3,
+        max_length=3,
+        description="[x, y, z] in the graph's frame.",
+        examples=[[0.0, 0.0, 0.0]],
+    )
+
+    @field_validator("position")
+    @classmethod
+    def _within_limits(
+        cls, position: list[float] | None, info: ValidationInfo
+    ) -> list[float] | None:
+        limits = (info.context or {}).get("limits")
+        if position is not None and isinstance(limits, GraphLimits):
+            msg = position_problem(position, limits)
+            if msg is not None:
+                raise PydanticCustomError("value_invalid", msg)
+        return position
+
+    @model_validator(mode="after")
+    def _exactly_one(self) -> StartIn:
+        if (self.node is None) == (self.position is None):
+            raise ValueError(
+                "give exactly one of 'node' (a room or place id) or 'position' [x, y, z]"
+            )
+        return self
+
+
+def _task_tag(value: Any) -> str:
+    return "text" if isinstance(value, str) else "spec"
+
+
+TaskIn = Annotated[
+    Annotated[TaskText, Tag("text")] | Annotated[TaskSpec, Tag("spec")],
+    Discriminator(_task_tag),
+]
+
+
+class PlanOptionsIn(Strict):
+    """Planner options; each omitted field takes the planner's default."""
+
+    max_targets: Annotated[MaxTargets, Field(le=100, strict=True)] = _PLANNER_DEFAULTS.max_targets
+    min_probability: Annotated[MinProbability, Field(strict=True)] = (
+        _PLANNER_DEFAULTS.min_probability
+    )
+    cost_weight: Annotated[CostWeight, Field(strict=True)] = _PLANNER_DEFAULTS.cost_weight
+    visited: list[NodeId] = Field(
+        default_factory=list,
+        max_length=10_000,
+        description="Rooms already searched: skipped in the room order.",
+    )
+    excluded: list[NodeId] = Field(
+        default_factory=list,
+        max_length=10_000,
+        description="Objects already tried: never targets; their rooms' probabilities are "
+        "conditioned on their failure.",
+    )
+    include_unobserved: StrictBool = Field(
+        default=_PLANNER_DEFAULTS.include_unobserved,
+        description="Also order rooms where no candidate object has been observed, by the "
+        "model's room-level expectation (such rooms have `observed_candidates` 0).",
+    )
+    objective: Objective = Field(
+        default=_PLANNER_DEFAULTS.objective,
+        description="What the room order minimizes: `if_found`, the expected travel until "
+        "success given that a room holds a suitable object; `expected`, the unconditional "
+        "expected travel, which also prices the whole tour walked when none does.",
+    )
+
+
+class PlanRequest(GraphRequest):
+    """Body of POST /plan."""
+
+    model_config = ConfigDict(
+        json_schema_extra=with_graph_examples(
+            {"task": "fetch a chair to drag", "start": {"node": "corridor"}},
+            {
+                "task": {"category": "container_liquids", "affordance": "hot_liquids"},
+                "start": {"position": [0.0, 0.0, 0.0]},
+                "options": {"max_targets": 3, "excluded": ["mug_1"]},
+            },
+        )
+    )
+
+    task: TaskIn
+    start: StartIn
+    options: PlanOptionsIn = Field(default_factory=PlanOptionsIn)
+    use_labels: bool = _USE_LABELS
+    explain: bool = _EXPLAIN

@@ -1,0 +1,237 @@
+"""Response bodies of the HTTP API (pydantic), errors included, for the OpenAPI document."""
+
+from __future__ import annotations
+
+from typing import Any, Literal
+
+from pydantic import BaseModel, Field
+
+from planner import Objective
+
+
+class ModelInfoOut(BaseModel):
+    """Which checkpoint answered."""
+
+    name: str = Field(examples=["ceci"])
+    version: str = Field(examples=["1"])
+    sha256: str = Field(description="SHA-256 of the checkpoint file.")
+
+
+class ReasonOut(BaseModel):
+    """A context node and what deleting it would change."""
+
+    node: str = Field(examples=["desk_1"])
+    label: str = Field(examples=["desk"])
+    effect: dict[str, float] = Field(
+        description="Per affordance: the estimate with the node minus the estimate without it "
+        "(positive: the node raised it).",
+        examples=[{"dragged": 0.12, "carried": -0.1, "stepped": -0.02}],
+    )
+    same: int | None = Field(
+        default=None,
+        description="Other nodes (same label, same parent) with exactly the same effect.",
+    )
+
+
+class ExplanationOut(BaseModel):
+    """Why an estimate is what it is (leave-one-out deletion of context nodes)."""
+
+    reasons: list[ReasonOut] = Field(
+        description="The largest effects first (CECI_EXPLAIN_TOP_K of them); in /plan ranked "
+        "by the effect on the task's affordance."
+    )
+    context_nodes: int = Field(description="Object nodes whose deletion was tried.")
+    label_effect: dict[str, float] | None = Field(
+        default=None,
+        description="What the node's annotated label changed: estimate − context-only estimate.",
+    )
+
+
+class NodeAffordance(BaseModel):
+    """One object's estimates: the affordance distribution and the success probabilities."""
+
+    id: str = Field(examples=["chair_1"])
+    label: str = Field(description="The node's label as sent.", examples=["chair"])
+    category: str = Field(examples=["chair"])
+    affordances: dict[str, float] = Field(
+        description="The paper's per-category distribution over the category's affordances "
+        "(sums to 1): how the object's use divides among them.",
+        examples=[{"dragged": 0.62, "carried": 0.27, "stepped": 0.11}],
+    )
+    success: dict[str, float] = Field(
+        description="Per affordance, P(this object affords it): independent probabilities, "
+        "not a distribution (a stool can be both carried and stepped on). The planner ranks "
+        "targets by these.",
+        examples=[{"dragged": 0.71, "carried": 0.24, "stepped": 0.05}],
+    )
+    source: Literal["label", "context", "label+context"] | None = Field(
+        default=None,
+        description="Where the estimate came from, with `use_labels` (absent without): "
+        "`label` (an annotated label naming one affordance), `label+context` (an annotation "
+        "naming several, or an open-vocabulary match, pooled with the context), `context`.",
+    )
+    explanation: ExplanationOut | None = Field(
+        default=None, description="With `explain`: the reasons for this estimate."
+    )
+
+
+class RoomEstimate(BaseModel):
+    """One room's room-level expectation."""
+
+    id: str = Field(examples=["office"])
+    label: str = Field(examples=["room"])
+    success: dict[str, dict[str, float]] = Field(
+        description="{category: {affordance: P(the room holds at least one object of the "
+        "category that affords it)}}, also where no such object has been observed. The "
+        "planner orders rooms by these.",
+        examples=[{"chair": {"dragged": 0.83, "carried": 0.41, "stepped": 0.12}}],
+    )
+
+
+class AffordanceResponse(BaseModel):
+    """Estimates for every object whose class has a category (input order) and every room."""
+
+    nodes: list[NodeAffordance]
+    rooms: list[RoomEstimate] = Field(description="Every room of the graph, in graph order.")
+    model: ModelInfoOut
+    warnings: list[str] = Field(description="Non-fatal findings, e.g. unknown labels.")
+
+
+class TaskOut(BaseModel):
+    """The task as the planner understood it."""
+
+    category: str = Field(examples=["chair"])
+    affordance: str = Field(examples=["dragged"])
+    text: str | None = Field(
+        default=None, description="The free text, when given.", examples=["fetch a chair to drag"]
+    )
+
+
+class TargetOut(BaseModel):
+    """A ranked target object."""
+
+    id: str = Field(examples=["chair_1"])
+    room: str = Field(examples=["office"])
+    probability: float = Field(description="P(affordance | object).")
+    travel_cost: float = Field(description="Travel cost from the start (metres with positions).")
+    score: float = Field(description="Ranking score; higher first.")
+
+
+class RoomVisitOut(BaseModel):
+    """One room in the visit order."""
+
+    room: str = Field(examples=["office"])
+    probability: float = Field(
+        description="P(the room holds an object that affords the task): the model's room-level "
+        "expectation, conditioned on the excluded objects that lie in it."
+    )
+    arrival_cost: float = Field(description="Cumulative travel cost on arrival.")
+    path: list[str] = Field(
+        default_factory=list,
+        description="The rooms and places travelled through from the previous stop (the node "
+        "the start attached to, or the previous room) to this room, both ends included: the "
+        "shortest path over `adjacent` edges that the cost measures (hops through the "
+        "containment tree without positions; just `[previous, room]` without `adjacent` edges, "
+        "and `[room]` for the first room from a start position then).",
+        examples=[["corridor", "office"]],
+    )
+    observed_candidates: int = Field(
+        description="Candidate objects observed in the room (reachable, not excluded); 0 for a "
+        "room ordered on the expectation of unseen objects.",
+        examples=[2],
+    )
+
+
+class UnreachableOut(BaseModel):
+    """A candidate object with no path from the start, and why."""
+
+    id: str = Field(examples=["chair_9"])
+    room: str | None = Field(examples=["storage"])
+    reason: str = Field(examples=["no path from start node 'corridor' to room 'storage'"])
+
+
+class PlanResponse(BaseModel):
+    """The planner's plan, plus the affordances of the candidate objects behind it."""
+
+    task: TaskOut
+    targets: list[TargetOut]
+    room_order: list[RoomVisitOut]
+    expected_cost: float = Field(
+        description="Expected travel until success over the room order (travel-cost units), "
+        "the whole tour counted when no room succeeds."
+    )
+    expected_cost_if_found: float | None = Field(
+        description="Expected travel until success over the room order, given that a room "
+        "succeeds (null where none can).",
+        examples=[12.5],
+    )
+    objective: Objective = Field(
+        description="What the room order minimizes (`options.objective`).",
+        examples=["if_found"],
+    )
+    success_probability: float = Field(description="P(at least one visited object affords it).")
+    method: str = Field(description="Room-order solver: exact or heuristic.", examples=["exact"])
+    room_probabilities: Literal["model", "independence_product"] = Field(
+        description="Where the rooms' probabilities came from: the model's room-level "
+        "expectation, or the independence product 1 − Π(1 − p_i) of each room's candidates.",
+        examples=["model"],
+    )
+    warnings: list[str]
+    unreachable: list[UnreachableOut] = Field(
+        description="Candidates with no path from the start (never silently dropped)."
+    )
+    affordances: list[NodeAffordance] = Field(
+        description="Estimates for every object of the task's category, in input order."
+    )
+
+
+class HealthResponse(BaseModel):
+    """The process is alive."""
+
+    status: Literal["ok"] = "ok"
+
+
+class ReadyResponse(BaseModel):
+    """The model is loaded."""
+
+    status: Literal["ready"] = "ready"
+    model: ModelInfoOut
+
+
+class CategoryOut(BaseModel):
+    """One affordance category."""
+
+    affordances: list[str] = Field(examples=[["dragged", "carried", "stepped"]])
+    phrases: dict[str, list[str]] = Field(description="Example task phrases per affordance.")
+
+
+class TaxonomyResponse(BaseModel):
+    """What the model and planner support."""
+
+    classes: list[str] = Field(description="The object classes a node label can name.")
+    categories: dict[str, CategoryOut]
+
+
+class ErrorItem(BaseModel):
+    """One problem: where (`loc`, from the body root) and what."""
+
+    loc: list[str | int] = Field(examples=[["body", "graph", "edges", 3]])
+    msg: str = Field(examples=["edge 'kitchen' -> 'mug_9' (contains) refers to unknown node(s)"])
+    kind: str = Field(alias="type", examples=["graph_invalid"])
+
+
+class ErrorResponse(BaseModel):
+    """Every error body: a list of problems."""
+
+    detail: list[ErrorItem]
+
+
+class TaskErrorResponse(ErrorResponse):
+    """A task that could not be parsed, with what is supported."""
+
+    understood: dict[str, Any] | None = Field(
+        default=None, description="Task errors only: what the parser recognised."
+    )
+    supported: dict[str, dict[str, list[str]]] | None = Field(
+        default=None, description="Task errors only: {category: {affordance: [example phrases]}}."
+    )

@@ -1,0 +1,1 @@
+"""The generated parts of README.md and docs/: `python -m service.docs` (`make docs`)."""
