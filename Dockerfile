@@ -24,7 +24,7 @@ COPY service ./service
 # the code, the taxonomy/mapping data and the shipped weights and card (package data) all land in
 # site-packages. torch==2.13.0 in the constraints matches 2.13.0+cpu.
 RUN pip install -c constraints.txt '.[hydra]' \
- && python -c "from model.nn.predictor import DEFAULT_CHECKPOINT as p; assert p.is_file(), p"
+ && python -c "from model.paths import DEFAULT_CHECKPOINT as p; assert p.is_file(), p"
 
 # ---- runtime: the venv only ----
 FROM python:3.11-slim
@@ -40,8 +40,8 @@ ENV PATH=/opt/venv/bin:$PATH \
 RUN useradd --create-home --uid 10001 --shell /usr/sbin/nologin ceci
 COPY --from=builder /opt/venv /opt/venv
 # The example graphs the viewer offers (GET /viewer: off here unless CECI_VIEWER=true, since
-# the container binds 0.0.0.0; the page itself is package data, in the venv).
-COPY examples/office_floor.json examples/hydra_office_floor.json /opt/ceci/examples/
+# the container binds 0.0.0.0; the page and these graphs are package data, in the venv too).
+COPY service/api/examples/*.json /opt/ceci/examples/
 ENV CECI_VIEWER_EXAMPLES_DIR=/opt/ceci/examples
 USER ceci
 WORKDIR /home/ceci
