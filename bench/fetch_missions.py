@@ -1,32 +1,7 @@
-"""Simulated fetch missions on the held-out HM3D test buildings (`make bench`).
-
-`python -m bench.fetch_missions [--draws N] [--out FILE]`. HM3D's statistics carry no geometry,
-so each test building gets a seeded synthetic layout: its rooms on a square grid of ROOM_M
-cells in a seeded order, positions jittered, joined by `adjacent` edges along a random spanning
-tree of the grid plus some extra doors. The robot observes a partial graph (a share of the
-nodes' worth of objects deleted, seeded, as in training augmentation), starts in a seeded room,
-and walks rooms in a strategy's order until it reaches a room where the *full* graph holds a
-true target: an object whose raw-name annotation affords the task. Its start room is searched
-first, for free; a strategy's order is completed nearest-first over the rooms it left out.
-The distance walked is the sum of shortest-path lengths (metres) over the adjacency.
-
-Strategies: `ceci` (the planner with the evaluated model's success probabilities and room
-probabilities, rooms ordered for the cost until success given one room succeeds, the default
-`Objective.IF_FOUND`), `ceci_expected` (the same, ordered for the unconditional expected cost,
-`Objective.EXPECTED`, which also prices the whole tour walked when nothing is found),
-`last` (the planner with the last shipped v2 model, `model/weights/ceci_2.1.pt`, as `ceci`;
-only when that file exists and is not the evaluated one), `previous` (the planner with the
-previous model's distribution, its independence product and
-the unconditional objective: the shipped behaviour before issue 12), `class_prior` (the planner with
-the class-prior success, independence product), `room_context` (a reference: the planner with
-the previous model's success and the room-level logistic regression on the room's observed
-class counts, `model.evaluation.room_baselines.RoomContextRooms`, fitted on the training
-scenes), `nearest_first` (the nearest room holding an
-observed candidate of the category, repeatedly, then the rest nearest-first),
-`most_probable_first` (rooms by the evaluated model's room probability, nearer first on ties)
-and `oracle` (straight to the nearest room holding a true target). Missions without a true
-target anywhere, or with one in the start room, are left out and counted. Predictions are
-computed once per observed graph; intervals bootstrap the test scenes.
+"""Simulated fetch missions on the held-out HM3D test buildings (`make bench`;
+`python -m bench.fetch_missions [--draws N] [--out FILE]`): each building on a seeded synthetic
+layout, observed partially, walked in each strategy's room order until a room whose full graph
+holds a true target (docs/planning.md describes the strategies). Intervals bootstrap the scenes.
 """
 
 from __future__ import annotations
@@ -67,17 +42,6 @@ JITTER_M = 1.0  # room positions move up to this far from their cell centre
 EXTRA_DOOR = 0.3  # chance a grid-neighbour pair off the spanning tree also gets a door
 SEED = 12
 BOOTSTRAP = 1000
-STRATEGIES = (
-    "ceci",
-    "ceci_expected",
-    "last",
-    "previous",
-    "class_prior",
-    "room_context",
-    "nearest_first",
-    "most_probable_first",
-    "oracle",
-)
 # strategies that call the planner: whose estimates they plan with, and the order's objective
 PLANNED = {
     "ceci": ("ceci", Objective.IF_FOUND),
@@ -87,10 +51,17 @@ PLANNED = {
     "class_prior": ("class_prior", Objective.IF_FOUND),
     "room_context": ("room_context", Objective.IF_FOUND),
 }
+STRATEGIES = (*PLANNED, "nearest_first", "most_probable_first", "oracle")
 GOAL_OVERALL = 0.80  # ceci walks at most this share of nearest-first's distance, overall
+ROWS = [
+    ("fetch missions: walk vs nearest-room-first, all 12 tasks", f"<= {GOAL_OVERALL:.2f}x"),
+    *(
+        (f"fetch missions: {c}/{a}, walk vs nearest-first / vs previous model", "< 1x and < 1x")
+        for c, a in HEADLINE.items()  # as `rows` makes them
+    ),
+]
 
 
-# ------------------------------------------------------------------ layouts
 @dataclass(frozen=True)
 class Layout:
     """Room positions [R, 3] and doors (pairs of room indices) of one building."""
@@ -131,9 +102,8 @@ def synthetic_layout(rooms: int, seed: int) -> Layout:
 
 
 def scene_graph(enc: EncodedGraph, layout: Layout, taxonomy: Taxonomy) -> SceneGraph:
-    """An encoded graph (building row 0, then rooms and objects) as a SceneGraph on its
-    layout: rooms at their positions joined by doors, each object at its room's position,
-    labelled with its class (or `unknown`)."""
+    """An encoded graph as a SceneGraph on `layout`: rooms joined by doors, each object at its
+    room's position, labelled with its class (or `unknown`)."""
     labels = taxonomy.input_labels
     rooms = room_rows(enc, taxonomy)
     at = {int(r): k for k, r in enumerate(rooms)}
@@ -153,7 +123,6 @@ def scene_graph(enc: EncodedGraph, layout: Layout, taxonomy: Taxonomy) -> SceneG
     return SceneGraph(nodes, edges)
 
 
-# ------------------------------------------------------------------ missions
 @dataclass
 class Observed:
     """One test building seen partially, with every estimator's predictions computed once."""
@@ -195,10 +164,8 @@ def observe(
     seed: int = SEED,
     last: Any = None,
 ) -> Observed:
-    """The building `full` on its seeded layout, observed with `fraction` deleted (draw
-    `draw`), a seeded start room, and the predictions of every planned strategy
-    (`room_context`: room estimates for the previous model's objects; None: the previous
-    model's independence product; `last`: the last shipped v2 model, None for none)."""
+    """`full` on its seeded layout with `fraction` deleted (draw `draw`), a seeded start room
+    and every planned strategy's predictions (`room_context`, `last`: None for none)."""
     rooms_full = room_rows(full, taxonomy)
     layout = synthetic_layout(len(rooms_full), seed * 100_003 + scene)
     part = observed(full, taxonomy, fraction, seed, draw)
@@ -247,8 +214,7 @@ def greedy_nearest(dist: np.ndarray, start: int, pool: Sequence[int] | np.ndarra
 
 
 def complete(order: Sequence[int], dist: np.ndarray, start: int) -> list[int]:
-    """`order` (repeats and the start dropped), then every room it leaves out, each time the
-    nearest to where the robot is."""
+    """`order` (repeats and the start dropped), then the rooms it leaves out, nearest-first."""
     path = [r for r in dict.fromkeys(order) if r != start]
     left = sorted(set(range(len(dist))) - set(path) - {start})
     return path + greedy_nearest(dist, path[-1] if path else start, left)
@@ -336,7 +302,6 @@ def run_missions(observations: Sequence[Observed], taxonomy: Taxonomy) -> Missio
     return Missions(distance, scene, left_out)
 
 
-# ------------------------------------------------------------------ summary
 def _means(d: np.ndarray, scene: np.ndarray, weights: np.ndarray) -> np.ndarray:
     """Mean distance [B] under scene weights [B, S], from per-mission d [M]."""
     per_scene = np.bincount(scene, weights=d, minlength=weights.shape[1])  # [S]
@@ -348,8 +313,8 @@ def _means(d: np.ndarray, scene: np.ndarray, weights: np.ndarray) -> np.ndarray:
 def summarize(
     missions: Missions, scenes: int, tasks: Sequence[str] | None = None, seed: int = SEED
 ) -> dict[str, Any]:
-    """Mean metres per strategy, and ratios to nearest-first and to the previous model with
-    95% scene-bootstrap intervals, over the missions of `tasks` (default: all) pooled."""
+    """Mean metres per strategy and ratios to nearest-first, previous and last, with 95%
+    scene-bootstrap intervals, over the missions of `tasks` (default: all) pooled."""
     from model.evaluation.scores import bootstrap_weights, interval
 
     keys = list(tasks) if tasks is not None else list(missions.distance)
@@ -383,12 +348,8 @@ def run(
     previous_path: Path | None = None,
     last_path: Path | None = None,
 ) -> dict[str, Any]:
-    """Load the test buildings, observe them, run every mission; the summary as a dict.
-    `last_path`: the last shipped v2 model (default: `ceci_2.1.pt` beside the shipped one when
-    it exists and is not the evaluated file).
-
-    Raises FileNotFoundError when the HM3D data is absent (the caller skips).
-    """
+    """Every mission on the observed test buildings, summarized; FileNotFoundError without the
+    HM3D data. `last_path` defaults to `ceci_2.1.pt` when it is not the evaluated file."""
     from model.data.dataset import DatasetConfig, build_dataset
     from model.evaluation.object_baselines import ClassPrior
     from model.evaluation.room_baselines import RoomContextRooms
@@ -452,18 +413,16 @@ def run(
 
 def rows(result: Mapping[str, Any]) -> list[tuple[str, str, str, bool, dict[str, Any]]]:
     """(what, goal, measured, met, details) rows for `bench.run_all`."""
-    out = []
     overall = result["overall"]["ratio"]["vs_nearest_first"]["ceci"]
-    out.append(
+    out = [
         (
-            "fetch missions: walk vs nearest-room-first, all 12 tasks",
-            f"<= {GOAL_OVERALL:.2f}x",
+            *ROWS[0],
             f"{overall['ratio']:.3f}x [{overall['low']:.3f}, {overall['high']:.3f}]"
             f" over {result['overall']['missions']} missions",
             overall["ratio"] <= GOAL_OVERALL,
             {"overall": result["overall"], "seconds": result["seconds"]},
         )
-    )
+    ]
     for key in result["headline"]:
         t = result["tasks"][key]
         near = t["ratio"]["vs_nearest_first"]["ceci"]

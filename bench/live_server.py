@@ -1,12 +1,6 @@
-"""`ceci serve` as a subprocess on a free loopback port: the one launcher of the benches and of
-the tests that need a real server.
-
-The server binds 127.0.0.1 on a port that was free a moment before (asked of the OS). It is
-ready when GET /readyz answers 200 (with the bearer token when `CECI_API_TOKEN` is set); uvicorn
-binds only once the model has loaded. `cold_start_s` is the time from the process start to that
-answer. Its output (stdout and stderr) is collected line by line in a background thread, so that
-callers can wait for a log line. Process figures come from psutil.
-"""
+"""`ceci serve` as a subprocess on a free loopback port, the one launcher of the benches and of
+the tests that need a real server: ready when GET /readyz answers 200 (with the bearer token when
+CECI_API_TOKEN is set), its output collected line by line, its figures read with psutil."""
 
 from __future__ import annotations
 
@@ -20,7 +14,6 @@ import sys
 import threading
 import time
 from collections.abc import Mapping, Sequence
-from types import TracebackType
 
 import psutil
 
@@ -38,10 +31,7 @@ def free_port() -> int:
 
 
 def peak_rss_bytes(pid: int) -> int:
-    """The peak resident set size of a process (VmHWM), in bytes.
-
-    psutil reports only the current RSS; the kernel's high-water mark is in /proc/<pid>/status.
-    """
+    """The peak resident set size (VmHWM, which psutil lacks) of a process, in bytes."""
     with open(f"/proc/{pid}/status", encoding="ascii") as f:
         for line in f:
             if line.startswith("VmHWM:"):
@@ -54,10 +44,8 @@ class LiveServerError(RuntimeError):
 
 
 class LiveServer:
-    """A `ceci serve` process; use as a context manager (it is killed on exit if still running).
-
-    `env` is added to this process's environment; `args` follow `ceci serve --host --port`.
-    """
+    """A `ceci serve` process with `env` added to this one's and `args` after `--host --port`;
+    a context manager (killed on exit if still running)."""
 
     def __init__(
         self,
@@ -75,10 +63,8 @@ class LiveServer:
         self._eof = False
         self.proc: subprocess.Popen[str] | None = None
 
-    # ----------------------------------------------------------------- lifecycle
     def start(self) -> LiveServer:
-        """Start the process and wait for /readyz; LiveServerError if this one already runs
-        (a second start would leave the first process running, unowned)."""
+        """Start the process and wait for /readyz (LiveServerError if this one already runs)."""
         if self.proc is not None and self.proc.poll() is None:
             raise LiveServerError(f"the server (pid {self.proc.pid}) is already running")
         self.port = free_port()
@@ -116,6 +102,28 @@ class LiveServer:
             return None
         finally:
             conn.close()
+
+    def timed_posts(
+        self, path: str, bodies: Mapping[str, bytes], rounds: int, warmup: int = 0
+    ) -> dict[str, list[float]]:
+        """Milliseconds per POST of each body, one of each per round over one keep-alive
+        connection, after `warmup` untimed rounds; LiveServerError unless every answer is 200."""
+        conn = http.client.HTTPConnection("127.0.0.1", self.port, timeout=60)
+        times: dict[str, list[float]] = {name: [] for name in bodies}
+        try:
+            for i in range(warmup + rounds):
+                for name, body in bodies.items():
+                    t0 = time.perf_counter()
+                    conn.request("POST", path, body, {"Content-Type": "application/json"})
+                    resp = conn.getresponse()
+                    data = resp.read()
+                    if i >= warmup:
+                        times[name].append((time.perf_counter() - t0) * 1e3)
+                    if resp.status != 200:
+                        raise LiveServerError(f"POST {path}: {resp.status} {data[:300]!r}")
+        finally:
+            conn.close()
+        return times
 
     def _read(self, proc: subprocess.Popen[str]) -> None:
         assert proc.stdout is not None
@@ -163,7 +171,6 @@ class LiveServer:
         return f"http://127.0.0.1:{self.port}"
 
     def terminate(self) -> None:
-        """Send SIGTERM (a graceful stop)."""
         assert self.proc is not None
         self.proc.send_signal(signal.SIGTERM)
 
@@ -171,13 +178,10 @@ class LiveServer:
         assert self.proc is not None
         return self.proc.wait(timeout=timeout_s)
 
-    # ----------------------------------------------------------------- process figures
     def rss_bytes(self) -> int:
-        """The server's resident set size now."""
         return int(psutil.Process(self.pid).memory_info().rss)
 
     def peak_rss_bytes(self) -> int:
-        """The server's peak resident set size so far."""
         return peak_rss_bytes(self.pid)
 
     def cpu_s(self) -> float:
@@ -188,12 +192,7 @@ class LiveServer:
     def __enter__(self) -> LiveServer:
         return self.start()
 
-    def __exit__(
-        self,
-        exc_type: type[BaseException] | None,
-        exc: BaseException | None,
-        tb: TracebackType | None,
-    ) -> None:
+    def __exit__(self, *exc: object) -> None:
         if self.proc is not None and self.proc.poll() is None:
             self.proc.kill()
             self.proc.wait(timeout=30)

@@ -1,26 +1,14 @@
-"""What the Prometheus metrics cost: the p50 of a 200-node POST /affordance with CECI_METRICS on
-against the same app with it off, measured in the same run.
-
-`python -m bench.metrics_bench [--requests N] [--budget-s S]` drives the two ASGI apps in-process
-(no sockets: what is timed is the whole request through the app, the real model included),
-one request to each in turn, the order swapped every round, so that drift on a shared machine
-hits both alike. It prints one JSON object: per app the p50, p25 and p75 of the wall time and the
-p50 of the CPU time per request in µs; the ratio of the wall p50s over the whole run (the
-verdict) and per block of consecutive rounds (how much it moves within a run); the CPU p50 ratio
-(other processes barely move it); and the metrics' own work per request timed alone (the
-middleware around a trivial app, plus one graph-size observation), a floor for the difference.
-The metrics' per-request work is the counter and the histogram in `MetricsMiddleware` and the
-graph-size histogram in the route.
-"""
+"""What the Prometheus metrics cost: a 200-node POST /affordance through two in-process ASGI
+apps (the real model; CECI_METRICS on and off), one request to each in turn, the order swapped
+every round. Reports wall p25/p50/p75 and CPU p50 per app, the p50 ratio (the verdict) overall
+and per block of rounds, and the metrics' own work per request timed alone (a floor)."""
 
 from __future__ import annotations
 
-import argparse
 import asyncio
 import json
 import logging
 import os
-import sys
 import time
 from typing import Any
 
@@ -33,22 +21,22 @@ GOAL = "<= 5% slower"
 GOAL_RATIO = 1.05
 
 
-async def _call(app: Any, method: str, path: str, body: bytes, headers: Any) -> int:
-    """One request through the ASGI `app`, as uvicorn would deliver it; its status."""
+async def _call(app: Any, body: bytes) -> int:
+    """One POST /affordance through the ASGI `app`, as uvicorn would deliver it; its status."""
     scope = {
         "type": "http",
         "asgi": {"version": "3.0"},
         "http_version": "1.1",
-        "method": method,
+        "method": "POST",
         "scheme": "http",
-        "path": path,
-        "raw_path": path.encode(),
+        "path": "/affordance",
+        "raw_path": b"/affordance",
         "root_path": "",
         "query_string": b"",
         "headers": [
             (b"host", b"localhost"),  # an allowed host (CECI_ALLOWED_HOSTS)
             (b"content-length", str(len(body)).encode()),
-            *headers,
+            (b"content-type", b"application/json"),
         ],
         "client": ("127.0.0.1", 50000),
         "server": ("127.0.0.1", 8000),
@@ -98,7 +86,7 @@ def _apps() -> dict[str, Any]:
     return apps
 
 
-async def _instrument_us(app: Any, body: bytes, headers: Any, n: int = 2000) -> float:
+async def _instrument_us(app: Any, body: bytes, n: int = 2000) -> float:
     """What the metrics add to one request, timed alone: the middleware around a trivial app
     (status 200, no body) plus the graph-size observation, in µs per request."""
     from service.api.metrics import MetricsMiddleware
@@ -115,10 +103,10 @@ async def _instrument_us(app: Any, body: bytes, headers: Any, n: int = 2000) -> 
     for _ in range(3):
         t0 = time.perf_counter()
         for _ in range(n):
-            await _call(trivial, "POST", "/affordance", body, headers)
+            await _call(trivial, body)
         t1 = time.perf_counter()
         for _ in range(n):
-            await _call(wrapped, "POST", "/affordance", body, headers)
+            await _call(wrapped, body)
             hist.observe(200)
         t2 = time.perf_counter()
         bare_s, wrapped_s = bare_s + (t1 - t0), wrapped_s + (t2 - t1)
@@ -129,10 +117,9 @@ async def _measure(requests: int, budget_s: float, blocks: int = 6) -> dict[str,
     apps = _apps()
     _quiet_logs()
     body = json.dumps({"graph": building_json(200, seed=1)}).encode()
-    headers = [(b"content-type", b"application/json")]
     for name, app in apps.items():  # warm-up, and a check that the request succeeds
         for _ in range(30):
-            status = await _call(app, "POST", "/affordance", body, headers)
+            status = await _call(app, body)
             if status != 200:
                 raise RuntimeError(f"{name}: status {status}")
     wall: dict[str, list[float]] = {name: [] for name in apps}
@@ -143,7 +130,7 @@ async def _measure(requests: int, budget_s: float, blocks: int = 6) -> dict[str,
     while done < requests and time.perf_counter() < deadline:
         for name in order:
             t0, c0 = time.perf_counter(), time.process_time()
-            await _call(apps[name], "POST", "/affordance", body, headers)
+            await _call(apps[name], body)
             wall[name].append((time.perf_counter() - t0) * 1e6)
             cpu[name].append((time.process_time() - c0) * 1e6)
         order.reverse()
@@ -174,17 +161,13 @@ async def _measure(requests: int, budget_s: float, blocks: int = 6) -> dict[str,
         "block_ratios": block_ratios,
         "cpu_ratio_p50": stats["metrics_on"]["cpu_p50_us"] / stats["metrics_off"]["cpu_p50_us"],
         "overhead_p50_us": on - off,
-        "instrument_us_per_request": await _instrument_us(apps["metrics_on"], body, headers),
+        "instrument_us_per_request": await _instrument_us(apps["metrics_on"], body),
     }
-
-
-def measure(requests: int = 1500, budget_s: float = 60.0) -> dict[str, Any]:
-    return asyncio.run(_measure(requests, budget_s))
 
 
 def run(requests: int = 1500, budget_s: float = 60.0) -> list[Row]:
     """The bench row."""
-    res = measure(requests, budget_s)
+    res = asyncio.run(_measure(requests, budget_s))
     ratio = res["ratio_p50"]
     on, off = res["apps"]["metrics_on"]["p50_us"], res["apps"]["metrics_off"]["p50_us"]
     measured = (
@@ -193,17 +176,3 @@ def run(requests: int = 1500, budget_s: float = 60.0) -> list[Row]:
         f"{res['instrument_us_per_request']:.0f} µs/request)"
     )
     return [Row(WHAT, GOAL, measured, ratio <= GOAL_RATIO, res)]
-
-
-def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--requests", type=int, default=1500, help="requests to each app")
-    p.add_argument("--budget-s", type=float, default=60.0)
-    args = p.parse_args(argv)
-    json.dump(measure(args.requests, args.budget_s), sys.stdout, indent=1)
-    print()
-    return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())

@@ -1,21 +1,10 @@
-"""Planner work bounds: time and peak memory of `make_plan` as functions of rooms, candidates
-and edges, up to the documented limits (`planner.limits`), and the time to refuse beyond them.
+"""Planner work bounds: time, traced peak memory and peak RSS growth of `make_plan` (in a fresh
+process per run) on grid buildings of R rooms with a chair each, P = 0.5 or 0.01, with doors
+(shortest paths) or without (straight lines), up to the limits of `planner.limits` and beyond
+(refused); then whole requests at the limits, each through a fresh `ceci serve` (`http_peaks`).
+The model is not used: probabilities are stand-ins.
 
-    python -m bench.plan_bounds [--repeats 3] [--out bench/plan_bounds.json]
-
-Each case runs in a fresh subprocess (so that its peak RSS, VmHWM, is its own): a building
-of R rooms on a square grid 5 m apart, one chair per room (so R candidate rooms), with P = 0.5
-(typical) or 0.01 (the whole order matters); `adjacent` edges along the grid (shortest paths)
-or none (straight lines); and the shortest-path worst case the limits admit: 700 candidate
-rooms among 18,000 places joined in a grid (rooms × (V + 2E) = 0.88 × MAX_PATH_WORK). Reported
-per case: median and max wall time of `make_plan` over the repeats, its peak traced allocation
-(tracemalloc, numpy included) and the process's peak RSS (VmHWM) above its peak before the
-plan. The model is not used: the probabilities are stand-ins.
-
-Then the whole requests at the limits go once each through a fresh `ceci serve` (`http_peaks`):
-the two worst plans the limits admit, a refused one, and an 8 MB body of 4,000,000 bad edges;
-each reports its status, time, response size and the growth of the server's peak RSS (VmHWM)
-over its peak once ready.
+    python -m bench.plan_bounds [--repeats 3] [--out bench/plan_bounds.json] [--http-only]
 """
 
 from __future__ import annotations
@@ -31,7 +20,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from bench.common import REPO_ROOT
+from bench.common import EXAMPLE, REPO_ROOT
 
 RESULTS = REPO_ROOT / "bench" / "plan_bounds.json"
 CASES: list[dict[str, Any]] = [
@@ -46,29 +35,28 @@ CASES: list[dict[str, Any]] = [
 
 
 def building(rooms: int, adjacent: bool, places: int = 0) -> dict[str, Any]:
-    """The graph JSON of one case (see the module docstring)."""
-    side = math.ceil(math.sqrt(rooms))
+    """The graph JSON of one case: rooms 5 m apart on a square grid with a chair each, doors
+    along the grid when `adjacent`, or `places` on a 1 m grid dealt out to the rooms."""
     nodes: list[dict[str, Any]] = [{"id": "b", "layer": "building", "label": "building"}]
     edges: list[dict[str, Any]] = []
-    for r in range(rooms):
-        x, y = 5.0 * (r % side), 5.0 * (r // side)
-        nodes.append({"id": f"r{r}", "layer": "room", "label": "room", "position": [x, y, 0]})
-        nodes.append({"id": f"c{r}", "layer": "object", "label": "chair", "position": [x, y, 1]})
-        edges += [{"source": "b", "target": f"r{r}"}, {"source": f"r{r}", "target": f"c{r}"}]
-        if adjacent and not places and r % side:
-            edges.append({"source": f"r{r - 1}", "target": f"r{r}", "relation": "adjacent"})
-        if adjacent and not places and r >= side:
-            edges.append({"source": f"r{r - side}", "target": f"r{r}", "relation": "adjacent"})
-    pside = math.ceil(math.sqrt(places)) if places else 0
-    for k in range(places):  # a place grid at 1 m spacing, the places dealt out to the rooms
-        px, py = k % pside, k // pside
-        room = k % rooms
-        nodes.append({"id": f"p{k}", "layer": "place", "label": "place", "position": [px, py, 0]})
-        edges.append({"source": f"r{room}", "target": f"p{k}"})
-        if k % pside:
-            edges.append({"source": f"p{k - 1}", "target": f"p{k}", "relation": "adjacent"})
-        if k >= pside:
-            edges.append({"source": f"p{k - pside}", "target": f"p{k}", "relation": "adjacent"})
+
+    def grid(prefix: str, count: int, step: float, layer: str, parent: Any) -> None:
+        side = math.ceil(math.sqrt(count))
+        for k in range(count):
+            x, y, node = step * (k % side), step * (k // side), f"{prefix}{k}"
+            nodes.append({"id": node, "layer": layer, "label": layer, "position": [x, y, 0]})
+            if layer == "room":
+                chair = {"id": f"c{k}", "layer": "object", "label": "chair", "position": [x, y, 1]}
+                nodes.append(chair)
+            edges.append({"source": parent(k), "target": node})
+            if layer == "room":
+                edges.append({"source": node, "target": f"c{k}"})
+            if layer == "place" or (adjacent and not places):
+                for j in ([k - 1] if k % side else []) + ([k - side] if k >= side else []):
+                    edges.append({"source": f"{prefix}{j}", "target": node, "relation": "adjacent"})
+
+    grid("r", rooms, 5.0, "room", lambda k: "b")
+    grid("p", places, 1, "place", lambda k: f"r{k % rooms}")
     return {"nodes": nodes, "edges": edges}
 
 
@@ -136,20 +124,15 @@ def run_case(case: dict[str, Any], repeats: int) -> dict[str, Any]:
     }
 
 
-# Whole requests at the limits, over HTTP: (name, path, body builder, expected status).
 def _http_cases() -> list[tuple[str, str, Any, int]]:
+    """Whole requests at the limits: (name, path, body builder, expected status)."""
+
     def plan(graph: dict[str, Any]) -> bytes:
         task = {"category": "chair", "affordance": "dragged"}
         return json.dumps({"graph": graph, "task": task, "start": {"node": "r0"}}).encode()
 
-    office = json.loads((REPO_ROOT / "examples" / "office_floor.json").read_text())
-    bad_edges = (
-        b'{"graph": {"nodes": '
-        + json.dumps(office["nodes"]).encode()
-        + b', "edges": ['
-        + b",".join([b"1"] * 4_000_000)
-        + b"]}}"
-    )
+    nodes = json.dumps(json.loads(EXAMPLE.read_text())["nodes"]).encode()
+    bad_edges = b'{"graph": {"nodes": ' + nodes + b', "edges": [' + b",".join([b"1"] * 4_000_000)
     return [
         (
             "plan, 2,000 candidate rooms (the room limit)",
@@ -164,7 +147,7 @@ def _http_cases() -> list[tuple[str, str, Any, int]]:
             200,
         ),
         ("plan, 9,999 rooms (refused)", "/plan", lambda: plan(building(9_999, True)), 413),
-        ("affordance, 4,000,000 bad edges (8 MB)", "/affordance", lambda: bad_edges, 422),
+        ("affordance, 4,000,000 bad edges (8 MB)", "/affordance", lambda: bad_edges + b"]}}", 422),
     ]
 
 
@@ -200,12 +183,7 @@ def http_peaks() -> list[dict[str, Any]]:
                     "peak_rss_growth_mb": round(grown, 1),
                 }
             )
-            print(
-                f"{name:<55} {len(body) / 1e6:>5.2f} MB → {resp.status_code} (expected "
-                f"{expect}) in {seconds:.2f} s, {len(resp.content) / 1024:.1f} KiB back, "
-                f"server peak RSS +{grown:.1f} MB",
-                flush=True,
-            )
+            print(json.dumps(rows[-1]), flush=True)
     return rows
 
 
@@ -222,17 +200,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 0
     rows = []
     for case in CASES:
-        row = run_case(case, args.repeats)
-        rows.append(row)
-        mode = "paths" if case["adjacent"] else "straight"
-        extra = f" + {case['places']:,} places" if case.get("places") else ""
-        print(
-            f"{case['rooms']:>6,} rooms{extra:<16} {mode:<8} P={case['p']:<5} "
-            f"{row['nodes']:>6,} nodes {row['edges']:>6,} edges: {row['result']:<26} "
-            f"{row['seconds_median']:>7.3f} s (max {row['seconds_max']:.3f}), "
-            f"traced peak {row['traced_peak_mb']:>6.1f} MB, RSS +{row['rss_growth_mb']:.1f} MB",
-            flush=True,
-        )
+        rows.append(run_case(case, args.repeats))
+        print(json.dumps(rows[-1]), flush=True)
     results = {"planner": rows, "http": http_peaks()}
     args.out.write_text(json.dumps(results, indent=2) + "\n", encoding="utf-8")
     print(f"wrote {args.out}")

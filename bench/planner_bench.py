@@ -1,31 +1,17 @@
-"""Planner benchmark: solver times, heuristic gap, and the saving of the optimal visit order.
-
-Run: `.venv/bin/python -m bench.planner_bench [--house PATH]`. Prints a table; `run()` returns
-the figures as a dict. Everything is seeded, so the costs (not the times) are reproducible.
-Every problem is solved, and every cost measured, for the plans' default objective
-(`Objective.IF_FOUND`: the expected cost until success given that a room succeeds).
-
-- Times: exact Held–Karp at 12 rooms, the heuristic at 100 and 1,000 rooms (medians), with
-  typical room probabilities and with low ones (P ~ U(0, 0.01): the whole order matters).
-- Gap: heuristic vs exact expected cost on 200 random instances of 9–12 rooms, with typical
-  room probabilities (1–3 objects, p ~ Beta(0.7, 2)) and with low ones (P ~ U(0, 0.1), where
-  the problem is close to a shortest Hamiltonian path and hardest for the local search).
-- Saving: expected cost of the optimal order vs nearest-room-first and most-probable-first,
-  (E_naive - E_opt) / E_naive, on seeded synthetic buildings (a jittered 4 × 4 grid of rooms,
-  a comb of doors plus random side doors, Poisson(0.9) chairs per room, stand-in p) planned
-  end to end with `make_plan`.
-- Matterport3D: if the house file exists (default ../shared/data/mp3d/example_mp3d_scene.house)
-  and spark_dsg is installed, it is read as `ceci import` reads it (`model.interop.mp3d`). The
-  model is not used: each object of a category gets a deterministic stand-in distribution,
-  p_a ∝ 0.2 + u(id, a) with u from SHA-256 of "<id>:<a>" in [0, 1). Every task with ≥ 2
-  candidate rooms is planned from every room.
-"""
+"""Planner figures, seeded, for the plans' default objective (`Objective.IF_FOUND`): solver
+times (exact at 12 rooms, the heuristic at 100 and 1,000, with typical and with low room
+probabilities); the heuristic's gap to exact on 200 instances of 9-12 rooms; and the saving of
+the optimal order over nearest-first and most-probable-first on synthetic buildings and, when the
+house file and spark_dsg are there, the Matterport3D example (`python -m bench.planner_bench`
+prints them as JSON). The model is not used: probabilities are seeded stand-ins."""
 
 from __future__ import annotations
 
 import argparse
 import hashlib
+import json
 import statistics
+import timeit
 from collections.abc import Callable
 from functools import partial
 from pathlib import Path
@@ -33,7 +19,6 @@ from typing import Any
 
 import numpy as np
 
-from bench.common import time_median
 from model.graph.scene_graph import SceneGraph
 from model.taxonomy.raw_mapping import load_raw_mapping
 from model.taxonomy.taxonomy import Taxonomy, load_taxonomy
@@ -50,7 +35,6 @@ DEFAULT_HOUSE = (
 )
 
 
-# --------------------------------------------------------------------------- instances
 def random_problem(n: int, rng: np.random.Generator) -> VisitProblem:
     """n rooms at random points (side grows with √n, 5 m per room), 1–3 objects each."""
     side = 5.0 * np.sqrt(n)
@@ -87,8 +71,8 @@ def _gaps(make: Callable[[np.random.Generator], VisitProblem], count: int, seed:
 
 
 def _median_s(fn: Callable[[], object], repeats: int) -> float:
-    """Median seconds of `repeats` calls (no warm-up, no time budget)."""
-    return time_median(fn, repeats, warmup=0, budget_s=float("inf")).median_s
+    """Median seconds of `repeats` calls (no warm-up)."""
+    return statistics.median(timeit.repeat(fn, number=1, repeat=repeats))
 
 
 def synthetic_building(rng: np.random.Generator, rows: int = 4, cols: int = 4) -> SceneGraph:
@@ -177,7 +161,6 @@ def _summarize(rows: list[dict]) -> dict[str, float]:
     }
 
 
-# --------------------------------------------------------------------------- Matterport3D
 def _mp3d(path: Path, tax: Taxonomy) -> dict[str, Any] | None:
     from model.interop.mp3d import load_mp3d_house
 
@@ -201,7 +184,6 @@ def _mp3d(path: Path, tax: Taxonomy) -> dict[str, Any] | None:
     return {"rooms": len(rooms), "tasks": tasks, **_summarize(rows)}
 
 
-# --------------------------------------------------------------------------- run
 def run(house: Path | None = DEFAULT_HOUSE, seed: int = 0) -> dict[str, Any]:
     """Compute every figure; see the module docstring."""
     tax = load_taxonomy()
@@ -246,52 +228,12 @@ def run(house: Path | None = DEFAULT_HOUSE, seed: int = 0) -> dict[str, Any]:
     return out
 
 
-def _print(res: dict[str, Any]) -> None:
-    def pct(x: float) -> str:
-        return f"{100 * x:.2f}%"
-
-    print("planner bench")
-    print(f"  exact solver, 12 rooms (median)      {1e3 * res['exact_12_rooms_s']:9.1f} ms")
-    for n in (100, 1000):
-        print(
-            f"  heuristic, {n:>4} rooms (median)       {1e3 * res[f'heuristic_{n}_rooms_s']:9.1f} ms"
-            f"   saving vs nearest {pct(res[f'heuristic_{n}_saving_vs_nearest'])},"
-            f" vs most-probable {pct(res[f'heuristic_{n}_saving_vs_most_probable'])}"
-        )
-    for n in (100, 1000):
-        print(
-            f"  heuristic, {n:>4} rooms, P ~ U(0, 0.01) {1e3 * res[f'heuristic_{n}_rooms_low_p_s']:9.1f} ms"
-            f"   saving vs nearest {pct(res[f'heuristic_{n}_low_p_saving_vs_nearest'])}"
-        )
-    for key, label in (("gap_typical", "typical P"), ("gap_low_p", "P ~ U(0, 0.1)")):
-        g = res[key]
-        print(
-            f"  heuristic gap vs exact, {g['instances']} instances of 9-12 rooms, {label}: "
-            f"max {pct(g['max'])}, mean {100 * g['mean']:.4f}%, "
-            f"> 2% in {g['over_2pct']}, equal in {g['equal']}"
-        )
-    for name in ("synthetic", "mp3d"):
-        s = res.get(name)
-        if not s or "instances" not in s:
-            print(f"  {name}: skipped" if s is None else f"  {name}: no task with ≥ 2 rooms")
-            continue
-        print(
-            f"  {name}: {s['instances']} plans, {s['mean_rooms']:.1f} candidate rooms on average;"
-            f" optimal order saves vs nearest-first {pct(s['saving_vs_nearest_mean'])} mean"
-            f" ({pct(s['saving_vs_nearest_max'])} max), vs most-probable-first"
-            f" {pct(s['saving_vs_most_probable_mean'])} mean"
-            f" ({pct(s['saving_vs_most_probable_max'])} max)"
-        )
-    if res.get("mp3d") and res["mp3d"].get("tasks"):
-        print(f"  mp3d: {res['mp3d']['rooms']} rooms; tasks {', '.join(res['mp3d']['tasks'])}")
-
-
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--house", type=Path, default=DEFAULT_HOUSE, help="Matterport3D .house")
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args(argv)
-    _print(run(args.house, args.seed))
+    print(json.dumps(run(args.house, args.seed), indent=1))
     return 0
 
 

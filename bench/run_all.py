@@ -1,13 +1,9 @@
 """`make bench`: run every benchmark, print one table (what, goal, measured, met?) and save JSON.
 
-`python -m bench.run_all [--only model,http,planner,missions,training,viewer,metrics,explain]
-[--threads N] [--out bench/results.json]`. Rows come from `bench.model_forward`,
-`bench.http_latency`, `bench.planner_bench`, `bench.fetch_missions` (simulated fetch missions on
-the HM3D test scenes; skipped without the data), the training epoch below, `bench.viewer_bench`
-(in headless Chromium; skipped, saying why, without one), `bench.metrics_bench` and
-`bench.explain_bench`. A part that fails becomes rows marked "skipped: <reason>", so the table
-always has every row. `--threads` sets torch's threads here and CECI_TORCH_THREADS for the
-server (default: $CECI_TORCH_THREADS, else 1; see DEFAULT_THREADS).
+`python -m bench.run_all [--only PART,...] [--threads N] [--out bench/results.json]`. A part that
+fails gives its rows marked "skipped: <reason>", so the table always has every row. `--threads`
+sets torch's threads here and CECI_TORCH_THREADS for the server (default: $CECI_TORCH_THREADS,
+else 1: on a shared 2-core machine a second OpenMP thread makes timings swing by 10x).
 """
 
 from __future__ import annotations
@@ -28,18 +24,7 @@ import torch
 
 from bench.common import REPO_ROOT, RESULTS_PATH, Row, skipped
 
-PARTS = (
-    "model",
-    "http",
-    "planner",
-    "missions",
-    "training",
-    "viewer",
-    "metrics",
-    "explain",
-)
-# One intra-op thread: on a 2-core machine shared by the server, the load client and whatever
-# else runs, a second OpenMP thread stalls at every barrier and makes timings swing by 10x.
+PARTS = ("model", "http", "planner", "missions", "training", "viewer", "metrics", "explain")
 DEFAULT_THREADS = 1
 
 MODEL_ROWS = [
@@ -54,37 +39,6 @@ PLANNER_ROWS = [
     ("heuristic_1000_rooms_s", "planner: heuristic, 1,000 rooms", 300.0),
 ]
 TRAINING_WHAT = "training: one epoch of the HM3D train set"
-MISSION_ROWS = [
-    ("fetch missions: walk vs nearest-room-first, all 12 tasks", "<= 0.80x"),
-    *(
-        (f"fetch missions: {c}/{a}, walk vs nearest-first / vs previous model", "< 1x and < 1x")
-        for c, a in (
-            ("chair", "dragged"),
-            ("fabric", "wet_surface"),
-            ("container_solids", "garbage"),
-            ("container_liquids", "non_drinkable"),
-        )
-    ),
-]
-
-
-def model_rows(threads: int | None) -> list[Row]:
-    from bench import model_forward
-
-    return model_forward.run()
-
-
-def http_rows(threads: int | None) -> list[Row]:
-    from bench import http_latency
-
-    env = {"CECI_TORCH_THREADS": str(threads)} if threads is not None else None
-    return http_latency.run(env=env)
-
-
-def explain_rows(threads: int | None) -> list[Row]:
-    from bench import explain_bench
-
-    return explain_bench.run(threads)
 
 
 def _in_subprocess(snippet: str, timeout_s: float) -> dict[str, Any] | None:
@@ -109,7 +63,7 @@ PLANNER_TIMEOUT_S = 150.0
 PLANNER_SNIPPET = "import json; from bench import planner_bench as b; print(json.dumps(b.run()))"
 
 
-def planner_rows(threads: int | None) -> list[Row]:
+def planner_rows(threads: int) -> list[Row]:
     """`bench.planner_bench.run()` in a subprocess, bounded by PLANNER_TIMEOUT_S."""
     res = _in_subprocess(PLANNER_SNIPPET, PLANNER_TIMEOUT_S)
     if res is None:
@@ -136,15 +90,16 @@ MISSIONS_SNIPPET = (
 )
 
 
-def mission_rows(threads: int | None) -> list[Row]:
+def mission_rows(threads: int) -> list[Row]:
     """`bench.fetch_missions.run()` in a subprocess, bounded by MISSIONS_TIMEOUT_S."""
+    from bench.fetch_missions import ROWS, rows
+
     res = _in_subprocess(MISSIONS_SNIPPET, MISSIONS_TIMEOUT_S)
     if res is None:
         why = f"fetch_missions.run() took over {MISSIONS_TIMEOUT_S:.0f} s"
-        return [skipped(what, goal, why) for what, goal in MISSION_ROWS]
+        return [skipped(what, goal, why) for what, goal in ROWS]
     if "skipped" in res:
-        return [skipped(what, goal, res["skipped"]) for what, goal in MISSION_ROWS]
-    from bench.fetch_missions import rows
+        return [skipped(what, goal, res["skipped"]) for what, goal in ROWS]
 
     found = [Row(*r) for r in rows(res)]
     found[0].details["run"] = {k: res[k] for k in ("model", "estimator", "previous", "scenes")}
@@ -154,7 +109,7 @@ def mission_rows(threads: int | None) -> list[Row]:
     return found
 
 
-def training_rows(threads: int | None) -> list[Row]:
+def training_rows(threads: int) -> list[Row]:
     from model.data.dataset import DatasetConfig, build_dataset
     from model.data.dataset_cache import load_dataset
     from model.nn.config import ModelConfig, TrainConfig
@@ -204,48 +159,23 @@ def training_rows(threads: int | None) -> list[Row]:
     ]
 
 
-def viewer_rows(threads: int | None) -> list[Row]:
-    from bench import viewer_bench
-
-    return viewer_bench.run()
-
-
-def metrics_rows(threads: int | None) -> list[Row]:
-    from bench import metrics_bench
-
-    return metrics_bench.run()
-
-
 def _expected(part: str) -> list[tuple[str, str]]:
     """The rows a part produces, for marking them skipped when it fails."""
-    if part == "model":
-        return MODEL_ROWS
-    if part == "http":
-        from bench.http_latency import GOALS, WHAT
+    from bench import explain_bench, fetch_missions, http_latency, metrics_bench, viewer_bench
 
-        return [(WHAT[k], GOALS[k]) for k in GOALS]
-    if part == "planner":
-        return [(what, f"<= {ms:g} ms") for _, what, ms in PLANNER_ROWS]
-    if part == "missions":
-        return MISSION_ROWS
-    if part == "training":
-        return [(TRAINING_WHAT, "report")]
-    if part == "viewer":
-        from bench.viewer_bench import CASES
-
-        return [(what, f"<= {ms:g} ms") for what, ms in CASES.values()]
-    if part == "metrics":
-        from bench import metrics_bench
-
-        return [(metrics_bench.WHAT, metrics_bench.GOAL)]
-    if part == "explain":
-        from bench.explain_bench import ROWS
-
-        return ROWS
-    return []
+    return {
+        "model": MODEL_ROWS,
+        "http": [(http_latency.WHAT[k], g) for k, g in http_latency.GOALS.items()],
+        "planner": [(what, f"<= {ms:g} ms") for _, what, ms in PLANNER_ROWS],
+        "missions": fetch_missions.ROWS,
+        "training": [(TRAINING_WHAT, "report")],
+        "viewer": [(what, f"<= {ms:g} ms") for what, ms in viewer_bench.CASES.values()],
+        "metrics": [(metrics_bench.WHAT, metrics_bench.GOAL)],
+        "explain": explain_bench.ROWS,
+    }[part]
 
 
-def _guarded(part: str, fn: Callable[[int | None], list[Row]], threads: int | None) -> list[Row]:
+def _guarded(part: str, fn: Callable[[int], list[Row]], threads: int) -> list[Row]:
     try:
         return fn(threads)
     except Exception as exc:  # a failing part must not hide the other rows
@@ -286,21 +216,23 @@ def main(argv: list[str] | None = None) -> int:
     unknown = sorted(set(parts) - set(PARTS))
     if unknown:
         p.error(f"unknown part(s) {unknown}; choose from {list(PARTS)}")
-    if args.threads is not None:
-        if args.threads < 1:
-            p.error("--threads must be >= 1")
-        torch.set_num_threads(args.threads)
+    if args.threads < 1:
+        p.error("--threads must be >= 1")
+    torch.set_num_threads(args.threads)
     started = time.perf_counter()
     threads = torch.get_num_threads()
-    runners: dict[str, Callable[[int | None], list[Row]]] = {
-        "model": model_rows,
-        "http": http_rows,
+    from bench import explain_bench, http_latency, metrics_bench, model_forward, viewer_bench
+
+    env = {"CECI_TORCH_THREADS": str(args.threads)}
+    runners: dict[str, Callable[[int], list[Row]]] = {
+        "model": lambda _: model_forward.run(),
+        "http": lambda _: http_latency.run(env=env),
         "planner": planner_rows,
         "missions": mission_rows,
         "training": training_rows,
-        "viewer": viewer_rows,
-        "metrics": metrics_rows,
-        "explain": explain_rows,
+        "viewer": lambda _: viewer_bench.run(),
+        "metrics": lambda _: metrics_bench.run(),
+        "explain": explain_bench.run,
     }
     rows: list[Row] = []
     timings: dict[str, float] = {}

@@ -1,16 +1,9 @@
-"""Slow senders against `ceci serve`: a normal request's latency with 16 clients that send their
-bodies a byte per second, against the same request's latency without them, in the same run.
+"""Slow senders against `ceci serve` on loopback: the p50/p99 of sequential POST /plan requests
+(the example graph, one keep-alive connection) with `--senders` connections trickling a 10 kB
+body a byte a second (reconnecting after each 408) against the same without them, alternating
+for `--rounds` rounds; goal: the loaded p99 under twice the unloaded one.
 
     python -m bench.slow_clients [--senders 16] [--requests 300] [--rounds 3]
-
-The server runs on loopback with its default settings (bench/live_server.py). A measuring client
-sends POST /plan with the example graph over one keep-alive connection, `--requests` times per
-phase. Each slow sender opens a connection, sends the headers of a 10 kB /plan body and then one
-byte a second; when the server closes it (408 after CECI_BODY_TIMEOUT_S) it reconnects at once,
-so `--senders` of them are connected throughout the loaded phase. Phases alternate (unloaded,
-loaded) for `--rounds` rounds; reported: p50 and p99 of each phase, their medians
-over the rounds, and the ratio of the loaded p99 to the unloaded p99 (goal: < 2), plus the
-senders' connections and the 408s they got. Every measured request must be 200.
 """
 
 from __future__ import annotations
@@ -26,13 +19,10 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-import httpx
-
-from bench.common import REPO_ROOT, percentile
+from bench.common import EXAMPLE, REPO_ROOT, percentile
 from bench.live_server import LiveServer
 
 RESULTS = REPO_ROOT / "bench" / "slow_clients_results.json"
-EXAMPLE = REPO_ROOT / "examples" / "office_floor.json"
 
 
 class SlowSender(threading.Thread):
@@ -69,20 +59,6 @@ class SlowSender(threading.Thread):
                 time.sleep(0.1)
 
 
-def measure(base_url: str, body: bytes, n: int) -> list[float]:
-    """Latencies (ms) of `n` sequential POST /plan requests; each must be 200."""
-    out = []
-    headers = {"content-type": "application/json"}
-    with httpx.Client(base_url=base_url, timeout=60) as http:
-        for _ in range(n):
-            t = time.perf_counter()
-            resp = http.post("/plan", content=body, headers=headers)
-            out.append((time.perf_counter() - t) * 1000.0)
-            if resp.status_code != 200:
-                raise RuntimeError(f"a measured request got {resp.status_code}: {resp.text[:200]}")
-    return out
-
-
 def run(senders: int, requests: int, rounds: int) -> dict[str, Any]:
     graph = json.loads(EXAMPLE.read_text(encoding="utf-8"))
     body = json.dumps(
@@ -91,16 +67,16 @@ def run(senders: int, requests: int, rounds: int) -> dict[str, Any]:
     phases: dict[str, list[dict[str, float]]] = {"unloaded": [], "loaded": []}
     total_connections = total_timeouts = 0
     with LiveServer(env={"CECI_LOG_LEVEL": "warning"}) as server:
-        measure(server.base_url, body, 50)  # warm-up
+        server.timed_posts("/plan", {"plan": body}, 50)  # warm-up
         for _ in range(rounds):
-            ms = measure(server.base_url, body, requests)
+            ms = server.timed_posts("/plan", {"plan": body}, requests)["plan"]
             phases["unloaded"].append({"p50": percentile(ms, 50), "p99": percentile(ms, 99)})
             stop = threading.Event()
             pool = [SlowSender(server.port, stop) for _ in range(senders)]
             for s in pool:
                 s.start()
             time.sleep(2.0)  # all connected and trickling
-            ms = measure(server.base_url, body, requests)
+            ms = server.timed_posts("/plan", {"plan": body}, requests)["plan"]
             phases["loaded"].append({"p50": percentile(ms, 50), "p99": percentile(ms, 99)})
             stop.set()
             for s in pool:

@@ -1,29 +1,16 @@
-"""Soak test: `ceci serve` under 8–32 concurrent clients for a fixed time, on loopback only.
+"""Soak test: `ceci serve` on loopback under 8-32 clients sending a seeded mix of valid and bad
+/affordance and /plan requests for a fixed time, beside clients sending an oversized plan (413)
+and slow senders (408); then SIGTERM, which must exit 0. Results go to bench/soak_results.json;
+exit status 1 when a valid request failed, a bad one got another status, or RSS grew >= 10%.
 
     python -m bench.soak [--seconds 60] [--clients 16] [--warmup-seconds 10]
-
-Starts the service as a subprocess on a free 127.0.0.1 port (bench/live_server.py), then each
-client thread sends a seeded random mix over keep-alive connections: POST /affordance (the
-example graph and a 211-node synthetic building), POST /plan (text and {category, affordance}
-tasks) and bad requests that must get their 4xx (malformed JSON, NaN, 1e308 coordinates, an
-extra field, an unknown start node, an unsupported task). Besides them, `--oversized-clients`
-(default 1) send an oversized plan back to back (9,999 rooms with a chair each, within every
-input limit: 413 `plan_too_large`, counted with the bad requests), and `--slow-senders`
-(default 4) connections trickle a body a byte a second (bench/slow_clients.py), getting 408
-and reconnecting. It stops by itself after the warm-up plus `--seconds`, or after
-`--max-requests`, then sends SIGTERM and waits for exit code 0.
-
-Reported (and written to bench/soak_results.json): requests, errors of valid requests (any
-status but 200, or a transport error; must be 0), bad requests that got another status than
-expected, 503s shed, p50/p99 latency of valid requests, and the server's RSS at the end of the
-warm-up and at the end. Exit status 1 when a valid request failed, a bad request got an
-unexpected status, or RSS grew by 10% or more.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import math
 import random
 import sys
 import threading
@@ -36,15 +23,14 @@ from typing import Any
 
 import httpx
 
-from bench.common import REPO_ROOT, building_json, percentile
+from bench.common import EXAMPLE, REPO_ROOT, building_json, percentile
 from bench.live_server import LiveServer
 from bench.plan_bounds import building
 from bench.slow_clients import SlowSender
 
 RESULTS = REPO_ROOT / "bench" / "soak_results.json"
-EXAMPLE = REPO_ROOT / "examples" / "office_floor.json"
+
 MAX_RSS_GROWTH = 0.10
-CLIENTS_RANGE = (8, 32)
 
 
 @dataclass(frozen=True)
@@ -57,64 +43,42 @@ class Request:
     expect: int
     weight: int
 
-    @property
-    def valid(self) -> bool:
-        return self.expect == 200
-
 
 def request_mix() -> list[Request]:
-    """The requests the clients draw from (weights: ~75% valid, ~25% bad)."""
+    """The requests the clients draw from (by weight: ~75% valid, ~25% bad)."""
     office = json.loads(EXAMPLE.read_text(encoding="utf-8"))
     big = building_json(210)
-    plan = {"task": "fetch a chair to drag", "start": {"node": "corridor"}}
+    plan = {"graph": office, "task": "fetch a chair to drag", "start": {"node": "corridor"}}
+    spec = {"category": "container_liquids", "affordance": "hot_liquids"}
     huge = json.loads(json.dumps(office))
     huge["nodes"][1]["position"] = [1e308, 0.0, 0.0]
-
-    def dump(value: Any) -> bytes:
-        return json.dumps(value).encode()
-
-    return [
-        Request("affordance_office", "/affordance", dump({"graph": office}), 200, 6),
-        Request("affordance_210_nodes", "/affordance", dump({"graph": big}), 200, 3),
-        Request("plan_text_task", "/plan", dump({"graph": office, **plan}), 200, 6),
-        Request(
+    nan = {"id": "r", "layer": "room", "label": "r", "position": [math.nan, 0, 0]}  # dumps NaN
+    mix: list[tuple[str, str, Any, int, int]] = [
+        ("affordance_office", "/affordance", {"graph": office}, 200, 6),
+        ("affordance_210_nodes", "/affordance", {"graph": big}, 200, 3),
+        ("plan_text_task", "/plan", plan, 200, 6),
+        (
             "plan_spec_task_210_nodes",
             "/plan",
-            dump(
-                {
-                    "graph": big,
-                    "task": {"category": "container_liquids", "affordance": "hot_liquids"},
-                    "start": {"node": "room_0"},
-                }
-            ),
+            {**plan, "graph": big, "task": spec, "start": {"node": "room_0"}},
             200,
             3,
         ),
-        Request("bad_malformed_json", "/affordance", b'{"graph": {"nodes": [}', 422, 1),
-        Request(
-            "bad_nan",
-            "/affordance",
-            b'{"graph": {"nodes": [{"id": "r", "layer": "room", "label": "r", '
-            b'"position": [NaN, 0, 0]}]}}',
-            422,
-            1,
-        ),
-        Request("bad_1e308", "/affordance", dump({"graph": huge}), 422, 1),
-        Request("bad_extra_field", "/affordance", dump({"graph": office, "x": 1}), 422, 1),
-        Request(
-            "bad_start",
-            "/plan",
-            dump({"graph": office, **plan, "start": {"node": "attic"}}),
-            422,
-            1,
-        ),
-        Request("bad_task", "/plan", dump({"graph": office, **plan, "task": "juggle"}), 422, 1),
+        ("bad_malformed_json", "/affordance", b'{"graph": {"nodes": [}', 422, 1),
+        ("bad_nan", "/affordance", {"graph": {"nodes": [nan]}}, 422, 1),
+        ("bad_1e308", "/affordance", {"graph": huge}, 422, 1),
+        ("bad_extra_field", "/affordance", {"graph": office, "x": 1}, 422, 1),
+        ("bad_start", "/plan", {**plan, "start": {"node": "attic"}}, 422, 1),
+        ("bad_task", "/plan", {**plan, "task": "juggle"}, 422, 1),
+    ]
+    return [
+        Request(n, path, b if isinstance(b, bytes) else json.dumps(b).encode(), expect, w)
+        for n, path, b, expect, w in mix
     ]
 
 
 def oversized_plan() -> Request:
-    """A plan within every input limit (9,999 rooms with a chair each, ~20,000 nodes, 1.4 MB)
-    that the planner's room limit refuses: 413 `plan_too_large`."""
+    """A plan within every input limit that the planner's room limit refuses (413)."""
     body = {
         "graph": building(9_999, adjacent=True),
         "task": {"category": "chair", "affordance": "dragged"},
@@ -145,10 +109,8 @@ def _client(
     max_requests: int | None,
     tally: Tally,
 ) -> None:
-    """Send requests drawn from `mix` until `stop_at`; those after `measure_from` are tallied.
-
-    With `max_requests` None (the oversized-plan clients) they are left out of the total.
-    """
+    """Send requests drawn from `mix` until `stop_at`, tallying those after `measure_from`
+    (out of the total with `max_requests` None: the oversized-plan clients)."""
     rng = random.Random(seed)
     weights = [r.weight for r in mix]
     headers = {"content-type": "application/json"}
@@ -171,11 +133,12 @@ def _client(
                     tally.total += 1
                 tally.sent[req.name] += 1
                 tally.statuses[f"{req.name}:{status}"] += 1
+                valid = req.expect == 200
                 if status != req.expect:
-                    (tally.valid_errors if req.valid else tally.unexpected).append(
+                    (tally.valid_errors if valid else tally.unexpected).append(
                         f"{req.name}: {status}"
                     )
-                elif req.valid:
+                elif valid:
                     tally.latencies_ms.setdefault(req.name, []).append(elapsed_ms)
 
 
@@ -187,7 +150,7 @@ def run(
     slow_senders: int = 4,
     oversized_clients: int = 1,
 ) -> dict[str, Any]:
-    """Run the soak and return the results (see the module docstring)."""
+    """Run the soak; its results."""
     mix = request_mix()
     tally = Tally()
     rss_samples: list[tuple[float, int]] = []
@@ -273,11 +236,7 @@ def _summary(values: Sequence[float]) -> dict[str, float | int]:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(
-        prog="python -m bench.soak",
-        description="Soak `ceci serve` on loopback with concurrent clients.",
-        epilog="Example: python -m bench.soak --seconds 60 --clients 16",
-    )
+    parser = argparse.ArgumentParser(prog="python -m bench.soak", description=__doc__)
     parser.add_argument("--seconds", type=float, default=60.0, help="measured duration (<= 600)")
     parser.add_argument("--clients", type=int, default=16, help="concurrent clients (8..32)")
     parser.add_argument("--warmup-seconds", type=float, default=10.0, help="unmeasured warm-up")
@@ -292,30 +251,24 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if not 0 <= args.slow_senders <= 16 or not 0 <= args.oversized_clients <= 4:
         parser.error("--slow-senders must be 0..16 and --oversized-clients 0..4")
-    if not CLIENTS_RANGE[0] <= args.clients <= CLIENTS_RANGE[1]:
-        parser.error(f"--clients must be {CLIENTS_RANGE[0]}..{CLIENTS_RANGE[1]}")
+    if not 8 <= args.clients <= 32:
+        parser.error("--clients must be 8..32")
     if not 0 < args.seconds <= 600 or not 0 <= args.warmup_seconds <= 120:
         parser.error("--seconds must be in (0, 600] and --warmup-seconds in [0, 120]")
+    a = args
     results = run(
-        args.seconds,
-        args.clients,
-        args.warmup_seconds,
-        args.max_requests,
-        args.slow_senders,
-        args.oversized_clients,
+        a.seconds, a.clients, a.warmup_seconds, a.max_requests, a.slow_senders, a.oversized_clients
     )
     args.out.write_text(json.dumps(results, indent=2) + "\n", encoding="utf-8")
     lat = results["latency_ms"]["all_valid"]
     rss = results["rss_kib"]
+    r = results
     print(
-        f"soak: {results['requests']} requests in {args.seconds:g} s with {args.clients} clients "
-        f"({results['throughput_rps']} req/s); valid errors {results['valid_errors']}, "
-        f"bad with unexpected status {results['bad_unexpected_status']}, "
-        f"shed {results['shed_503']}; p50 {lat.get('p50')} ms, p99 {lat.get('p99')} ms; "
-        f"slow senders: {results['slow_sender_connections']} connections, "
-        f"{results['slow_sender_408s']} got 408; "
-        f"RSS {rss['start'] / 1024:.1f} → {rss['end'] / 1024:.1f} MiB "
-        f"({100 * results['rss_growth']:+.1f}%); server exit {results['server_exit_code']}"
+        f"soak: {r['requests']} requests ({r['throughput_rps']} req/s); valid errors "
+        f"{r['valid_errors']}, bad with unexpected status {r['bad_unexpected_status']}, shed "
+        f"{r['shed_503']}; p50 {lat.get('p50')} ms, p99 {lat.get('p99')} ms; slow senders got "
+        f"{r['slow_sender_408s']} 408s; RSS {rss['start'] / 1024:.1f} → "
+        f"{rss['end'] / 1024:.1f} MiB; server exit {r['server_exit_code']}"
     )
     print(f"wrote {args.out}")
     return 0 if results["ok"] else 1

@@ -1,28 +1,21 @@
-"""Viewer speed in the browser: page load to the first drawn plan, for the example graph and a
-2,000-node building, measured by headless Chromium (Debian's package, via Playwright).
-
-`python -m bench.viewer_bench [--repeats N]` starts `ceci serve` on a free loopback port with
-CECI_VIEWER_EXAMPLES_DIR pointing at a temporary folder holding examples/office_floor.json and a
-synthetic 2,000-node building (`bench.common.building_json`), then opens
-`/viewer?example=NAME&start=ROOM&run=1` in a fresh tab `N` times per graph. The page loads its
-files, the taxonomy and the example, reads the graph (POST /viewer/graph and /affordance), plans
-(POST /plan) and draws; the figure is `performance.now()` when the plan is drawn, i.e. the time
-since the navigation started, as the browser measures it. Medians over the repeats; the details
-hold each API call's duration from the browser's resource timings.
-"""
+"""Viewer speed in headless Chromium (Debian's package, driven by Playwright; never
+`playwright install`): `performance.now()` when the plan is drawn for
+`/viewer?example=NAME&run=1`, for examples/office_floor.json and a 2,000-node building served
+by `ceci serve` from a temporary CECI_VIEWER_EXAMPLES_DIR; medians over fresh tabs. Also the
+browser helpers of the viewer's browser test."""
 
 from __future__ import annotations
 
-import argparse
 import json
+import os
 import shutil
 import statistics
-import sys
 import tempfile
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
-from bench.browser import browser_missing, open_browser
 from bench.common import REPO_ROOT, Row, building_json, skipped
 from bench.live_server import LiveServer
 
@@ -33,6 +26,65 @@ CASES = {
     "building_2000": ("viewer: page load to first drawn plan, 2,000-node graph", 3000.0),
 }
 API_PATHS = ("/taxonomy", "/viewer/examples", "/viewer/graph", "/affordance", "/plan")
+
+
+CHROMIUM_PATHS = ("/usr/bin/chromium", "/usr/bin/chromium-browser")
+FLAGS = [
+    "--headless",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+]
+
+
+def chromium_path() -> str | None:
+    """`$CECI_CHROMIUM`, else the system's Chromium, else None."""
+    given = os.environ.get("CECI_CHROMIUM")
+    candidates = [given] if given else [*CHROMIUM_PATHS, shutil.which("chromium") or ""]
+    return next((p for p in candidates if p and os.path.isfile(p) and os.access(p, os.X_OK)), None)
+
+
+def browser_missing() -> str | None:
+    """Why the browser cannot run here, or None."""
+    try:
+        import playwright.sync_api  # noqa: F401
+    except ImportError:
+        return "the Python package playwright is not installed (it is a dev dependency)"
+    if chromium_path() is None:
+        return (
+            "no Chromium found (/usr/bin/chromium): install Debian's package, "
+            "`apt-get install -y chromium` (.ci/run does), or set CECI_CHROMIUM"
+        )
+    return None
+
+
+@contextmanager
+def open_browser() -> Iterator[Any]:
+    """A Playwright context of the system's Chromium with a new empty profile, 1366 × 768."""
+    from playwright.sync_api import ViewportSize, sync_playwright
+
+    path = chromium_path()
+    if path is None:
+        raise RuntimeError(browser_missing() or "no Chromium")
+    with (
+        tempfile.TemporaryDirectory(prefix="ceci-chromium-", ignore_cleanup_errors=True) as profile,
+        sync_playwright() as pw,
+    ):
+        context = pw.chromium.launch_persistent_context(
+            profile,
+            executable_path=path,
+            headless=True,
+            args=FLAGS,
+            viewport=ViewportSize(width=1366, height=768),
+        )
+        try:
+            yield context
+        finally:
+            context.close()
 
 
 def _examples(folder: Path) -> dict[str, str]:
@@ -72,64 +124,31 @@ def _one(context: Any, url: str) -> dict[str, Any]:
         page.close()
 
 
-def measure(repeats: int = 5) -> dict[str, Any]:
-    """Per graph: the median and every run's load-to-drawn time (ms)."""
-    folder = Path(tempfile.mkdtemp(prefix="ceci-viewer-bench-"))
-    try:
-        starts = _examples(folder)
-        env = {
-            "CECI_VIEWER": "true",
-            "CECI_VIEWER_EXAMPLES_DIR": str(folder),
-            "CECI_LOG_LEVEL": "warning",
-        }
-        out: dict[str, Any] = {}
+def run(repeats: int = 5) -> list[Row]:
+    """The bench rows (per graph: the median and every run's load-to-drawn time in ms, in the
+    details); skipped, saying why, without a browser."""
+    missing = browser_missing()
+    if missing is not None:
+        return [skipped(what, f"<= {ms:g} ms", missing) for what, ms in CASES.values()]
+    rows = []
+    with tempfile.TemporaryDirectory(prefix="ceci-viewer-bench-") as tmp:
+        starts = _examples(Path(tmp))
+        env = {"CECI_VIEWER": "true", "CECI_VIEWER_EXAMPLES_DIR": tmp, "CECI_LOG_LEVEL": "warning"}
         with LiveServer(env=env) as server, open_browser() as context:
             for name, start in starts.items():
                 url = f"{server.base_url}/viewer?example={name}&start={start}&task={TASK}&run=1"
                 _one(context, url)  # warm-up: the server's first plan of this graph
                 runs = [_one(context, url) for _ in range(repeats)]
                 times = [r["drawn_ms"] for r in runs]
-                out[name] = {
+                res = {
                     "median_ms": statistics.median(times),
                     "runs_ms": times,
                     "objects_drawn": runs[0]["nodes"],
                     "api_ms_last_run": runs[-1]["api_ms"],
                     "console_errors": sorted({e for r in runs for e in r["console_errors"]}),
                 }
-        return out
-    finally:
-        shutil.rmtree(folder, ignore_errors=True)
-
-
-def run(repeats: int = 5) -> list[Row]:
-    """The bench rows; skipped, saying why, without a browser."""
-    missing = browser_missing()
-    if missing is not None:
-        return [skipped(what, f"<= {ms:g} ms", missing) for what, ms in CASES.values()]
-    res = measure(repeats)
-    rows = []
-    for name, (what, goal_ms) in CASES.items():
-        r = res[name]
-        ms = r["median_ms"]
-        measured = f"{ms:.0f} ms (median of {len(r['runs_ms'])})"
-        rows.append(
-            Row(what, f"<= {goal_ms:g} ms", measured, ms <= goal_ms and not r["console_errors"], r)
-        )
+                what, goal_ms = CASES[name]
+                measured = f"{res['median_ms']:.0f} ms (median of {repeats})"
+                ok = res["median_ms"] <= goal_ms and not res["console_errors"]
+                rows.append(Row(what, f"<= {goal_ms:g} ms", measured, ok, res))
     return rows
-
-
-def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--repeats", type=int, default=5)
-    args = p.parse_args(argv)
-    missing = browser_missing()
-    if missing is not None:
-        print(f"skipped: {missing}")
-        return 0
-    json.dump(measure(args.repeats), sys.stdout, indent=1)
-    print()
-    return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())

@@ -1,23 +1,10 @@
 """A small typed client for the ceci-planner sidecar, on the standard library alone (urllib).
 
-    from client import CeciClient            # this file, examples/client.py
-
     ceci = CeciClient("http://127.0.0.1:8000", token=None)
-    ceci.health()                                # Health(status='ok')
     plan = ceci.plan(graph, "fetch a chair to drag", "corridor", max_targets=3)
-    plan.targets[0].id, plan.room_order[0].path  # 'chair_1', ['corridor', 'office']
-    ceci.affordance(graph).nodes[0].affordances  # {'dragged': 0.97, ...}
 
-From the shell (prints the plan; exit 1 with a one-line reason when refused or unreachable):
-
-    ceci serve &                      # or: docker run -p 127.0.0.1:8000:8000 ceci-planner
-    python examples/client.py examples/office_floor.json "fetch a chair to drag" --start corridor
-    python examples/client.py examples/office_floor.json "a cup for hot tea" --start 0,0,0
-    CECI_API_TOKEN=... python examples/client.py GRAPH.json TASK --start ROOM --url http://host:8000
-
-Errors are typed: `ServiceUnavailable` (nothing answers at the URL: one line naming it) and
-`RequestRejected` (the service said no: its status, each problem with where it is, and, for a
-task it cannot parse, `supported`: {category: {affordance: [example phrases]}}).
+From the shell: `python examples/client.py GRAPH.json TASK --start ROOM [--url URL]` prints the
+plan, or exits 1 with a one-line reason. See docs/clients.md.
 """
 
 from __future__ import annotations
@@ -29,7 +16,7 @@ import sys
 import urllib.error
 import urllib.request
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
@@ -38,7 +25,6 @@ Start = str | Sequence[float] | Mapping[str, Any]
 Task = str | tuple[str, str] | Mapping[str, str]
 
 
-# ------------------------------------------------------------------------------ results
 @dataclass(frozen=True)
 class Health:
     status: str
@@ -53,8 +39,7 @@ class ModelInfo:
 
 @dataclass(frozen=True)
 class ObjectEstimate:
-    """One object's affordance distribution; `extra` holds any further fields the service
-    sends (e.g. `source`, `explanation`, `success`, on servers that have them)."""
+    """One object's affordance distribution; `extra` holds any further fields."""
 
     id: str
     label: str
@@ -90,8 +75,7 @@ class Target:
 
 @dataclass(frozen=True)
 class RoomVisit:
-    """One room of the visit order; `path` is the rooms and places travelled from the
-    previous stop (empty from servers older than the field)."""
+    """One room of the visit order; `path` is the nodes travelled from the previous stop."""
 
     room: str
     probability: float
@@ -123,7 +107,6 @@ class Plan:
     raw: JsonObject = field(repr=False, default_factory=dict)
 
 
-# ------------------------------------------------------------------------------- errors
 class CeciError(Exception):
     """Any failure of a call; the message is one line."""
 
@@ -159,27 +142,13 @@ class RequestRejected(CeciError):
         super().__init__(f"HTTP {status}: {detail}")
 
 
-# ------------------------------------------------------------------------------- client
-def _estimate(d: Mapping[str, Any]) -> ObjectEstimate:
-    known = {"id", "label", "category", "affordances"}
-    return ObjectEstimate(
-        id=str(d["id"]),
-        label=str(d["label"]),
-        category=str(d["category"]),
-        affordances={str(k): float(v) for k, v in d["affordances"].items()},
-        extra={k: v for k, v in d.items() if k not in known},
-    )
-
-
-def _visit(d: Mapping[str, Any]) -> RoomVisit:
-    known = {"room", "probability", "arrival_cost", "path"}
-    return RoomVisit(
-        room=str(d["room"]),
-        probability=float(d["probability"]),
-        arrival_cost=float(d["arrival_cost"]),
-        path=[str(n) for n in d.get("path", [])],
-        extra={k: v for k, v in d.items() if k not in known},
-    )
+def _record(cls: Any, d: Mapping[str, Any]) -> Any:
+    """`cls` from the JSON object `d`; the fields `cls` lacks go to its `extra`, if any."""
+    names = {f.name for f in fields(cls)} - {"extra"}
+    known = {k: v for k, v in d.items() if k in names}
+    if "extra" in {f.name for f in fields(cls)}:
+        known["extra"] = {k: v for k, v in d.items() if k not in names}
+    return cls(**known)
 
 
 def start_field(start: Start) -> JsonObject:
@@ -188,12 +157,10 @@ def start_field(start: Start) -> JsonObject:
         return dict(start)
     if isinstance(start, str):
         parts = start.split(",")
-        if len(parts) == 3:
-            try:
-                return {"position": [float(v) for v in parts]}
-            except ValueError:
-                pass
-        return {"node": start}
+        try:
+            return {"position": [float(v) for v in parts]} if len(parts) == 3 else {"node": start}
+        except ValueError:
+            return {"node": start}
     return {"position": [float(v) for v in start]}
 
 
@@ -208,7 +175,7 @@ def task_field(task: Task) -> str | JsonObject:
 
 
 class CeciClient:
-    """Calls one ceci-planner service. Thread-safe (no shared state beyond its settings)."""
+    """Calls one ceci-planner service; thread-safe."""
 
     def __init__(
         self,
@@ -222,88 +189,57 @@ class CeciClient:
         self.timeout_s = timeout_s
         self.request_id = request_id
 
-    # -------------------------------------------------------------- calls
     def health(self) -> Health:
         """GET /healthz: the process is alive."""
         return Health(status=str(self._call("GET", "/healthz")["status"]))
 
     def ready(self) -> ModelInfo:
         """GET /readyz: the loaded model (RequestRejected 503 while it loads)."""
-        return ModelInfo(**self._call("GET", "/readyz")["model"])
+        return _record(ModelInfo, self._call("GET", "/readyz")["model"])
 
     def affordance(self, graph: Mapping[str, Any]) -> Estimates:
         """POST /affordance: every object's affordance distribution."""
         body = self._call("POST", "/affordance", {"graph": graph})
         return Estimates(
-            nodes=[_estimate(n) for n in body["nodes"]],
-            model=ModelInfo(**body["model"]),
-            warnings=list(body["warnings"]),
+            [_record(ObjectEstimate, n) for n in body["nodes"]],
+            _record(ModelInfo, body["model"]),
+            list(body["warnings"]),
         )
 
     def plan(self, graph: Mapping[str, Any], task: Task, start: Start, **options: Any) -> Plan:
         """POST /plan. `options`: max_targets, min_probability, cost_weight, visited,
         excluded (see the API); unknown names are refused by the service (422)."""
-        request: JsonObject = {
-            "graph": graph,
-            "task": task_field(task),
-            "start": start_field(start),
-        }
+        request: JsonObject = {"graph": graph, "task": task_field(task)}
+        request["start"] = start_field(start)
         if options:
             request["options"] = {
                 k: list(v) if isinstance(v, set | frozenset | tuple) else v
                 for k, v in options.items()
             }
         body = self._call("POST", "/plan", request)
-        t = body["task"]
-        return Plan(
-            task=TaskInfo(t["category"], t["affordance"], t.get("text")),
-            targets=[
-                Target(
-                    str(x["id"]),
-                    str(x["room"]),
-                    float(x["probability"]),
-                    float(x["travel_cost"]),
-                    float(x["score"]),
-                )
-                for x in body["targets"]
-            ],
-            room_order=[_visit(v) for v in body["room_order"]],
-            expected_cost=float(body["expected_cost"]),
-            success_probability=float(body["success_probability"]),
-            method=str(body["method"]),
-            warnings=list(body["warnings"]),
-            unreachable=[
-                Unreachable(str(u["id"]), u.get("room"), str(u["reason"]))
-                for u in body["unreachable"]
-            ],
-            affordances=[_estimate(n) for n in body["affordances"]],
-            raw=body,
-        )
+        lists = {"targets": Target, "room_order": RoomVisit, "unreachable": Unreachable}
+        parsed = {k: [_record(cls, x) for x in body[k]] for k, cls in lists.items()}
+        parsed["affordances"] = [_record(ObjectEstimate, n) for n in body["affordances"]]
+        return _record(Plan, body | parsed | {"task": _record(TaskInfo, body["task"]), "raw": body})
 
-    # -------------------------------------------------------------- transport
     def _call(self, method: str, path: str, body: JsonObject | None = None) -> JsonObject:
         url = self.base_url + path
         headers = {"Accept": "application/json"}
-        data = None
-        if body is not None:
-            data = json.dumps(body, allow_nan=False).encode("utf-8")
-            headers["Content-Type"] = "application/json"
-        if self.token:
-            headers["Authorization"] = f"Bearer {self.token}"
-        if self.request_id:
-            headers["X-Request-ID"] = self.request_id
+        headers |= {} if body is None else {"Content-Type": "application/json"}
+        headers |= {"Authorization": f"Bearer {self.token}"} if self.token else {}
+        headers |= {"X-Request-ID": self.request_id} if self.request_id else {}
+        data = None if body is None else json.dumps(body, allow_nan=False).encode("utf-8")
         req = urllib.request.Request(url, data=data, headers=headers, method=method)
         try:
             with urllib.request.urlopen(req, timeout=self.timeout_s) as resp:
-                return self._json(resp.read(), url)
+                payload = resp.read()
         except urllib.error.HTTPError as exc:
             payload = exc.read()
             try:
                 err = json.loads(payload) if payload else {}
             except ValueError:
-                err = {}
-            if not isinstance(err, dict):
-                err = {}
+                err = None
+            err = err if isinstance(err, dict) else {}
             problems = [
                 Problem(list(i.get("loc", [])), str(i.get("msg", "")), str(i.get("type", "")))
                 for i in err.get("detail", [])
@@ -320,21 +256,17 @@ class CeciClient:
                 f"cannot reach the ceci-planner service at {self.base_url} ({reason}); is "
                 "`ceci serve` running there?"
             ) from None
-
-    @staticmethod
-    def _json(payload: bytes, url: str) -> JsonObject:
         try:
             value = json.loads(payload)
         except ValueError:
             raise ServiceUnavailable(
-                f"{url} did not answer with JSON: is it a ceci-planner service?"
+                f"{url} did not answer with JSON: is it ceci-planner?"
             ) from None
         if not isinstance(value, dict):
             raise ServiceUnavailable(f"{url} answered {type(value).__name__}, not a JSON object")
         return value
 
 
-# ---------------------------------------------------------------------------------- CLI
 def format_plan(plan: Plan) -> str:
     aff = plan.task.affordance
     lines = [f"task: {plan.task.category} → {aff}", "targets:"]
@@ -349,9 +281,7 @@ def format_plan(plan: Plan) -> str:
         lines.append(
             f"  {i}. {r.room:<14} p={r.probability:.2f}  arrive at {r.arrival_cost:.1f}{via}"
         )
-    lines.append(
-        f"expected cost {plan.expected_cost:.1f}, success probability {plan.success_probability:.2f}"
-    )
+    lines.append(f"expected cost {plan.expected_cost:.1f}, success {plan.success_probability:.2f}")
     lines += [f"warning: {w}" for w in plan.warnings]
     return "\n".join(lines)
 
@@ -378,16 +308,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("task", help='free text, e.g. "fetch a chair to drag", or chair:dragged')
     parser.add_argument("--start", required=True, help="room id or x,y,z")
     parser.add_argument("--max-targets", type=int, default=None, metavar="N")
+    url = os.environ.get("CECI_URL", "http://127.0.0.1:8000")
     parser.add_argument(
-        "--url",
-        default=os.environ.get("CECI_URL", "http://127.0.0.1:8000"),
-        help="service base URL (default: $CECI_URL or %(default)s)",
+        "--url", default=url, help="service URL (default: $CECI_URL or %(default)s)"
     )
-    parser.add_argument(
-        "--token",
-        default=os.environ.get("CECI_API_TOKEN"),
-        help="bearer token (default: $CECI_API_TOKEN)",
-    )
+    token = os.environ.get("CECI_API_TOKEN")
+    parser.add_argument("--token", default=token, help="bearer token (default: $CECI_API_TOKEN)")
     args = parser.parse_args(argv)
 
     try:
@@ -399,13 +325,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     options = {} if args.max_targets is None else {"max_targets": args.max_targets}
     try:
         plan = client.plan(graph, parse_task(args.task), args.start, **options)
-    except RequestRejected as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        if exc.supported:
-            print(format_supported(exc.supported), file=sys.stderr)
-        return 1
     except CeciError as exc:
         print(f"error: {exc}", file=sys.stderr)
+        if isinstance(exc, RequestRejected) and exc.supported:
+            print(format_supported(exc.supported), file=sys.stderr)
         return 1
     print(format_plan(plan))
     return 0

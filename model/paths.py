@@ -25,10 +25,7 @@ def last_checkpoint(evaluated: str | Path) -> Path | None:
 
 
 def data_dir(explicit: str | Path | None = None) -> Path | None:
-    """The data directory: `explicit`, else `$CECI_DATA_DIR`, else `../shared/data` if it exists.
-
-    Returns None when nothing is configured and the default does not exist.
-    """
+    """The data directory: `explicit`, else `$CECI_DATA_DIR`, else `../shared/data` if it exists."""
     if explicit is not None:
         return Path(explicit)
     env = os.environ.get(ENV_VAR)
@@ -47,10 +44,6 @@ def hm3d_zip(root: Path) -> Path:
 
 def hm3d_metadata(root: Path) -> Path:
     return root / "hm3dsem" / "metadata.csv"
-
-
-def mp3d_category_mapping(root: Path) -> Path:
-    return root / "matterport3d" / "category_mapping.tsv"
 
 
 def mp3d_example_house(root: Path) -> Path:

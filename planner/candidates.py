@@ -1,11 +1,4 @@
-"""Candidate objects for a task: objects of the task's category, with their affordance probability.
-
-An object's class is resolved as the model resolves it (`RawMapping.resolve_object`):
-its label through the taxonomy and raw mapping, else its raw label. It is a candidate when that
-class belongs to the task's category. The model outputs a distribution for every such object, so
-a candidate missing from the affordance mapping (or an entry for a node the graph lacks) means
-the mapping belongs to another graph: that is an `AffordanceError` naming every such node.
-"""
+"""Candidate objects for a task: objects of its category, with their affordance probability."""
 
 from __future__ import annotations
 
@@ -36,7 +29,8 @@ def find_candidates(
     taxonomy: Taxonomy,
     mapping: RawMapping,
 ) -> list[Candidate]:
-    """Every object of `task.category`, in graph order, with p = affordances[id][task.affordance]."""
+    """Every object of `task.category` (class resolved as the model does), in graph order, with
+    p = affordances[id][task.affordance]. Raises AffordanceError naming missing or extra nodes."""
     problems: list[Problem] = []
     if not isinstance(affordances, Mapping):
         raise AffordanceError(

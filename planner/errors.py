@@ -1,8 +1,4 @@
-"""Typed planner errors. Each names what was wrong (field, node id) and what would be accepted.
-
-The errors listing several problems share `model.graph.errors.ProblemsError` and `Problem` with
-`SceneGraphError`.
-"""
+"""Typed planner errors. Each names what was wrong (field, node id) and what would be accepted."""
 
 from __future__ import annotations
 
@@ -41,11 +37,7 @@ StartField = Literal["node", "position"]
 
 
 class StartError(PlannerError):
-    """The start is unusable: unknown id, wrong layer, bad position, or no candidate reachable.
-
-    `field` names the start field at fault: by default `"node"` when a node id is given, else
-    `"position"`.
-    """
+    """The start is unusable: unknown id, wrong layer, bad position, or no candidate reachable."""
 
     def __init__(self, msg: str, node_id: str | None = None, field: StartField | None = None):
         self.node_id = node_id
@@ -54,11 +46,7 @@ class StartError(PlannerError):
 
 
 class TaskParseError(PlannerError):
-    """A task could not be resolved to exactly one (category, affordance).
-
-    `understood` is a JSON-ready account of what the parser matched; `supported` maps each
-    category to {affordance: [example phrases]}.
-    """
+    """A task could not be resolved to exactly one (category, affordance)."""
 
     def __init__(
         self,

@@ -1,23 +1,8 @@
 """How much work one plan may do, and how a caller stops it.
 
-Measured (`bench/plan_bounds.py`) the planner's cost grows with
-
-- n, the rooms of the visit order (rooms holding a reachable candidate with P > 0): the
-  heuristic holds a few dense n × n float64 matrices (≈ 5 · 8n² bytes: 160 MB at 2,000 rooms)
-  and runs in O(n²) per sweep;
-- the shortest paths between those rooms: one Dijkstra per room over the navigation graph
-  (rooms and places, joined by `adjacent` edges and place → room links), each
-  O(V + E log V): n · (V + 2E) is the work it does.
-
-So a plan is refused (`PlanTooLargeError`, before either is computed) when n exceeds
-`MAX_ORDER_ROOMS` or n · (V + 2E) exceeds `MAX_PATH_WORK`; both are far above real buildings
-(tens of rooms, a few thousand places). At the limits a plan takes a few seconds and under 1 GB
-(README, "Reliability").
-
-`WorkBudget` stops a plan from outside: its `check()`, called between Dijkstra batches and
-local-search sweeps, raises `WorkCancelled` once its deadline has passed or its event is set
-(the service sets it when it answers 504 or shuts down), so abandoned work ends within one
-batch or sweep instead of running on.
+A plan is refused (`PlanTooLargeError`, before any work) when its visit order would hold more
+than `MAX_ORDER_ROOMS` rooms or its shortest paths n · (V + 2E) exceed `MAX_PATH_WORK`.
+`WorkBudget.check()` raises `WorkCancelled` once its deadline passes or its event is set.
 """
 
 from __future__ import annotations
@@ -48,10 +33,7 @@ class WorkCancelled(Exception):
 
 @dataclass(slots=True)
 class WorkBudget:
-    """A deadline (a `time.monotonic()` value) and/or an event that stop the work when set.
-
-    `checks` counts the `check()` calls, so tests can see that long loops consult it.
-    """
+    """A deadline (a `time.monotonic()` value) and/or an event that stop the work when set."""
 
     deadline: float | None = None
     cancel: threading.Event | None = None

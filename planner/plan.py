@@ -1,41 +1,11 @@
 """make_plan: targets and the expected-cost-optimal room visit order for one task.
 
-1. Candidates are the objects of the task's category (`planner.candidates`), less those that are
-   excluded (the object, or its place or room, is in `options.excluded`), lie in a visited room
-   (`options.visited`: searched without success), or have p < `options.min_probability`.
-2. Each remaining candidate's travel cost c from the start (`planner.travel_cost`); one whose
-   room cannot be reached, or that lies in no room, is listed in `Plan.unreachable`, never
-   silently dropped, and takes no part in what follows.
-3. Targets: the reachable candidates ranked by score = p / (1 + cost_weight·c)
-   (`planner.ranking`), the best `max_targets`.
-4. Room order. With `room_probabilities` (room id → P_r, the estimator's room-level
-   expectation), the rooms are every reachable room the mapping names, including rooms with
-   no observed candidate (`options.include_unobserved`, default true; else only rooms holding
-   a reachable candidate), less visited and excluded rooms; a room's tried (excluded)
-   candidates condition its P_r (`planner.room_probability`). Without them, P_r is the
-   independence product 1 - Π_{i in r}(1 - p_i) over each room's reachable candidates, and a
-   warning says so. Rooms are treated as independent of one another; rooms with P_r = 0 are
-   left out (visiting them cannot help). The order minimizing `options.objective` is found
-   exactly (Held–Karp) for up to `exact_max_rooms` rooms, heuristically beyond
-   (`planner.visit_order`): by default (`if_found`) the expected cost until success given that
-   a room succeeds, Σ_k d(π_{k-1}, π_k)·(Π_{j<k}(1 - P_{π_j}) - S)/(1 - S), S = Π_r(1 - P_r);
-   `expected`: the unconditional Σ_k d(π_{k-1}, π_k)·Π_{j<k}(1 - P_{π_j}), which also prices
-   the whole tour walked when nothing is found. The plan gives both of the order it chose
-   (`expected_cost`, `expected_cost_if_found`).
-   `success_probability` = 1 - Π_r(1 - P_r) over the rooms in the order; each `RoomVisit`
-   says how many candidates were observed there (`observed_candidates`) and the route its cost
-   measures from the previous stop (`path`, `TravelCosts.path`).
-
-Replanning: after searching room r without success, plan again from `StartNode(r)` with r added
-to `visited` (and any objects tried there to `excluded`). Rooms being independent, the other
-rooms' P_r are unchanged by that failure, so the new plan is the correct conditional one; a
-graph updated with what the robot saw on the way can be sent instead.
-
-Work bounds (`planner.limits`): a plan whose room order would hold more than
-`MAX_ORDER_ROOMS` rooms, or whose shortest paths would exceed `MAX_PATH_WORK`, is refused with
-`PlanTooLargeError` before either is computed; an optional `WorkBudget` stops the travel-cost
-and room-order loops (`WorkCancelled`). The input order never decides the answer: candidates
-and rooms are taken in id order, and ties in the ranking go to the lower cost, then the id.
+Candidates (`planner.candidates`) less excluded, visited and improbable ones get a travel cost c
+(`planner.travel_cost`; unreachable ones go to `Plan.unreachable`); targets are ranked by
+score = p / (1 + cost_weight·c) (`planner.ranking`). Rooms with P_r > 0 (given, conditioned by
+`planner.room_probability`, else the independence product of their candidates) are ordered to
+minimize `options.objective` (`planner.visit_order`). Work bounds: `planner.limits`. Candidates
+and rooms are taken in id order, so the input order never decides the answer.
 """
 
 from __future__ import annotations
@@ -168,10 +138,8 @@ class PlanOptions:
 
 @dataclass(frozen=True, slots=True)
 class RoomVisit:
-    """One room of the visit order: its success probability, the cost on arriving there, `path`
-    (the nodes travelled from the previous stop, the start's node or the previous room, to it,
-    both ends included; `TravelCosts.path`) and how many candidates (reachable, not excluded)
-    were observed in it."""
+    """One room of the visit order: its success probability, cost on arrival, `path` from the
+    previous stop (both ends included) and its observed candidates."""
 
     room: str
     probability: float
@@ -257,13 +225,8 @@ def make_plan(
     room_probabilities: Mapping[str, float] | None = None,
     budget: WorkBudget | None = None,
 ) -> Plan:
-    """Plan one task (see the module docstring). Raises PlannerError subclasses on bad input
-    (PlanTooLargeError over the work limits), WorkCancelled when `budget` stops it.
-
-    `affordances`: object id → {affordance: P(the object affords it)}; `room_probabilities`:
-    room id → P(the room holds an object that affords the task), or None for the independence
-    product of the objects' estimates.
-    """
+    """Plan one task (steps: the module docstring). Raises PlannerError subclasses on bad input
+    (PlanTooLargeError over the work limits), WorkCancelled when `budget` stops it."""
     opts = options if options is not None else PlanOptions()
     opts.check_against(graph)
     given = (

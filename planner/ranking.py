@@ -1,15 +1,6 @@
-"""Target score and ranking.
+"""Target score and ranking: score = p / (1 + cost_weight · c), then lower cost, then node id.
 
-    score = p / (1 + cost_weight · c)
-
-p is the probability of the task's affordance and c the travel cost from the start (metres,
-or hops under the hop-count fallback). `cost_weight` is per cost unit: at the default 0.1 an
-object 10 m away scores half its probability; 0 ranks by probability alone.
-
-Ranking is by score (higher first), then travel cost (lower first), then node id (Unicode
-code-point order), so that the input order never decides. Scores and costs equal to 12
-significant digits count as tied: sums of the same distances taken along different paths differ
-in their last bits.
+Scores and costs equal to 12 significant digits count as tied.
 """
 
 from __future__ import annotations

@@ -1,18 +1,9 @@
 """Room success probabilities P_r = P(room r holds an object that affords the task | graph).
 
-Two sources (`RoomSource`):
-
-- `model`: the estimator's room-level expectation, given to `make_plan` as room id → P. It
-  covers rooms where no candidate has been observed (the expectation of unseen objects).
-- `independence_product`: without it, P_r = 1 − Π_{i in r}(1 − p_i) over the room's observed
-  candidates, as if they succeeded independently; a room with none gets 0.
-
-Objects already tried (`excluded`) are known failures. With a model P_r, the room's probability
-given that they failed is, by Bayes (a tried object affording the task implies the room holds
-one): P'_r = (P_r − q) / (1 − q), q = 1 − Π_{tried i}(1 − p_i), floored at the largest p_i of
-the room's remaining candidates (the room holds a suitable object whenever one of them is) and
-at 0 (also when q = 1). The independence product simply leaves the tried objects out, which is
-the same rule under its assumption.
+Sources (`RoomSource`): the model's room expectation, or the independence product
+P_r = 1 − Π_{i in r}(1 − p_i) over the room's observed candidates. Tried objects condition a
+model P_r by Bayes: P'_r = (P_r − q) / (1 − q), q = 1 − Π_{tried i}(1 − p_i), floored at the
+largest remaining p_i and at 0.
 """
 
 from __future__ import annotations

@@ -1,25 +1,4 @@
-"""Task parsing: free text or {"category", "affordance"} → a validated `Task`.
-
-Free text is matched against the taxonomy's vocabulary (model/data/taxonomy.toml):
-category `nouns` ("cup", "towel") and per-affordance `phrases` ("hot tea", "drag").
-
-- Words are lower-cased tokens; a phrase matches a run of whole tokens (word boundaries), each
-  token being the phrase word or a regular inflection of it (drag → drags, dragged, dragging;
-  dry → dries, dried, drying; store → stored, storing; box → boxes).
-- Every noun and phrase is tried longest first (by word count); a match may not overlap one
-  already taken, so "container for liquid" wins over "container" and "hot tea" over "tea".
-- Each noun names one or more categories ("container" names both container categories). The
-  candidate categories are those named by every matched noun (all categories if no noun).
-- The affordance matches inside the candidate categories must name exactly one
-  (category, affordance). Otherwise the task is rejected with a `TaskParseError`: no affordance
-  ("get a container"), two affordances ("tea or juice"), one phrase in two categories and no
-  noun to choose, nouns of different categories ("a chair and a towel"), or an affordance of a
-  category the noun excludes ("a chair to dry the floor"). The parser never guesses.
-- Text it cannot read faithfully is rejected as not understood, before any match counts: a
-  negation outside a matched phrase ("I don't want a chair to drag", "never fetch ...", "a mug
-  that is not for hot tea"; "not for drinking" is itself a phrase), and letters outside a–z
-  (a task in another language or script: the vocabulary is English).
-"""
+"""Task parsing: free text or {"category", "affordance"} → a validated `Task`."""
 
 from __future__ import annotations
 
@@ -198,10 +177,7 @@ def parse_task(task: str | Mapping[str, str], taxonomy: Taxonomy) -> Task:
 
 def _parse_pair(text: str, taxonomy: Taxonomy) -> Task | None:
     """`name:affordance` (a category, one of its classes or nouns, then one of its affordances,
-    no spaces) → its Task; None when `text` is not of that form, so it is read as free text.
-
-    Raises TaskParseError when the name is known but the affordance is not one of its own.
-    """
+    no spaces) → its Task; None when `text` is not of that form, so it is read as free text."""
     head, sep, tail = text.strip().partition(":")
     if not sep or any(ch.isspace() for ch in text.strip()):
         return None

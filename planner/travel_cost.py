@@ -1,29 +1,4 @@
-"""Travel cost over a scene graph: from a start to rooms, places and objects, and between rooms.
-
-Three modes, chosen from the graph (`CostMode`):
-
-- `shortest_path`: the graph has `adjacent` edges (room–room and/or place–place). The
-  navigation graph holds rooms and places; its edges are the `adjacent` edges plus a link from
-  each place to its room. Edge weight = Euclidean distance between the two nodes' positions;
-  costs are Dijkstra shortest paths (scipy's `csgraph`, over a sparse matrix). A room in
-  another component is unreachable.
-- `straight_line`: no `adjacent` edges. Start → room is the Euclidean distance to the room
-  position, room → room likewise.
-- `hop_count`: some room (or, in `shortest_path`, place) has no position even after the
-  centroid fill below. Every edge counts 1: the same navigation graph, or without `adjacent`
-  edges the containment tree (rooms joined through their building). A warning says so.
-
-A room (place) without a position gets the centroid of its positioned objects, with a warning.
-An object is reached through its place (in `shortest_path` mode, if its parent is a place) or
-its room, plus the straight leg from there to the object's position (0 if it has none). A start
-position attaches to the nearest room or place (`shortest_path`) or is used directly
-(`straight_line`); `hop_count` cannot place a position and needs a start node id. `path` gives
-the nodes a leg travels through, so that a drawing follows the route the costs measure.
-
-Every cost is finite: a distance that overflows (coordinates near ±1e308) is a PlannerError
-naming the nodes, never an infinite or NaN cost. Room-to-room costs run one Dijkstra per room,
-in batches, checking the optional `WorkBudget` between batches (`planner.limits`).
-"""
+"""Travel cost over a scene graph: from a start to rooms, places and objects, and between rooms."""
 
 from __future__ import annotations
 
@@ -44,7 +19,8 @@ _BATCH = 32
 
 
 class CostMode(StrEnum):
-    """How travel cost is measured (see the module docstring)."""
+    """How travel cost is measured: Dijkstra over `adjacent` edges, else straight lines, else
+    hop counts where positions are missing."""
 
     SHORTEST_PATH = "shortest_path"
     STRAIGHT_LINE = "straight_line"
@@ -331,10 +307,7 @@ class TravelCosts:
         return np.minimum(out, out.T)
 
     def object_access(self, obj_id: str) -> tuple[str | None, float, bool]:
-        """(node the object is reached through, leg cost from it, whether the leg is measured).
-
-        The access node is None if the object lies in no room.
-        """
+        """(node the object is reached through, leg cost from it, whether the leg is measured)."""
         g = self.graph
         room = g.room_of(obj_id)
         if room is None:
@@ -351,15 +324,7 @@ class TravelCosts:
         return access, _dist(a_pos, o_pos, f"{access!r} and object {obj_id!r}"), True
 
     def path(self, source: str | None, target: str, within: float = math.inf) -> tuple[str, ...]:
-        """The nodes travelled from `source` to `target` (rooms or places), both ends included.
-
-        A shortest path over the navigation graph (`shortest_path`, `hop_count`: it may pass
-        places, rooms or, in `hop_count` without adjacency, the building), else the straight leg
-        `(source, target)`. `source` None is a start position used directly: `(target,)`. Empty
-        when `target` cannot be reached (or lies farther than `within`). One Dijkstra from
-        `source`, after a budget check, that stops at the cost `within`: given the leg's known
-        cost, it explores only the nodes nearer than the target.
-        """
+        """The nodes travelled from `source` to `target` (rooms or places), both ends included."""
         if source is None or source == target:
             return (target,)
         nav = self._nav

@@ -1,21 +1,8 @@
 """Paper-style augmentation: incomplete copies of an encoded graph with random objects deleted.
 
-For each ground-truth graph the paper adds incomplete graphs made "by deleting object nodes at
-random, until the number of deleted nodes is equal to 20% of the original number of nodes".
-Here the count is `round_half_up(fraction · N)` over all N nodes (building, rooms and objects),
-only object rows are ever deleted, and when a graph has fewer objects than that, every object
-is deleted (building and rooms stay). The work is done on `EncodedGraph` arrays: rows are
-dropped and `edge_index`, `room`, `target` and `has_target` are re-indexed.
-
-Heavier deletion (`heavy_augment_graph`) trains the room-level estimate on graphs where whole
-parts were never observed, in turn: half of all objects at random; every object of a room, for
-each room with probability 1/2 (rooms with nothing observed); every object of one category in a
-room, for each such (room, category) with probability 1/2 (rooms with no observed candidate).
-Rooms are never deleted, so each keeps the room-level truth of the full graph (`room_target`).
-
-Ground truth stays on the target side: an augmented graph's input is still only `labels`,
-`room_label`, `room_label_extra` and `edge_index`, and its `target`/`has_target` rows are those
-of the kept nodes.
+`augment_graph` deletes round_half_up(fraction · N) object rows (N counts every node; all objects
+when there are fewer); `heavy_augment_graph` deletes half of all objects, whole rooms' objects or
+one category's objects in a room. Rooms are never deleted; the kept rows keep their targets.
 """
 
 from __future__ import annotations
@@ -92,11 +79,16 @@ def augmentation_rng(seed: int, scene_id: str, k: int) -> np.random.Generator:
 
 
 def delete_random_objects(
-    graph: EncodedGraph, taxonomy: Taxonomy, fraction: float, rng: np.random.Generator
+    graph: EncodedGraph,
+    taxonomy: Taxonomy,
+    fraction: float,
+    rng: np.random.Generator,
+    of_objects: bool = False,
 ) -> EncodedGraph:
-    """One incomplete copy: `deletion_count(N, objects, fraction)` random object rows deleted."""
+    """One incomplete copy: round_half_up(fraction · N) random object rows deleted, N the nodes
+    (the objects with `of_objects`)."""
     objects = object_rows(graph, taxonomy)
-    count = deletion_count(graph.num_nodes, objects.size, fraction)
+    count = deletion_count(objects.size if of_objects else graph.num_nodes, objects.size, fraction)
     chosen = rng.choice(objects, size=count, replace=False) if count else objects[:0]
     return drop_rows(graph, np.sort(chosen))
 
@@ -105,16 +97,6 @@ HEAVY_MODES = ("half", "rooms", "room_categories")
 HEAVY_SEED_OFFSET = (
     1_000_000  # copy k of the heavy kind draws from augmentation_rng(.., offset + k)
 )
-
-
-def delete_fraction_of_objects(
-    graph: EncodedGraph, taxonomy: Taxonomy, fraction: float, rng: np.random.Generator
-) -> EncodedGraph:
-    """`round_half_up(fraction · objects)` random object rows deleted."""
-    objects = object_rows(graph, taxonomy)
-    count = deletion_count(objects.size, objects.size, fraction)
-    chosen = rng.choice(objects, size=count, replace=False) if count else objects[:0]
-    return drop_rows(graph, np.sort(chosen))
 
 
 def _delete_groups(
@@ -139,10 +121,7 @@ def delete_rooms(
 def delete_room_categories(
     graph: EncodedGraph, taxonomy: Taxonomy, p: float, rng: np.random.Generator
 ) -> EncodedGraph:
-    """Every object of category c in room r deleted, for each such (r, c) with probability p.
-
-    Objects without a category are kept.
-    """
+    """Every object of category c in room r deleted, for each such (r, c) with probability p."""
     if not 0.0 <= p <= 1.0:
         raise AugmentError(f"room-category deletion probability {p!r} must be within [0, 1]")
     objects = object_rows(graph, taxonomy)
@@ -164,7 +143,7 @@ def heavy_augment_graph(
         rng = augmentation_rng(seed, graph.scene_id, HEAVY_SEED_OFFSET + k)
         mode = HEAVY_MODES[k % len(HEAVY_MODES)]
         if mode == "half":
-            out.append(delete_fraction_of_objects(graph, taxonomy, 0.5, rng))
+            out.append(delete_random_objects(graph, taxonomy, 0.5, rng, of_objects=True))
         elif mode == "rooms":
             out.append(delete_rooms(graph, taxonomy, 0.5, rng))
         else:

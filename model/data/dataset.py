@@ -1,26 +1,4 @@
-"""The HM3D ground-truth dataset: per-scene graphs, scene splits and augmentation.
-
-Ground truth (paper, "Dataset Generation and Data Augmentation"): one graph per HM3D scene with a
-`building` node, one `room_<region>` node per region and one `obj_<instance id>` node per
-instance whose raw name resolves to a class; `contains` edges run building → room → object.
-With `DatasetConfig.keep_unresolved`, instances whose raw name the mapping drops (walls,
-vents...) are kept too, labelled with that name, so that they encode as `unknown` input nodes.
-The statistics carry no positions, so none are set. Each room is labelled with HM3D's weighted
-room-type vote (`room` when there is none), which the encoder reads as the room type when the
-room-type taxonomy knows it (a tie, "Tie: Bedroom & Office", as the composite of its types); the
-vote is also kept as `metadata["hm3d_room_type"]` (and
-`EncodedGraph.room_type`) for the room-type reference baseline.
-
-Splits, by scene: HM3D `train` scenes are split (seeded) into train and validation by
-`val_fraction`; HM3D `val` scenes form the held-out test set. Scenes absent from metadata.csv,
-or with any other split, are skipped and listed in `DatasetSummary.skipped_scenes`.
-
-The train split holds, per scene, the complete graph followed by its `augmentations` incomplete
-copies (the paper's deletion) and its `heavy_augmentations` heavily incomplete ones
-(`model.data.augment`). Validation and test hold complete graphs only.
-
-Its cache file is `model.data.dataset_cache`.
-"""
+"""The HM3D ground-truth dataset: per-scene graphs, scene splits and augmentation."""
 
 from __future__ import annotations
 
@@ -151,13 +129,7 @@ def build_ground_truth_graphs(
     taxonomy: Taxonomy,
     keep_unresolved: bool = False,
 ) -> dict[str, SceneGraph]:
-    """One ground-truth SceneGraph per scene, in first-seen order.
-
-    Instances whose raw name is dropped by, or unknown to, the mapping are skipped (with
-    `keep_unresolved`: kept as objects labelled with the raw name); each graph's `metadata`
-    counts `instances`, `mapped`, `dropped` and `unknown`. Duplicate regions or instance ids
-    within a scene are collected and raised once as a DatasetError.
-    """
+    """One ground-truth SceneGraph per scene, in first-seen order."""
     if mapping.taxonomy.sha256 != taxonomy.sha256:
         raise DatasetError(
             "the raw mapping was parsed against a different taxonomy "
@@ -233,11 +205,8 @@ def encode_ground_truth(
 def split_scenes(
     splits: Mapping[str, str], scenes: Iterable[str], val_fraction: float, seed: int
 ) -> tuple[dict[str, list[str]], list[str]]:
-    """Scenes per split (train, val, test; each sorted) and the skipped scenes (sorted).
-
-    HM3D `train` scenes are shuffled by `seed` and the first `round(val_fraction · n)` (at least
-    one when val_fraction > 0 and n >= 2) become validation; HM3D `val` scenes are the test set.
-    """
+    """Scenes per split (train, val, test; sorted) and the skipped scenes. Seeded: the
+    first round(val_fraction · n) shuffled HM3D train scenes validate; HM3D val scenes test."""
     pool = sorted(s for s in scenes if splits.get(s) == HM3D_TRAIN)
     test = sorted(s for s in scenes if splits.get(s) == HM3D_VAL)
     skipped = sorted(s for s in scenes if splits.get(s) not in (HM3D_TRAIN, HM3D_VAL))
@@ -253,9 +222,7 @@ def split_scenes(
 # --------------------------------------------------------------------------- build
 def resolve_hm3d_paths(path: Path) -> tuple[Path, Path]:
     """The HM3DSem zip and metadata.csv for `path`: a data root, its `hm3dsem/`, or the zip.
-
-    Raises DatasetError naming what was looked for when either file is missing.
-    """
+    Raises DatasetError naming what is missing."""
     p = Path(path)
     if p.is_file():
         zip_path, meta_path = p, p.parent / "metadata.csv"
@@ -286,12 +253,7 @@ def build_dataset(
     taxonomy: Taxonomy | None = None,
     mapping: RawMapping | None = None,
 ) -> HM3DDataset:
-    """Build the dataset from the HM3DSem zip and metadata.csv under `data_root`.
-
-    `data_root` may also be the `hm3dsem/` folder or the zip itself (see `resolve_hm3d_paths`).
-    Taxonomy and mapping default to the packaged ones. With `progress`, a tqdm bar runs over
-    scenes.
-    """
+    """Build the dataset from the HM3DSem zip and metadata.csv under `data_root`."""
     tax = taxonomy or load_taxonomy()
     raw = mapping or load_raw_mapping(taxonomy=tax)
     zip_path, meta_path = resolve_hm3d_paths(data_root)

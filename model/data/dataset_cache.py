@@ -1,8 +1,4 @@
-"""The dataset cache file: one compressed `.npz` of plain arrays plus a JSON header (no pickle).
-
-`save_dataset` writes an `HM3DDataset`; `load_dataset` reads it back, checking the format, its
-version, the array shapes and (optionally) the taxonomy it was built with.
-"""
+"""The dataset cache file: one compressed `.npz` of plain arrays plus a JSON header (no pickle)."""
 
 from __future__ import annotations
 
@@ -141,11 +137,7 @@ def save_dataset(ds: HM3DDataset, path: Path) -> None:
 
 
 def load_dataset(path: Path, taxonomy: Taxonomy | None = None) -> HM3DDataset:
-    """Read a cache written by `save_dataset`, validating format, version and array shapes.
-
-    With `taxonomy`, its hash must match the one the dataset was built with. Every problem
-    found is raised once as a DatasetError.
-    """
+    """Read a cache written by `save_dataset`, validating format, version and array shapes."""
     p = Path(path)
     if not p.is_file():
         raise DatasetError(f"{p}: no dataset cache here; build one with `ceci dataset build`")

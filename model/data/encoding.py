@@ -1,16 +1,4 @@
-"""SceneGraph → integer arrays the network reads: label indices, room types and `contains` edges.
-
-Only building, room and object nodes enter the model. Place nodes (Hydra) are skipped: each
-object is linked to its nearest room ancestor (or the building, if it has no room), as in the
-building → room → object graphs the model is trained on. A room's `label` is its type when it
-names one in the room-type taxonomy (`model.taxonomy.room_types`; `room` names none); a composite
-label ("Tie: Bedroom & Office") gives its first type in `room_label`, the others in
-`room_label_extra`.
-
-With targets, each labelled object carries its sub-category's distribution (`target`), and each
-room the truth of the room-level estimate (`room_target`): per category c and affordance a, 1
-when one of the room's objects of c has a raw-name annotation that affords a.
-"""
+"""SceneGraph → integer arrays the network reads: label indices, room types and `contains` edges."""
 
 from __future__ import annotations
 
@@ -93,10 +81,7 @@ def encode_graph(
     with_targets: bool = False,
     room_types: RoomTypes | None = None,
 ) -> EncodedGraph:
-    """Encode a graph. With `with_targets`, ground truth comes from each object's `raw_label`.
-
-    Room labels are read against `room_types` (default: the packaged room-type taxonomy).
-    """
+    """Encode a graph. With `with_targets`, ground truth comes from each object's `raw_label`."""
     place = Layer.PLACE
     kept = [node for node in graph.nodes if node.layer is not place]  # one row each
     node_ids = [node.id for node in kept]
@@ -209,12 +194,8 @@ def encode_graph(
 def room_truth(
     target: np.ndarray, has_target: np.ndarray, room: np.ndarray, is_room: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Each room row's truth: 1 at (category, affordance) where a labelled object in the room
-    affords it (target > 0 in its category slice); and which rows are rooms.
-
-    target: float32 [N, A]; has_target, is_room: bool [N]; room: int64 [N] (-1: none).
-    Returns float32 [N, A] (0 outside room rows) and bool [N] (= is_room).
-    """
+    """float32 [N, A] room truth (1 where a labelled object in the room affords (category,
+    affordance)) and bool [N] is_room, from target [N, A], has_target [N] and room [N]."""
     out = np.zeros(target.shape, dtype=np.float32)  # [N, A]
     src = np.flatnonzero(has_target & (room >= 0))  # [M] labelled objects in a room
     if src.size:

@@ -52,12 +52,7 @@ class CategoryCoverage:
 
 @dataclass(frozen=True, slots=True)
 class TaxonomyReport:
-    """Counts over every object instance of every region in an HM3D statistics zip.
-
-    `mapped` instances resolve to one of the taxonomy's classes; `dropped` ones are mapped to
-    `drop` (or name a structural label such as `room`, which is no object); `unknown` ones are
-    in neither the raw mapping nor the class list.
-    """
+    """Counts over every object instance of every region in an HM3D statistics zip."""
 
     source: str
     regions: int
@@ -68,13 +63,6 @@ class TaxonomyReport:
     classes: tuple[ClassCount, ...]  # in taxonomy order, including classes with no instances
     categories: tuple[CategoryCoverage, ...]  # in taxonomy order
     unknown_names: tuple[tuple[str, int], ...]  # unresolved raw names, most frequent first
-
-    def class_count(self, cls: str) -> ClassCount:
-        """The counts of one class; KeyError naming the class if it is not in the taxonomy."""
-        for c in self.classes:
-            if c.cls == cls:
-                return c
-        raise KeyError(f"{cls!r} is not a class of this report")
 
     def category(self, name: str) -> CategoryCoverage:
         """The coverage of one category; KeyError naming it if it is not in the taxonomy."""

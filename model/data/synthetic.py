@@ -1,20 +1,8 @@
-"""A seeded, license-free procedural building generator for tests and scale benchmarks.
-
-Rooms sit on a square grid of `room_size`-metre cells (row-major from the origin), objects are
-scattered inside their room, and rooms may be joined by `adjacent` edges between grid
-neighbours: a random spanning tree of the grid (so the rooms are always connected) plus each
-other neighbour pair with probability `extra_door_probability`. With `places`, each room gets
-`places_per_room` Hydra-style place nodes (room → place → object, each object under its nearest
-place), chained within a room and joined across adjacent rooms at their closest pair.
-
-Object classes follow room themes read from `model/data/synthetic_rooms.toml`. The output is
-meant to be plausible to read; it makes no realism claim, and no model is trained on it.
-"""
+"""A seeded, license-free procedural building generator for tests and scale benchmarks."""
 
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import dataclass, replace
 from functools import lru_cache
 from pathlib import Path
@@ -23,7 +11,7 @@ from typing import Any
 import numpy as np
 
 from model.graph.scene_graph import Edge, Layer, Node, Relation, SceneGraph
-from model.taxonomy.taxonomy import Taxonomy, load_taxonomy
+from model.taxonomy.taxonomy import Taxonomy, load_taxonomy, read_toml
 
 DEFAULT_THEMES_PATH = Path(__file__).with_name("synthetic_rooms.toml")
 OBJECT_HEIGHT_M = 2.0  # objects lie between the floor (z = 0) and this height
@@ -127,12 +115,7 @@ def load_themes(path: Path | None = None, taxonomy: Taxonomy | None = None) -> l
 
 @lru_cache(maxsize=8)
 def _load_themes_cached(path: str, taxonomy: Taxonomy) -> list[Theme]:
-    try:
-        with open(path, "rb") as f:
-            data = tomllib.load(f)
-    except (OSError, tomllib.TOMLDecodeError) as exc:
-        raise SyntheticError(f"{path}: {exc}") from exc
-    return parse_themes(data, taxonomy, source=path)
+    return parse_themes(read_toml(path, SyntheticError), taxonomy, source=path)
 
 
 def _spanning_doors(

@@ -1,7 +1,6 @@
 """The whole evaluation of a checkpoint on held-out graphs: the baselines fitted on the training
 graphs, the proper scores of every estimator with their goals, and Tables I/II of the paper.
-`evaluate_all` returns the report that `model.evaluation.report` writes.
-"""
+`evaluate_all` returns the report that `model.evaluation.report` writes."""
 
 from __future__ import annotations
 
@@ -99,11 +98,8 @@ def evaluate_all(
     draws: int = 1000,
     seed: int = 0,
 ) -> dict[str, Any]:
-    """Fit the baselines on `train_graphs`; evaluate them, the predictor and the `previous`
-    predictor (default: the predictor itself) on `test_graphs`: proper scores of the success
-    probabilities (objects and rooms, with scene-bootstrap intervals of the differences to
-    the predictor; `model.evaluation.proper_scores`) and Tables I/II of the distributions.
-    `last` (optional): the last shipped v2 predictor, scored beside them on the proper scores."""
+    """Fit the baselines on `train_graphs`; score them, `predictor`, `previous` and `last` on
+    `test_graphs`: proper scores with bootstrap intervals, and Tables I/II."""
     prev = previous if previous is not None else predictor
     class_prior = ClassPrior.fit(train_graphs, taxonomy)
     room_context = RoomContext.fit(train_graphs, taxonomy)

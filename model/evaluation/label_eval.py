@@ -1,22 +1,4 @@
-"""The label evaluation on HM3D: label evidence, the open vocabulary and explanations.
-
-`python -m model.evaluation.label_eval [--data DIR] [--out reports]` writes `labels.md` (the
-Markdown is `model.evaluation.label_report`) and `labels.json`:
-
-1. Label evidence on the test split (the HM3D `val` scenes): W(a) and Brier of the context-only
-   estimate against the estimate with labels, on the nodes whose raw name is annotated (these are
-   exactly the nodes with ground truth, which the annotation defines: the comparison measures
-   how much of the answer a fine label carries, not a generalization); the other category nodes
-   must be unchanged, and so must everything with labels off.
-2. An "office chair" added to every room of every test scene: P(dragged) with and without labels.
-3. The open vocabulary: leave-one-out over the mapping's names (`open_vocab.leave_one_out`), and
-   label evidence when each node's raw name is hidden from the mapping (its nearest other raw
-   name, if of the node's class, annotated and at or above the threshold, is the evidence):
-   `open_vocab_weight` is fitted on the validation split and reported on the test split.
-4. Explanations on the test split: deleting the top-attributed context node against deleting a
-   random one (both recomputed independently, by removing the node from the graph), and what an
-   explained prediction costs against a plain one.
-"""
+"""The label evaluation on HM3D: label evidence, the open vocabulary and explanations."""
 
 from __future__ import annotations
 

@@ -1,11 +1,4 @@
-"""Model cards: what a checkpoint is, generated from the checkpoint itself (never hand-edited).
-
-A card holds the checkpoint's identity (name, version, file sha256 and size), its network and
-training configuration, how training went, the data it was trained on and that data's terms;
-with an evaluation report of the same checkpoint (`ceci evaluate`'s report.json), also the
-held-out test results. `ceci train` writes one beside every checkpoint, `ceci model-card`
-regenerates one.
-"""
+"""Model cards: what a checkpoint is, generated from the checkpoint itself (never hand-edited)."""
 
 from __future__ import annotations
 

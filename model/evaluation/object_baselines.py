@@ -1,21 +1,7 @@
-"""Object-level reference estimators the CECI network is measured against, fitted on training
-graphs only.
-
-Every estimator maps an `EncodedGraph` to float64 [N, A] per-category distributions (rows of
-nodes without a category are 0), the same form `Predictor.forward_probs` returns
-(`predict_graph`), and to success probabilities P(the object affords a) in the same layout
-(`success_graph`; see `model.evaluation.success_estimators`), fitted on the binary annotations.
-
-- `ClassPrior`: the mean ground-truth vector of each class; success: the frequency of each
-  affordance among the class's labelled training objects.
-- `RoomContext`: per category, a multinomial softmax regression on log(1 + count) of each of
-  the 45 classes in the node's room, trained on soft targets (cross-entropy, L2); success: one
-  logistic regression per affordance on the same features (binary cross-entropy, L2). No graph
-  network.
-- `RoomTypeReference`: the mean ground truth (success: the affordance frequency) per (class,
-  HM3D room-type vote of the node's room), falling back to the class prior. It uses room
-  types, which the model never sees.
-"""
+"""Object-level reference estimators, fitted on training graphs only: `ClassPrior`,
+`RoomContext` (regressions on log(1 + count) of the classes in the node's room) and
+`RoomTypeReference` (per class and room type). Each gives float64 [N, A] distributions
+(`predict_graph`) and success probabilities (`success_graph`)."""
 
 from __future__ import annotations
 
@@ -145,9 +131,8 @@ def _fit_linear(
     steps: int,
     gen: torch.Generator,
 ) -> np.ndarray:
-    """Weights float64 [F, K] of a linear model on x [M, F] (last column the constant 1, not
-    penalized) minimizing data_loss(x @ w, y) + l2·Σ w[:-1]², by LBFGS from a small random
-    start drawn from `gen`."""
+    """Weights float64 [F, K] on x [M, F] (last column 1, unpenalized) minimizing
+    data_loss(x @ w, y) + l2·Σ w[:-1]², by LBFGS from a seeded start."""
     xt = torch.as_tensor(x, dtype=torch.float64)  # [M, F]
     yt = torch.as_tensor(y, dtype=torch.float64)  # [M, K]
     w = 0.01 * torch.randn(x.shape[1], y.shape[1], generator=gen, dtype=torch.float64)

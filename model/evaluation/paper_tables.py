@@ -1,16 +1,5 @@
 """The paper's Table I (distances) and Table II (correlations) on held-out graphs, and the
-estimators that show how the tables can be gamed.
-
-Table I compares each labelled node's predicted distribution with its ground truth, in two
-readings of scipy's 1-D distances:
-- (a) `indexed`: support = affordance index 0..k-1, weights = the probabilities;
-- (b) `samples`: the two probability vectors themselves treated as k samples each
-  (probably what the paper computed).
-Table II correlates (Pearson) each predicted affordance, and each ground-truth affordance, with
-the presence (0/1) of each class in the node's room, over the labelled nodes of a category, and
-gives the Frobenius norm of the difference. An undefined correlation (a constant column, e.g. a
-class present in every or no room, or a constant prediction) counts as 0.
-"""
+estimators that show how the tables can be gamed."""
 
 from __future__ import annotations
 
@@ -138,10 +127,7 @@ def moments(values: np.ndarray) -> dict[str, float | None]:
 
 
 def pearson_matrix(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """[k, C] Pearson correlations of each column of a [M, k] with each column of b [M, C].
-
-    Entries with a constant column are NaN.
-    """
+    """[k, C] Pearson correlations of each column of a [M, k] with each column of b [M, C]."""
     ac = a - a.mean(axis=0)
     bc = b - b.mean(axis=0)
     num = ac.T @ bc  # [k, C]

@@ -1,7 +1,4 @@
-"""The report's figures: the paper's Fig. 2 correlation heatmaps and reliability diagrams.
-
-Figures are drawn with matplotlib's Agg backend at 100 dpi, sized to be read at 100% zoom.
-"""
+"""The report's figures: the paper's Fig. 2 correlation heatmaps and reliability diagrams."""
 
 from __future__ import annotations
 
@@ -74,10 +71,8 @@ def save_reliability(
     path: Path,
     histogram_of: str = "ceci",
 ) -> Path:
-    """Reliability diagrams, one panel per category: observed frequency against mean predicted
-    probability per bin, one line per estimator (`reliability[estimator][category]`, as
-    `model.evaluation.scores.reliability` gives it), and under each panel the share of
-    `histogram_of`'s predictions per bin."""
+    """Reliability diagrams per category, one line per estimator, with the share of
+    `histogram_of`'s predictions per bin under each panel."""
     plt = _pyplot()
     cats = list(next(iter(reliability.values())))
     fig = plt.figure(figsize=(12, 9.6), constrained_layout=True)

@@ -1,13 +1,5 @@
 """The proper-score evaluation: object- and room-level Brier, log loss and ECE per category, with
-reliability data and scene-bootstrap intervals of the differences to a reference estimator.
-
-Object level: the labelled nodes of the full test graphs (truth: the binary annotation of the
-raw name). Room level: every room of each test graph observed with a share of its objects
-deleted (`fractions`, seeded; 0 = the full graph), against the truth of the full graph; also
-reported on the subset of rooms where an object of the category was observed. The bootstrap
-resamples test scenes with replacement (`draws` seeded draws, the same draws for every
-estimator, so differences are paired).
-"""
+reliability data and scene-bootstrap intervals of the differences to a reference estimator."""
 
 from __future__ import annotations
 

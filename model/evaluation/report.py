@@ -1,7 +1,6 @@
 """The evaluation report: report.json, report.md and its figures, generated from `evaluate_all`'s
 result (never edited by hand). The proper scores are the headline; Tables I and II follow as
-the comparison with the paper (`model.evaluation.report_paper`).
-"""
+the comparison with the paper (`model.evaluation.report_paper`)."""
 
 from __future__ import annotations
 

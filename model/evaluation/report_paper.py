@@ -1,6 +1,5 @@
 """The paper-comparison sections of the report: Tables I and II in both readings, why they
-cannot be the headline (measured gaming checks), the old W(a) targets, the sweep and training.
-"""
+cannot be the headline (measured gaming checks), the old W(a) targets, the sweep and training."""
 
 from __future__ import annotations
 

@@ -1,10 +1,4 @@
-"""How much the estimates move when a graph also holds objects that resolve to no class.
-
-A Matterport3D house is read twice: as imported (objects the mapping drops are left out) and with
-those objects kept, labelled with their raw names (`Mp3dImportConfig.keep_dropped`), as a robot's
-detector would report walls, vents and unmapped things. The shift is the absolute change of
-every success probability of the objects both graphs share, and of every room estimate.
-"""
+"""How much the estimates move when a graph also holds objects that resolve to no class."""
 
 from __future__ import annotations
 

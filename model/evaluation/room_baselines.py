@@ -1,16 +1,5 @@
 """Room-level reference estimators: P(room holds an object of a's category that affords a),
-fitted on training graphs only (truth from the full graphs, `model.evaluation.truth`).
-
-- `BaseRate`: a constant per (category, affordance): the share of training rooms that hold one.
-- `ObservedBaseRate`: two constants per (category, affordance): the share among training rooms
-  where an object of the category was observed, and among those where none was (partial
-  copies as below).
-- `RoomTypeRate`: the same share per HM3D room-type vote of the room, shrunk toward the base
-  rate by `prior_rooms` pseudo-rooms; the base rate for rooms with no (or an unseen) type.
-- `RoomContextRooms`: one logistic regression per (category, affordance) on log(1 + count) of
-  each class among the room's *observed* objects, fitted on partial copies of the training
-  graphs (objects deleted as in evaluation) against the full graphs' truth.
-"""
+fitted on training graphs only (truth from the full graphs, `model.evaluation.truth`)."""
 
 from __future__ import annotations
 

@@ -1,17 +1,9 @@
-"""Proper scores and calibration of probability estimates against binary outcomes, and the
-scene bootstrap of their differences.
+"""Proper scores and calibration against binary outcomes, and the scene bootstrap.
 
-Rows are items (an object node, or a room) and columns the k affordances of one category:
-p, y float64 [M, k], y in {0, 1}.
-
-- Brier score: per row Σ_a (p_a − y_a)², averaged over rows.
-- Log loss: per row Σ_a −[y_a log p_a + (1 − y_a) log(1 − p_a)], p clipped to
-  [EPS, 1 − EPS], averaged over rows.
-- Expected calibration error (ECE): over all M·k (p, y) pairs, in BINS equal-width bins of p,
-  Σ_b (n_b / n)·|mean p_b − mean y_b|.
-
-Each is a ratio of sums over rows, so a set of scenes is summarized by per-scene sums
-(`SceneSums`), and a bootstrap draw (scenes resampled with replacement) is a weighted sum.
+For p, y float64 [M, k] (rows: items; columns: a category's affordances), averaged over rows:
+Brier Σ_a (p_a − y_a)²; log loss Σ_a −[y_a log p_a + (1 − y_a) log(1 − p_a)], p clipped to
+[EPS, 1 − EPS]; ECE over all M·k pairs in BINS equal-width bins of p,
+Σ_b (n_b / n)·|mean p_b − mean y_b|.
 """
 
 from __future__ import annotations
@@ -84,9 +76,8 @@ def scores(p: np.ndarray, y: np.ndarray, bins: int = BINS) -> Scores:
 def ece_if_calibrated(
     p: np.ndarray, draws: int = 200, seed: int = 0, bins: int = BINS
 ) -> dict[str, float]:
-    """The ECE that sampling alone gives a perfectly calibrated predictor with these p [M, k]:
-    y drawn as Bernoulli(p), `draws` times (seeded); its median and 95th percentile. An ECE
-    below that is not evidence of better calibration, only of luck."""
+    """Median and 95th percentile of the ECE of a perfectly calibrated predictor with these p [M, k]
+    (y ~ Bernoulli(p), `draws` seeded times)."""
     if p.size == 0:
         return {"median": float("nan"), "q95": float("nan"), "draws": draws}
     rng = np.random.default_rng(seed)
@@ -116,10 +107,7 @@ def reliability(p: np.ndarray, y: np.ndarray, bins: int = BINS) -> dict[str, lis
 
 @dataclass(frozen=True, slots=True)
 class SceneSums:
-    """Per-scene sufficient statistics of one estimator's scores on one set of rows.
-
-    rows, brier, log_loss: float64 [S]; bins: float64 [S, 3, BINS] (see `bin_sums`).
-    """
+    """Per-scene sums: rows, brier, log_loss float64 [S]; bins float64 [S, 3, BINS]."""
 
     rows: np.ndarray
     brier: np.ndarray

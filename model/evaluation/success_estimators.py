@@ -1,18 +1,8 @@
-"""Success-probability estimators on encoded graphs: the protocols, predictor adapters and the
-independence product.
+"""Success-probability estimators on encoded graphs: protocols, predictor adapters and the
+independence product 1 − Π(1 − p_i).
 
-Array conventions (N rows of an `EncodedGraph`, A = taxonomy.num_outputs columns, each column
-one affordance of one category):
-
-- object success [N, A]: on a row with category c, P(the object affords a) for each a of c's
-  slice (independent, not a distribution); 0 elsewhere;
-- room success [N, A]: on a room row, P(the room holds at least one object of a's category
-  that affords a | the graph), every column; 0 on other rows.
-
-Their truth is in `model.evaluation.truth`.
-
-`DistributionSuccess` is the previous (v1) model under these definitions: success = its
-distribution values, rooms = the independence product 1 − Π(1 − p_i) of its objects.
+Object success [N, A]: P(the object affords a) on its category's slice; room success [N, A]: on
+room rows, P(the room holds an object of a's category that affords a | graph); 0 elsewhere.
 """
 
 from __future__ import annotations

@@ -1,11 +1,5 @@
 """Ground truth of success probabilities on encoded graphs, and the partial copies of a full
-graph that the estimators observe.
-
-Arrays are [N, A]: N rows of an `EncodedGraph`, A = taxonomy.num_outputs columns, each column
-one affordance of one category. An object affords a when the binary annotation of its raw name
-has a (target > 0); a room holds a suitable object when an object of its *full* graph does
-(objects without an annotated sub-category, e.g. a plain "chair", count as not suitable).
-"""
+graph that the estimators observe."""
 
 from __future__ import annotations
 

@@ -1,14 +1,4 @@
-"""Graph-level checks, one pass over arrays: ids, edge endpoints, parents, layers and cycles.
-
-`check_structure(nodes, edges)` either returns the `Structure` a `SceneGraph` answers its
-queries from, or raises `SceneGraphError` listing every problem (nodes by index, edges by
-index). Each edge gets at most one problem, the first that applies, in this order: unknown
-endpoint, self-loop, duplicate (same source, target and relation as an earlier edge), part of a
-containment cycle, `adjacent` between other than two rooms or two places, `contains` not going
-down the layers, a second parent. Containment cycles (strongly connected components of the
-`contains` edges, via networkx) are searched for only when some `contains` edge does not go down
-the layers, since a cycle needs one.
-"""
+"""Graph-level checks, one pass over arrays: ids, edge endpoints, parents, layers and cycles."""
 
 from __future__ import annotations
 
@@ -46,9 +36,8 @@ _MAX_DEPTH = max(LAYER_RANK.values())
 
 @dataclass(frozen=True, slots=True)
 class Structure:
-    """What a valid graph's queries read, by node row: the row of each id, of each node's
-    `contains` parent and of its nearest room ancestor (-1: none), and the rows of the
-    `contains` children in edge order (`child_rows`)."""
+    """Row lookups of a valid graph: each id's row, `contains` parent and nearest room (-1: none),
+    and the `contains` children in edge order."""
 
     index: dict[str, int]
     parent: list[int]
@@ -63,9 +52,8 @@ def tag(e: Edge) -> str:
 
 
 def node_value_problems(nodes: Sequence[Node]) -> list[tuple[int, Problem]]:
-    """(node row, problem) for nodes built in code with values the JSON decoder would refuse:
-    an id that is not a non-empty string, a layer that is not a `Layer`, or a position that is
-    not 3 finite numbers. Decoded nodes never have these."""
+    """(node row, problem) for code-built nodes with values the JSON decoder refuses (bad id,
+    layer or position)."""
     out: list[tuple[int, Problem]] = []
     for i, node in enumerate(nodes):
         nid = node.id
@@ -132,12 +120,7 @@ def check_structure(
     problems: list[tuple[int, Problem]] | None = None,
     ids: list[str] | None = None,
 ) -> Structure:
-    """The structure of a graph whose node values are valid, or SceneGraphError.
-
-    `problems` holds (node row, problem) pairs found before (e.g. `node_value_problems`); they
-    are reported first, merged in node order with duplicate ids. `ids` is the node ids, when
-    the caller has them.
-    """
+    """The structure of a graph whose node values are valid, or SceneGraphError."""
     node_problems = list(problems or [])
     n, m = len(nodes), len(edges)
     if ids is None:
@@ -208,9 +191,8 @@ def check_structure(
 
 
 def reserved_label_warnings(nodes: Sequence[Node], rank: np.ndarray) -> list[str]:
-    """A warning per object labelled with a reserved layer word (`room`, `Rooms`, `BUILDING`):
-    such a label never makes a node a room or building; the object is classified by its
-    raw_label, else as unknown (`RawMapping.resolve_object`). `rank` [N]: each node's rank."""
+    """A warning per object labelled with a layer word (`room`, `BUILDING`): the label makes no
+    room or building. `rank` [N]: each node's rank."""
     reserved = {x for x in set(map(_LABEL_OF, nodes)) if label_key(x) in RESERVED_LABELS}
     if not reserved:
         return []
@@ -283,10 +265,7 @@ _MESSAGES = (_unknown, _loop, _duplicate, _on_cycle, _bad_adjacent, _climbs, _se
 
 
 def _rooms(rank: np.ndarray, parent: np.ndarray, ids: list[str]) -> tuple[list[int], list[str]]:
-    """Row of each node's nearest room ancestor (-1: none), and a warning per object without one.
-
-    `rank` [N] is each node's layer rank, `parent` [N] its parent row (-1: none).
-    """
+    """Row of each node's nearest room ancestor (-1: none), and a warning per object without one."""
     room = np.full(len(ids), -1, dtype=np.int64)
     cur = parent
     for _ in range(_MAX_DEPTH):

@@ -1,18 +1,4 @@
-"""The JSON document a scene graph travels in: decoding it, naming every problem, its schema.
-
-`{"nodes": [...], "edges": [...], "metadata": {...}}` with nodes and edges as `model.graph.types`
-declares them; other top-level keys are ignored. Two ways in, both giving the checked parts of
-a graph (`GraphParts`, which `SceneGraph.from_dict` and `SceneGraph.from_document` assemble):
-
-- `document_type(limits)`: the msgspec struct a JSON decoder builds in one pass, checking types
-  and limits as it parses; `document_parts` then checks what the struct types cannot (control
-  characters, blank labels) and the graph as a whole. Any doubt returns None, and the caller
-  explains the parsed JSON with `parse_document`.
-- `parse_document(data, limits)`: parsed JSON (or any Python mapping), converted in one call
-  when it is valid; otherwise `explain` lists every problem, naming nodes by id where the id is
-  usable (`("nodes", "chair_1", "position")`) and edges by index (`("edges", 3)`), together with
-  the graph-level problems among the nodes and edges that did parse.
-"""
+"""The JSON document a scene graph travels in: decoding it, naming every problem, its schema."""
 
 from __future__ import annotations
 
@@ -97,9 +83,8 @@ def _names_clean(ids: list[str], labels: list[str], raw_labels: Iterable[str]) -
 
 
 def document_parts(doc: Any) -> GraphParts | None:
-    """The parts of a decoded `document_type` struct, or None when a value needs a closer look
-    (a control character, a blank label, an integer beyond float range). Raises SceneGraphError
-    for graph-level problems (then the only ones)."""
+    """The parts of a decoded `document_type` struct, or None when a value needs a closer look.
+    Raises SceneGraphError for graph-level problems."""
     nodes: list[Node] = doc.nodes
     ids: list[str] = list(map(_ID, nodes))
     if not _names_clean(ids, list(map(_LABEL, nodes)), filter(None, map(_RAW_LABEL, nodes))):
@@ -247,13 +232,7 @@ def explain(data: Any, limits: GraphLimits | None = None) -> list[Problem]:
 
 def explain_counted(data: Any, limits: GraphLimits | None = None) -> tuple[list[Problem], int]:
     """The problems of graph JSON `data`, field by field, then the graph-level problems among
-    the nodes and edges without one, and how many more were found than listed.
-
-    At most MAX_PROBLEMS are built; beyond that they are only counted, a node or edge that is
-    not even an object counting one without a message, so that the work stays linear in the
-    input and the error small. Edges that touch a node with a problem are left out of the
-    graph-level checks: that node is already reported.
-    """
+    the nodes and edges without one, and how many more were found than listed."""
     if not isinstance(data, Mapping):
         return [Problem((), "scene graph must be a JSON object")], 0
     problems: list[Problem] = []

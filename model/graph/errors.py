@@ -10,10 +10,7 @@ Loc = tuple[str | int, ...]
 
 @dataclass(frozen=True, slots=True)
 class Problem:
-    """One problem. `loc` names where it is, e.g. ("nodes", "chair_1", "position") or ("edges", 0).
-
-    `kind` is the error type the service reports for it (default: the error class's own).
-    """
+    """One problem; `loc` says where, e.g. ("nodes", "chair_1", "position") or ("edges", 0)."""
 
     loc: Loc
     msg: str
@@ -28,11 +25,7 @@ MAX_PROBLEMS = 100
 
 
 class ProblemsError(ValueError):
-    """An error listing the problems found, raised once; `what` says what was invalid.
-
-    At most MAX_PROBLEMS are kept, in the order given; `omitted` counts the others (plus any
-    the producer counted without building them), so an error stays small however bad the input.
-    """
+    """An error listing the problems found, raised once; `what` says what was invalid."""
 
     what = "invalid input"
 

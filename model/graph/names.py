@@ -1,15 +1,4 @@
-"""Node ids that look alike: invisible characters and Unicode normalization.
-
-Two ids that print the same must not name two nodes (a client, a log reader or a robot operator
-cannot tell them apart). So ids are refused, never rewritten (the service answers with the ids it
-was sent):
-
-- an id holding an invisible format character (Unicode category Cf: zero-width spaces and
-  joiners, bidirectional controls, the byte-order mark, soft hyphen, ...) is a problem of that
-  node, like a control character;
-- two ids that are equal once NFC-normalized (é as one code point and as e + combining accent)
-  are duplicates.
-"""
+"""Node ids that look alike: invisible characters and Unicode normalization."""
 
 from __future__ import annotations
 

@@ -1,8 +1,4 @@
-"""`SceneGraph`: a validated building → room → (place →) object graph and its queries.
-
-The value types live in `model.graph.types`, the checks in `model.graph.checks`, the JSON
-document in `model.graph.document`; their names are re-exported here.
-"""
+"""`SceneGraph`: a validated building → room → (place →) object graph and its queries."""
 
 from __future__ import annotations
 
@@ -28,11 +24,7 @@ __all__ = [
 
 
 class SceneGraph:
-    """A validated building → room → (place →) object graph.
-
-    Construction validates; use `SceneGraph.from_dict` for JSON input. `warnings` lists
-    non-fatal findings (objects with no room ancestor, which are treated as in the building).
-    """
+    """A validated building → room → (place →) object graph."""
 
     __slots__ = (
         "_child_rows",
@@ -128,10 +120,7 @@ class SceneGraph:
         return None
 
     def room_of(self, node_id: str) -> str | None:
-        """The room an object (or place) lies in, following place → room if needed.
-
-        Equal to `ancestor(node_id, Layer.ROOM)` (computed for every node when checked).
-        """
+        """The room an object (or place) lies in, following place → room if needed."""
         i = self._index.get(node_id)
         if i is None:
             return None
@@ -163,18 +152,14 @@ class SceneGraph:
     # ------------------------------------------------------------------ JSON form
     @classmethod
     def from_dict(cls, data: Mapping[str, Any], limits: GraphLimits | None = None) -> SceneGraph:
-        """Parse the JSON form `{"nodes": [...], "edges": [...]}`, collecting every problem.
-
-        With `limits`, names and coordinates must be within them too (GraphTooLargeError for
-        too many nodes). Raises SceneGraphError.
-        """
+        """Parse the JSON form `{"nodes": [...], "edges": [...]}`, within `limits`. Raises
+        SceneGraphError (GraphTooLargeError for too many nodes) naming every problem."""
         return cls.from_checked(*parse_document(data, limits))
 
     @classmethod
     def from_document(cls, doc: Any) -> SceneGraph | None:
-        """The graph of a decoded `model.graph.document.document_type` struct, or None when a
-        value needs a closer look (`from_dict` then explains it). Raises SceneGraphError for
-        graph-level problems."""
+        """The graph of a decoded document struct, or None when a value needs a closer look.
+        Raises SceneGraphError for graph-level problems."""
         parts = document_parts(doc)
         return None if parts is None else cls.from_checked(*parts)
 

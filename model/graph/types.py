@@ -1,11 +1,4 @@
-"""Scene-graph value types: layers, relations, nodes, edges and the configurable input limits.
-
-`Node` and `Edge` are frozen msgspec structs (not tracked by the garbage collector). Their field
-annotations are the JSON shape: the decoder in `model.graph.document` checks types, and with
-`node_type(limits)` the limits, while it parses; the OpenAPI schema is generated from them.
-Built in code (`Node("r", Layer.ROOM, "kitchen")`) a struct is not checked; `SceneGraph` checks
-what the graph needs.
-"""
+"""Scene-graph value types: layers, relations, nodes, edges and the configurable input limits."""
 
 from __future__ import annotations
 
@@ -46,15 +39,7 @@ DEFAULT_MAX_COORDINATE_M = 1.0e6
 
 @dataclass(frozen=True, slots=True)
 class GraphLimits:
-    """Limits on graph input; the service builds them from its Settings (`CECI_*`).
-
-    Ids, labels and raw labels hold at most `max_name_chars` characters and no control
-    characters (U+0000–U+001F, U+007F–U+009F); ids hold no invisible format characters
-    either (`model.graph.names`; no two ids may be equal once NFC-normalized, in any graph);
-    coordinates lie within ±`max_coordinate_m`
-    metres (squared distances of coordinates near 1e308 overflow); a graph has at most
-    `max_nodes` nodes.
-    """
+    """Limits on graph input; the service builds them from its Settings (`CECI_*`)."""
 
     max_nodes: int = DEFAULT_MAX_NODES
     max_name_chars: int = DEFAULT_MAX_NAME_CHARS
@@ -62,9 +47,7 @@ class GraphLimits:
 
     @classmethod
     def from_settings(cls, settings: Any) -> GraphLimits:
-        """The limits of an object with `max_nodes`, `max_name_chars` and `max_coordinate_m`
-        (the service's Settings: `CECI_MAX_NODES`, `CECI_MAX_NAME_CHARS`,
-        `CECI_MAX_COORDINATE_M`)."""
+        """The limits of an object with `max_nodes`, `max_name_chars` and `max_coordinate_m`."""
         return cls(settings.max_nodes, settings.max_name_chars, settings.max_coordinate_m)
 
 
@@ -119,10 +102,7 @@ class Edge(msgspec.Struct, frozen=True, gc=False):
 @lru_cache(maxsize=8)
 def node_type(limits: GraphLimits | None) -> type[Node]:
     """The struct the decoder builds nodes as: `Node` itself without limits, else a subclass
-    (also named Node) whose annotations add the name and coordinate limits.
-
-    Nodes of a subclass behave like `Node` but compare equal only to nodes of the same class.
-    """
+    (also named Node) whose annotations add the name and coordinate limits."""
     if limits is None:
         return Node
     chars, cap = limits.max_name_chars, limits.max_coordinate_m

@@ -1,18 +1,5 @@
 """The registry of graph formats: what the API's `graph_format`, the CLI's `--format` and
-`ceci import --from` offer, and how each format is read and recognised.
-
-Each format's reading lives in its own module (`spark_dsg`, `mp3d`, `node_link`; ours is
-`SceneGraph.from_dict`); its entry in `FORMATS` names the functions and says how to recognise
-it. Adding a format: its module, one entry here, and their tests.
-
-- A *served* format (`read`) can be a request's graph: the API body's `graph_format`, and the
-  CLI's `--format` of `ceci affordance` and `ceci plan`. `read` holds it to `GraphLimits` and
-  raises only `SceneGraphError`, `GraphTooLargeError` or `MissingExtraError`.
-- An *importable* format (`load`) is offered by `ceci import`, which converts it to our JSON;
-  `load` raises the format's own `errors` (or `SceneGraphError`).
-- Recognising one: `claims` on parsed JSON (which must need one of its `markers` keys), and
-  file `suffixes`. A document no other format claims is ours (`DEFAULT`).
-"""
+`ceci import --from` offer, and how each format is read and recognised."""
 
 from __future__ import annotations
 
@@ -42,9 +29,8 @@ class ReadGraph:
 
 @dataclass(frozen=True, slots=True)
 class ImportOptions:
-    """What `ceci import` gives every format's `load`: the raw-label mapping (None: the shipped
-    one) and options by name, each read by the formats that know it (mp3d:
-    `Mp3dImportConfig`'s fields)."""
+    """What `ceci import` gives each format's `load`: the raw-label mapping (None: the shipped
+    one) and options by name."""
 
     mapping: RawMapping | None = None
     options: Mapping[str, Any] = field(default_factory=dict)
@@ -62,7 +48,7 @@ def layer_counts(graph: SceneGraph) -> dict[str, Any]:
 
 @dataclass(frozen=True, slots=True)
 class GraphFormat:
-    """One graph format: its name, readers and how to recognise it (see the module docstring)."""
+    """One graph format: its name, readers and how to recognise it."""
 
     name: str  # as the API spells it; the CLI writes "_" as "-" (`cli_name`)
     title: str  # in messages: "a usable {title} graph"

@@ -1,25 +1,4 @@
-"""Matterport3D house-segmentation files (`.house`) into our `SceneGraph`.
-
-Parsing uses `spark_dsg.mp3d.load_mp3d_info` (optional extra `ceci-planner[hydra]`). Coordinates
-stay in the house file's frame (spark_dsg's own room helpers rotate by -90°; we do not).
-
-- One building node, ``"building"``.
-- Each region → a room ``"R(<region index>)"`` at its bounding-box centre, labelled with its
-  region type (``"kitchen"``; the model reads it through the room-type taxonomy), or ``"room"``
-  for unlabelled regions or with `Mp3dImportConfig.room_labels` off. The region type is also kept
-  in metadata (``mp3d_region_label``), with its level and box.
-- Each object → an object ``"O(<object index>)"`` at the centre of its oriented box, inside its
-  region's room (or the building when the region is missing). `raw_label` is the category name
-  from the house file's category table (``#`` read as a space); `label` is the class it resolves
-  to through the raw mapping, else (when enabled) the class its mpcat40 name resolves to, else the
-  raw name. Objects whose category the mapping drops are skipped (kept, labelled with the raw
-  name, with `Mp3dImportConfig.keep_dropped`); objects with no category are skipped.
-- Rooms on the same level whose axis-aligned boxes overlap or lie within
-  `Mp3dImportConfig.adjacency_tolerance_m` of each other in x and y are joined by one
-  `adjacent` edge per pair.
-
-Counts land in ``graph.metadata["mp3d_counts"]``.
-"""
+"""Matterport3D house-segmentation files (`.house`) into our `SceneGraph`."""
 
 from __future__ import annotations
 
@@ -112,9 +91,8 @@ _MIN_FIELDS = {"R": 15, "C": 5, "O": 15}
 
 
 def read_mp3d_info(path: str | os.PathLike[str]) -> dict[str, list[dict[str, Any]]]:
-    """The parsed house file, as `spark_dsg.mp3d.load_mp3d_info` returns it, after checking
-    that it holds as many region, category, object and level records as its `H` header
-    declares (a truncated file does not). Raises Mp3dHouseError naming the file and the count."""
+    """The parsed house file (`spark_dsg.mp3d.load_mp3d_info`). Raises Mp3dHouseError when its
+    R, C, O or L records fall short of its `H` header's counts."""
     mp3d = import_extra("reading Matterport3D house files", "spark_dsg.mp3d")
     p = Path(path)
     if not p.is_file():
@@ -177,7 +155,7 @@ def load_mp3d_house(
     config: Mp3dImportConfig | None = None,
     mapping: RawMapping | None = None,
 ) -> SceneGraph:
-    """Read a Matterport3D `.house` file into our graph (rules in the module docstring)."""
+    """Read a Matterport3D `.house` file into our graph (rules: docs/formats.md)."""
     info = read_mp3d_info(path)
     try:
         return mp3d_info_to_graph(info, config, mapping, source=Path(path).name)

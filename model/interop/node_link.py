@@ -1,11 +1,4 @@
-"""Our `SceneGraph` to and from networkx: a `DiGraph`, and node-link JSON (`node_link_data`).
-
-A DiGraph's nodes carry `layer`, `label`, `position`, `raw_label` and `metadata`, its edges
-`relation`, and its graph attributes our graph metadata. The node-link document is a directed, non-multi graph with ``"nodes"`` and ``"edges"`` lists. Node
-attributes use our names: ``id``, ``layer``, ``label``, ``position`` (``[x, y, z]``),
-``raw_label``, ``metadata``; unset optional attributes are left out. Edges carry ``source``,
-``target`` and ``relation``. Graph metadata is the document's ``"graph"`` object.
-"""
+"""Our `SceneGraph` to and from networkx: a `DiGraph`, and node-link JSON (`node_link_data`)."""
 
 from __future__ import annotations
 
@@ -71,13 +64,8 @@ def to_node_link(graph: SceneGraph) -> dict[str, Any]:
 
 
 def from_node_link(data: Mapping[str, Any]) -> SceneGraph:
-    """Parse a node-link document written by `to_node_link` or by `networkx.node_link_data`
-    (``"edges"`` or the older ``"links"`` key). Node ids become strings; node and edge order
-    are kept.
-
-    Raises `NodeLinkError` for undirected or multigraph documents (edge direction carries
-    `contains`) and malformed documents; `SceneGraphError` for invalid graphs.
-    """
+    """Parse a node-link document (``"edges"`` or ``"links"`` key); ids become strings, order
+    is kept. Raises NodeLinkError for undirected, multigraph or malformed documents."""
     if not isinstance(data, Mapping):
         raise NodeLinkError("node-link document must be a JSON object")
     if data.get("directed") is False:

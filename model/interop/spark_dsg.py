@@ -1,29 +1,5 @@
 """Spark-DSG (Hydra) scene graphs into our `SceneGraph` (reading files: `spark_dsg_io`; the way
-back and annotations: `spark_dsg_export`).
-
-Mapping (Spark-DSG → ours):
-
-- Layers by `DsgLayers` name: OBJECTS → object, PLACES → place, ROOMS → room, BUILDINGS → building,
-  partition 0 only. Every other layer or partition (agents, mesh places, 2D places, segments...)
-  is skipped and counted in the warnings.
-- Id: `str(NodeSymbol)`, e.g. ``"O(12)"``; `ConvertedGraph.id_map` maps it back to the integer id.
-- Label: the node's `name` (unless empty or equal to its own symbol string), else its
-  `semantic_label` through the layer's labelspace. That name becomes `raw_label`; `label` is the
-  class it resolves to through the raw mapping, else the name itself. With neither, objects are
-  labelled ``"unknown"`` and other layers by their layer name.
-- Position: `attributes.position`. Node metadata: the DSG node's metadata, plus ``is_active`` /
-  ``is_predicted`` when those flags are set.
-- Edges: parent links become `contains` (parent = the node in the higher layer); a node with
-  several parents keeps the one in the nearest layer (object → place before object → room), then
-  the lowest id. Edges within the room and place layers become `adjacent`; others are skipped.
-- A building ``"building"`` is synthesized when the graph has none; every parentless room is put
-  inside it (or inside the only building, when there is exactly one).
-- A node's ``metadata["ceci"]``, written by `spark_dsg_export.to_spark_dsg`, restores our id,
-  label, raw label and a missing position.
-
-`read_spark_dsg_input` reads and converts a request's graph under the service's `GraphLimits`,
-every failure a `SceneGraphError`.
-"""
+back and annotations: `spark_dsg_export`)."""
 
 from __future__ import annotations
 
@@ -87,11 +63,7 @@ def load_spark_dsg_json(
 
 @dataclass(frozen=True, slots=True)
 class SparkDsgInput:
-    """A Spark-DSG graph as read (`dsg`, a `spark_dsg.DynamicSceneGraph`) and converted to ours.
-
-    `converted.graph.warnings` also carries the conversion warnings, so that predictions and plans
-    report them.
-    """
+    """A Spark-DSG graph as read (`dsg`, a `spark_dsg.DynamicSceneGraph`) and converted to ours."""
 
     dsg: Any
     converted: ConvertedGraph
@@ -101,11 +73,8 @@ def read_spark_dsg_input(
     source: Mapping[str, Any] | str | os.PathLike[str], limits: GraphLimits | None = None
 ) -> SparkDsgInput:
     """Read a request's Spark-DSG graph (parsed JSON, or a `.json`/`.sparkdsg` file) and convert
-    it. A document's `nodes` list is held to `limits.max_nodes` before it is read.
-
-    Raises SceneGraphError naming what is unreadable or which values are over `limits`,
-    GraphTooLargeError or MissingExtraError.
-    """
+    it, `nodes` held to `limits.max_nodes` before it is read. Raises SceneGraphError,
+    GraphTooLargeError or MissingExtraError."""
     if limits is not None and isinstance(source, Mapping):
         nodes = source.get("nodes")
         if isinstance(nodes, list) and len(nodes) > limits.max_nodes:
@@ -143,10 +112,8 @@ class _Imported:
 def from_spark_dsg(
     dsg: Any, mapping: RawMapping | None = None, load_warnings: Sequence[str] = ()
 ) -> ConvertedGraph:
-    """Convert a `DynamicSceneGraph` into our graph (see the module docstring for the rules).
-
-    `load_warnings` (from `load_spark_dsg`) come first in the result's warnings. Raises
-    SparkDsgError when no node is in a layer this model reads."""
+    """Convert a `DynamicSceneGraph` into our graph (rules: docs/formats.md), `load_warnings`
+    first. Raises SparkDsgError when no node is in a layer this model reads."""
     sd = import_spark_dsg("Spark-DSG conversion")
     raw_mapping = mapping or load_raw_mapping()
     layer_of = _layer_table(sd, dsg)

@@ -1,9 +1,4 @@
-"""Our `SceneGraph` into a Spark-DSG `DynamicSceneGraph`, and results written back into one.
-
-`to_spark_dsg` writes the reserved node-metadata key ``"ceci"`` (our id when it is not a
-NodeSymbol string, label, raw_label, missing position) so that `from_spark_dsg` gives back the
-same graph. `annotate_spark_dsg` puts affordances on nodes and a plan in the graph metadata.
-"""
+"""Our `SceneGraph` into a Spark-DSG `DynamicSceneGraph`, and results written back into one."""
 
 from __future__ import annotations
 
@@ -38,12 +33,7 @@ _SYMBOL = re.compile(r"^([A-Za-z])\((\d+)\)$")
 
 
 def to_spark_dsg(graph: SceneGraph) -> tuple[Any, dict[str, int]]:
-    """Our graph as a `DynamicSceneGraph`, with the map from our ids to Spark-DSG integer ids.
-
-    Ids that are NodeSymbol strings (``"O(12)"``) are kept; others get a fresh symbol per layer
-    (B, R, p, O) and are stored in the node's ``metadata["ceci"]["id"]``. The node `name` is the
-    raw label (else the label). An `adjacent` edge given in both directions becomes one edge.
-    """
+    """Our graph as a `DynamicSceneGraph`, with the map from our ids to Spark-DSG integer ids."""
     sd = import_spark_dsg("Spark-DSG export")
     dsg = sd.DynamicSceneGraph()
     symbols = _assign_symbols(sd, graph)
@@ -115,16 +105,9 @@ def annotate_spark_dsg(
     id_map: Mapping[str, int],
     extra: Mapping[str, Mapping[str, Any]] | None = None,
 ) -> Any:
-    """A copy of `dsg` with ``metadata["affordance"] = {name: probability}`` on each listed node
-    and the plan under the graph metadata key ``"plan"``. Existing metadata (labelspaces
-    included) is kept; earlier ``affordance`` / ``plan`` entries are replaced.
-
-    `extra` adds per node, as ``affordance_<key>``, what else the estimate came with: its
-    ``source`` (label evidence) and ``explanation`` (`extra_metadata` builds it from the
-    POST /affordance items).
-
-    Raises `SparkDsgError` listing every unknown node id and non-finite probability.
-    """
+    """A copy of `dsg` with ``metadata["affordance"]`` on each listed node and ``"plan"`` in the
+    graph metadata (`extra` adds ``affordance_<key>``); other metadata is kept. Raises
+    SparkDsgError listing unknown node ids and non-finite probabilities."""
     sd = import_spark_dsg("Spark-DSG annotation")
     out = dsg.clone()
     problems: list[str] = []
@@ -179,9 +162,8 @@ def write_annotated_copy(
     nodes: Sequence[Mapping[str, Any]],
     plan: Mapping[str, Any] | None = None,
 ) -> Path:
-    """Save the DSG a request's graph was read from, with `metadata["affordance"]` on each of
-    `nodes` (POST /affordance items, with their `source` and `explanation`) and `plan` under
-    the graph metadata key ``"plan"``, mesh included. Raises SparkDsgError or OSError."""
+    """Save the request's DSG with `metadata["affordance"]` on `nodes` and the `plan`, mesh
+    included. Raises SparkDsgError or OSError."""
     affordances = {str(n["id"]): n["affordances"] for n in nodes}
     annotated = annotate_spark_dsg(
         origin.dsg, affordances, plan, origin.converted.id_map, extra_metadata(nodes)

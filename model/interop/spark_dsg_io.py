@@ -1,17 +1,4 @@
-"""Spark-DSG (Hydra) graph files: reading them, checked, into a `DynamicSceneGraph`, and saving one.
-
-`spark_dsg` is the optional extra `ceci-planner[hydra]`, imported where it is used.
-
-Reading (`load_spark_dsg`) checks a JSON document before Spark-DSG sees it
-(`model.interop.spark_dsg_checks`): an empty `nodes` list, and layer, partition and node ids
-outside the library's unsigned ranges (which it would wrap: a partition of -5 becomes
-4294967291), are errors; a header version this library does not know (newer than it, or
-malformed) is a warning. What the library prints while it loads (its version notice echoes the
-header's `project_name`) is captured from file descriptor 1
-(`model.interop.captured_output`) and returned as escaped warnings, so that nothing a document
-holds reaches the service's output raw. Saved JSON documents start with the top-level key
-``"SPARK_DSG_header"``.
-"""
+"""Spark-DSG (Hydra) graph files: reading them, checked, into a `DynamicSceneGraph`; saving."""
 
 from __future__ import annotations
 
@@ -49,11 +36,7 @@ def import_spark_dsg(feature: str = "Spark-DSG conversion") -> ModuleType:
 
 
 def is_spark_dsg_document(data: Any) -> bool:
-    """Whether a parsed JSON value looks like a saved Spark-DSG graph.
-
-    Spark-DSG ≥ 1.1 writes the top-level key ``SPARK_DSG_header``; older files have none but
-    carry ``layer_ids`` and nodes with ``attributes``.
-    """
+    """Whether a parsed JSON value looks like a saved Spark-DSG graph."""
     if not isinstance(data, Mapping):
         return False
     if SPARK_DSG_HEADER in data:
@@ -75,8 +58,8 @@ class LoadedDsg:
 
 
 def load_spark_dsg(source: str | os.PathLike[str] | bytes | Mapping[str, Any]) -> LoadedDsg:
-    """Read a Spark-DSG graph from a file path, JSON text, a parsed JSON document or binary bytes
-    (see the module docstring for the checks). Raises SparkDsgError or MissingExtraError."""
+    """Read a Spark-DSG graph from a file path, JSON text, a parsed JSON document or binary
+    bytes, checked. Raises SparkDsgError or MissingExtraError."""
     sd = import_spark_dsg("reading a Spark-DSG graph")
     if isinstance(source, bytes):
         return _library_load(lambda: sd.DynamicSceneGraph.from_binary(source), "binary graph", [])

@@ -20,10 +20,8 @@ def category_mask(sizes: Sequence[int]) -> Tensor:
 
 
 def category_log_softmax(logits: Tensor, category: Tensor, cat_mask: Tensor) -> Tensor:
-    """Log-softmax of each row within its own category's slice; 0 outside it (autograd-safe).
-
-    logits: [N, A]; category: int64 [N] (-1: no category, an all-0 row); cat_mask: bool [C, A].
-    """
+    """Log-softmax of logits [N, A] within each row's category slice (category int64 [N], -1:
+    none; cat_mask bool [C, A]); 0 outside it."""
     has_cat = (category >= 0)[:, None]  # [N, 1]
     mask = cat_mask.index_select(0, category.clamp(min=0)) & has_cat  # [N, A]
     # Rows without a category get a full mask so the log-sum-exp stays finite.

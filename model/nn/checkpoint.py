@@ -1,18 +1,4 @@
-"""Saving and loading CECI checkpoints: weights plus everything needed to rebuild and trust them.
-
-A checkpoint is a plain dict written with `torch.save` and read back with
-`torch.load(weights_only=True)`, so loading never runs pickled code. Its bytes depend only on
-what it holds: no wall time, and the zip's folder name is fixed (torch would otherwise write the
-file's name into it), so the same weights and metadata always give the same file and the same
-`file_sha256`, the model's identity in `/readyz`, responses and the model card.
-
-A checkpoint describes itself: its architecture (`gcn`: v1, the paper's GCN `CECINet`,
-`ModelConfig`, distributions only; `context`: v2, `ContextNet`, `ContextConfig`,
-distributions, success probabilities and room-level estimates, plus the room types it reads and
-its calibration), the network's configuration, and the taxonomy it was trained with
-(`model.nn.trained_taxonomy`). Formats 1 and 2 (a taxonomy hash only) are still read against
-a taxonomy with that hash.
-"""
+"""Saving and loading CECI checkpoints: weights plus everything needed to rebuild and trust them."""
 
 from __future__ import annotations
 
@@ -146,12 +132,7 @@ def save_checkpoint(
     room_types: RoomTypes | None = None,
     calibration: dict[str, Any] | None = None,
 ) -> Path:
-    """Write a checkpoint (parent folders are created; the file is replaced atomically).
-
-    A `ContextNet` needs the `room_types` it was trained with. The bytes are a function of the
-    arguments alone: keep anything that varies between equal runs (wall time, host, paths) out
-    of `data_summary`, `val_metrics` and `calibration`. Returns the path.
-    """
+    """Write a checkpoint (parent folders are created; the file is replaced atomically)."""
     p = Path(path)
     context = isinstance(model.config, ContextConfig)
     if context and room_types is None:
@@ -215,11 +196,7 @@ def _metadata_dict(raw: Any, where: str) -> dict[str, Any]:
 
 
 def weight_problem(state: dict[str, Tensor]) -> str | None:
-    """What makes a state dict unusable, naming the first tensor at fault, or None.
-
-    Generic over the network: every floating-point tensor must be finite, and every batch-norm
-    variance (`*running_var`) > 0 (the normalization divides by its square root).
-    """
+    """What makes a state dict unusable, naming the first tensor at fault, or None."""
     for name, tensor in state.items():
         if not tensor.is_floating_point():
             continue  # e.g. num_batches_tracked
@@ -363,15 +340,9 @@ def _check_config(config: ModelConfig | ContextConfig, taxonomy: Taxonomy, where
 def load_checkpoint_state(
     path: str | Path, taxonomy: Taxonomy | None = None, room_types: RoomTypes | None = None
 ) -> CheckpointState:
-    """Read and check a checkpoint, returning its weights as a state dict.
-
-    `taxonomy` and `room_types` (default: the packaged files) are what the caller reads today:
-    they may add to what the model was trained with (`CheckpointState.notes` says what), but
-    not contradict it (TaxonomyMismatchError, naming every difference). Raises CheckpointError
-    when the file is missing or corrupt, keys are missing, the config or weights are malformed
-    or do not fit each other, or a weight is not finite or a batch-norm variance not positive
-    (`weight_problem`).
-    """
+    """Read and check a checkpoint, returning its weights as a state dict. `taxonomy` and
+    `room_types` may add to what it was trained with, not contradict it (TaxonomyMismatchError).
+    Raises CheckpointError when it is missing, corrupt, malformed or has a bad weight."""
     p = Path(path)
     where = f"checkpoint {str(p)!r}"
     raw, version, architecture = _read(p, where)

@@ -26,12 +26,8 @@ class ModelConfig:
 
 @dataclass(frozen=True, slots=True)
 class TrainConfig:
-    """Optimisation settings.
-
-    `lr_decay` is read as Keras-style per-step decay of the learning rate,
-    lr_t = lr / (1 + lr_decay * t), with t the number of optimizer steps taken so far
-    (the paper's "learning rate decay of 5e-6" is Keras' `decay` argument). It is not weight decay.
-    """
+    """Optimisation settings. `lr_decay`: Keras-style lr_t = lr / (1 + lr_decay * t), t the
+    optimizer steps taken (not weight decay)."""
 
     epochs: int = 60  # maximum epochs (the paper: 5000); sized for <= 30 min on 2 CPU cores
     lr: float = 0.01  # Adam learning rate, as in the paper
@@ -53,12 +49,7 @@ UNKNOWN_MODES = ("drop", "input")
 
 @dataclass(frozen=True, slots=True)
 class ContextConfig:
-    """The CECI v2 network (`model.nn.context.ContextNet`); stored in every v2 checkpoint.
-
-    `unknown`: what objects that resolve to no class do: `drop` (they are left out of every
-    count, in training and serving, so they cannot move any estimate) or `input` (counted as
-    one more class; the dataset must then hold them, `DatasetConfig.keep_unresolved`).
-    """
+    """The CECI v2 network (`model.nn.context.ContextNet`); stored in every v2 checkpoint."""
 
     num_labels: int = 48  # input labels: 45 classes + room + building + unknown
     num_classes: int = 45  # object classes, the first num_classes input labels
@@ -102,13 +93,7 @@ class ContextConfig:
 
 @dataclass(frozen=True, slots=True)
 class ContextTrainConfig:
-    """Optimisation of the v2 network (`model.training.context`).
-
-    The loss is the sum of three means over the (global) batch: the soft-target cross-entropy
-    of the per-category distribution over labelled objects, the binary cross-entropy of the
-    success probabilities over their (object, affordance) pairs, and `room_weight` times the
-    binary cross-entropy of the room-level estimates over every (room, output).
-    """
+    """Optimisation of the v2 network (`model.training.context`)."""
 
     epochs: int = 200  # maximum epochs
     lr: float = 1e-3  # AdamW learning rate

@@ -1,35 +1,10 @@
 """CECI v2: a message-passing network over the building → room → object hierarchy, three heads.
 
-Messages go up as counts and come back down as hidden states:
-
-- every room sums the one-hot classes of its objects (`ContextInputs.room_x`: log(1 + count) per
-  class, then log(1 + total)), every building those of all its objects (`bldg_x`, then
-  log(1 + rooms)); objects that resolve to no class are left out (`unknown="drop"`) or counted
-  as one more class (`"input"`);
-- a building's state is `relu(W_b bldg_x)`; a room's is a two-layer MLP of its counts, its type
-  (an embedding added when `room_label` names one; the mean of its types' embeddings for a
-  composite label, with `composite_room_types`) and its building's state;
-- an object's state is a two-layer MLP of its class embedding, its room's and its building's
-  states (zeros when it has none).
-
-Heads, all [*, A] over the concatenated affordances of every category:
-
-- `distribution`: logits of the paper's per-category distribution (softmax within the object's
-  own category slice);
-- `success`: logits of P(this object affords a), one sigmoid per affordance of its category;
-- `room`: logits of P(the room holds at least one object of category c that affords a | graph),
-  for every room, objects observed or not. It is a hazard model: the room's observed objects of
-  c add their success hazards -log(1 - s_ia) = softplus(z_ia) (raw success logits, no gradient
-  back into the object head), discounted by a learned weight per output (same-room objects are
-  not independent), and the room's state adds the hazard of objects not observed,
-  softplus(W_q h_room): P = 1 - exp(-(w_a · H_observed + H_unseen)).
-
-Success and room logits pass through per-output affine calibration (`scale * z + shift`, buffers:
-identity until `model.training.calibration` fits them). HM3D statistics carry no positions, so
-objects of one class in one room get equal estimates: without dropout masks (evaluation and
-serving) the object MLP runs once per distinct (class, room, building), and the room and
-building terms are projected once per room and building. One forward serves training and
-inference.
+Rooms and buildings read log(1 + count) of their objects' classes; states come back down to the
+objects. Heads, all [*, A]: `distribution` (per-category softmax logits), `success` (one sigmoid
+per affordance) and `room`, a hazard model P = 1 - exp(-(w_a · H_observed + H_unseen)) with
+H_observed the sum of softplus(z_ia) over the room's objects and H_unseen = softplus(W_q h_room).
+Success and room logits pass through per-output calibration `scale * z + shift`.
 """
 
 from __future__ import annotations
@@ -73,11 +48,7 @@ class LabelLayout:
 
 @dataclass(slots=True)
 class ContextInputs:
-    """One graph (or a batch of graphs) as the v2 network reads it.
-
-    Positions (`room_bld`, `obj_room`, `obj_bld`) index the building and room arrays of the same
-    inputs; -1 means none. `*_rows` are the rows of the encoded graph each entry came from.
-    """
+    """One graph (or a batch of graphs) as the v2 network reads it."""
 
     bldg_rows: np.ndarray  # int64 [B]
     room_rows: np.ndarray  # int64 [R]
@@ -119,11 +90,7 @@ def context_inputs(
     config: ContextConfig,
     objects: str = "category",
 ) -> ContextInputs:
-    """The v2 network's inputs for an encoded graph.
-
-    `objects`: which object rows get outputs: `category` (every row with a category, as served)
-    or `labelled` (those with ground truth too, for training).
-    """
+    """The v2 network's inputs for an encoded graph."""
     n = enc.num_nodes
     labels = np.asarray(enc.labels, dtype=np.int64)  # [N]
     if n and (int(labels.min()) < 0 or int(labels.max()) >= config.num_labels):
@@ -287,9 +254,8 @@ def distinct_objects(x: ContextInputs) -> tuple[np.ndarray, np.ndarray]:
 
 
 class ContextNet(nn.Module):
-    """The v2 network (module docstring). `forward` takes `ContextInputs` and optional dropout
-    masks (`DROPOUT_SITES` → [rows, hidden], already scaled by 1/(1 - p)); without masks, dropout
-    is off whatever the mode."""
+    """The v2 network. `forward` takes `ContextInputs` and optional dropout masks (`DROPOUT_SITES`
+    → [rows, hidden], scaled by 1/(1 - p)); without masks, no dropout."""
 
     success_scale: Tensor  # buffers [A]: the calibration maps (identity until fitted)
     success_shift: Tensor
@@ -371,10 +337,6 @@ class ContextNet(nn.Module):
         hazard = F.softplus(self.room_observed) * observed + F.softplus(self.room_head(hr))
         room = hazard_logit(hazard) * self.room_scale + self.room_shift  # [R, A]
         return ContextOutputs(distribution, success, room)
-
-    def cat_mask_of(self, category: Tensor) -> Tensor:
-        """bool [M, A]: each row's own category slice."""
-        return self._slices.index_select(0, category)
 
 
 OBSERVED_INIT = 0.5413248546129181  # softplus^-1(1)

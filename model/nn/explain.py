@@ -1,24 +1,4 @@
-"""Why an estimate is what it is: leave-one-out deletion of context nodes, in one batched forward.
-
-For every object node j of the graph (the context), the graph without j is run through the
-network, and a node's reason "j raised affordance a by x" means its estimate of a drops by x when
-j is deleted. All deletions go through the network at once, as one disjoint union of copies of
-the graph, each missing one node. The estimate explained is the success probability P(affords
-a) that targets are ranked by (`Prediction.success`; a v1 model's is its distribution).
-
-Objects with the same label and the same parent are interchangeable (the network sees only
-labels and structure): deleting either gives the same graph, so one copy serves the whole group,
-and a reason names one of them with `same`, the number of others that have exactly the same
-effect. A node's own twin (another chair beside a chair) is read off the copy where the node
-itself is deleted, at the twin's row: the two are symmetric.
-
-With label evidence the copies' context estimates are pooled with the same annotations as the
-estimate itself, so a reason is what deleting j does to the answer given; `label_effect` is
-what the label itself changed (the pooled estimate minus the context one).
-
-The work is bounded: graphs with more than `ExplainConfig.max_nodes` nodes are refused
-(`ExplainLimitError`), and each estimate lists its `top_k` reasons by total variation.
-"""
+"""Why an estimate is what it is: leave-one-out deletion of context nodes, in one forward."""
 
 from __future__ import annotations
 
@@ -135,11 +115,8 @@ def deletion_groups(enc: EncodedGraph, is_object: np.ndarray) -> Deletions:
 
 
 def _copies(enc: EncodedGraph, deleted: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The disjoint union of copies of `enc`, copy c without row deleted[c] (-1: none).
-
-    Returns labels int64 [C·N - D], edges int64 [2, E'] and the row of (c, i) as int64 [C, N]
-    (-1 where deleted), D the number of copies that delete a row.
-    """
+    """The disjoint union of copies of `enc`, copy c without row deleted[c] (-1: none): labels int64
+    [C·N - D], edges int64 [2, E'] and the row of (c, i) as int64 [C, N] (-1: deleted)."""
     n = enc.num_nodes
     c = len(deleted)
     idx = np.arange(n)[None, :]  # [1, N]
@@ -183,12 +160,8 @@ def _union_graph(
 def _context_probs(
     model: ContextModel, enc: EncodedGraph, deleted: np.ndarray, targets: np.ndarray
 ) -> np.ndarray:
-    """float64 [C, K, A]: the target rows' success estimates in each copy (a v1 model's are its
-    per-category distributions).
-
-    A target that copy c deletes is read at its twin's row (`twin[c, k]`, precomputed by the
-    caller into `targets` as int64 [C, K]).
-    """
+    """float64 [C, K, A]: the target rows' success estimates in each copy (v1: distributions);
+    `targets` int64 [C, K] gives each target's row in each copy."""
     labels, edges, row = _copies(enc, deleted)
     c = np.arange(len(deleted))[:, None]  # [C, 1]
     # A lone target deleted by its own copy has no row: read row 0, the caller drops it.
@@ -206,13 +179,8 @@ def explain(
     config: ExplainConfig,
     focus: str | None = None,
 ) -> dict[str, Explanation]:
-    """Leave-one-out reasons for every node with a category (see the module docstring).
-
-    Reasons are ranked by total variation, or by |effect| on affordance `focus` for the nodes
-    whose category has it.
-
-    Raises ExplainLimitError when the graph has more than `config.max_nodes` nodes.
-    """
+    """Leave-one-out reasons for every node with a category, ranked by total variation (or by
+    |effect| on `focus`). Raises ExplainLimitError over `config.max_nodes` nodes."""
     n = enc.num_nodes
     if n > config.max_nodes:
         raise ExplainLimitError(

@@ -1,13 +1,4 @@
-"""The paper's GCN (v1): stacked graph convolutions over node labels; it returns logits.
-
-A layer is GCNConv's: h' = Â (h W) + b, with Â = D^-1/2 (A + I) D^-1/2 over the undirected
-`contains` edges (`normalized_adjacency`: duplicate edges count once, every node has one
-self-loop of weight 1). Every layer but the last is followed by BatchNorm1d, ReLU and dropout.
-The aggregation Â Y is one weighted `embedding_bag` over Â's rows, which autograd
-differentiates for training and which serves fast; the parameter names are those of PyG's
-GCNConv, and a test holds the layers equal to it. The per-category softmax is applied outside
-(`model.nn.categories`).
-"""
+"""The paper's GCN (v1): stacked graph convolutions over node labels; it returns logits."""
 
 from __future__ import annotations
 
@@ -36,13 +27,6 @@ class Adjacency:
     weight: Tensor  # float32 [nnz]
     num_nodes: int
 
-    def dense(self) -> Tensor:
-        """float32 [N, N]: Â itself (for tests and inspection; O(N^2) memory)."""
-        rows = torch.repeat_interleave(torch.arange(self.num_nodes), self.offsets.diff())
-        out = torch.zeros(self.num_nodes, self.num_nodes)
-        out[rows, self.index] = self.weight
-        return out
-
     @classmethod
     def union(cls, parts: Sequence[Adjacency]) -> Adjacency:
         """The block-diagonal Â of a disjoint union of graphs (a batch), from theirs."""
@@ -59,9 +43,7 @@ class Adjacency:
 
 def normalized_adjacency(edge_index: np.ndarray, num_nodes: int) -> Adjacency:
     """The `Adjacency` of `edge_index` (int64 [2, E], any direction) over `num_nodes` nodes.
-
-    Raises GraphInputError for an edge naming a node outside [0, num_nodes).
-    """
+    Raises GraphInputError for an edge outside [0, num_nodes)."""
     n = int(num_nodes)
     edges = np.asarray(edge_index, dtype=np.int64).reshape(2, -1)  # [2, E]
     if edges.size and (int(edges.min()) < 0 or int(edges.max()) >= n):

@@ -1,10 +1,4 @@
-"""Label evidence, the open vocabulary and explanations, composed around a context estimate.
-
-`Predictor.predict(graph, use_labels=..., explain=...)` hands over to `LabelOptions.predict`,
-which encodes with the open-vocabulary mapping, pools annotated labels into the context
-estimate (`model.taxonomy.label_evidence`) and adds leave-one-out reasons (`model.nn.explain`),
-through the predictor's public methods only (`ContextPredictor`).
-"""
+"""Label evidence, the open vocabulary and explanations, composed around a context estimate."""
 
 from __future__ import annotations
 

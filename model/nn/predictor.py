@@ -1,18 +1,4 @@
-"""Context estimates on scene graphs with a trained CECI checkpoint: `Predictor.predict(graph)`.
-
-Every prediction holds three estimates:
-
-- `affordances`: the paper's per-category distribution of each object (sums to 1);
-- `success`: P(this object affords a) per affordance of its category (independent, calibrated);
-- `rooms`: per room and category, P(the room holds >= 1 object of that category that affords
-  a | the graph), for every room, objects of the category observed there or not.
-
-A v1 checkpoint has only the distribution; its `success` is that distribution and its `rooms`
-the independence product 1 - prod_i (1 - p_i) over the room's observed objects of the category
-(0 with none). Graphs are encoded with the taxonomy the checkpoint was trained with. Label
-evidence, the open vocabulary and explanations compose around the context estimate
-(`model.nn.labelled`), through this class's public methods.
-"""
+"""Context estimates on scene graphs with a trained CECI checkpoint: `Predictor.predict(graph)`."""
 
 from __future__ import annotations
 
@@ -112,9 +98,8 @@ class Predictor:
         taxonomy: Taxonomy | None = None,
         mapping: RawMapping | None = None,
     ) -> Predictor:
-        """Load a checkpoint (default: the shipped one). `taxonomy` and `mapping` (default: the
-        packaged ones) are read today; they may add to the checkpoint's taxonomy, not
-        contradict it. Raises CheckpointError (TaxonomyMismatchError for a contradiction)."""
+        """Load a checkpoint (default: the shipped one) with `taxonomy` and `mapping`, which may add
+        to its taxonomy. Raises CheckpointError (TaxonomyMismatchError for a contradiction)."""
         reference = taxonomy or load_taxonomy()
         ckpt = load_checkpoint(path, reference)
         served = ckpt.taxonomy
@@ -235,14 +220,7 @@ class Predictor:
         focus: str | None = None,
     ) -> Prediction:
         """Distributions and success probabilities for every node whose class has an affordance
-        category, and room-level estimates for every room.
-
-        `use_labels`: labels outside the mapping go through the open vocabulary and annotated
-        labels are evidence (`model.taxonomy.label_evidence`); without it the estimate is from
-        class and context alone. `explain`: leave-one-out reasons per node (`model.nn.explain`;
-        raises ExplainLimitError over its node bound), ranked by their effect on affordance
-        `focus` where a node's category has it. Both compose around `predict_with_encoding`.
-        """
+        category, and room-level estimates for every room."""
         if not (use_labels or explain):
             return self.predict_with_encoding(graph)[0]
         return self.labels.predict(self, graph, use_labels, explain, focus)
@@ -307,10 +285,8 @@ class Predictor:
 def bound_rooms_by_objects(
     enc: EncodedGraph, room_rows: np.ndarray, success: np.ndarray, rooms: np.ndarray
 ) -> None:
-    """Raise the estimates rooms [R, A] of the rooms at `room_rows` (int64 [R], ascending) to at
-    least the success [K, A] of every object in them (the category rows, in row order), in
-    place: a room holds a suitable object at least as surely as any one of its objects is one.
-    (The room head is fitted to rooms whose objects' kinds are known.)"""
+    """Raise rooms [R, A] (at `room_rows` int64 [R], ascending) in place to at least the success
+    [K, A] of each object in them."""
     room_of = enc.room[enc.category >= 0]  # [K]: each object's room row, -1 none
     inside = room_of >= 0
     np.maximum.at(rooms, np.searchsorted(room_rows, room_of[inside]), success[inside])

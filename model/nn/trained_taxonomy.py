@@ -1,14 +1,5 @@
 """The taxonomy and room types a checkpoint was trained with: their record in the checkpoint,
-and how a taxonomy file read today compares with them.
-
-A checkpoint records its classes, structural labels and categories (classes and affordances,
-in output order), and a v2 network the names of the room types it reads. Serving encodes with
-that record, so an edit of `taxonomy.toml` or `room_types.toml` leaves the model as trained.
-A file that only adds (classes, categories, room types) is served with a note per addition; a
-file that changes what the model was trained with (a class, category or affordance removed or
-changed) conflicts, and loading fails once, naming every difference. Task phrases, questions,
-nouns and room-type synonyms are read from today's files, as they need no retraining.
-"""
+and how a taxonomy file read today compares with them."""
 
 from __future__ import annotations
 
@@ -63,7 +54,7 @@ class Comparison:
 
 
 def compare(record: dict[str, Any], reference: Taxonomy) -> Comparison:
-    """Compare a checkpoint's taxonomy record with `reference` (see the module docstring)."""
+    """Compare a checkpoint's taxonomy record with `reference`."""
     conflicts: list[str] = []
     classes = list(record["classes"])
     missing = [c for c in classes if c not in reference.classes]

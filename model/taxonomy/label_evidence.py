@@ -1,23 +1,11 @@
 """Fine labels as evidence: a node whose label names an annotated sub-category moves its estimate.
 
-The raw mapping annotates 490 sub-categories with the affordances they afford (`office chair` →
-dragged, `stool` → carried + stepped). When a node's `label` or `raw_label` resolves to one of
-them (directly, or through the open vocabulary), that annotation is combined with the context
-estimate by a logarithmic opinion pool, the Bayesian update with a tempered likelihood:
+The annotation is pooled with the context estimate (a logarithmic opinion pool):
 
     log p(a) = (1 - w) · log p_context(a) + w · log q(a) + const,
-    q = (annotation + ε) / (1 + A·ε)   (the annotation's distribution, its zeros floored at ε)
+    q = (annotation + ε) / (1 + A·ε)
 
-`w` is the label's weight (`LabelConfig.weight` for names the mapping holds,
-`LabelConfig.open_vocab_weight` for open-vocabulary matches, which are right less often), ε
-the floor. With w = 0.9 and ε = 1e-3 an "office chair" gets P(dragged) ≥ 0.99 even where the
-context gives it 1e-8, while for a "stool" (carried or stepped) the context still tilts the
-split between the two. The same pool on each Bernoulli (logits) updates per-affordance success
-probabilities, when a model gives them.
-
-`source` says what decided a node: `label` (an annotation naming one affordance, from the
-mapping itself), `label+context` (an annotation naming several, or an open-vocabulary match),
-`context` (no annotated label).
+`source` says what decided a node: `label`, `label+context` or `context`.
 """
 
 from __future__ import annotations
@@ -97,11 +85,7 @@ def node_evidence(
     affordance_names: Sequence[str],
     config: LabelConfig,
 ) -> Evidence | None:
-    """The annotation `label` (first) or `raw_label` names for a node of class `cls`, or None.
-
-    A name the mapping holds wins over an open-vocabulary match; an annotation of another class
-    than the node's is ignored (the node's class comes from its label).
-    """
+    """The annotation `label` (first) or `raw_label` names for a node of class `cls`, or None."""
     found: Evidence | None = None
     for text in (label, raw_label):
         if not text:
@@ -124,11 +108,8 @@ def node_evidence(
 def pool(
     context: np.ndarray, annotation: np.ndarray, weight: np.ndarray, floor: float
 ) -> np.ndarray:
-    """Logarithmic pool of context distributions with annotations, row by row.
-
-    context, annotation: float [..., A] distributions; weight: float [...] (w per row).
-    Returns float64 [..., A] distributions.
-    """
+    """Logarithmic pool of context [..., A] with annotation [..., A] at weight [...];
+    float64 [..., A]."""
     ctx = np.maximum(np.asarray(context, dtype=np.float64), np.finfo(np.float64).tiny)
     ann = np.asarray(annotation, dtype=np.float64)
     q = (ann + floor) / (1.0 + ann.shape[-1] * floor)  # [..., A], sums to 1
@@ -143,10 +124,7 @@ def pool(
 def pool_bernoulli(
     success: np.ndarray, afforded: np.ndarray, weight: np.ndarray, floor: float
 ) -> np.ndarray:
-    """The same pool on independent per-affordance success probabilities (logits).
-
-    success: float [..., A] in [0, 1]; afforded: bool [..., A] (the annotation); weight: [...].
-    """
+    """The same pool on success [..., A] in [0, 1], with afforded bool [..., A], weight [...]."""
     eps = np.finfo(np.float64).eps
     s = np.clip(np.asarray(success, dtype=np.float64), eps, 1.0 - eps)
     b = np.where(np.asarray(afforded, dtype=bool), 1.0 - floor, floor)  # [..., A]
@@ -170,12 +148,7 @@ def apply_label_evidence(
     config: LabelConfig,
     success: dict[str, dict[str, float]] | None = None,
 ) -> LabelResult:
-    """Pool each node's distribution (in place) with its label's annotation, if it has one.
-
-    affordances: node id → {affordance: p} (the context estimate, category order);
-    labels: node id → (label, raw_label, class) for the same nodes; success: optional node id →
-    {affordance: P(success)}, pooled per affordance (in place) with the same weight.
-    """
+    """Pool each node's distribution (in place) with its label's annotation, if it has one."""
     result = LabelResult()
     found: dict[tuple[str, str | None, str, tuple[str, ...]], Evidence | None] = {}
     # Nodes with evidence, grouped by their affordance names (one pool call per category).

@@ -1,19 +1,4 @@
-"""Open-vocabulary labels: a label the raw mapping does not know → its nearest raw name.
-
-Free text from open-vocabulary mappers ("rolling desk seat", "white plastic bin") is embedded
-with WordLlama's static token embedding (`wordllama`, MIT, a PyPI package that ships its
-tokenizer and its 32,000 x 256 weights: nothing is downloaded, ever) and compared by cosine
-similarity with every raw name of the mapping, `drop` entries included. The nearest name gives
-the class and, when it is annotated, the sub-category (its affordance vector); below
-`threshold` the label stays unknown, and a nearest `drop` name ("brick wall section" → `wall`)
-keeps it out of the graph's objects as the mapping would.
-
-Only the package's data files are read (its tokenizer JSON through `tokenizers`, its weights
-through `safetensors`): importing `wordllama` itself would configure the root logger and pull
-in its download code. A text's vector is the mean of its token vectors plus `HEAD_WEIGHT` times
-that of its last word (English compounds are head-final: a "coffee table leg" is a leg), each
-normalized; `leave_one_out` measures the choice (reports/labels.md).
-"""
+"""Open-vocabulary labels: a label the raw mapping does not know → its nearest raw name."""
 
 from __future__ import annotations
 
@@ -53,11 +38,6 @@ class Match:
     cls: str  # its class, or DROP
     affordances: tuple[str, ...]  # its annotation (empty: no sub-category)
     similarity: float
-
-    def describe(self) -> str:
-        """`"rolling desk seat" → chair (office chair, similarity 0.81)`."""
-        what = "not an object" if self.cls == DROP else self.cls
-        return f"{self.label!r} → {what} ({self.name}, similarity {self.similarity:.2f})"
 
 
 class StaticEmbedding:
@@ -129,11 +109,7 @@ def package_root() -> Path:
 
 
 class OpenVocabulary:
-    """Nearest raw name of the mapping by embedding similarity, with a threshold and an LRU cache.
-
-    Calling it (`vocab(label)`) is the `RawMapping` fallback: a `Resolution` for labels at or
-    above the threshold (OPEN_VOCAB with the class, or DROPPED), None below it.
-    """
+    """Nearest raw name of the mapping by embedding similarity, with a threshold and a cache."""
 
     def __init__(
         self,
@@ -204,15 +180,7 @@ LOO_THRESHOLDS = (0.0, 0.5, 0.6, 0.65, 0.7, 0.75, 0.8, 0.85, 0.9)
 def leave_one_out(
     vocab: OpenVocabulary, thresholds: Sequence[float] = LOO_THRESHOLDS
 ) -> dict[str, Any]:
-    """Hide each raw name of the mapping and resolve it through the rest.
-
-    Per threshold and query set (`all` names, `objects`: names of a class, `annotated`: names
-    with an affordance vector): coverage (share at or above the threshold) and, among those,
-    the accuracy of the class (`drop` counts as a class: an object name matched to a drop entry
-    is wrong), of the sub-category (class and affordance set both right) and of the top
-    affordance (annotated names whose match is annotated too, same class). Majority baselines:
-    the most common class of each query set.
-    """
+    """Hide each raw name of the mapping and resolve it through the rest."""
     v = vocab.vectors  # [M, d]
     sims = v @ v.T  # [M, M]
     np.fill_diagonal(sims, -np.inf)
@@ -259,11 +227,7 @@ def leave_one_out(
 
 
 class LazyOpenVocabulary:
-    """A `RawMapping` fallback that loads the embedding on the first unknown label.
-
-    Graphs whose labels the mapping knows never pay for it. When the package is missing the
-    fallback answers None and `error` says why (callers turn it into a warning).
-    """
+    """A `RawMapping` fallback that loads the embedding on the first unknown label."""
 
     def __init__(self, mapping: RawMapping, threshold: float = DEFAULT_THRESHOLD):
         self.mapping = mapping

@@ -1,18 +1,4 @@
-"""Raw detector/annotator categories → the 45 classes (or drop), with sub-category ground truth.
-
-The reviewed data file `model/data/raw_mapping.tsv` has the columns
-
-    raw_name <TAB> class <TAB> affordances <TAB> note
-
-- `raw_name`: a raw category as it appears in HM3DSem or Matterport3D (looked up by `label_key`).
-- `class`: one of the taxonomy's classes, or `drop` for non-objects (walls, floors, vents...).
-- `affordances`: comma-separated affordances of the class's category that the sub-category
-  affords under human commonsense (binary vector, normalized to a distribution), or empty
-  when the name names no sub-category (plain `chair`): the node then carries no ground truth.
-- `note`: the judgement, for names where it is not obvious.
-
-Lines starting with `#` are comments; the first non-comment line is the header.
-"""
+"""Raw detector/annotator categories → the 45 classes (or drop), with sub-category ground truth."""
 
 from __future__ import annotations
 
@@ -111,11 +97,7 @@ class RawMapping:
         return hit
 
     def resolve_object(self, label: str, raw_label: str | None) -> tuple[str | None, LabelSource]:
-        """The class of an object node: its label, else its raw label, and where it came from.
-
-        A structural label (`room`, `Rooms`, `BUILDING`) never classifies an object: it would
-        make the object a room or building input. Such a label counts as unknown.
-        """
+        """The class of an object node: its label, else its raw label, and where it came from."""
         res = self.resolve(label)
         structural = self.taxonomy.structural_labels
         if res.cls in structural:

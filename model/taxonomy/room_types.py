@@ -1,23 +1,16 @@
-"""Room types, read from `model/taxonomy/room_types.toml`: the optional room input of the model.
-
-A room node's `label` names its type when it matches (by `label_key`) a type's name or one of its
-synonyms. A label that matches none but joins two or more that do ("Tie: Bedroom & Office", HM3D's
-tied votes; "kitchen / dining room"; "office or bedroom") names each of them, a composite the
-model reads as their mean. Any other label, the plain `room` included, means the type is not known.
-"""
+"""Room types, read from `model/taxonomy/room_types.toml`: the optional room input of the model."""
 
 from __future__ import annotations
 
 import hashlib
 import json
 import re
-import tomllib
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
 from typing import Any
 
-from model.taxonomy.taxonomy import label_key
+from model.taxonomy.taxonomy import label_key, read_toml
 
 DEFAULT_ROOM_TYPES_PATH = Path(__file__).with_name("room_types.toml")
 # A composite label names at most this many types (HM3D's ties join up to 4); later ones are
@@ -46,9 +39,8 @@ class RoomTypes:
         return self._keys.get(label_key(label), -1)
 
     def indices(self, label: str) -> tuple[int, ...]:
-        """The type indices a room label names: one for a type; for a composite whose every
-        part names a type, the distinct ones in the label's order (at most MAX_TYPES_PER_ROOM);
-        else ()."""
+        """The type indices a room label names: one, the distinct ones of a composite whose every
+        part is a type (at most MAX_TYPES_PER_ROOM), else ()."""
         i = self.index(label)
         if i >= 0:
             return (i,)
@@ -113,9 +105,4 @@ def load_room_types(path: Path | str | None = None) -> RoomTypes:
 
 @lru_cache(maxsize=8)
 def _load_cached(path: str) -> RoomTypes:
-    try:
-        with open(path, "rb") as f:
-            data = tomllib.load(f)
-    except (OSError, tomllib.TOMLDecodeError) as exc:
-        raise RoomTypesError(f"{path}: {exc}") from exc
-    return parse_room_types(data, source=path)
+    return parse_room_types(read_toml(path, RoomTypesError), source=path)

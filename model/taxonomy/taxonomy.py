@@ -33,11 +33,7 @@ class Category:
 
 @dataclass(frozen=True, slots=True, eq=False)
 class Taxonomy:
-    """Object classes, structural labels and affordance categories.
-
-    `input_labels` is the model's one-hot vocabulary: classes, then structural labels
-    (`room`, `building`), then `unknown` for labels that resolve to no class.
-    """
+    """Object classes, structural labels and affordance categories."""
 
     classes: tuple[str, ...]
     structural_labels: tuple[str, ...]
@@ -192,9 +188,13 @@ def load_taxonomy(path: Path | str | None = None) -> Taxonomy:
 
 @lru_cache(maxsize=8)
 def _load_cached(path: str) -> Taxonomy:
+    return parse_taxonomy(read_toml(path, TaxonomyError), source=path)
+
+
+def read_toml(path: str, error: type[Exception]) -> dict[str, Any]:
+    """The file's TOML table; raises `error` naming the file when it cannot be read or parsed."""
     try:
         with open(path, "rb") as f:
-            data = tomllib.load(f)
+            return tomllib.load(f)
     except (OSError, tomllib.TOMLDecodeError) as exc:
-        raise TaxonomyError(f"{path}: {exc}") from exc
-    return parse_taxonomy(data, source=path)
+        raise error(f"{path}: {exc}") from exc

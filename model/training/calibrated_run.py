@@ -1,15 +1,4 @@
-"""The whole v2 training run: K scene-fold models for calibration data, then the final model.
-
-1. The train scenes are dealt into `ContextTrainConfig.folds` folds (`scene_folds`). Fold model
-   k trains on the other folds' graphs (complete and augmented) with early stopping on the
-   validation scenes, then predicts its own fold: success logits on the complete graphs'
-   labelled objects, room logits on every room of all its graphs (complete and incomplete),
-   each with room types shown and hidden.
-2. `model.training.calibration` fits and checks the Platt maps on those out-of-fold logits.
-3. The final model trains on all train graphs; the adopted maps go into its calibration buffers.
-
-With `folds=0` step 1 and 2 are skipped and the heads stay uncalibrated.
-"""
+"""The whole v2 training run: K scene-fold models for calibration data, then the final model."""
 
 from __future__ import annotations
 
@@ -126,7 +115,7 @@ def train_calibrated(
     process: Process | None = None,
     progress: bool = False,
 ) -> CalibratedResult:
-    """Fold models, calibration, final model (module docstring). Raises TrainingError."""
+    """Fold models, calibration, final model. Raises TrainingError."""
     start = time.perf_counter()
     items = prepare(train_graphs, taxonomy, config, "train")
     val_items = prepare(val_graphs, taxonomy, config, "val")

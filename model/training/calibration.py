@@ -1,12 +1,7 @@
 """Calibration of the v2 success and room heads on out-of-fold predictions.
 
-The train scenes are split into K folds (by scene, so no scene's copies straddle two folds); the
-K fold models each predict the scenes they never saw. On those out-of-fold logits z, each output
-(a category's affordance) gets a Platt map p = sigmoid(scale · z + shift), fitted by maximum
-likelihood. Whether it helps is measured before it is adopted, by cross-fitting: for every fold,
-maps fitted on the other folds' predictions are applied to its own, and the log loss, Brier score
-and expected calibration error of the result are compared with the raw ones. A head's maps are
-adopted when they lower the cross-fitted log loss; the maps used are then fitted on all folds.
+Each output gets a Platt map p = sigmoid(scale · z + shift) fitted on out-of-fold logits z; a
+head's maps are adopted only when they lower the cross-fitted log loss.
 """
 
 from __future__ import annotations

@@ -1,23 +1,5 @@
 """Training the v2 network (`model.nn.context.ContextNet`) in the shared loop, in one process
-or under DDP.
-
-The loss of a step is the sum of three means over the step's whole batch of graphs (see
-`ContextTrainConfig`). Every source of difference between a single process and a `torchrun`
-run is removed by design, so both give the same weights up to float rounding:
-
-- no batch statistics (no BatchNorm): every row's forward pass depends on its own graph only;
-- dropout masks and room-type dropout are drawn per graph from (seed, epoch, graph index), not
-  from a per-process stream;
-- the batch order is one permutation per epoch from (seed, epoch) (`model.training.loop`);
-  process r of W takes graphs r, r + W, ... of each batch (`model.training.distributed`);
-- each process divides its loss sums by the whole batch's counts (known from the data, no
-  communication) and multiplies by W, so DDP's gradient average is the single-process gradient;
-- every process evaluates the whole validation set, so early stopping agrees everywhere;
-- training runs in float64 (`ContextTrainConfig.precision`): the two runs still add a step's
-  gradients in another order, and Adam turns rounding differences in near-zero gradients into
-  whole steps; in float32 that grew to 0.05 in the weights within 8 epochs (measured on HM3D),
-  in float64 it stays at rounding level. The network is served in float32.
-"""
+or under DDP."""
 
 from __future__ import annotations
 
@@ -293,10 +275,6 @@ def train_context(
     progress: bool = False,
     desc: str = "train",
 ) -> TrainResult[ContextNet]:
-    """Train from scratch on prepared items; the model at its lowest validation loss.
-
-    Under `process` (a `torchrun` rank), each rank takes its share of every batch and DDP
-    averages the gradients; the result is the same on every rank.
-    """
+    """Train from scratch on prepared items; the model at its lowest validation loss."""
     recipe = ContextRecipe(train_items, val_items, config, train_config)
     return train_loop(recipe, train_config, process, progress, desc)

@@ -1,9 +1,4 @@
-"""One training process among `torchrun`'s: its rank, its share of a batch, DDP and reductions.
-
-`Process.from_env()` joins the process group that `torchrun` describes in the environment
-(`RANK`, `WORLD_SIZE`, `MASTER_ADDR`, `MASTER_PORT`; backend gloo, CPU); without it, it is the
-single process of a plain run. Process r of W takes items r, r + W, ... of every batch.
-"""
+"""One training process among `torchrun`'s: its rank, its share of a batch, DDP and reductions."""
 
 from __future__ import annotations
 

@@ -55,10 +55,8 @@ class GraphBatch:
 def masked_mse(
     probs: Tensor, target: Tensor, has_target: Tensor, cat_mask: Tensor, category: Tensor
 ) -> Tensor:
-    """Mean squared error over the category slice of nodes with ground truth.
-
-    probs, target: [N, A]; has_target: bool [N]; category: int64 [N]; cat_mask: bool [C, A].
-    """
+    """Mean squared error of probs, target [N, A] over rows with has_target [N], within each
+    row's category (int64 [N]) slice of cat_mask [C, A]."""
     rows = has_target & (category >= 0)  # [N]
     mask = cat_mask[category.clamp(min=0)] & rows[:, None]  # [N, A]
     count = mask.sum()

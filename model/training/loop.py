@@ -1,15 +1,4 @@
-"""The one training loop of both networks, in one process or under `torchrun`.
-
-Each epoch visits the training graphs in one permutation drawn from (seed, epoch), in batches
-of `batch_size`; after it, the validation loss decides early stopping, and the network comes
-back at its best epoch. What differs between the networks (building one, its optimizer, the
-loss of a batch, the validation loss) comes from its `Recipe` (`model.training.gcn`,
-`model.training.context`), as PyG's BasicGNN shares one loop among its models.
-
-Under `process` (a `torchrun` rank) every rank takes its share of each batch
-(`Process.share`), DDP averages the gradients, and a recipe's batch loss divides by the whole
-batch's counts, so the loss times the world size has the single-process gradient.
-"""
+"""The one training loop of both networks, in one process or under `torchrun`."""
 
 from __future__ import annotations
 
@@ -87,11 +76,6 @@ class TrainResult(Generic[NetT]):
     max_epochs: int = 0  # the schedule's epochs
     patience: int = 0  # the schedule's patience
 
-    @property
-    def stopped_early(self) -> bool:
-        """Whether early stopping ended training before `max_epochs`."""
-        return self.epochs_run < self.max_epochs
-
     def val_metrics(self) -> dict[str, float | int]:
         """The best epoch's losses and where training stopped; deterministic for a given seed
         and data (no wall time), so the checkpoint that stores them is too."""
@@ -115,11 +99,7 @@ def train_loop(
     progress: bool = False,
     desc: str = "train",
 ) -> TrainResult[NetT]:
-    """Train `recipe`'s network from scratch; return it at its lowest validation loss.
-
-    With `progress`, a bar counts epochs up to `schedule.epochs` on stderr (rank 0) and closes
-    with `TrainResult.stop_summary()` (early stopping usually ends it before the last epoch).
-    """
+    """Train `recipe`'s network from scratch; return it at its lowest validation loss."""
     proc = process or Process.single()
     start = time.perf_counter()
     torch.manual_seed(schedule.seed)

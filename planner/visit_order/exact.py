@@ -15,11 +15,8 @@ from planner.visit_order.problem import VisitProblem
 
 
 def solve_exact(problem: VisitProblem, end_cost: np.ndarray | None = None) -> list[int]:
-    """The optimal order by Held–Karp DP (exact; practical up to ~16 rooms).
-
-    `end_cost` [n], if given, is added for the room the order ends in, weighted by Q(all):
-    the cost of going on to a fixed next node (used by the heuristic's window search).
-    """
+    """The optimal order by Held–Karp DP (exact; practical up to ~16 rooms). `end_cost` [n]:
+    added, weighted by Q(all), for the room the order ends in."""
     n = problem.size
     if n == 0:
         return []

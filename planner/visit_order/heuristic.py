@@ -1,20 +1,9 @@
 """Room visit orders by local search on the problem's objective.
 
-`solve_heuristic`: constructions (greedy on P/d, nearest first, most probable first; on ≤ 24
-rooms also a few seeded random orders), each improved by local search on the true objective
-(the deltas of E less S times those of L, a twin prefix with every P = 0), the best kept.
-Moves: or-opt (move a run of rooms, either way round, to another gap) and 2-opt (reverse a
-run). Their cost changes are O(1) each from prefix arrays of the order,
-W_k = Π_{j<k}(1 - P_{π_j}), C_k = Σ_{j<k} d_j W_j and U_k = Σ_{j<k} d_j / W_j: moving a run of
-survival f back multiplies the weights of the legs it jumps by f, moving it forward divides
-them by f, reversing a..b weights the leg into k by W_a W_{b+1} / W_k. A sweep prices every
-candidate at once with numpy, then applies the improving ones best first, each found again in
-the changed order and re-priced exactly. Up to 24 movable rooms every move is tried (runs of
-any length); beyond, only moves that make a room adjacent to one of its 8 nearest (runs of
-1–3), with an exact Held–Karp re-ordering of every window of 8 rooms while ≤ 40 are movable,
-and the search stops once a sweep gains < 0.1%. Optional seeded double-bridge kicks. Moves only
-touch the head of the order where Π(1-P) ≥ 1e-12 (plus a margin); the tail's weight is below
-that.
+`solve_heuristic`: greedy and seeded random constructions, each improved by or-opt and 2-opt
+moves priced in O(1) from prefix arrays W_k = Π_{j<k}(1 - P_{π_j}), C_k = Σ_{j<k} d_j W_j and
+U_k = Σ_{j<k} d_j / W_j; beyond 24 rooms only moves towards a room's 8 nearest, plus exact
+re-ordering of windows of 8 while ≤ 40 rooms are movable. The best order found is kept.
 """
 
 from __future__ import annotations
@@ -67,13 +56,7 @@ def solve_heuristic(
     settings: HeuristicSettings = _DEFAULT_SETTINGS,
     budget: WorkBudget | None = None,
 ) -> list[int]:
-    """Best of several constructions after local search, then seeded kicks (see module doc).
-
-    `max_rounds` caps the sweeps of each local search. `kicks` (default 0): seeded
-    double-bridge perturbations of the best order, each followed by local search and kept if
-    better; slower, helps most on 30–200 rooms with low P. Deterministic. `budget` is checked
-    before every sweep (WorkCancelled once it is spent).
-    """
+    """Best of several constructions after local search, then seeded kicks (see module doc)."""
     n = problem.size
     if n <= 1:
         return list(range(n))
@@ -153,12 +136,7 @@ class _Prefix:
 
 
 class _Search:
-    """Or-opt and 2-opt on the expected cost with prefix-sum deltas, plus window DP.
-
-    A candidate move is (kind, a, L, rev, g): kind 0 moves the run seq[a : a+L] (reversed if
-    rev) to the gap before position g; kind 1 reverses seq[a..g]. Its changed positions are
-    [lo, hi): g..a+L or a..g for a run moved back or forward, a..g+1 for a reversal.
-    """
+    """Or-opt and 2-opt on the expected cost with prefix-sum deltas, plus window DP."""
 
     def __init__(
         self,
@@ -318,9 +296,8 @@ class _Search:
     def _delta_one(
         self, st: _Prefix, mv: tuple[bool, int, int, int, int], q: np.ndarray
     ) -> tuple[float, int, int]:
-        """The cost change of one move and the positions [lo, hi) it rewrites (plain Python,
-        the same formulas as `_run_deltas` / `_rev_deltas`), for survival q [n] (that of
-        `st`)."""
+        """The cost change of one move and the positions [lo, hi) it rewrites, for survival
+        q [n]."""
         is_rev, a, length, rev, g = mv
         seq, w, c, e, dxz = st.seq, st.w, st.c, st.e, self.dxz
         if is_rev:
@@ -439,13 +416,8 @@ class _Search:
         )
 
     def _run_deltas(self, st: _Prefix, runs: np.ndarray, max_len: int, q: np.ndarray) -> np.ndarray:
-        """Cost change of moving run seq[a : a+L] (reversed if rev) to the gap before
-        position g, for each column (a, L, rev, g) of runs [4, count], for survival q [n]
-        (that of `st`).
-
-        Moved back (g < a), the rooms at g..a-1 are then reached only if the run failed too:
-        their legs are weighted by its survival f. Moved forward, the rooms at a+L..g-1 no
-        longer wait on it: their legs' weights are divided by f."""
+        """Cost change of moving run seq[a : a+L] (reversed if rev) before position g, per
+        column (a, L, rev, g) of runs [4, count], for survival q [n]."""
         w, c, e = st.w, st.c, st.e
         flat_d, stride = self.dxz.ravel(), self.dxz.shape[1]  # flat gathers are faster
         m = len(st.seq)
@@ -519,9 +491,8 @@ class _Search:
 
     # ------------------------------------------------------------------ windows
     def windows(self, seq: np.ndarray, movable: int) -> tuple[np.ndarray, bool]:
-        """Re-order runs of `window` rooms (within the first `movable`) exactly: every run's
-        optimum at once, then the improving runs best first where they do not overlap (each
-        keeps its entry, exit and room set, so their gains add up)."""
+        """Re-order runs of `window` rooms (within the first `movable`) exactly; apply the
+        improving, non-overlapping ones best first."""
         width = min(self.s.window, movable)
         if width < 3:
             return seq, False

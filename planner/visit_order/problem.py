@@ -1,19 +1,9 @@
 """The room visit problem and its objectives: the expected travel cost (until success).
 
-Rooms i = 0..n-1 have success probabilities P_i (independent), a cost d0_i from the start and
-a symmetric cost matrix D. For an order π the expected cost is
+For rooms with independent success probabilities P, start costs d0 and symmetric costs D:
 
     E(π) = Σ_k d(π_{k-1}, π_k) · Π_{j<k} (1 - P_{π_j}),   π_{-1} = the start,
-
-the k-th leg being paid only if every earlier room failed. That counts the whole tour when
-no room succeeds. Given that one does (`Objective.IF_FOUND`, the default of the plans), the
-expected cost until success is
-
-    E_found(π) = Σ_k d(π_{k-1}, π_k) · (Π_{j<k}(1 - P_{π_j}) - S) / (1 - S),   S = Π_all (1 - P_j),
-
-the leg's chance of being walked before the success that is known to come; as S is the same
-for every order, minimizing it is minimizing E(π) - S·L(π), L the tour's length. The solvers
-(`exact`, `heuristic`) minimize the problem's objective.
+    E_found(π) = Σ_k d(π_{k-1}, π_k) · (Π_{j<k}(1 - P_{π_j}) - S) / (1 - S),   S = Π_all (1 - P_j).
 """
 
 from __future__ import annotations
@@ -41,11 +31,7 @@ class Objective(StrEnum):
 @dataclass(frozen=True, slots=True)
 class VisitProblem:
     """Room success probabilities [n], start costs [n] and room-to-room costs [n, n], and
-    the objective it is solved for (E by default).
-
-    ValueError on construction unless the shapes agree, P lies in [0, 1] and every cost is
-    finite and ≥ 0: the solvers return a permutation only for such input.
-    """
+    the objective it is solved for (E by default)."""
 
     success: np.ndarray  # float64 [n], in [0, 1]
     start_cost: np.ndarray  # float64 [n], finite, ≥ 0
@@ -76,9 +62,8 @@ class VisitProblem:
 
     @property
     def offset(self) -> float:
-        """What the objective takes off each leg's weight: S for E_found (0 for E; where
-        1 - S < FOUND_MIN, as no room can succeed and E_found is undefined; and where
-        S < FOUND_MIN, as the two objectives then agree to that share of the cost)."""
+        """S for E_found (what it takes off each leg's weight); 0 for E, or where 1 - S or S is
+        below FOUND_MIN."""
         s = self.none_found
         found = self.objective is Objective.IF_FOUND
         return s if found and FOUND_MIN <= s <= 1.0 - FOUND_MIN else 0.0

@@ -50,9 +50,8 @@ class StartupError(RuntimeError):
 
 
 class CeciApp(FastAPI):
-    """FastAPI with the request id/log as its outermost layer, then the metrics (when on), both
-    outside Starlette's 500 handler (ServerErrorMiddleware), so that the 500 too carries
-    `X-Request-ID`, is logged and is counted."""
+    """FastAPI with the request log, then the metrics, outside Starlette's 500 handler (so the
+    500 is logged, counted and carries `X-Request-ID`)."""
 
     def build_middleware_stack(self) -> ASGIApp:
         stack = super().build_middleware_stack()
@@ -109,7 +108,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         except StartupError as exc:
             logger.error("startup failed", extra={"fields": {"error": str(exc)}})
             raise
-        if cfg.fault_injection is not None:  # test-only, see service/faults.py
+        if cfg.fault_injection is not None:  # test-only, see service/api/faults.py
             faults = parse_faults(cfg.fault_injection)
             app.state.predictor = FaultInjectingPredictor(app.state.predictor, faults)
             logger.warning(
@@ -120,18 +119,9 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         # collections over it otherwise cost ~60 ms per 10,000-node request.
         gc.collect()
         gc.freeze()
-        info = app.state.predictor.info
-        logger.info(
-            "model loaded",
-            extra={
-                "fields": {
-                    "model": info.name,
-                    "version": info.version,
-                    "sha256": info.sha256,
-                    "path": str(cfg.model_path),
-                }
-            },
-        )
+        info, path = app.state.predictor.info, str(cfg.model_path)
+        fields = {"model": info.name, "version": info.version, "sha256": info.sha256, "path": path}
+        logger.info("model loaded", extra={"fields": fields})
         yield
         app.state.predictor = None
 

@@ -1,10 +1,5 @@
-"""Where a request's work runs: on the event loop when its body is small, else in a worker thread.
-
-A thread hop costs about 1 ms of CPU per request under load (GIL hand-offs between the loop and
-the worker thread), more than a 200-node request computes. So bodies of at most
-`CECI_INLINE_MAX_BYTES` (64 KiB by default, a few hundred nodes: a few milliseconds of work) are
-parsed and computed on the event loop; larger ones in a worker thread, so that the loop keeps
-answering other requests and the time limit (504) can fire while they compute.
+"""Where a request's work runs: on the event loop for a body of at most `CECI_INLINE_MAX_BYTES`,
+else in a worker thread.
 """
 
 from __future__ import annotations

@@ -17,8 +17,7 @@ LOOPBACK_HOSTS = ("localhost", "127.0.0.1", "[::1]")  # as Host carries them (IP
 
 
 def is_loopback(host: str) -> bool:
-    """Whether an interface to bind (`CECI_HOST`) is a loopback one: `localhost` or a loopback
-    address (127.0.0.0/8, ::1); not a name or `0.0.0.0`."""
+    """Whether an interface to bind is loopback: `localhost`, 127.0.0.0/8 or ::1."""
     if host.strip().lower() in ("localhost", "localhost."):
         return True
     try:
@@ -33,57 +32,45 @@ class Settings(BaseSettings):
     model_config = SettingsConfigDict(env_prefix="CECI_", extra="ignore", frozen=True)
 
     host: str = Field(
-        default="127.0.0.1",
-        description="Interface to bind; loopback keeps the sidecar local to the robot's computer.",
+        default="127.0.0.1", description="Interface to bind; loopback keeps the sidecar local."
     )
     port: int = Field(default=8000, ge=0, le=65535, description="TCP port (0: the OS picks one).")
     model_path: Path = Field(
         default=DEFAULT_CHECKPOINT,
-        description="The CECI checkpoint loaded at start-up (default: the shipped model). "
-        "The API takes no paths.",
+        description="The CECI checkpoint loaded at start-up. The API takes no paths.",
     )
     max_body_bytes: int = Field(
         default=8 * 1024 * 1024,
         ge=1,
-        description="Larger request bodies get 413 while they stream in, before parsing (up to "
-        "as many bytes again are read and discarded first, so that a client that sends before "
-        "it reads sees the 413).",
+        description="Larger bodies get 413 as they stream in (after reading and discarding up "
+        "to as many bytes again, so that a client that sends before it reads sees the 413).",
     )
     max_nodes: int = Field(
-        default=20_000,
-        ge=1,
-        description="Graphs with more nodes get 413 before validation and inference.",
+        default=20_000, ge=1, description="Graphs with more nodes get 413 before validation."
     )
     max_name_chars: int = Field(
-        default=256,
-        ge=1,
-        description="Node ids, labels and raw labels longer than this many characters get 422.",
+        default=256, ge=1, description="Node ids, labels and raw labels longer than this get 422."
     )
     max_coordinate_m: float = Field(
         default=1.0e6,
         gt=0.0,
         allow_inf_nan=False,
-        description="Coordinates (node and start positions) with an absolute value above this, "
-        "in metres, get 422.",
+        description="Coordinates (nodes, start) beyond this absolute value, in metres, get 422.",
     )
     workers: int = Field(
         default=1,
         ge=1,
         le=64,
-        description="Worker processes of `ceci serve`, each with its own copy of the model, "
-        "concurrency limit and queue.",
+        description="Worker processes of `ceci serve`, each with its own model and limits.",
     )
     log_level: LogLevel = Field(
-        default="info",
-        description="Level of the JSON log lines (one per request, with its `X-Request-ID`) "
-        "and of uvicorn's own messages.",
+        default="info", description="Level of the JSON request log and of uvicorn's messages."
     )
     torch_threads: int | None = Field(
         default=1,
         ge=1,
-        description="torch intra-op threads for inference; unset keeps torch's default (one "
-        "per core). On a loaded machine with few cores, more threads cost more in OpenMP "
-        "stalls than they gain (`bench/model_forward.py`).",
+        description="torch intra-op threads for inference; unset: torch's default (one per "
+        "core), which on a loaded machine costs more than it gains (`bench/model_forward.py`).",
     )
     max_concurrency: int = Field(
         default=8,
@@ -93,131 +80,110 @@ class Settings(BaseSettings):
     max_queue: int = Field(
         default=32,
         ge=0,
-        description="Requests that may wait for a free slot; any beyond get 503 with "
-        "`Retry-After` at once.",
+        description="Requests that may wait for a slot; any beyond get 503 with `Retry-After`.",
     )
     request_timeout_s: float = Field(
         default=30.0,
         gt=0.0,
         allow_inf_nan=False,
-        description="Time limit of computing one answer, in seconds (504; the planner's work "
-        "stops too); also the longest a request waits for a slot (503).",
+        description="Seconds to compute one answer (504, the work stops); also the longest "
+        "wait for a slot (503).",
     )
     inline_max_bytes: int = Field(
         default=64 * 1024,
         ge=0,
-        description="Bodies of at most this many bytes are parsed and computed on the event "
-        "loop (no worker-thread hop); larger ones in a worker thread, so that the loop keeps "
-        "answering and the time limit can fire. 0: always a thread.",
+        description="Bodies up to this size are computed on the event loop, larger ones in a "
+        "worker thread (so the loop keeps answering). 0: always a thread.",
     )
     body_timeout_s: float = Field(
         default=10.0,
         gt=0.0,
         allow_inf_nan=False,
-        description="The body must arrive within this many seconds after the headers (408, "
-        "connection closed). A request takes a concurrency slot only once its body is here.",
+        description="Seconds for the body to arrive after the headers (else 408, connection "
+        "closed); a request takes a slot only once its body is here.",
     )
     max_receiving: int = Field(
         default=64,
         ge=1,
-        description="Requests that may be receiving their bodies at once; any beyond get 503 "
-        "with `Retry-After`.",
+        description="Requests receiving their bodies at once; any beyond get 503.",
     )
     header_timeout_s: float = Field(
         default=10.0,
         gt=0.0,
         allow_inf_nan=False,
-        description="A connection must send a request's headers within this many seconds of "
-        "opening or of that request's first byte (partial headers: 408; silence: closed).",
+        description="Seconds to send a request's headers from the connection's opening or the "
+        "request's first byte (partial headers: 408; silence: closed).",
     )
     max_header_bytes: int = Field(
-        default=64 * 1024,
-        ge=1024,
-        description="Request headers larger than this many bytes get 431 and the connection "
-        "closes.",
+        default=64 * 1024, ge=1024, description="Larger request headers get 431 and a close."
     )
     keep_alive_s: float = Field(
         default=5.0,
         gt=0.0,
         allow_inf_nan=False,
-        description="An idle keep-alive connection is closed after this many seconds "
-        "(uvicorn's `timeout_keep_alive`).",
+        description="Idle keep-alive connections close after this many seconds.",
     )
     shutdown_grace_s: float = Field(
         default=30.0,
         gt=0.0,
         allow_inf_nan=False,
-        description="On SIGTERM, requests in flight get this many seconds to finish; then "
-        "they get a JSON 503 with `Retry-After` and their request id, their work is told to "
-        "stop, and the process exits.",
+        description="On SIGTERM, seconds for requests in flight to finish; then they get 503 "
+        "with `Retry-After` and their request id, their work stops, and the process exits.",
     )
     allowed_hosts: Annotated[list[str] | None, NoDecode] = Field(
         default=None,
-        description="Comma-separated `Host` values answered (names or addresses without the "
-        "port; `*` any, `*.example.com` a domain; IPv6 with or without brackets); others get "
-        "400, against DNS rebinding. Unset: the loopback names when `host` is a loopback "
-        "address, else any.",
+        description="Comma-separated `Host` values answered (no port; `*` any, `*.example.com` "
+        "a domain); others get 400, against DNS rebinding. Unset: the loopback names when "
+        "`host` is loopback, else any.",
     )
     api_token: SecretStr | None = Field(
         default=None,
-        description="When set, every route but `/healthz` (and the viewer's page and static "
-        "files) needs `Authorization: Bearer <token>` (401 otherwise); compared in constant "
-        "time.",
+        description="When set, every route but `/healthz` and the viewer's files needs "
+        "`Authorization: Bearer <token>` (else 401), compared in constant time.",
     )
     docs: bool = Field(
         default=True, description="Serve `/docs`, `/redoc` and `/openapi.json` (false: 404)."
     )
     viewer: bool | None = Field(
         default=None,
-        description="Serve the browser viewer at `GET /viewer`. Unset: on when `host` is a "
-        "loopback address, off otherwise.",
+        description="Serve the viewer at `GET /viewer`. Unset: on when `host` is loopback.",
     )
     viewer_examples_dir: Path = Field(
         default=REPO_ROOT / "examples",
-        description="The example graphs (`*.json`) the viewer offers; none when the folder is "
-        "absent (the Docker image sets `/opt/ceci/examples`).",
+        description="The example graphs (`*.json`) the viewer offers, if the folder exists (the "
+        "Docker image: `/opt/ceci/examples`).",
     )
     metrics: bool = Field(
         default=True,
-        description="Serve Prometheus metrics at `GET /metrics` (false: 404, and nothing is "
-        "counted).",
+        description="Serve Prometheus metrics at `GET /metrics` (false: 404, nothing counted).",
     )
     label_weight: float = Field(
         default=0.9,
         ge=0.0,
         le=1.0,
-        description="Weight of an annotated label against the context (0: context only, 1: "
-        "the annotation alone); labels are read unless a request says "
-        '`"use_labels": false`.',
+        description="Weight of an annotated label against the context (0: context only); "
+        'labels are read unless a request says `"use_labels": false`.',
     )
     open_vocab_weight: float = Field(
-        default=0.5,
-        ge=0.0,
-        le=1.0,
-        description="The same weight for a label matched by the open vocabulary.",
+        default=0.5, ge=0.0, le=1.0, description="The same for an open-vocabulary match."
     )
     open_vocab_threshold: float = Field(
         default=0.7,
         ge=0.0,
         le=1.0,
-        description="Cosine similarity at or above which an unknown label takes its nearest "
-        "raw name's class.",
+        description="Cosine similarity from which an unknown label takes its nearest raw name's "
+        "class.",
     )
     explain_top_k: int = Field(
-        default=5,
-        ge=1,
-        le=100,
-        description='Reasons listed per estimate with `"explain": true`.',
+        default=5, ge=1, le=100, description='Reasons per estimate with `"explain": true`.'
     )
     explain_max_nodes: int = Field(
-        default=1000,
-        ge=1,
-        description='Larger graphs get 422 with `"explain": true`.',
+        default=1000, ge=1, description='Larger graphs get 422 with `"explain": true`.'
     )
     fault_injection: str | None = Field(
         default=None,
-        description="Test only: fault injection for the reliability tests (`delay=<s>`, "
-        "`error`; see `service/api/faults.py`). Never set it in production.",
+        description="Test only: `delay=<s>`, `error` (`service/api/faults.py`). Never in "
+        "production.",
     )
 
     @property
@@ -260,8 +226,7 @@ class Settings(BaseSettings):
         ]
 
     def trusted_hosts(self) -> list[str]:
-        """The Host values answered: `allowed_hosts`, else loopback names when bound to a
-        loopback address, else any ("*")."""
+        """The Host values answered: `allowed_hosts`, else loopback names on loopback, else "*"."""
         if self.allowed_hosts is not None:
             return list(self.allowed_hosts)
         if is_loopback(self.host):

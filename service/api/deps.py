@@ -1,7 +1,5 @@
-"""FastAPI dependencies: the settings and the loaded predictor; and the Content-Length check.
-
-They are `async def` so that FastAPI calls them on the event loop: a plain `def` dependency
-costs a worker-thread round trip per request.
+"""FastAPI dependencies (async, so they run on the loop): the settings, the predictor, and
+the Content-Length check.
 """
 
 from __future__ import annotations
@@ -30,11 +28,7 @@ async def get_predictor(request: Request) -> Predictor:
 
 
 def check_content_length(request: Request) -> None:
-    """400 for a Content-Length that is not a non-negative integer.
-
-    The body limit reads such a header as "no length"; uvicorn refuses it before the app runs,
-    other servers may not.
-    """
+    """400 for a Content-Length that is not a non-negative integer (not every server refuses it)."""
     declared = request.headers.get("content-length")
     if declared is not None and not declared.strip().isdigit():
         raise bad_content_length(declared.strip())

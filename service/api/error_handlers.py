@@ -1,6 +1,5 @@
-"""The app's exception handlers: each domain exception to its `ApiError`, FastAPI's own errors
-in the same body shape, and any other exception a 500 that carries the request id (its
-traceback is logged under that id). `install` registers them, once.
+"""The app's exception handlers: domain exceptions to their `ApiError`, FastAPI's errors in the
+same shape, anything else a 500 with the request id. `install` registers them.
 """
 
 from __future__ import annotations

@@ -1,13 +1,7 @@
-"""HTTP errors: one body shape, `{"detail": [{"loc", "msg", "type"}], **extra}`, built one way.
+"""HTTP errors: one body shape, `{"detail": [{"loc", "msg", "type"}], **extra}`, bounded.
 
-Every error response, from a route, a handler (`service.api.error_handlers`) or a middleware,
-is an `ApiError` rendered by `error_body`; the functions below build each one.
-
-Errors are bounded: a body lists at most MAX_ERROR_ITEMS items, each message and location
-part cut to a fixed length, and only as many as fit in the larger of the request's size and
-MIN_ERROR_BYTES; one last item of type `more_problems` counts the rest. The domain errors
-arrive already capped (`model.graph.errors.MAX_PROBLEMS`), so building one is cheap wherever it
-runs.
+A body lists at most MAX_ERROR_ITEMS clipped items within max(request size, MIN_ERROR_BYTES);
+a last `more_problems` item counts the rest.
 """
 
 from __future__ import annotations
@@ -49,8 +43,7 @@ def _clipped(item: Mapping[str, Any]) -> dict[str, Any]:
 def bounded_items(
     items: Sequence[Mapping[str, Any]], omitted: int = 0, budget_bytes: int = MIN_ERROR_BYTES
 ) -> list[dict[str, Any]]:
-    """The first items that fit (at most MAX_ERROR_ITEMS, within `budget_bytes` of JSON), each
-    clipped, then one `more_problems` item counting the rest (`omitted` more than `items`)."""
+    """The clipped items that fit `budget_bytes`, then a `more_problems` item for the rest."""
     out: list[dict[str, Any]] = []
     size = 0
     for item in items:
@@ -85,9 +78,7 @@ def error_body(
 
 
 class ApiError(HTTPException):
-    """An HTTP error whose body is `{"detail": items, **extra}`, with optional headers.
-
-    `omitted` counts problems found but not in `items`."""
+    """An HTTP error with body `{"detail": items, **extra}`; `omitted` counts unlisted ones."""
 
     def __init__(
         self,
@@ -109,8 +100,7 @@ class ApiError(HTTPException):
 
 
 def error_budget(request: Request | None) -> int:
-    """How many bytes an error's items may take: the request body's size, at least
-    MIN_ERROR_BYTES (so a bad request never gets back more than it sent, beyond that floor)."""
+    """Bytes an error's items may take: the request body's size, at least MIN_ERROR_BYTES."""
     if request is None:
         return MIN_ERROR_BYTES
     size = request.scope.get(BODY_BYTES_KEY)
@@ -121,8 +111,7 @@ def error_budget(request: Request | None) -> int:
 
 
 def error_response(exc: ApiError, close: bool = False, request: Request | None = None) -> Response:
-    """`exc` as a response. `close`: answer with `Connection: close` (the body may be unread).
-    `request`: the request answered, whose size bounds the error's items."""
+    """`exc` as a response (`close`: with `Connection: close`), bounded by `request`'s size."""
     headers = dict(exc.headers or {})
     if close:
         headers["Connection"] = "close"
@@ -163,11 +152,7 @@ def task_not_understood(exc: TaskParseError) -> ApiError:
 
 
 def invalid_start(exc: StartError) -> ApiError:
-    """422 at `body.start.<node|position>`: unknown or wrong-layer node, bad position, nothing
-    reachable.
-
-    An unknown start node is 422, not 404: it is a field of the body, not a missing resource.
-    """
+    """422 at `body.start.<node|position>` (an unknown node is a bad field, not a 404)."""
     return ApiError(422, [error_item(("body", "start", exc.field), str(exc), "start_invalid")])
 
 
@@ -236,8 +221,7 @@ def timed_out(limit_s: float) -> ApiError:
 
 
 def body_too_large(limit: int) -> ApiError:
-    """413 for a body over CECI_MAX_BODY_BYTES; the connection closes (the rest of the body
-    may be unread)."""
+    """413 for a body over CECI_MAX_BODY_BYTES; the connection closes."""
     msg = f"request body is larger than {limit} bytes (CECI_MAX_BODY_BYTES)"
     return ApiError(
         413, [error_item(("body",), msg, "body_too_large")], headers={"Connection": "close"}
@@ -245,8 +229,7 @@ def body_too_large(limit: int) -> ApiError:
 
 
 def bad_content_length(value: str) -> ApiError:
-    """400 for a Content-Length header that is not a non-negative integer; the connection
-    closes (where the body ends is unknown)."""
+    """400 for a Content-Length that is not a non-negative integer; the connection closes."""
     msg = f"Content-Length header {value!r} is not a non-negative integer"
     return ApiError(
         400,
@@ -312,7 +295,6 @@ def _validation_item(err: dict[str, Any]) -> dict[str, Any]:
 
 
 def validation_error(errors: Sequence[Mapping[str, Any]]) -> ApiError:
-    """422 for pydantic's (or FastAPI's) validation errors: the first MAX_ERROR_ITEMS reshaped,
-    the rest counted."""
+    """422 for pydantic's validation errors: the first MAX_ERROR_ITEMS, the rest counted."""
     items = [_validation_item(dict(e)) for e in errors[:MAX_ERROR_ITEMS]]
     return ApiError(422, items, omitted=max(0, len(errors) - MAX_ERROR_ITEMS))

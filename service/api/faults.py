@@ -1,8 +1,5 @@
-"""Test-only fault injection: a predictor wrapper that sleeps and/or raises before inference.
-
-Enabled only by the `fault_injection` setting (`CECI_FAULT_INJECTION`), which is off by default
-and exists for the reliability tests and `bench/soak.py` (a slow request to drain on SIGTERM, a
-failing inference). Spec: comma-separated items, `delay=<seconds>` and/or `error`.
+"""Test-only fault injection (`CECI_FAULT_INJECTION`): a predictor wrapper that sleeps
+(`delay=<seconds>`) and/or raises (`error`) before inference.
 """
 
 from __future__ import annotations

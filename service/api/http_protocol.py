@@ -1,18 +1,6 @@
-"""uvicorn's httptools protocol with the connection limits uvicorn lacks: a deadline for the
-request headers, and a cap on their size.
-
-uvicorn closes a keep-alive connection that stays idle after a response (`timeout_keep_alive`,
-`CECI_KEEP_ALIVE_S`), but it never closes a connection that sends nothing after opening, nor one
-that sends part of its headers and stops (slowloris). Here every connection must complete the
-headers of each request within `header_timeout_s` (`CECI_HEADER_TIMEOUT_S`) of opening or of
-that request's first byte: a silent connection is closed, one with partial headers gets 408 and
-is closed. Headers (request line included) over `max_header_bytes` (`CECI_MAX_HEADER_BYTES`) get
-431 and the connection closes. The body's own deadline is the app's
-(`service.api.middleware.body`).
-
-`ceci serve` passes `configured(settings)` to uvicorn; a `--workers` process imports
-`GuardedHttpToolsProtocol` by name and reads the limits from the `CECI_*` environment the first
-time a connection opens.
+"""uvicorn's httptools protocol plus a header deadline (`CECI_HEADER_TIMEOUT_S`: silence closes,
+partial headers get 408) and a header size cap (`CECI_MAX_HEADER_BYTES`: 431). A `--workers`
+process reads the limits from the `CECI_*` environment.
 """
 
 from __future__ import annotations

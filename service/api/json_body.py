@@ -1,25 +1,9 @@
 """Strict JSON request bodies, and graph bodies validated from their bytes in one pass.
 
-`StrictJsonRoute` gives its endpoints a request whose `json()` is strict: Python's `json` accepts
-`NaN`, `Infinity` and numbers that overflow to infinity, and raises RecursionError (a 500) on
-deeply nested input, so bodies are decoded with orjson, which accepts only RFC 8259 JSON, nested
-at most 1024 levels. When it refuses a body, the refusal is explained: a non-finite number
-becomes a 422 naming the field that holds it (`["body", "graph", "nodes", 3, "position", 0]`),
-too deep a nesting or bytes that are not UTF-8 a 422 saying so; any other error stays FastAPI's
-`json_invalid` (rendered by `service.api.errors` with its character offset).
-
-A route whose body model is a `GraphRequest` gets its body validated here, before FastAPI's own
-handler (which then finds the model instance as the request's JSON and keeps it as it is):
-
-- Fast path: one msgspec pass over the bytes builds the graph's nodes and edges (types, names
-  and coordinates within the configured `GraphLimits`, node count); `SceneGraph.from_document`
-  checks the graph as a whole; the other fields (small) go through the pydantic model.
-- Any doubt (a refused value, a key that marks another format, JSON msgspec refuses, such as
-  1,000-deep nesting) takes the full path: strict orjson decoding as above, the pydantic model,
-  and for our graph shape `SceneGraph.from_dict`, which names every problem.
-
-Bodies over `CECI_INLINE_MAX_BYTES` are validated in a worker thread, not on the event loop
-(`service.api.compute`).
+Bodies are decoded with orjson (RFC 8259 only, nested at most MAX_JSON_DEPTH levels); a refused
+non-finite number, too deep a nesting or non-UTF-8 bytes become a 422 naming the problem.
+A `GraphRequest` body is validated here, before FastAPI's handler: a msgspec fast path, else
+the full path (orjson, the pydantic model, `SceneGraph.from_dict`), which names every problem.
 """
 
 from __future__ import annotations
@@ -47,7 +31,6 @@ from service.api import errors
 from service.api.compute import mark_body_size
 from service.api.deps import check_content_length
 from service.api.schemas.requests import GraphRequest
-from service.pipeline import graph_limits
 
 MAX_JSON_DEPTH = 1024  # orjson's nesting limit
 _FLOAT_MAX = 1.7976931348623157e308
@@ -98,10 +81,7 @@ def _explain(body: bytes, exc: orjson.JSONDecodeError) -> errors.ApiError | None
         return errors.invalid_body([errors.error_item(("body",), msg, "json_invalid")])
     try:
         data = json.loads(
-            text,
-            parse_constant=_NonFinite,
-            parse_float=_parse_float,
-            parse_int=_parse_int,
+            text, parse_constant=_NonFinite, parse_float=_parse_float, parse_int=_parse_int
         )
     except (ValueError, RecursionError):
         return None
@@ -151,8 +131,7 @@ def _json_invalid(exc: json.JSONDecodeError) -> RequestValidationError:
 
 @functools.lru_cache(maxsize=16)
 def _envelope(model: type[GraphRequest], limits: GraphLimits) -> msgspec.json.Decoder[Any]:
-    """A decoder of `model`'s body: the graph as `formats.marked_document_type(limits)`, every
-    other field kept as raw JSON, unknown fields refused."""
+    """A decoder of `model`'s body: the graph typed, other fields raw, unknown fields refused."""
     fields: list[Any] = [("graph", formats.marked_document_type(limits))]
     fields += [(name, msgspec.Raw, msgspec.Raw()) for name in model.model_fields if name != "graph"]
     struct = msgspec.defstruct(f"{model.__name__}Body", fields, forbid_unknown_fields=True)
@@ -183,7 +162,7 @@ def _fast(raw: bytes, model: type[GraphRequest], limits: GraphLimits) -> GraphRe
 
 
 def _full(raw: bytes, model: type[GraphRequest], limits: GraphLimits) -> GraphRequest:
-    """The body, or the error that names every problem (see the module docstring)."""
+    """The body, or the error that names every problem."""
     try:
         data = decode_json(raw)
     except json.JSONDecodeError as exc:
@@ -199,8 +178,7 @@ def _full(raw: bytes, model: type[GraphRequest], limits: GraphLimits) -> GraphRe
 
 
 def parse_graph_body(raw: bytes, model: type[GraphRequest], limits: GraphLimits) -> GraphRequest:
-    """Validate a graph request body. Raises ApiError, RequestValidationError, SceneGraphError or
-    GraphTooLargeError (422, 413)."""
+    """Validate a graph request body; raises the 422 and 413 errors."""
     return _fast(raw, model, limits) or _full(raw, model, limits)
 
 
@@ -221,8 +199,7 @@ class StrictJsonRequest(Request):
 
 
 class StrictJsonRoute(APIRoute):
-    """An APIRoute that hands its endpoint a StrictJsonRequest, whose JSON body, for a
-    `GraphRequest` body model, is already validated (`parse_graph_body`)."""
+    """An APIRoute whose endpoint gets a StrictJsonRequest (a `GraphRequest` body validated)."""
 
     def get_route_handler(self) -> Callable[[Request], Coroutine[Any, Any, Response]]:
         handler = super().get_route_handler()
@@ -236,7 +213,7 @@ class StrictJsonRoute(APIRoute):
                 raw = await strict.body()
                 if raw:
                     settings = request.app.state.settings
-                    limits = graph_limits(settings)
+                    limits = GraphLimits.from_settings(settings)
                     if mark_body_size(strict, len(raw), settings.inline_max_bytes):
                         strict._json = parse_graph_body(raw, graph_model, limits)
                     else:

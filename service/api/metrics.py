@@ -1,25 +1,7 @@
-"""Prometheus metrics of the service (the official `prometheus-client`), scraped at GET /metrics.
+"""Prometheus metrics of one app, in its own registry, scraped at GET /metrics.
 
-One `Metrics` per app, with its own registry (never the process-global one, so that apps built
-side by side, as in the tests, do not share numbers):
-
-- `ceci_http_requests_total{method,route,status}` and
-  `ceci_http_request_duration_seconds{method,route,status}` (histogram), counted by
-  `MetricsMiddleware` for every HTTP request, the 401s, 503s, 504s and 500s included. `route`
-  is the route's template (`/plan`, `/viewer/static`), never the raw path; a path that matches
-  no route is `<unmatched>`. Methods other than the standard ones are `OTHER`.
-- `ceci_requests_running`, `ceci_requests_waiting` (gauges), `ceci_requests_shed_total{reason}`
-  (503 from load shedding: `queue_full`, `queue_timeout`) and `ceci_requests_timed_out_total`
-  (504): read at scrape time from the `LoadCounters` that the shedding and time-limit
-  middleware keep.
-- `ceci_graph_nodes{route}` (histogram): nodes of each graph that was parsed.
-- `ceci_model_info{name,version,sha256}` (once the model is loaded) and
-  `ceci_service_info{version}`.
-- `process_*` from prometheus-client's process collector: resident memory
-  (`process_resident_memory_bytes`), CPU seconds, open files, start time.
-
-With `CECI_WORKERS` > 1 each worker process keeps its own numbers and a scrape is answered by
-whichever worker accepts the connection (see the README).
+The metric names and what they count are listed in docs/operations.md; `route` is the route's
+template (`<unmatched>` for none), a non-standard method `OTHER`.
 """
 
 from __future__ import annotations
@@ -46,23 +28,7 @@ from service.api.middleware.load_counters import LoadCounters
 UNMATCHED_ROUTE = "<unmatched>"
 METHODS = frozenset({"GET", "HEAD", "POST", "PUT", "PATCH", "DELETE", "OPTIONS"})
 # Seconds: from a cached /healthz (~0.2 ms) to the default 30 s time limit.
-LATENCY_BUCKETS = (
-    0.0005,
-    0.001,
-    0.0025,
-    0.005,
-    0.01,
-    0.025,
-    0.05,
-    0.1,
-    0.25,
-    0.5,
-    1.0,
-    2.5,
-    5.0,
-    10.0,
-    30.0,
-)
+LATENCY_BUCKETS = (5e-4, 1e-3, 2.5e-3, 5e-3, 0.01, 0.025, 0.05, 0.1, 0.25, 0.5, 1, 2.5, 5, 10, 30)
 # Nodes: up to the default CECI_MAX_NODES (20,000).
 GRAPH_NODE_BUCKETS = (10, 30, 100, 300, 1_000, 3_000, 10_000, 20_000)
 
@@ -72,9 +38,6 @@ class _LoadCollector:
 
     def __init__(self, counters: LoadCounters):
         self._counters = counters
-
-    def describe(self) -> Iterable[Metric]:
-        return self._families(LoadCounters())
 
     def collect(self) -> Iterable[Metric]:
         return self._families(self._counters)
@@ -115,12 +78,6 @@ class _InfoCollector:
     def __init__(self, model: Callable[[], ModelInfo | None], version: str):
         self._model = model
         self._version = version
-
-    def describe(self) -> Iterable[Metric]:
-        return [
-            InfoMetricFamily("ceci_model", "The loaded CECI checkpoint."),
-            InfoMetricFamily("ceci_service", "The ceci-planner package."),
-        ]
 
     def collect(self) -> Iterable[Metric]:
         service = InfoMetricFamily("ceci_service", "The ceci-planner package.")
@@ -165,11 +122,9 @@ class Metrics:
         self.registry.register(_LoadCollector(counters))
         self.registry.register(_InfoCollector(model, version))
         ProcessCollector(registry=self.registry)
-        # (method, route, status) → (counter, histogram) children: `labels()` takes a lock and
-        # builds a key on every call; a request pays one dict lookup instead.
+        # (method, route, status) → (counter, histogram) children: one dict lookup a request.
         self._children: dict[tuple[str, str, int], tuple[Any, Any]] = {}
-        # The app's routes (plain Starlette/FastAPI routes and mounts, as `create_app` lists
-        # them), to name a request answered before routing (401, 503) by its template.
+        # The app's routes, to name a request answered before routing (401, 503).
         self.routes: Sequence[BaseRoute] = ()
 
     def observe_request(self, method: str, route: str, status: int, seconds: float) -> None:
@@ -189,8 +144,7 @@ class Metrics:
 
 
 def route_template(scope: Scope, routes: Sequence[BaseRoute]) -> str:
-    """The template of the route that handled `scope`, else of the first that matches its path
-    (a request answered before routing: 401, 503), else `UNMATCHED_ROUTE`."""
+    """The template of the route that handled `scope`, else of the first matching its path."""
     route = scope.get("route")
     path = getattr(route, "path", None)
     if isinstance(path, str):
@@ -206,11 +160,7 @@ def route_template(scope: Scope, routes: Sequence[BaseRoute]) -> str:
 
 
 class MetricsMiddleware:
-    """Count every HTTP request and time it until its response has been sent.
-
-    Sits outside Starlette's 500 handler (see `service.api.app.CeciApp`), so that the 500s
-    are counted too; an exception that escapes with no response started counts as a 500.
-    """
+    """Count and time every HTTP request until its response is sent (the 500s included)."""
 
     def __init__(self, app: ASGIApp, metrics: Metrics):
         self.app = app

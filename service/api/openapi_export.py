@@ -1,8 +1,4 @@
-"""Write the app's OpenAPI document: `python -m service.api.openapi_export openapi/openapi.json`.
-
-The output is deterministic (sorted keys, two-space indent, trailing newline), so the committed
-file can be compared with the app in a test.
-"""
+"""Write the app's OpenAPI document: `python -m service.api.openapi_export FILE` (deterministic)."""
 
 from __future__ import annotations
 

@@ -1,11 +1,12 @@
-"""`ceci affordance GRAPH.json`: per-object affordance distributions, as a table or JSON, or written
-into an annotated copy of a Spark-DSG graph (`--format spark-dsg ... --out FILE`)."""
+"""`ceci affordance GRAPH.json`: per-object affordances as a table, JSON or an annotated copy;
+the reasons of `--explain` as text."""
 
 from __future__ import annotations
 
 import argparse
 import json
 import sys
+from collections.abc import Mapping
 from typing import Any
 
 from service.cli.common import (
@@ -30,12 +31,7 @@ Examples:
   ceci affordance --format spark-dsg examples/hydra_office_floor.json --out annotated.json
   ceci affordance examples/office_floor.json --no-labels --explain
 
-Labels are read by default: an annotated label (office chair, stool, towel) is evidence, and a
-label outside the raw mapping goes through the open vocabulary; --no-labels gives the paper's
-context-only estimate. --explain lists, under each object, the context objects that raised or
-lowered its most probable affordance (leave-one-out deletion).
-With --out, each object node of the Spark-DSG copy gets metadata["affordance"] = {name: p},
-and metadata["affordance_source"] / ["affordance_explanation"] when they are computed.
+With --out, each object of the Spark-DSG copy gets metadata["affordance"] = {name: p}.
 """
 
 
@@ -44,10 +40,8 @@ def register(subparsers: Any) -> None:
         subparsers,
         "affordance",
         help="estimate per-object affordances for a scene graph",
-        description="Print each object's affordance distribution and its success "
-        "probabilities P(affords a) (objects whose class has an affordance category, in input "
-        "order; the distribution most probable first, the success probabilities in the same "
-        "order).",
+        description="Print each object's affordance distribution, most probable first, and its "
+        "success probabilities P(affords a).",
         examples=EPILOG,
         func=run,
     )
@@ -60,19 +54,10 @@ def register(subparsers: Any) -> None:
 
 def add_label_args(p: argparse.ArgumentParser) -> None:
     """`--no-labels` and `--explain` (shared with `ceci plan`)."""
-    p.add_argument(
-        "--no-labels",
-        dest="use_labels",
-        action="store_false",
-        help="context only, as in the paper: labels name a class and nothing more "
-        "(default: annotated labels are evidence, unknown ones go through the open vocabulary)",
-    )
-    p.add_argument(
-        "--explain",
-        action="store_true",
-        help="say which context objects raised or lowered each estimate (leave-one-out; "
-        "graphs of up to CECI_EXPLAIN_MAX_NODES nodes, default 1000)",
-    )
+    help_labels = "context only, as in the paper (default: labels are evidence too)"
+    p.add_argument("--no-labels", dest="use_labels", action="store_false", help=help_labels)
+    help_explain = "list the context objects that change each estimate most (leave-one-out)"
+    p.add_argument("--explain", action="store_true", help=help_explain)
 
 
 def top_reasons(explanation: dict[str, Any], affordance: str, limit: int) -> list[dict[str, Any]]:
@@ -98,34 +83,40 @@ def format_reasons(node: dict[str, Any], affordance: str | None = None, limit: i
     return f"why {aff}: " + (", ".join(parts) if parts else "no context object changes it")
 
 
+def reason_lines(plan: Mapping[str, Any], limit: int = 2) -> dict[str, str]:
+    """Target id → its top reasons for the task's affordance, one per line (`+0.17 tv_1`)."""
+    aff = str(plan["task"]["affordance"])
+    nodes = {str(n["id"]): n for n in plan.get("affordances", [])}
+    out: dict[str, str] = {}
+    for t in plan["targets"]:
+        explanation = nodes.get(str(t["id"]), {}).get("explanation")
+        if not explanation:
+            continue
+        lines = [
+            f"{r['effect'][aff]:+.2f} {r['label']}" for r in top_reasons(explanation, aff, limit)
+        ]
+        label = explanation.get("label_effect")
+        if label is not None and abs(label.get(aff, 0.0)) >= 5e-3:
+            lines.insert(0, f"{label[aff]:+.2f} label")
+        if lines:
+            out[str(t["id"])] = "\n".join(lines[:limit])
+    return out
+
+
 def _row(node: dict[str, Any], room: str, with_source: bool) -> tuple[str, ...]:
     order = sorted(node["affordances"].items(), key=lambda kv: -kv[1])
     success = node.get("success", {})
-    return (
-        node["id"],
-        node["label"],
-        room,
-        node["category"],
-        *((node.get("source", "-"),) if with_source else ()),
-        "  ".join(f"{a} {p:.2f}" for a, p in order),
-        "  ".join(f"{a} {success[a]:.2f}" for a, _ in order if a in success),
-    )
+    source = (node.get("source", "-"),) if with_source else ()
+    distribution = "  ".join(f"{a} {p:.2f}" for a, p in order)
+    affords = "  ".join(f"{a} {success[a]:.2f}" for a, _ in order if a in success)
+    return (node["id"], node["label"], room, node["category"], *source, distribution, affords)
 
 
 def format_table(body: dict[str, Any], rooms: dict[str, str | None]) -> str:
-    """A fixed-width table: id, label, room, category, source (with labels), the distribution
-    (best first) and the success probabilities P(affords a) in the same order; with
-    explanations, a `why` line under each object."""
+    """A fixed-width table of the objects, with a `why` line under each explained one."""
     with_source = any("source" in n for n in body["nodes"])
-    header = (
-        "id",
-        "label",
-        "room",
-        "category",
-        *(("source",) if with_source else ()),
-        "distribution",
-        "P(affords)",
-    )
+    source = ("source",) if with_source else ()
+    header = ("id", "label", "room", "category", *source, "distribution", "P(affords)")
     rows = [_row(n, rooms.get(n["id"]) or "-", with_source) for n in body["nodes"]]
     cols = len(header) - 1
     widths = [max(len(str(r[i])) for r in [header, *rows]) for i in range(cols)]

@@ -1,10 +1,7 @@
-"""What every `ceci` command shares: its errors and exit codes, its parser, and the options that
-mean the same thing in every command (`--data`, `--model-path`, `--mapping`, `--out`).
+"""What every `ceci` command shares: errors and exit codes, parsers, common options, outputs.
 
-Exit codes: 0 success; 2 bad usage or bad input (argparse's own errors, `CliError`); 1 a failure
-on valid input (`CliFailure`, an unwritable output, a crash); 141 when the reader of stdout
-closes the pipe (`ceci ... | head`), as Unix tools do. `main` prints every error as
-`ceci <command>: error: <message>`.
+Exit codes: 0 success; 2 bad usage or input (`CliError`); 1 a failure on valid input
+(`CliFailure`); 141 when the reader of stdout closes the pipe.
 """
 
 from __future__ import annotations
@@ -21,48 +18,44 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-if TYPE_CHECKING:  # model.data.dataset is loaded only by the commands that read data
+if TYPE_CHECKING:
     from model.data.dataset import DatasetConfig, HM3DDataset
 
-EXIT_OK = 0
 EXIT_FAILURE = 1
 EXIT_USAGE = 2
 EXIT_BROKEN_PIPE = 128 + 13  # 128 + SIGPIPE, what a shell reports for a tool killed by it
 
 
 class CliError(Exception):
-    """Bad usage or bad input (a missing or invalid file, a wrong value): exit 2, no traceback."""
+    """Bad usage or bad input: exit 2, no traceback."""
 
     exit_code = EXIT_USAGE
 
 
 class CliFailure(CliError):
-    """The command failed although its input was fine (e.g. it cannot write its output): exit 1."""
+    """The command failed although its input was fine: exit 1."""
 
     exit_code = EXIT_FAILURE
 
 
 def error_line(prog: str, message: object) -> str:
-    """The one error format of every command: `ceci <command>: error: <message>`."""
+    """`ceci <command>: error: <message>`."""
     return f"{prog}: error: {message}"
 
 
 def fail(command: str, exc: BaseException) -> int:
-    """Print `exc` as `ceci <command>: error: ...` to stderr; return its exit code (2 by default)."""
+    """Print `exc` as the error line to stderr; return its exit code (2 by default)."""
     print(terminal_safe(error_line(f"ceci {command}", exc)), file=sys.stderr)
     return int(getattr(exc, "exit_code", EXIT_USAGE))
 
 
 @contextmanager
 def input_errors(*types: type[BaseException]) -> Iterator[None]:
-    """Re-raise the typed input errors of `model/` and `planner/` listed in `types` as CliError."""
+    """Re-raise `types` as CliError."""
     try:
         yield
     except types as exc:
         raise CliError(str(exc)) from exc
-
-
-# ---- parsers ----------------------------------------------------------------------------------
 
 
 class HelpFormatter(argparse.RawDescriptionHelpFormatter):
@@ -88,7 +81,7 @@ def add_command(
 
 
 class _DeprecatedAlias(argparse.Action):
-    """An old flag spelling: hidden from --help, stores into the new flag's dest, warns once."""
+    """An old flag spelling: stores into the new flag's dest and warns."""
 
     def __init__(self, option_strings: list[str], dest: str, new: str = "", **kwargs: Any):
         self.new = new
@@ -127,8 +120,7 @@ def checked(
     open_low: bool = False,
     open_high: bool = False,
 ) -> Callable[[str], Any]:
-    """An argparse `type`: a finite `kind` (int or float) within [low, high]; `open_low` and
-    `open_high` exclude the bounds."""
+    """An argparse `type`: a finite `kind` within [low, high] (`open_*` exclude a bound)."""
     name = "an integer" if kind is int else "a number"
     where = f"{'>' if open_low else '>='} {low}"
     if high is not None:
@@ -159,27 +151,28 @@ POSITIVE_FLOAT = checked(float, 0.0, open_low=True)
 NON_NEGATIVE_FLOAT = checked(float, 0.0)
 
 
+FRACTION = checked(float, 0.0, 1.0, open_high=True)
+
+
+def add_options(parser: argparse.ArgumentParser, *specs: tuple[str, Any, Any, str, str]) -> None:
+    """Add each `(flag, type, default, metavar, help)`; the help gains its default."""
+    for flag, kind, default, metavar, text in specs:
+        help_text = f"{text} (default: %(default)s)"
+        parser.add_argument(flag, type=kind, default=default, metavar=metavar, help=help_text)
+
+
 def comma_list(text: str) -> list[str]:
-    """`a,b, c` → ['a', 'b', 'c'] (an argparse `type`; empty items are dropped)."""
+    """`a,b, c` → ['a', 'b', 'c'], empty items dropped."""
     return [item.strip() for item in text.split(",") if item.strip()]
 
 
-# ---- options that mean the same in every command --------------------------------------------
-
-
 def add_model_path(parser: argparse.ArgumentParser) -> None:
-    """`--model-path PT` (default: $CECI_MODEL_PATH, else the shipped checkpoint)."""
-    parser.add_argument(
-        "--model-path",
-        metavar="PT",
-        default=None,
-        help="CECI checkpoint (default: $CECI_MODEL_PATH, else the shipped "
-        "model/weights/ceci_2.2.pt)",
-    )
+    text = "CECI checkpoint (default: $CECI_MODEL_PATH, else model/weights/ceci_2.2.pt)"
+    parser.add_argument("--model-path", metavar="PT", default=None, help=text)
 
 
 def model_path(explicit: str | Path | None) -> Path:
-    """`explicit`, else the service's setting (`CECI_MODEL_PATH`, else the shipped model)."""
+    """`explicit`, else the service's `CECI_MODEL_PATH` setting."""
     if explicit is not None:
         return Path(explicit)
     from pydantic import ValidationError
@@ -208,88 +201,34 @@ def load_predictor(explicit: str | Path | None) -> Any:
 
 
 def add_mapping(parser: argparse.ArgumentParser) -> None:
-    """`--mapping TSV`, the raw-category mapping (old spelling `--raw-mapping` kept, hidden)."""
-    parser.add_argument(
-        "--mapping",
-        type=Path,
-        default=None,
-        metavar="TSV",
-        help="raw-category mapping (default: the packaged model/taxonomy/raw_mapping.tsv)",
-    )
+    text = "raw-category mapping (default: model/taxonomy/raw_mapping.tsv)"
+    parser.add_argument("--mapping", type=Path, default=None, metavar="TSV", help=text)
     add_alias(parser, "--raw-mapping", "--mapping", type=Path, metavar="TSV")
 
 
 def add_data_options(parser: argparse.ArgumentParser, *, cache: bool) -> None:
-    """`--data DIR` and how a dataset is built from it (`--augment`, `--data-seed`, fractions);
-    with `cache`, also `--dataset NPZ` (a cache from `ceci dataset build`, used instead)."""
+    """`--data DIR` and the dataset flags; with `cache`, also `--dataset NPZ`."""
     from model.data.dataset import DatasetConfig
 
-    d = DatasetConfig()
-    parser.add_argument(
-        "--data",
-        type=Path,
-        default=None,
-        metavar="DIR",
-        help="data root holding hm3dsem/HM3DSem-v0.2.zip and hm3dsem/metadata.csv "
-        "(default: $CECI_DATA_DIR, else ../shared/data)",
-    )
+    d, add = DatasetConfig(), parser.add_argument
+    where = "(default: $CECI_DATA_DIR, else ../shared/data)"
+    add("--data", type=Path, default=None, metavar="DIR", help=f"HM3D data root {where}")
     if cache:
-        parser.add_argument(
-            "--dataset",
-            type=Path,
-            default=None,
-            metavar="NPZ",
-            help="a cache written by `ceci dataset build`, used instead of building from --data "
-            "(default: build from --data)",
-        )
-    parser.add_argument(
-        "--augment",
-        type=NON_NEGATIVE_INT,
-        default=d.augmentations,
-        metavar="K",
-        help="incomplete copies added per train scene (default: %(default)s)",
+        text = "a cache from `ceci dataset build`, used instead of --data (default: none)"
+        add("--dataset", type=Path, default=None, metavar="NPZ", help=text)
+    add_options(
+        parser,
+        ("--augment", NON_NEGATIVE_INT, d.augmentations, "K", "incomplete copies per train scene"),
+        ("--drop-fraction", PROBABILITY, d.drop_fraction, "F", "share of a copy's objects deleted"),
+        ("--val-fraction", FRACTION, d.val_fraction, "F", "share of train scenes held out"),
+        ("--data-seed", NON_NEGATIVE_INT, d.seed, "N", "seed of the split and of the copies"),
+        ("--heavy-augment", NON_NEGATIVE_INT, d.heavy_augmentations, "K", "heavy copies per scene"),
     )
-    parser.add_argument(
-        "--drop-fraction",
-        type=PROBABILITY,
-        default=d.drop_fraction,
-        metavar="F",
-        help="share of each scene's nodes deleted (objects only) per copy, in [0, 1] "
-        "(default: %(default)s)",
-    )
-    parser.add_argument(
-        "--val-fraction",
-        type=checked(float, 0.0, 1.0, open_high=True),
-        default=d.val_fraction,
-        metavar="F",
-        help="share of the HM3D train scenes held out for validation, in [0, 1) "
-        "(default: %(default)s)",
-    )
-    parser.add_argument(
-        "--data-seed",
-        type=NON_NEGATIVE_INT,
-        default=d.seed,
-        metavar="N",
-        help="seed of the train/val split and of the copies (default: %(default)s)",
-    )
-    parser.add_argument(
-        "--heavy-augment",
-        type=NON_NEGATIVE_INT,
-        default=d.heavy_augmentations,
-        metavar="K",
-        help="heavily incomplete copies added per train scene (half the objects, whole rooms, "
-        "whole categories of a room deleted in turn) (default: %(default)s)",
-    )
-    parser.add_argument(
-        "--keep-unresolved",
-        action="store_true",
-        help="keep objects whose raw name the mapping drops, as `unknown` nodes "
-        "(for `ceci train --unknown input`)",
-    )
+    add("--keep-unresolved", action="store_true", help="keep unmapped objects as `unknown` nodes")
 
 
 def dataset_config(args: argparse.Namespace) -> DatasetConfig:
-    """The DatasetConfig of the `add_data_options` flags."""
+    """The DatasetConfig of `add_data_options`."""
     from model.data.dataset import DatasetConfig
 
     return DatasetConfig(
@@ -303,7 +242,7 @@ def dataset_config(args: argparse.Namespace) -> DatasetConfig:
 
 
 def data_root(explicit: Path | None) -> Path:
-    """`--data`, else $CECI_DATA_DIR, else ../shared/data. Raises CliError when none is found."""
+    """`--data`, else $CECI_DATA_DIR, else ../shared/data; CliError when none is found."""
     from model.paths import data_dir
 
     root = data_dir(explicit)
@@ -327,11 +266,8 @@ def load_data(args: argparse.Namespace, *, progress: bool) -> HM3DDataset:
         return build_dataset(data_root(args.data), dataset_config(args), progress=progress)
 
 
-# ---- outputs ----------------------------------------------------------------------------------
-
-
 def is_tracked(path: Path) -> bool:
-    """Whether git tracks `path` (False outside a git work tree or without git)."""
+    """Whether git tracks `path`."""
     p = path.resolve()
     if not p.exists():
         return False
@@ -349,9 +285,8 @@ def is_tracked(path: Path) -> bool:
 
 
 def check_outputs(paths: list[Path], *, force: bool | None) -> None:
-    """Before any long computation: refuse (CliError) to overwrite a file that git tracks unless
-    `force` (None: the command has no --force), and fail (CliFailure) when a path cannot be
-    written. Creates nothing."""
+    """Refuse (CliError) to overwrite a git-tracked file unless `force` (None: no --force flag);
+    CliFailure when a path cannot be written. Creates nothing."""
     for p in paths:
         if not force and is_tracked(p):
             raise CliError(
@@ -375,8 +310,7 @@ def print_warnings(warnings: list[str]) -> None:
 
 
 def check_written(path: Path, before: float | None = None) -> Path:
-    """Raise CliFailure unless `path` is a file that was written (non-empty, and modified at or
-    after `before`, a `time.time()` value): some writers report success and write nothing."""
+    """CliFailure unless `path` is a non-empty file modified at or after `before` (`time.time()`)."""
     try:
         info = path.stat()
     except OSError as exc:
@@ -389,8 +323,7 @@ def check_written(path: Path, before: float | None = None) -> Path:
 
 
 def prepare_output(path: str | Path, *, force: bool | None = None) -> Path:
-    """`check_outputs` for one path, then create its missing parent folders. Raises CliError
-    (a tracked file) or CliFailure (a folder, an unwritable place)."""
+    """`check_outputs` for one path, then create its parent folders."""
     p = Path(path)
     check_outputs([p], force=force)
     try:
@@ -400,15 +333,11 @@ def prepare_output(path: str | Path, *, force: bool | None = None) -> Path:
     return p
 
 
-# ---- input files --------------------------------------------------------------------------------
-
 MAX_JSON_DEPTH = 1024  # orjson's nesting limit, as for the service's request bodies
 
 
 def read_json(path: str | Path) -> Any:
-    """A JSON file, decoded strictly as the service decodes request bodies (orjson: RFC 8259,
-    no NaN or Infinity, nested at most 1024 deep). Raises CliError in one line: the file
-    cannot be read, is not UTF-8, or is not valid JSON (and where)."""
+    """A JSON file, decoded strictly as the service decodes bodies (orjson); CliError in one line."""
     import orjson
 
     p = Path(path)
@@ -433,16 +362,12 @@ def read_json(path: str | Path) -> Any:
         ) from exc
 
 
-# ---- terminal output ---------------------------------------------------------------------------
-
-# C0 and C1 controls (but newline and tab), DEL, and the invisible format characters that can
-# reorder or hide text on a terminal (bidirectional overrides, zero-width characters).
+# C0/C1 controls but newline and tab, DEL, and invisible format characters (bidi, zero-width).
 _UNSAFE = re.compile(
     r"[\x00-\x08\x0b-\x1f\x7f-\x9f\u00ad\u061c\u180e\u200b-\u200f\u202a-\u202e\u2060-\u2064\u2066-\u206f\ufeff]"
 )
 
 
 def terminal_safe(text: str) -> str:
-    """`text` with control and invisible format characters written as escapes (`\\x1b`,
-    `\\u202e`), so that ids and labels from a file cannot drive or spoof the terminal."""
+    """`text` with control and invisible format characters escaped (`\\x1b`, `\\u202e`)."""
     return _UNSAFE.sub(lambda m: m.group().encode("unicode_escape").decode("ascii"), text)

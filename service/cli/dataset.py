@@ -6,17 +6,13 @@ import argparse
 import time
 from pathlib import Path
 
-from model.data.dataset import (
-    SPLITS,
-    DatasetError,
-    DatasetSummary,
-    build_dataset,
-)
+from model.data.dataset import SPLITS, DatasetError, DatasetSummary, build_dataset
 from model.data.dataset_cache import load_dataset, save_dataset
 from service.cli.common import (
     add_alias,
     add_command,
     add_data_options,
+    add_options,
     check_outputs,
     data_root,
     dataset_config,
@@ -46,24 +42,15 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
         actions,
         "build",
         help="build the dataset from the HM3DSem zip and write the cache",
-        description=(
-            "Read HM3DSem-v0.2.zip as distributed, build one ground-truth graph per scene, "
-            "split scenes (HM3D train → train/val, HM3D val → test), add K augmented copies "
-            "per train graph, write the cache and print its counts."
-        ),
+        description="Build one ground-truth graph per HM3D scene, split the scenes (HM3D train "
+        "→ train/val, val → test), add augmented copies, write the cache and print its counts.",
         examples=BUILD_EXAMPLE,
         func=run_build,
     )
     add_data_options(build, cache=False)
     add_alias(build, "--hm3d", "--data", type=Path, metavar="DIR")
     add_alias(build, "--seed", "--data-seed", type=int, metavar="N")
-    build.add_argument(
-        "--out",
-        type=Path,
-        default=DEFAULT_OUT,
-        metavar="NPZ",
-        help="the cache to write (default: %(default)s)",
-    )
+    add_options(build, ("--out", Path, DEFAULT_OUT, "NPZ", "the cache to write"))
     info = add_command(
         actions,
         "info",
@@ -72,18 +59,13 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
         examples=INFO_EXAMPLE,
         func=run_info,
     )
+    help_path = "the cache (default: %(default)s)"
     info.add_argument(
-        "path",
-        type=Path,
-        nargs="?",
-        default=DEFAULT_OUT,
-        metavar="NPZ",
-        help="the cache (default: %(default)s)",
+        "path", type=Path, nargs="?", default=DEFAULT_OUT, metavar="NPZ", help=help_path
     )
 
 
 def run_build(args: argparse.Namespace) -> int:
-    """Build, save and report the counts."""
     root = data_root(args.data)
     check_outputs([args.out], force=None)
     start = time.perf_counter()
@@ -98,7 +80,6 @@ def run_build(args: argparse.Namespace) -> int:
 
 
 def run_info(args: argparse.Namespace) -> int:
-    """Print the summary of a cache."""
     with input_errors(DatasetError):
         ds = load_dataset(args.path)
     print(format_summary(ds.summary))
@@ -124,16 +105,9 @@ def format_summary(s: DatasetSummary) -> str:
     header = ["split", "scenes", "graphs", "nodes", "objects"] + [f"gt:{c}" for c in cats]
     rows = [header]
     for split in SPLITS:
-        rows.append(
-            [
-                split,
-                str(s.scenes.get(split, 0)),
-                str(s.graphs.get(split, 0)),
-                str(s.nodes.get(split, 0)),
-                str(s.object_nodes.get(split, 0)),
-            ]
-            + [f"{s.labelled_nodes[split][c]}/{s.category_nodes[split][c]}" for c in cats]
-        )
+        counts = [str(n.get(split, 0)) for n in (s.scenes, s.graphs, s.nodes, s.object_nodes)]
+        gt = [f"{s.labelled_nodes[split][c]}/{s.category_nodes[split][c]}" for c in cats]
+        rows.append([split, *counts, *gt])
     widths = [max(len(r[i]) for r in rows) for i in range(len(header))]
     lines += ["  ".join(v.rjust(w) for v, w in zip(r, widths, strict=True)) for r in rows]
     lines.append("gt:<category> = object nodes with ground truth / object nodes in the category")

@@ -1,6 +1,4 @@
-"""`ceci evaluate`: proper scores (objects and rooms, with scene-bootstrap intervals) and
-Tables I and II for a checkpoint, the previous shipped model and the baselines on the HM3D
-test scenes."""
+"""`ceci evaluate`: score a checkpoint, the previous model and the baselines on the test scenes."""
 
 from __future__ import annotations
 
@@ -19,6 +17,7 @@ from service.cli.common import (
     add_command,
     add_data_options,
     add_model_path,
+    add_options,
     check_outputs,
     input_errors,
     load_data,
@@ -44,71 +43,34 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
         "evaluate",
         help="evaluate a checkpoint and the baselines on the held-out test scenes",
         description=(
-            "Fit the baselines (class prior, room context, room-type reference; room-level base "
-            "rates) on the train scenes; evaluate them, the checkpoint and the previous shipped "
-            "model on the test scenes: Brier, log loss and ECE of the object and room success "
-            "probabilities with scene-bootstrap intervals of the differences, and Tables I/II "
-            "of the paper. Writes report.md, report.json, reliability diagrams and the "
-            "correlation heatmaps into --out. The report is regenerated whole: the training "
-            "summary comes from the checkpoint, the sweep table from --sweep."
+            "Fit the baselines on the train scenes; score them, the checkpoint and the previous "
+            "model on the test scenes (Brier, log loss, ECE with scene-bootstrap intervals; "
+            "Tables I/II of the paper); write report.md, report.json and figures into --out."
         ),
         examples=EXAMPLE,
         func=run,
     )
     add_model_path(parser)
     add_alias(parser, "--checkpoint", "--model-path", metavar="PT")
-    parser.add_argument(
-        "--previous-model-path",
-        type=Path,
-        default=None,
-        metavar="PT",
-        help="the previous shipped model to compare against (default: the shipped v1, the "
-        "paper's GCN, when it exists, else the shipped default)",
-    )
-    parser.add_argument(
-        "--last-model-path",
-        type=Path,
-        default=None,
-        metavar="PT",
-        help="the last shipped v2 model, scored beside the others (default: the shipped 2.1 "
-        "when it exists and is not --model-path; 'none': left out)",
-    )
-    parser.add_argument(
-        "--bootstrap",
-        type=POSITIVE_INT,
-        default=DEFAULT_DRAWS,
-        metavar="N",
-        help="bootstrap draws over the test scenes (default: %(default)s)",
-    )
-    parser.add_argument(
-        "--seed",
-        type=NON_NEGATIVE_INT,
-        default=0,
-        metavar="N",
-        help="seeds the bootstrap and the deleted objects of the room-level evaluation "
-        "(default: %(default)s)",
+    add = parser.add_argument
+    for flag, text in (
+        ("--previous-model-path", "the previous model (default: the shipped v1, else the default)"),
+        ("--last-model-path", "the last shipped v2 (default: 2.1 unless --model-path; 'none': no)"),
+    ):
+        add(flag, type=Path, default=None, metavar="PT", help=text)
+    add_options(
+        parser,
+        ("--bootstrap", POSITIVE_INT, DEFAULT_DRAWS, "N", "bootstrap draws over the test scenes"),
+        ("--seed", NON_NEGATIVE_INT, 0, "N", "seed of the bootstrap and the deleted objects"),
     )
     add_data_options(parser, cache=True)
-    parser.add_argument(
-        "--out",
-        type=Path,
-        default=DEFAULT_OUT,
-        metavar="DIR",
-        help="folder of the report (default: %(default)s)",
-    )
-    parser.add_argument(
-        "--sweep",
-        type=Path,
-        default=None,
-        metavar="JSON",
-        help="a sweep record (`ceci train --sweep-*`) to include in the report "
-        "(default: DIR/sweep.json when it exists)",
-    )
-    parser.add_argument("--quiet", action="store_true", help="no progress bars")
+    add_options(parser, ("--out", Path, DEFAULT_OUT, "DIR", "folder of the report"))
+    help_sweep = "a `ceci train --sweep-*` record to include (default: DIR/sweep.json if any)"
+    add("--sweep", type=Path, default=None, metavar="JSON", help=help_sweep)
+    add("--quiet", action="store_true", help="no progress bars")
 
 
 def run(args: argparse.Namespace) -> int:
-    # torch-heavy imports stay here so `ceci --help` and other commands start fast
     from model.evaluation.evaluate import evaluate_all
     from model.evaluation.model_card import how_training_stopped
     from model.evaluation.report import write_report
@@ -122,9 +84,7 @@ def run(args: argparse.Namespace) -> int:
     check_outputs([args.out / "report.md"], force=True)
     checkpoint = model_path(args.model_path)
     previous_path = args.previous_model_path or previous_default()
-    last_path = (
-        last_checkpoint(checkpoint) if args.last_model_path is None else args.last_model_path
-    )
+    last_path = args.last_model_path or last_checkpoint(checkpoint)
     if last_path is not None and str(last_path) == "none":
         last_path = None
     taxonomy = load_taxonomy()

@@ -1,10 +1,5 @@
-"""Graph files for `ceci affordance` and `ceci plan`: the `--format` flag, reading a file in any
-served format of `model.interop.formats`, and writing an annotated copy (`--out`).
-
-Graphs are checked as the service checks a request's graph: the same readers and the same
-limits (`GraphLimits` from the service's Settings, so `CECI_MAX_NODES`, `CECI_MAX_NAME_CHARS`
-and `CECI_MAX_COORDINATE_M` apply here too).
-"""
+"""Graph files for `ceci affordance` and `ceci plan`: `--format`, reading with the service's
+readers and limits, and writing an annotated copy (`--out`)."""
 
 from __future__ import annotations
 
@@ -43,28 +38,22 @@ def add_format_args(parser: Any) -> None:
         "--format",
         choices=format_choices(),
         default=AUTO,
-        help="input format: our scene-graph JSON, or a Spark-DSG (Hydra) graph saved by "
-        "DynamicSceneGraph.save (.json or binary .sparkdsg); auto detects Spark-DSG JSON by its "
-        f"SPARK_DSG_header key (default: %(default)s). Spark-DSG needs '{HYDRA_EXTRA}'",
+        help="input format: our scene-graph JSON or a Spark-DSG graph (.json or .sparkdsg; "
+        f"needs '{HYDRA_EXTRA}') (default: %(default)s)",
     )
-    parser.add_argument(
-        "--out",
-        metavar="FILE",
-        default=None,
-        help="Spark-DSG input only: write a copy annotated with the results (.json or .sparkdsg; "
-        "default: none)",
-    )
+    help_out = "Spark-DSG input only: write a copy annotated with the results (default: none)"
+    parser.add_argument("--out", metavar="FILE", default=None, help=help_out)
 
 
 def cli_limits() -> GraphLimits:
-    """The service's graph limits, from the same Settings (and so `CECI_*` variables)."""
+    """The service's graph limits (`CECI_*`)."""
     from service.api.config import Settings
 
     return GraphLimits.from_settings(Settings())
 
 
 def problem_lines(exc: SceneGraphError) -> str:
-    """The problems of `exc`, one indented line each (at most MAX_PROBLEMS, then a count)."""
+    """The problems of `exc`, one indented line each."""
     lines = [f"  {prob.msg}" if not prob.loc else f"  {prob}" for prob in exc.problems]
     if exc.omitted:
         lines.append(f"  ... and {exc.omitted} more problem(s)")
@@ -84,19 +73,14 @@ def read_graph_input(path: str | Path, fmt: str) -> GraphInput:
     except MissingExtraError as exc:
         raise CliError(str(exc)) from exc
     except SceneGraphError as exc:
-        what = (
-            "a valid scene graph"
-            if graph_format is formats.DEFAULT
-            else f"a usable {graph_format.title} graph"
-        )
+        what = f"a usable {graph_format.title} graph"
+        what = "a valid scene graph" if graph_format is formats.DEFAULT else what
         raise CliError(f"{str(p)!r} is not {what}:\n{problem_lines(exc)}") from exc
     return GraphInput(read.graph, graph_format, read.origin)
 
 
 def check_out(source: GraphInput, out: str | None) -> None:
-    """`--out` needs input in a format that can be annotated (Spark-DSG), and a place that can
-    be written (checked before any work; missing folders are created). Raises CliError or
-    CliFailure."""
+    """`--out` needs Spark-DSG input and a writable place (its folders are created)."""
     if out is None:
         return
     if source.format.annotate is None:
@@ -113,8 +97,7 @@ def write_annotated(
     nodes: list[dict[str, Any]],
     plan: dict[str, Any] | None = None,
 ) -> Path:
-    """Save a copy of the input with `metadata["affordance"]` on each of `nodes` (POST
-    /affordance items) and `plan` under the graph metadata key `"plan"`. Raises CliError."""
+    """Save the input annotated with `nodes` (POST /affordance items) and `plan`."""
     annotate = source.format.annotate
     if annotate is None:
         raise CliError("--out needs Spark-DSG input")

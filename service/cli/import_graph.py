@@ -1,5 +1,4 @@
-"""`ceci import`: convert a graph in an importable format of `model.interop.formats` (a
-Matterport3D house, a Spark-DSG graph, node-link JSON) to our graph JSON."""
+"""`ceci import`: convert a graph in an importable format of `model.interop.formats` to ours."""
 
 from __future__ import annotations
 
@@ -21,6 +20,7 @@ from service.cli.common import (
     CliError,
     add_command,
     add_mapping,
+    add_options,
     check_written,
     input_errors,
     prepare_output,
@@ -37,16 +37,12 @@ EXAMPLE = (
 
 
 def register(subparsers: Any) -> None:
-    """Add the `import` sub-command."""
     parser = add_command(
         subparsers,
         "import",
         help="convert a Matterport3D .house, Spark-DSG JSON or node-link JSON to a scene graph",
-        description=(
-            "Convert another scene-graph format to ceci's scene-graph JSON (SceneGraph.to_dict) "
-            "and print what was converted. mp3d and spark-dsg need the extra "
-            "'ceci-planner[hydra]'."
-        ),
+        description="Convert another scene-graph format to ceci's scene-graph JSON and print "
+        "what was converted. mp3d and spark-dsg need the extra 'ceci-planner[hydra]'.",
         examples=EXAMPLE,
         func=run,
     )
@@ -58,29 +54,19 @@ def register(subparsers: Any) -> None:
         help="the input's format",
     )
     parser.add_argument("input", type=Path, metavar="FILE", help="the file to convert")
-    parser.add_argument(
-        "--out", type=Path, required=True, metavar="JSON", help="where to write the graph JSON"
-    )
+    help_out = "where to write the graph JSON"
+    parser.add_argument("--out", type=Path, required=True, metavar="JSON", help=help_out)
     add_mapping(parser)
+    tolerance = Mp3dImportConfig().adjacency_tolerance_m
+    text = "mp3d: largest gap between adjacent room boxes"
+    add_options(parser, ("--adjacency-tolerance", NON_NEGATIVE_FLOAT, tolerance, "METRES", text))
+    help_labels = "mp3d: label every room 'room' (default: its region type)"
     parser.add_argument(
-        "--adjacency-tolerance",
-        type=NON_NEGATIVE_FLOAT,
-        default=Mp3dImportConfig().adjacency_tolerance_m,
-        metavar="METRES",
-        help="mp3d: largest gap between two room boxes on one level that still makes them "
-        "adjacent, in metres (default: %(default)s)",
-    )
-    parser.add_argument(
-        "--no-room-labels",
-        dest="room_labels",
-        action="store_false",
-        help="mp3d: label every room 'room' (default: its region type, kitchen, bathroom, ..., "
-        "which the model reads as the room type)",
+        "--no-room-labels", dest="room_labels", action="store_false", help=help_labels
     )
 
 
 def run(args: argparse.Namespace) -> int:
-    """Convert, check the graph against the service's limits, write `--out`, print counts."""
     out = prepare_output(args.out)  # before the work: not a folder, writable
     source_format = formats.get(args.source_format)
     with input_errors(MissingExtraError, RawMappingError, *source_format.errors):
@@ -103,8 +89,7 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _check_limits(source: Path, graph: SceneGraph) -> None:
-    """The converted graph must be one the service accepts (CECI_MAX_NODES, names,
-    coordinates). Raises CliError."""
+    """CliError unless the service would accept `graph`."""
     limits = cli_limits()
     if len(graph.nodes) > limits.max_nodes:
         raise CliError(f"{source}: {GraphTooLargeError(len(graph.nodes), limits.max_nodes)}")

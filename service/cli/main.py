@@ -1,6 +1,5 @@
-"""The `ceci` command line: one module per command under `service/cli/`, run through `main`, which
-turns every error into one line `ceci <command>: error: <message>` and an exit code (see
-`service.cli.common`)."""
+"""The `ceci` command line: `main` runs one command module and turns every error into one line
+`ceci <command>: error: <message>` and an exit code."""
 
 from __future__ import annotations
 
@@ -78,10 +77,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 def _stdout_closed() -> int:
-    """The reader of stdout went away (`ceci ... | head`): stop quietly.
-
-    stdout now points at /dev/null, so that flushing at interpreter exit cannot fail again.
-    """
+    """The reader of stdout went away: point stdout at /dev/null and stop quietly."""
     try:
         devnull = os.open(os.devnull, os.O_WRONLY)
         os.dup2(devnull, sys.stdout.fileno())

@@ -11,8 +11,6 @@ from service.cli.common import CliError, add_command, input_errors
 EXAMPLE = """\
 Example:
   ceci model-card model/weights/ceci_2.2.pt --report reports/report.json
-
-writes model/weights/ceci_2.2.json (`make model-card` runs exactly this).
 """
 
 
@@ -22,29 +20,17 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
         subparsers,
         "model-card",
         help="write a checkpoint's model card (generated, never edited by hand)",
-        description=(
-            "Write the model card of a checkpoint: name, version, sha256, network and training "
-            "configuration, how training went, the training data and its terms; with --report, "
-            "also the test results of `ceci evaluate` for that same checkpoint."
-        ),
+        description="Write the model card of a checkpoint; with --report, also the test "
+        "results of `ceci evaluate` for that checkpoint.",
         examples=EXAMPLE,
         func=run,
     )
     parser.add_argument("checkpoint", type=Path, metavar="PT", help="the checkpoint")
-    parser.add_argument(
-        "--report",
-        type=Path,
-        default=None,
-        metavar="JSON",
-        help="report.json of `ceci evaluate` on this checkpoint (default: no test results)",
-    )
-    parser.add_argument(
-        "--out",
-        type=Path,
-        default=None,
-        metavar="JSON",
-        help="where to write the card (default: beside the checkpoint, PT with .json)",
-    )
+    for flag, text in (
+        ("--report", "report.json of `ceci evaluate` on this checkpoint (default: none)"),
+        ("--out", "where to write the card (default: PT with .json)"),
+    ):
+        parser.add_argument(flag, type=Path, default=None, metavar="JSON", help=text)
 
 
 def run(args: argparse.Namespace) -> int:

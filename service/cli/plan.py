@@ -22,6 +22,7 @@ from service.cli.common import (
     CliFailure,
     add_command,
     add_model_path,
+    add_options,
     check_written,
     comma_list,
     input_errors,
@@ -50,14 +51,9 @@ Examples:
   ceci plan examples/office_floor.json "fetch a chair to drag" --start corridor --explain \
       --png plan.png
 
-TASK is free text (GET /taxonomy lists the phrases) or CATEGORY:AFFORDANCE.
---visited and --excluded take one or more comma-separated ids and may be repeated
-(so an id that contains a comma can only be given through POST /plan).
-Travel costs are in metres (hops when the graph has no positions).
-With --out, the Spark-DSG copy gets metadata["affordance"] on the task category's objects and the
-plan (the --json body without `affordances`) under the graph metadata key "plan".
---no-labels: context-only estimates (the paper's); --explain: each target's top reasons (the
-context objects whose deletion would change its probability most), also drawn with --png.
+TASK is free text (GET /taxonomy lists the phrases) or CATEGORY:AFFORDANCE. Travel costs are in
+metres (hops when the graph has no positions). With --out, the Spark-DSG copy also gets the plan
+under the graph metadata key "plan".
 """
 
 
@@ -73,31 +69,13 @@ def register(subparsers: Any) -> None:
         func=run,
     )
     p.add_argument("graph", metavar="GRAPH.json", help="scene graph JSON file (see --format)")
-    p.add_argument(
-        "task",
-        metavar="TASK",
-        help='e.g. "fetch a chair to drag", chair:dragged or towel:wet_surface',
-    )
-    p.add_argument(
-        "--start",
-        required=True,
-        metavar="ROOM_ID|x,y,z",
-        help="a room or place id of the graph, or a position x,y,z in metres",
-    )
-    p.add_argument(
-        "--max-targets",
-        type=POSITIVE_INT,
-        default=defaults.max_targets,
-        metavar="N",
-        help="target objects to return, at least 1 (default: %(default)s)",
-    )
-    p.add_argument(
-        "--min-probability",
-        type=PROBABILITY,
-        default=defaults.min_probability,
-        metavar="P",
-        help="ignore candidates whose probability of the task's affordance is below P, "
-        "in [0, 1] (default: %(default)s)",
+    p.add_argument("task", metavar="TASK", help='e.g. "fetch a chair to drag" or chair:dragged')
+    help_start = "a room or place id, or a position x,y,z in metres"
+    p.add_argument("--start", required=True, metavar="ROOM_ID|x,y,z", help=help_start)
+    add_options(
+        p,
+        ("--max-targets", POSITIVE_INT, defaults.max_targets, "N", "targets, at least 1"),
+        ("--min-probability", PROBABILITY, defaults.min_probability, "P", "min p, in [0, 1]"),
     )
     p.add_argument(
         "--cost-weight",
@@ -107,49 +85,33 @@ def register(subparsers: Any) -> None:
         help="score = p / (1 + W·travel cost), W per metre; 0 ranks by probability alone "
         "(default: %(default)s: an object 10 m away scores half its p)",
     )
-    p.add_argument(
-        "--visited",
-        type=comma_list,
-        action="append",
-        default=[],
-        metavar="ROOM_ID[,ROOM_ID...]",
-        help="rooms already searched without success; repeatable (default: none)",
-    )
-    p.add_argument(
-        "--excluded",
-        type=comma_list,
-        action="append",
-        default=[],
-        metavar="ID[,ID...]",
-        help="objects (or places, rooms) not to target, e.g. ones already tried; repeatable "
-        "(default: none)",
-    )
-    p.add_argument(
-        "--observed-only",
-        action="store_true",
-        help="order only rooms where a candidate has been observed (default: also rooms with "
-        "none, by the model's room-level expectation)",
-    )
+    for flag, metavar, text in (
+        ("--visited", "ROOM_ID[,ROOM_ID...]", "rooms already searched"),
+        ("--excluded", "ID[,ID...]", "objects (or places, rooms) not to target"),
+    ):
+        help_ids = f"{text}; comma-separated, repeatable (default: none)"
+        p.add_argument(
+            flag, type=comma_list, action="append", default=[], metavar=metavar, help=help_ids
+        )
+    help_observed = "order only rooms with an observed candidate (default: all rooms)"
+    p.add_argument("--observed-only", action="store_true", help=help_observed)
     p.add_argument(
         "--objective",
         choices=[o.value for o in Objective],
         default=defaults.objective.value,
-        help="what the room order minimizes: if_found, the expected travel until success given "
-        "that a room holds a suitable object; expected, the unconditional expectation, whole "
-        "tour counted when none does (default: %(default)s)",
+        help="the expected travel the room order minimizes: if_found, given success; expected, "
+        "unconditional (default: %(default)s)",
     )
     p.add_argument("--json", action="store_true", help="print the POST /plan JSON body")
     add_label_args(p)
-    p.add_argument(
-        "--png", metavar="FILE", default=None, help="also draw the plan to FILE (default: no)"
-    )
+    help_png = "also draw the plan to FILE (default: no)"
+    p.add_argument("--png", metavar="FILE", default=None, help=help_png)
     add_format_args(p)
     add_model_path(p)
 
 
 def parse_start(text: str, limits: GraphLimits | None = None) -> tuple[float, float, float] | str:
-    """`x,y,z` → a position (finite, and within the coordinate limit when given); anything else
-    is a node id."""
+    """`x,y,z` → a checked position; anything else is a node id."""
     parts = text.split(",")
     if len(parts) == 3:
         try:
@@ -170,6 +132,8 @@ def _cost(value: Any) -> str:
 
 
 def _table(header: Sequence[str], rows: Sequence[Sequence[str]]) -> list[str]:
+    if not rows:
+        return ["  (none)"]
     widths = [max(len(r[i]) for r in [header, *rows]) for i in range(len(header))]
     return [
         "  ".join(c.ljust(w) for c, w in zip(r, widths, strict=True)).rstrip()
@@ -178,56 +142,49 @@ def _table(header: Sequence[str], rows: Sequence[Sequence[str]]) -> list[str]:
 
 
 def format_plan(body: dict[str, Any], start: str) -> str:
-    """Readable report: the task, ranked targets, room order and totals."""
+    """The task, ranked targets, room order and totals, as text."""
     task = body["task"]
     aff = task["affordance"]
     text = f' ("{task["text"]}")' if task.get("text") else ""
     lines = [f"task: {task['category']} → {aff}{text}", f"start: {start}", "", "targets:"]
     targets = [
         (
-            str(i + 1),
+            str(i),
             t["id"],
             t["room"] or "-",
-            f"{t['probability']:.2f}",
+            _cost(t["probability"]),
             _cost(t["travel_cost"]),
             f"{t['score']:.3f}",
         )
-        for i, t in enumerate(body["targets"])
+        for i, t in enumerate(body["targets"], 1)
     ]
-    if targets:
-        lines += _table(("#", "id", "room", f"p({aff})", "travel cost", "score"), targets)
-        nodes = {n["id"]: n for n in body.get("affordances", [])}
-        for t in body["targets"]:
-            why = format_reasons(nodes.get(t["id"], {}), aff)
-            if why:
-                lines.append(f"  {t['id']}: {why}")
-    else:
-        lines.append("  (none)")
-    lines += ["", "room order:"]
+    lines += _table(("#", "id", "room", f"p({aff})", "travel cost", "score"), targets)
+    nodes = {n["id"]: n for n in body.get("affordances", [])}
+    for t in body["targets"]:
+        why = format_reasons(nodes.get(t["id"], {}), aff)
+        lines += [f"  {t['id']}: {why}"] if why else []
     rooms = [
         (
-            str(i + 1),
+            str(i),
             v["room"] or "-",
-            f"{v['probability']:.2f}",
+            _cost(v["probability"]),
             _cost(v["arrival_cost"]),
             str(v.get("observed_candidates", "-")),
         )
-        for i, v in enumerate(body["room_order"])
+        for i, v in enumerate(body["room_order"], 1)
     ]
-    if rooms:
-        lines += _table(("#", "room", "p(room)", "arrival cost", "observed candidates"), rooms)
-    else:
-        lines.append("  (none)")
+    lines += ["", "room order:"]
+    lines += _table(("#", "room", "p(room)", "arrival cost", "observed candidates"), rooms)
+    extra = (
+        f"   room probabilities: {body['room_probabilities']}"
+        if "room_probabilities" in body
+        else ""
+    )
     lines += [
         "",
         f"expected cost: {_cost(body['expected_cost'])}   "
         f"if found: {_cost(body.get('expected_cost_if_found'))}   "
-        f"success probability: {body['success_probability']:.2f}   method: {body['method']}"
-        + (
-            f"   room probabilities: {body['room_probabilities']}"
-            if "room_probabilities" in body
-            else ""
-        ),
+        f"success probability: {body['success_probability']:.2f}   method: {body['method']}{extra}",
     ]
     if body.get("unreachable"):
         lines.append("unreachable: " + ", ".join(map(str, body["unreachable"])))
@@ -260,15 +217,7 @@ def run(args: argparse.Namespace) -> int:
             include_unobserved=not args.observed_only,
             objective=Objective(args.objective),
         )
-        body = plan_body(
-            graph,
-            predictor,
-            args.task,  # `name:affordance` pairs are read by the planner's parser
-            start,
-            options,
-            args.use_labels,
-            args.explain,
-        )
+        body = plan_body(graph, predictor, args.task, start, options, args.use_labels, args.explain)
     if png is not None:
         from service.cli.plan_plot import PlotError, draw_plan
 

@@ -1,15 +1,6 @@
-"""`ceci plan --png`: draw a plan on the floor (x, y), with matplotlib's Agg backend.
-
-What is drawn follows the viewer (service/api/static/viewer.js): rooms are squares named
-"id · label" (a Matterport room's generic label "room" gives way to its region label) over a
-light area, their bounding box when the metadata has one (`bbox_min`/`bbox_max`), else the
-convex hull of their objects (scipy); objects are dots, the task's candidates coloured by
-p(affordance) with a colour bar, the ranked targets ringed and labelled "#k id"; the route
-follows each leg's travel path (`room_order[i].path`), legs numbered part-way along, with the
-arrival cost at each room; axes are in metres. adjustText spreads the labels clear of the
-markers and the route, the important ones first (rooms, start, targets, arrival costs), the
-other objects' around them; a label still overlapping a more important one or the start
-marker moves the least way clear, else is left out.
+"""`ceci plan --png`: draw a plan on the floor (x, y) with matplotlib's Agg backend, as the
+viewer (service/api/static/viewer.js) does: room areas, objects coloured by p(affordance),
+ranked targets, the route along its travel paths; adjustText keeps the labels clear.
 """
 
 from __future__ import annotations
@@ -23,7 +14,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from model.graph.scene_graph import Layer, Node, SceneGraph
-from service.cli.plan_reasons import reason_lines
+from service.cli.affordance import reason_lines
 
 if TYPE_CHECKING:
     from matplotlib.axes import Axes
@@ -60,30 +51,13 @@ _LABEL: dict[str, tuple[dict[str, Any], str]] = {
 _SIDES = {"right": ((14, 0), "left", "center"), "left": ((-14, 0), "right", "center")}
 _SIDES["below"] = ((0, -14), "center", "top")
 _BOX: dict[str, Any] = {"boxstyle": "square,pad=0.15", "fc": "white", "ec": "none", "alpha": 0.85}
-_CIRCLE: dict[str, Any] = {
-    "boxstyle": "circle,pad=0.25",
-    "fc": "white",
-    "ec": ROUTE_COLOUR,
-    "lw": 1.2,
-}
-_NUMBER: dict[str, Any] = {
-    "ha": "center",
-    "va": "center",
-    "fontsize": 8.5,
-    "fontweight": "bold",
-    "zorder": 10,
-}
+_CIRCLE: dict[str, Any] = dict(boxstyle="circle,pad=0.25", fc="white", ec=ROUTE_COLOUR, lw=1.2)
+_NUMBER: dict[str, Any] = dict(ha="center", va="center", fontsize=8.5, fontweight="bold", zorder=10)
 _NUMBER |= {"color": ROUTE_COLOUR, "bbox": _CIRCLE}
 _ROUTE: dict[str, Any] = {"color": ROUTE_COLOUR, "lw": 2.4, "solid_joinstyle": "round", "zorder": 7}
-_ARROW: dict[str, Any] = {
-    "arrowstyle": "-|>",
-    "color": ROUTE_COLOUR,
-    "lw": 0,
-    "mutation_scale": 16,
-    "shrinkB": 7,
-}
-# adjustText's settings: a fixed number of steps, so that the drawing is reproducible; labels
-# start beside their anchors, which are obstacles, so they are not pushed off their start.
+_ARROW: dict[str, Any] = dict(arrowstyle="-|>", color=ROUTE_COLOUR, lw=0, mutation_scale=16)
+_ARROW["shrinkB"] = 7
+# adjustText's settings: a fixed number of steps, so that the drawing is reproducible.
 _ADJUST: dict[str, Any] = {"iter_lim": 120, "expand": (1.1, 1.3), "force_static": (0.3, 0.5)}
 _ADJUST |= {"force_pull": 0.002, "pull_threshold": 25, "avoid_self": False}
 _ADJUST |= {"prevent_crossings": False}  # no arrows of its own: the leaders are drawn after
@@ -106,8 +80,7 @@ def room_name(node: Node) -> str:
 
 
 def node_positions(graph: SceneGraph) -> dict[str, XY]:
-    """(x, y) of every node that has one; a room or place without one gets the mean of its
-    positioned objects (as the planner's travel costs do)."""
+    """(x, y) of every node; a room or place without one gets its objects' mean."""
     out: dict[str, XY] = {n.id: (n.position[0], n.position[1]) for n in graph if n.position}
     for node in [*graph.nodes_in(Layer.PLACE), *graph.nodes_in(Layer.ROOM)]:
         if node.layer is Layer.ROOM:
@@ -171,9 +144,7 @@ def _along(pts: Any, fraction: float) -> XY:
 
 def render_plan(graph: SceneGraph, plan: Mapping[str, Any], start: Sequence[float] | str) -> Figure:
     """The figure of `plan` (the POST /plan body) over `graph`; `start` is a point or node id.
-
-    Raises PlotError when no node has a position.
-    """
+    Raises PlotError when no node has a position."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
@@ -263,10 +234,8 @@ def _place_labels(
     legs: list[Any],
     start: Any,
 ) -> None:
-    """Spread the first `major` labels with adjustText, clear of `obstacles` and the route.
-    Then, most important first, move each label the least way clear of those kept and the
-    `start` marker (a minor label: of the obstacles and the route too), or leave it out; join
-    a moved label to its anchor."""
+    """Spread the first `major` labels with adjustText clear of `obstacles` and the route; then
+    move each label the least way clear of those kept (or drop it), joined to its anchor."""
     from adjustText import adjust_text
     from matplotlib.patches import FancyArrowPatch
     from matplotlib.transforms import Bbox
@@ -308,8 +277,8 @@ def _place_labels(
 
 
 def _clearing_shift(extent: Bbox, kept: list[Bbox]) -> tuple[float, float] | None:
-    """The shortest shift along x or y (pixels, at most two label heights) that takes `extent`
-    clear of every box in `kept`: (0, 0) when it is clear, None when there is none."""
+    """The shortest x or y shift (pixels, at most two label heights) taking `extent` clear of
+    `kept`; None when there is none."""
     hits = [b for b in kept if extent.overlaps(b)]
     shifts = [(0.0, 0.0)] if not hits else []
     for b in hits:
@@ -324,8 +293,7 @@ def _clearing_shift(extent: Bbox, kept: list[Bbox]) -> tuple[float, float] | Non
 
 
 def _pixel_boxes(ax: Axes, artists: list[Any]) -> list[Bbox]:
-    """The extents in display pixels of each marker of the scatter collections, and of each
-    other artist, in `artists`."""
+    """The pixel extents of each scatter marker and each other artist in `artists`."""
     from matplotlib.collections import PathCollection
     from matplotlib.transforms import Bbox
 
@@ -345,10 +313,7 @@ def _pixel_boxes(ax: Axes, artists: list[Any]) -> list[Bbox]:
 def draw_plan(
     graph: SceneGraph, plan: Mapping[str, Any], start: Sequence[float] | str, path: str | Path
 ) -> Path:
-    """Write a PNG of `plan` (the POST /plan body) over `graph`. `start` is a point or node id.
-
-    Raises PlotError when no node has a position.
-    """
+    """Write `render_plan` as a PNG."""
     out = Path(path)
     render_plan(graph, plan, start).savefig(out, format="png", bbox_inches="tight")
     return out

@@ -1,11 +1,5 @@
-"""`ceci serve`: run the HTTP sidecar with uvicorn, in `CECI_WORKERS` processes (default 1).
-
-With one worker the app runs in this process. With more, uvicorn's supervisor binds the socket
-and spawns the workers; each builds its settings from the `CECI_*` environment (the flags given
-here are exported to it first) in `worker_app`, and loads its own copy of the model.
-
-SIGTERM (or Ctrl-C) stops accepting connections, lets the requests in flight finish (for up to
-CECI_SHUTDOWN_GRACE_S), runs the app's shutdown and exits 0.
+"""`ceci serve`: run the HTTP sidecar with uvicorn, in this process or in `CECI_WORKERS` worker
+processes that read their settings from the `CECI_*` environment. SIGTERM drains and exits 0.
 """
 
 from __future__ import annotations
@@ -32,9 +26,7 @@ EPILOG = """\
 Example:
   ceci serve                        # 127.0.0.1:8000, the shipped model
   ceci serve --host 0.0.0.0 --port 9000
-  ceci serve --workers 2            # two processes, each with its own model
-  CECI_MODEL_PATH=runs/ceci.pt CECI_MAX_NODES=5000 ceci serve
-  CECI_API_TOKEN=$(cat token.txt) CECI_DOCS=false ceci serve   # bearer token, no /docs
+  CECI_MODEL_PATH=runs/ceci.pt CECI_API_TOKEN=$(cat token.txt) ceci serve --workers 2
 
 Flags override the CECI_* environment variables (see docs/configuration.md).
 """
@@ -48,28 +40,14 @@ def register(subparsers: Any) -> None:
         epilog=EPILOG,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    p.add_argument(
-        "--host", default=None, help="interface to bind (default: $CECI_HOST or 127.0.0.1)"
-    )
-    p.add_argument("--port", type=int, default=None, help="TCP port (default: $CECI_PORT or 8000)")
-    p.add_argument(
-        "--model-path",
-        default=None,
-        metavar="PT",
-        help="checkpoint (default: $CECI_MODEL_PATH or the shipped model)",
-    )
-    p.add_argument(
-        "--workers",
-        type=int,
-        default=None,
-        metavar="N",
-        help="worker processes, each loading the model (default: $CECI_WORKERS or 1)",
-    )
-    p.add_argument(
-        "--log-level",
-        default=None,
-        help="critical|error|warning|info|debug (default: $CECI_LOG_LEVEL or info)",
-    )
+    for flag, kind, metavar, text in (
+        ("--host", str, None, "interface to bind (default: $CECI_HOST or 127.0.0.1)"),
+        ("--port", int, None, "TCP port (default: $CECI_PORT or 8000)"),
+        ("--model-path", str, "PT", "checkpoint (default: $CECI_MODEL_PATH or the shipped one)"),
+        ("--workers", int, "N", "worker processes (default: $CECI_WORKERS or 1)"),
+        ("--log-level", str, None, "critical|error|warning|info|debug (default: info)"),
+    ):
+        p.add_argument(flag, type=kind, default=None, metavar=metavar, help=text)
     p.set_defaults(func=run)
 
 
@@ -78,33 +56,23 @@ def run(args: argparse.Namespace) -> int:
 
     from service.api.config import Settings
 
-    given = {
-        "host": args.host,
-        "port": args.port,
-        "model_path": args.model_path,
-        "log_level": args.log_level,
-        "workers": args.workers,
-    }
+    flags = ("host", "port", "model_path", "log_level", "workers")
+    given = {k: getattr(args, k) for k in flags if getattr(args, k) is not None}
     try:
-        try:
-            settings = Settings(**{k: v for k, v in given.items() if v is not None})
-        except ValidationError as exc:
-            problems = "; ".join(
-                f"{'.'.join(map(str, e['loc']))}: {e['msg']}" for e in exc.errors()
-            )
-            raise CliError(f"invalid setting: {problems}") from exc
-        if not settings.model_path.is_file():
-            raise CliError(
-                f"checkpoint {str(settings.model_path)!r} not found; set CECI_MODEL_PATH or "
-                "--model-path to a checkpoint written by `ceci train`"
-            )
-    except CliError as exc:
-        return fail("serve", exc)
+        settings = Settings(**given)
+    except ValidationError as exc:
+        problems = "; ".join(f"{'.'.join(map(str, e['loc']))}: {e['msg']}" for e in exc.errors())
+        return fail("serve", CliError(f"invalid setting: {problems}"))
+    if not settings.model_path.is_file():
+        where = f"checkpoint {str(settings.model_path)!r} not found; set CECI_MODEL_PATH or "
+        return fail(
+            "serve", CliError(where + "--model-path to a checkpoint written by `ceci train`")
+        )
 
     import uvicorn
 
     if settings.workers > 1:
-        return _run_workers(settings, {k: v for k, v in given.items() if v is not None})
+        return _run_workers(settings, given)
 
     from service.api.app import create_app
     from service.api.http_protocol import configured
@@ -133,7 +101,7 @@ def _startup_failed() -> int:
 
 
 def _server_options(settings: Settings) -> dict[str, Any]:
-    """The uvicorn options every worker count shares (the HTTP protocol is set per case)."""
+    """The uvicorn options every worker count shares."""
     return {
         "host": settings.host,
         "port": settings.port,
@@ -174,7 +142,7 @@ def _run_workers(settings: Settings, given: dict[str, Any]) -> int:
 
 
 def worker_app() -> ASGIApp:
-    """The app of one worker process: its settings are read here, from the `CECI_*` environment."""
+    """The app of one worker process, its settings from the `CECI_*` environment."""
     from service.api.app import create_app
     from service.api.config import Settings
 
@@ -182,12 +150,8 @@ def worker_app() -> ASGIApp:
 
 
 def _exit_on_startup_failure(app: ASGIApp) -> ASGIApp:
-    """End a worker process at once when its start-up fails, with uvicorn's STARTUP_FAILURE.
-
-    uvicorn's supervisor reads that exit code to stop instead of restarting the worker; a worker
-    that is slow to finish its interpreter shutdown under load would otherwise miss the
-    supervisor's health-check and be killed (exit -9) and restarted, again and again.
-    """
+    """End a worker at once with STARTUP_FAILURE when its start-up fails, so that uvicorn's
+    supervisor stops instead of restarting it."""
     from uvicorn.config import STARTUP_FAILURE
 
     async def wrapped(scope: Scope, receive: Receive, send: Send) -> None:
@@ -208,12 +172,7 @@ def _exit_on_startup_failure(app: ASGIApp) -> ASGIApp:
 
 
 def _absorb_reraised_signals() -> None:
-    """Make the SIGTERM/SIGINT that uvicorn re-raises after its graceful shutdown a no-op.
-
-    uvicorn handles the signal (drains, shuts down), then restores the previous handlers and
-    raises the signal again, which under the default handlers would kill the process with
-    -SIGTERM or a KeyboardInterrupt traceback instead of the exit code 0 of a clean stop.
-    """
+    """Ignore the SIGTERM/SIGINT uvicorn re-raises after its graceful shutdown, so it exits 0."""
 
     def drained(signum: int, frame: FrameType | None) -> None:
         return None
@@ -224,11 +183,7 @@ def _absorb_reraised_signals() -> None:
 
 
 def _without_startup_traceback(app: ASGIApp) -> ASGIApp:
-    """Drop the traceback from the lifespan's start-up failure message.
-
-    The app's lifespan already logged a one-line reason (a StartupError naming the checkpoint);
-    uvicorn would otherwise print the whole traceback before "Application startup failed".
-    """
+    """Drop the traceback from the lifespan's start-up failure (its reason is logged already)."""
 
     async def wrapped(scope: Scope, receive: Receive, send: Send) -> None:
         if scope["type"] != "lifespan":

@@ -15,6 +15,7 @@ from service.cli.common import (
     CliError,
     add_command,
     add_mapping,
+    add_options,
     data_root,
     input_errors,
 )
@@ -36,41 +37,21 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
         actions,
         "report",
         help="count HM3D instances per class and sub-category, and ground-truth coverage",
-        description=(
-            "Resolve every object instance of HM3DSem-v0.2.zip through the raw mapping and "
-            "print instances mapped, dropped and unknown; instances per class; and, for the "
-            "affordance categories, instances per sub-category and how many carry ground truth."
-        ),
+        description="Resolve every HM3D object instance through the raw mapping; print the "
+        "counts per class and sub-category, and how many carry ground truth.",
         examples=REPORT_EXAMPLE,
         func=run_report,
     )
-    report.add_argument(
-        "--data",
-        type=Path,
-        default=None,
-        metavar="DIR",
-        help="data root holding hm3dsem/HM3DSem-v0.2.zip (default: $CECI_DATA_DIR, "
-        "else ../shared/data)",
-    )
+    add = report.add_argument
+    help_data = "HM3D data root (default: $CECI_DATA_DIR, else ../shared/data)"
+    add("--data", type=Path, default=None, metavar="DIR", help=help_data)
     add_mapping(report)
-    report.add_argument(
-        "--taxonomy",
-        type=Path,
-        default=None,
-        metavar="TOML",
-        help="the taxonomy (default: the packaged model/taxonomy/taxonomy.toml)",
-    )
-    report.add_argument(
-        "--top",
-        type=NON_NEGATIVE_INT,
-        default=10,
-        metavar="N",
-        help="sub-categories listed per category class; 0 lists all (default: %(default)s)",
-    )
+    help_taxonomy = "the taxonomy (default: model/taxonomy/taxonomy.toml)"
+    add("--taxonomy", type=Path, default=None, metavar="TOML", help=help_taxonomy)
+    add_options(report, ("--top", NON_NEGATIVE_INT, 10, "N", "sub-categories per class; 0: all"))
 
 
 def run_report(args: argparse.Namespace) -> int:
-    """Print the report."""
     zip_path = hm3d_zip(data_root(args.data))
     if not zip_path.is_file():
         raise CliError(

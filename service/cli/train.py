@@ -1,10 +1,5 @@
-"""`ceci train`: train the CECI network on the HM3D dataset; write a checkpoint and its model card.
-
-The default architecture is v2 (`context`: distributions, calibrated success probabilities and
-room-level estimates; `model.training.calibrated_run`); `--architecture gcn` trains the paper's
-v1 GCN (distributions only; `model.training.gcn`). v2 training also runs under `torchrun` (DDP
-over gloo, CPU), with the same result as one process up to float rounding; rank 0 writes the
-outputs.
+"""`ceci train`: train the CECI network (v2 `context`, or the paper's v1 `gcn`) on HM3D and write
+a checkpoint and its model card. v2 also trains under `torchrun`; rank 0 writes the outputs.
 """
 
 from __future__ import annotations
@@ -13,7 +8,7 @@ import argparse
 import json
 import sys
 from collections.abc import Callable
-from dataclasses import asdict
+from dataclasses import asdict, fields
 from pathlib import Path
 from typing import Any
 
@@ -25,6 +20,7 @@ from model.nn.config import (
     TrainConfig,
 )
 from service.cli.common import (
+    FRACTION,
     NON_NEGATIVE_FLOAT,
     NON_NEGATIVE_INT,
     POSITIVE_FLOAT,
@@ -33,8 +29,8 @@ from service.cli.common import (
     CliError,
     add_command,
     add_data_options,
+    add_options,
     check_outputs,
-    checked,
     input_errors,
     load_data,
 )
@@ -50,9 +46,6 @@ Examples:
   ceci train --architecture gcn --out runs/ceci_1.pt --version 1
   ceci train --data ../shared/data --sweep-hidden 32,64,128 --sweep-dropout 0,0.3,0.5 \\
       --sweep-out runs/sweep.json
-
-The checkpoint's model card is written beside it (runs/ceci.json). A file that git tracks (such
-as the shipped model/weights/ceci_2.2.pt) is overwritten only with --force.
 """
 _M, _T = ModelConfig(), TrainConfig()
 _C, _CT = ContextConfig(), ContextTrainConfig()
@@ -72,19 +65,21 @@ DEFAULTS: dict[str, tuple[Any, Any]] = {
 
 def _list_of(kind: Callable[[str], Any]) -> Callable[[str], list[Any]]:
     """An argparse `type`: comma-separated values, each parsed by `kind`."""
-
-    def parse(text: str) -> list[Any]:
-        return [kind(v) for v in text.split(",") if v.strip()]
-
-    return parse
+    return lambda text: [kind(v) for v in text.split(",") if v.strip()]
 
 
-DROPOUT = checked(float, 0.0, 1.0, open_high=True)
-
-
-def _default(dest: str) -> str:
-    context, gcn = DEFAULTS[dest]
-    return f"(default: {context}; gcn: {gcn})"
+DROPOUT = FRACTION
+# Architecture-dependent flags: (flag, type, metavar, help); defaults in DEFAULTS.
+ARCHITECTURE_FLAGS = (
+    ("--epochs", POSITIVE_INT, "N", "most epochs"),
+    ("--patience", POSITIVE_INT, "N", "stop after N epochs without a lower validation loss"),
+    ("--lr", POSITIVE_FLOAT, None, "Adam(W) learning rate"),
+    ("--batch-size", POSITIVE_INT, "GRAPHS", "graphs per optimizer step, over all processes"),
+    ("--seed", NON_NEGATIVE_INT, "N", "seed of the weights, dropout and batch order"),
+    ("--threads", POSITIVE_INT, "N", "torch threads"),
+    ("--hidden", POSITIVE_INT, "N", "width of every hidden layer"),
+    ("--dropout", DROPOUT, "P", "dropout probability, in [0, 1)"),
+)
 
 
 def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
@@ -94,157 +89,58 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
         "train",
         help="train the CECI network and write a checkpoint and its model card",
         description=(
-            "Train on the HM3D train scenes with early stopping on the validation scenes, and "
-            "write a checkpoint at the best validation epoch plus its model card (<out>.json). "
-            "v2 (the default) first trains --folds scene-fold models whose out-of-fold "
-            "predictions fit the calibration. With --sweep-hidden/--sweep-dropout, train once "
-            "per pair and write their validation losses instead. Runs under torchrun too."
+            "Train on the HM3D train scenes with early stopping on the validation scenes; write "
+            "the checkpoint of the best validation epoch and its model card (<out>.json). With "
+            "--sweep-hidden/--sweep-dropout, write each pair's validation loss instead."
         ),
         examples=EXAMPLE,
         func=run,
     )
     add_data_options(parser, cache=True)
-    parser.add_argument(
+    add = parser.add_argument
+    add(
         "--architecture",
         choices=ARCHITECTURES,
         default="context",
-        help="context: v2 (distributions, success, rooms); gcn: the paper's v1 GCN "
-        "(default: %(default)s)",
+        help="context: v2; gcn: the paper's v1 GCN (default: %(default)s)",
     )
-    parser.add_argument(
-        "--out",
-        type=Path,
-        default=DEFAULT_OUT,
-        metavar="PT",
-        help="the checkpoint to write; its card goes to the same path with .json "
-        "(default: %(default)s)",
-    )
-    parser.add_argument(
-        "--force", action="store_true", help="overwrite --out even if git tracks it"
-    )
-    add = parser.add_argument
-    add("--epochs", type=POSITIVE_INT, metavar="N", help=f"most epochs {_default('epochs')}")
-    add(
-        "--patience",
-        type=POSITIVE_INT,
-        metavar="N",
-        help=f"stop after this many epochs without a lower validation loss {_default('patience')}",
-    )
-    add("--lr", type=POSITIVE_FLOAT, help=f"Adam(W) learning rate {_default('lr')}")
-    add(
-        "--batch-size",
-        type=POSITIVE_INT,
-        metavar="GRAPHS",
-        help=f"graphs per optimizer step, over all processes {_default('batch_size')}",
-    )
-    add(
-        "--seed",
-        type=NON_NEGATIVE_INT,
-        metavar="N",
-        help=f"seed of the weights, dropout and batch order {_default('seed')}",
-    )
-    add("--threads", type=POSITIVE_INT, metavar="N", help=f"torch threads {_default('threads')}")
-    add(
-        "--hidden",
-        type=POSITIVE_INT,
-        metavar="N",
-        help=f"width of every hidden layer {_default('hidden')}",
-    )
-    add(
-        "--dropout",
-        type=DROPOUT,
-        metavar="P",
-        help=f"dropout probability, in [0, 1) {_default('dropout')}",
-    )
-    add(
-        "--layers",
-        type=POSITIVE_INT,
-        default=_M.layers,
-        metavar="N",
-        help="gcn: GCNConv layers (default: %(default)s)",
-    )
-    add(
-        "--lr-decay",
-        type=NON_NEGATIVE_FLOAT,
-        default=_T.lr_decay,
-        metavar="D",
-        help="gcn: per optimizer step, lr_t = lr / (1 + D·t) (default: %(default)s)",
-    )
-    add(
-        "--weight-decay",
-        type=NON_NEGATIVE_FLOAT,
-        default=_CT.weight_decay,
-        metavar="W",
-        help="context: AdamW weight decay (default: %(default)s)",
-    )
-    add(
-        "--room-type-dropout",
-        type=PROBABILITY,
-        default=_CT.room_type_dropout,
-        metavar="P",
-        help="context: chance that a training room's type is hidden, per epoch "
-        "(default: %(default)s)",
-    )
-    add(
-        "--room-weight",
-        type=NON_NEGATIVE_FLOAT,
-        default=_CT.room_weight,
-        metavar="W",
-        help="context: weight of the room-level loss (default: %(default)s)",
-    )
-    add(
-        "--folds",
-        type=NON_NEGATIVE_INT,
-        default=_CT.folds,
-        metavar="K",
-        help="context: scene folds for the calibration data; 0: no calibration "
-        "(default: %(default)s)",
+    help_out = "the checkpoint; its card goes to <out>.json (default: %(default)s)"
+    add("--out", type=Path, default=DEFAULT_OUT, metavar="PT", help=help_out)
+    add("--force", action="store_true", help="overwrite --out even if git tracks it")
+    for flag, kind, metavar, text in ARCHITECTURE_FLAGS:
+        context, gcn = DEFAULTS[flag[2:].replace("-", "_")]
+        add(flag, type=kind, metavar=metavar, help=f"{text} (default: {context}; gcn: {gcn})")
+    add_options(
+        parser,
+        ("--layers", POSITIVE_INT, _M.layers, "N", "gcn: GCNConv layers"),
+        ("--lr-decay", NON_NEGATIVE_FLOAT, _T.lr_decay, "D", "gcn: lr_t = lr / (1 + D·t)"),
+        ("--weight-decay", NON_NEGATIVE_FLOAT, _CT.weight_decay, "W", "context: AdamW decay"),
+        ("--room-type-dropout", PROBABILITY, _CT.room_type_dropout, "P", "context: type hidden"),
+        ("--room-weight", NON_NEGATIVE_FLOAT, _CT.room_weight, "W", "context: room-loss weight"),
+        ("--folds", NON_NEGATIVE_INT, _CT.folds, "K", "context: calibration folds; 0: none"),
     )
     add(
         "--unknown",
         choices=UNKNOWN_MODES,
         default=_C.unknown,
-        help="context: objects with no class are left out of every count (drop) or counted "
-        "as one more class (input; builds the dataset with --keep-unresolved) "
+        help="context: objects with no class are left out (drop) or one more class (input) "
         "(default: %(default)s)",
     )
-    add(
-        "--class-type-term",
-        choices=("on", "off"),
-        default="on",
-        help="context: a learned success logit per (class, room type), added where a room has "
-        "a type (default: %(default)s)",
-    )
-    add(
-        "--composite-room-types",
-        choices=("on", "off"),
-        default="on",
-        help="context: a composite room label ('Tie: Bedroom & Office', 'kitchen / dining "
-        "room') is read as the mean of its types; off: as no type (default: %(default)s)",
-    )
+    on_off: dict[str, Any] = {"choices": ("on", "off"), "default": "on"}
+    help_term = "context: a success logit per (class, room type) (default: %(default)s)"
+    add("--class-type-term", **on_off, help=help_term)
+    help_composite = "context: a composite room label is its types' mean (default: %(default)s)"
+    add("--composite-room-types", **on_off, help=help_composite)
     add("--name", default="ceci-hm3d", help="model name in the checkpoint (default: %(default)s)")
-    add("--version", default=None, help=f"model version in the checkpoint {_default('version')}")
-    add(
-        "--sweep-hidden",
-        type=_list_of(POSITIVE_INT),
-        default=None,
-        metavar="N,N,...",
-        help="sweep: hidden widths to try (default: no sweep)",
-    )
-    add(
-        "--sweep-dropout",
-        type=_list_of(DROPOUT),
-        default=None,
-        metavar="P,P,...",
-        help="sweep: dropout probabilities to try (default: no sweep)",
-    )
-    add(
-        "--sweep-out",
-        type=Path,
-        default=DEFAULT_SWEEP_OUT,
-        metavar="JSON",
-        help="sweep: where to write the validation losses (default: %(default)s)",
-    )
+    context, gcn = DEFAULTS["version"]
+    add("--version", help=f"model version in the checkpoint (default: {context}; gcn: {gcn})")
+    for flag, kind, metavar, text in (
+        ("--sweep-hidden", POSITIVE_INT, "N,N,...", "hidden widths"),
+        ("--sweep-dropout", DROPOUT, "P,P,...", "dropout probabilities"),
+    ):
+        add(flag, type=_list_of(kind), metavar=metavar, help=f"sweep: {text} (default: no sweep)")
+    help_sweep = "sweep: where to write the validation losses (default: %(default)s)"
+    add("--sweep-out", type=Path, default=DEFAULT_SWEEP_OUT, metavar="JSON", help=help_sweep)
     add("--quiet", action="store_true", help="no progress bars")
 
 
@@ -256,59 +152,33 @@ def _resolve_defaults(args: argparse.Namespace) -> None:
             setattr(args, dest, values[column])
 
 
+def _from_args(cls: Any, args: argparse.Namespace, **fixed: Any) -> Any:
+    """`cls` with each field of the same name taken from `args`, then `fixed`."""
+    names = {f.name for f in fields(cls)}
+    return cls(**{k: v for k, v in vars(args).items() if k in names} | fixed)
+
+
 def _configs(args: argparse.Namespace, taxonomy: Any, room_types: Any) -> tuple[Any, Any]:
+    sizes = {"num_labels": len(taxonomy.input_labels), "num_outputs": taxonomy.num_outputs}
     try:
         if args.architecture == "gcn":
-            return (
-                ModelConfig(
-                    num_labels=len(taxonomy.input_labels),
-                    num_outputs=taxonomy.num_outputs,
-                    hidden=args.hidden,
-                    layers=args.layers,
-                    dropout=args.dropout,
-                ),
-                TrainConfig(
-                    epochs=args.epochs,
-                    lr=args.lr,
-                    lr_decay=args.lr_decay,
-                    batch_size=args.batch_size,
-                    patience=args.patience,
-                    seed=args.seed,
-                    threads=args.threads,
-                ),
-            )
-        return (
-            ContextConfig(
-                num_labels=len(taxonomy.input_labels),
-                num_classes=len(taxonomy.classes),
-                num_outputs=taxonomy.num_outputs,
-                num_room_types=len(room_types),
-                category_sizes=tuple(len(c.affordances) for c in taxonomy.categories.values()),
-                hidden=args.hidden,
-                dropout=args.dropout,
-                unknown=args.unknown,
-                class_type_term=args.class_type_term == "on",
-                composite_room_types=args.composite_room_types == "on",
-            ),
-            ContextTrainConfig(
-                epochs=args.epochs,
-                lr=args.lr,
-                weight_decay=args.weight_decay,
-                batch_size=args.batch_size,
-                patience=args.patience,
-                seed=args.seed,
-                threads=args.threads,
-                room_type_dropout=args.room_type_dropout,
-                room_weight=args.room_weight,
-                folds=args.folds,
-            ),
+            return _from_args(ModelConfig, args, **sizes), _from_args(TrainConfig, args)
+        model = _from_args(
+            ContextConfig,
+            args,
+            **sizes,
+            num_classes=len(taxonomy.classes),
+            num_room_types=len(room_types),
+            category_sizes=tuple(len(c.affordances) for c in taxonomy.categories.values()),
+            class_type_term=args.class_type_term == "on",
+            composite_room_types=args.composite_room_types == "on",
         )
+        return model, _from_args(ContextTrainConfig, args)
     except ValueError as exc:
         raise CliError(str(exc)) from exc
 
 
 def run(args: argparse.Namespace) -> int:
-    # torch-heavy imports stay here so `ceci --help` and other commands start fast
     from model.taxonomy.room_types import load_room_types
     from model.taxonomy.taxonomy import load_taxonomy
     from model.training.distributed import DistributedError, Process

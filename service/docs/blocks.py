@@ -1,9 +1,5 @@
-"""Generated blocks of a page, and the figures written outside them.
-
-A block is the text between a `<!-- generated: NAME ARG -->` line and its `<!-- end: NAME -->`
-line; `render` fills each from its filler, and `find_figures` lists the figures (decimals,
-percentages, timings, sizes, ratios, large or grouped numbers, hashes) in the rest of the page.
-"""
+"""Generated blocks, `<!-- generated: NAME ARG -->` to `<!-- end: NAME -->` lines, and the
+figures (decimals, percentages, units, large numbers, hashes) written outside them."""
 
 from __future__ import annotations
 

@@ -1,8 +1,9 @@
-"""The `example NAME` blocks: a shell command and what it prints, by sending its request to the
-app in process (`TestClient`, the shipped model) with the example graphs of `examples/`."""
+"""The `example NAME` blocks: a shell command and what it prints, its request sent to the app in
+process (the shipped model, the graphs of `examples/`)."""
 
 from __future__ import annotations
 
+import functools
 import json
 import math
 from collections.abc import Callable, Sequence
@@ -10,9 +11,25 @@ from contextlib import ExitStack
 from typing import Any
 
 from model.paths import REPO_ROOT
+from service.docs.fillers import app
 
 EXAMPLE_GRAPH = REPO_ROOT / "examples" / "office_floor.json"
 HYDRA_GRAPH = REPO_ROOT / "examples" / "hydra_office_floor.json"
+ROUND = "map_values(. * 1000 | round / 1000)"
+ROUND_ALL = 'walk(if type == "number" then . * 1000 | round / 1000 else . end)'
+POST = "curl -s -X POST localhost:8000/{} -H 'Content-Type: application/json' \\\n    "
+NO_LABELS = {"use_labels": False}
+NEW_NODES = [("seat_9", "rolling desk seat"), ("bin_9", "white plastic bin")]
+BAD_GRAPH = {
+    "nodes": [
+        {"id": "r", "layer": "room", "label": "room"},
+        {"id": "c", "layer": "object", "label": "chair", "position": [0, 1]},
+    ],
+    "edges": [],
+}
+Reply = dict[str, Any]
+# (the command shown, the path, the body (None: GET), what the command prints)
+Example = tuple[str, str, Callable[[], Any] | None, Callable[[Reply], Any]]
 
 
 def _rounded(value: Any) -> Any:
@@ -32,8 +49,8 @@ def _compact(value: Any) -> str:
 
 
 def _printed(value: Any) -> str:
-    """A list one compact item per line (`jq -c`); an object one key per line, a list value
-    one item per line (jq's output, re-indented)."""
+    """As jq prints it: a list one compact item per line (`-c`); an object one key per line,
+    a list value one item per line."""
     if isinstance(value, list):
         return "\n".join(_compact(v) for v in value)
     lines = []
@@ -54,33 +71,36 @@ def _graph(extra: Sequence[tuple[str, str]] = ()) -> dict[str, Any]:
     return graph
 
 
-ROUND = "map_values(. * 1000 | round / 1000)"
-ROUND_ALL = 'walk(if type == "number" then . * 1000 | round / 1000 else . end)'
-POST = "curl -s -X POST localhost:8000/{} -H 'Content-Type: application/json' \\\n    "
-GRAPH = '-d "{\\"graph\\": $(cat examples/office_floor.json)'
-NO_LABELS = ', \\"use_labels\\": false'
-NEW_NODES = [("seat_9", "rolling desk seat"), ("bin_9", "white plastic bin")]
-BAD_GRAPH = {
-    "nodes": [
-        {"id": "r", "layer": "room", "label": "room"},
-        {"id": "c", "layer": "object", "label": "chair", "position": [0, 1]},
-    ],
-    "edges": [],
-}
-Reply = dict[str, Any]
+def _post(
+    path: str,
+    fields: dict[str, Any],
+    jq: str,
+    show: Callable[[Reply], Any],
+    new_nodes: Sequence[tuple[str, str]] = (),
+) -> Example:
+    """A POST of the example graph (in /tmp/ov.json with `new_nodes`) and `fields`."""
+    graph = "$(cat /tmp/ov.json)" if new_nodes else "$(cat examples/office_floor.json)"
+    body = f'\\"graph\\": {graph}'
+    for key, value in fields.items():  # wrapped at 110 characters
+        part = f"{json.dumps(key)}: {json.dumps(value)}".replace('"', '\\"')
+        fits = len(body.rsplit("\n", 1)[-1]) + len(part) < 110
+        body += (", " if fits else ",\n         ") + part
+    command = POST.format(path) + f'-d "{{{body}}}" \\\n  | jq {jq}'
+    if new_nodes:  # the command that writes /tmp/ov.json first
+        nodes = ", ".join(
+            f'{{"id": "{i}", "layer": "object", "label": "{t}"}}' for i, t in new_nodes
+        )
+        edges = ", ".join(f'{{"source": "kitchen", "target": "{i}"}}' for i, _ in new_nodes)
+        command = (
+            f"jq '.nodes += [{nodes}]\n      | .edges += [{edges}]' examples/office_floor.json"
+            f" > /tmp/ov.json\n$ {command}"
+        )
+    return command, f"/{path}", lambda: {"graph": _graph(new_nodes), **fields}, show
 
 
 def _chairs(r: Reply) -> list[Any]:
     chairs = [[n["id"], n["success"]] for n in r["nodes"] if n["category"] == "chair"]
     return chairs + [[room["id"], room["success"]["chair"]] for room in r["rooms"]]
-
-
-def _hydra_plan(r: Reply) -> dict[str, Any]:
-    return {
-        "targets": [{k: t[k] for k in ("id", "room", "probability")} for t in r["targets"]],
-        "room_order": [visit["room"] for visit in r["room_order"]],
-        "expected_cost": r["expected_cost"],
-    }
 
 
 def _hydra_body() -> str:
@@ -91,38 +111,26 @@ def _hydra_body() -> str:
     )
 
 
-# name → (the command shown, the path, the body (None: GET), what the command prints)
-EXAMPLES: dict[str, tuple[str, str, Callable[[], Any] | None, Callable[[Reply], Any]]] = {
+EXAMPLES: dict[str, Example] = {
     "readyz": ("curl -s localhost:8000/readyz", "/readyz", None, lambda r: [r]),
-    "affordance": (
-        POST.format("affordance") + GRAPH + NO_LABELS + '}" \\\n'
-        f"  | jq -c '.nodes[] | [.id, .category, (.affordances | {ROUND})]'",
-        "/affordance",
-        lambda: {"graph": _graph(), "use_labels": False},
+    "affordance": _post(
+        "affordance",
+        NO_LABELS,
+        f"-c '.nodes[] | [.id, .category, (.affordances | {ROUND})]'",
         lambda r: [[n["id"], n["category"], n["affordances"]] for n in r["nodes"]],
     ),
-    "success": (
-        POST.format("affordance") + GRAPH + NO_LABELS + '}" \\\n'
-        '  | jq -c \'(.nodes[] | select(.category == "chair") | [.id, (.success | '
-        f"{ROUND})]),\n           (.rooms[] | [.id, (.success.chair | {ROUND})])'",
-        "/affordance",
-        lambda: {"graph": _graph(), "use_labels": False},
+    "success": _post(
+        "affordance",
+        NO_LABELS,
+        f'-c \'(.nodes[] | select(.category == "chair") | [.id, (.success | {ROUND})]),\n'
+        f"           (.rooms[] | [.id, (.success.chair | {ROUND})])'",
         _chairs,
     ),
-    "plan": (
-        POST.format("plan") + GRAPH + ', \\"task\\": \\"fetch a chair to drag\\",\n'
-        '         \\"start\\": {\\"node\\": \\"corridor\\"}, \\"options\\": {\\"max_targets\\": 3}'
-        + NO_LABELS
-        + '}" \\\n'
-        f"  | jq 'del(.affordances) | {ROUND_ALL}'",
-        "/plan",
-        lambda: {
-            "graph": _graph(),
-            "task": "fetch a chair to drag",
-            "start": {"node": "corridor"},
-            "options": {"max_targets": 3},
-            "use_labels": False,
-        },
+    "plan": _post(
+        "plan",
+        {"task": "fetch a chair to drag", "start": {"node": "corridor"}}
+        | {"options": {"max_targets": 3}, **NO_LABELS},
+        f"'del(.affordances) | {ROUND_ALL}'",
         lambda r: {k: v for k, v in r.items() if k != "affordances"},
     ),
     "graph-error": (
@@ -131,34 +139,23 @@ EXAMPLES: dict[str, tuple[str, str, Callable[[], Any] | None, Callable[[Reply], 
         lambda: {"graph": BAD_GRAPH},
         lambda r: [r],
     ),
-    "task-error": (
-        POST.format("plan")
-        + GRAPH
-        + ', \\"task\\": \\"fetch a chair\\", \\"start\\": {\\"node\\": \\"corridor\\"}}" \\\n'
-        "  | jq -c '.detail[], .understood, (.supported | keys)'",
-        "/plan",
-        lambda: {"graph": _graph(), "task": "fetch a chair", "start": {"node": "corridor"}},
+    "task-error": _post(
+        "plan",
+        {"task": "fetch a chair", "start": {"node": "corridor"}},
+        "-c '.detail[], .understood, (.supported | keys)'",
         lambda r: [*r["detail"], r["understood"], sorted(r["supported"])],
     ),
-    "labels": (
-        POST.format("affordance") + GRAPH + '}" \\\n'
-        f"  | jq -c '.nodes[] | [.id, .source, (.affordances | {ROUND})]'",
-        "/affordance",
-        lambda: {"graph": _graph()},
+    "labels": _post(
+        "affordance",
+        {},
+        f"-c '.nodes[] | [.id, .source, (.affordances | {ROUND})]'",
         lambda r: [[n["id"], n["source"], n["affordances"]] for n in r["nodes"]],
     ),
-    "open-vocab": (
-        "jq '.nodes += ["
-        + ", ".join(f'{{"id": "{i}", "layer": "object", "label": "{t}"}}' for i, t in NEW_NODES)
-        + "]\n      | .edges += ["
-        + ", ".join(f'{{"source": "kitchen", "target": "{i}"}}' for i, _ in NEW_NODES)
-        + "]' examples/office_floor.json > /tmp/ov.json\n$ "
-        + POST.format("affordance")
-        + '-d "{\\"graph\\": $(cat /tmp/ov.json)}" \\\n'
-        '  | jq -c \'(.nodes[] | select(.id | endswith("_9")) | [.id, .category, .source, '
+    "open-vocab": _post(
+        "affordance",
+        {},
+        '-c \'(.nodes[] | select(.id | endswith("_9")) | [.id, .category, .source, '
         f"(.affordances | {ROUND})]), .warnings[]'",
-        "/affordance",
-        lambda: {"graph": _graph(NEW_NODES)},
         lambda r: (
             [
                 [n["id"], n["category"], n["source"], n["affordances"]]
@@ -167,13 +164,13 @@ EXAMPLES: dict[str, tuple[str, str, Callable[[], Any] | None, Callable[[Reply], 
             ]
             + r["warnings"]
         ),
+        NEW_NODES,
     ),
-    "explain": (
-        POST.format("affordance") + GRAPH + NO_LABELS + ', \\"explain\\": true}" \\\n'
-        '  | jq -c \'.nodes[] | select(.id == "trash_1") | .explanation.reasons[:3][]\n'
+    "explain": _post(
+        "affordance",
+        {**NO_LABELS, "explain": True},
+        '-c \'.nodes[] | select(.id == "trash_1") | .explanation.reasons[:3][]\n'
         f"           | [.node, .label, (.effect | {ROUND})]'",
-        "/affordance",
-        lambda: {"graph": _graph(), "use_labels": False, "explain": True},
         lambda r: [
             [x["node"], x["label"], x["effect"]]
             for n in r["nodes"]
@@ -190,32 +187,33 @@ EXAMPLES: dict[str, tuple[str, str, Callable[[], Any] | None, Callable[[Reply], 
         f"[.room_order[].room],\n           expected_cost}} | {ROUND_ALL}'",
         "/plan",
         _hydra_body,
-        _hydra_plan,
+        lambda r: {
+            "targets": [{k: t[k] for k in ("id", "room", "probability")} for t in r["targets"]],
+            "room_order": [visit["room"] for visit in r["room_order"]],
+            "expected_cost": r["expected_cost"],
+        },
     ),
 }
 
 
 class ExampleRunner:
-    """Sends the example requests to one app, started (model loaded) on first use."""
+    """Sends the example requests to the app, started (model loaded) on first use."""
 
     def __init__(self, stack: ExitStack) -> None:
         self._stack = stack
-        self._client: Any = None
+
+    @functools.cached_property
+    def _client(self) -> Any:
+        from fastapi.testclient import TestClient
+
+        return self._stack.enter_context(TestClient(app(), base_url="http://localhost"))
 
     def __call__(self, name: str) -> str:
-        if self._client is None:
-            from fastapi.testclient import TestClient
-
-            from service.api.app import create_app
-            from service.api.config import Settings
-
-            app = create_app(Settings(log_level="warning"))
-            self._client = self._stack.enter_context(TestClient(app, base_url="http://localhost"))
         command, path, body, show = EXAMPLES[name]
-        if body is None:
+        made = body() if body is not None else None
+        if made is None:
             reply = self._client.get(path)
         else:
-            made = body()
             kwargs = {"content": made} if isinstance(made, str) else {"json": made}
             reply = self._client.post(path, headers={"Content-Type": "application/json"}, **kwargs)
         return f"```console\n$ {command}\n{_printed(_rounded(show(reply.json())))}\n```\n"

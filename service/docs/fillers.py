@@ -1,7 +1,4 @@
-"""The fillers of generated blocks: each takes the marker's argument and returns markdown.
-
-Links they write are relative to `docs/`.
-"""
+"""The fillers of generated blocks: marker argument → markdown (links relative to `docs/`)."""
 
 from __future__ import annotations
 
@@ -15,6 +12,7 @@ import re
 from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 from typing import Any
+from unittest import mock
 
 from model.paths import DEFAULT_CHECKPOINT, REPO_ROOT
 
@@ -28,8 +26,12 @@ def _table(header: Sequence[str], rows: Sequence[Sequence[object]]) -> str:
     return "\n".join(lines) + "\n"
 
 
-def _load(relative: str) -> Any:
-    return json.loads((REPO_ROOT / relative).read_text(encoding="utf-8"))
+def _load(path: str | Path) -> Any:
+    return json.loads((REPO_ROOT / path).read_text(encoding="utf-8"))
+
+
+def _joined(values: dict[str, Any]) -> str:
+    return ", ".join(f"{k} {v}" for k, v in values.items())
 
 
 def _shown_default(value: object) -> str:
@@ -64,18 +66,11 @@ def cli(_: str) -> str:
                 for sub in action.choices.values():
                     yield from walk(sub)
 
-    saved = os.environ.get("COLUMNS")
-    os.environ["COLUMNS"] = CLI_COLUMNS
-    try:
+    with mock.patch.dict(os.environ, {"COLUMNS": CLI_COLUMNS}):
         parts = [
             f"### `{p.prog}`\n\n```text\n{p.format_help().rstrip()}\n```\n"
             for p in walk(build_parser())
         ]
-    finally:
-        if saved is None:
-            del os.environ["COLUMNS"]
-        else:
-            os.environ["COLUMNS"] = saved
     return "\n".join(parts)
 
 
@@ -109,13 +104,12 @@ def formats(_: str) -> str:
 
 
 @functools.cache
-def _openapi_schemas() -> dict[str, Any]:
+def app() -> Any:
+    """One app of the default settings, for its OpenAPI schemas and the examples."""
     from service.api.app import create_app
     from service.api.config import Settings
 
-    app = create_app(Settings(log_level="warning"))
-    schemas: dict[str, Any] = app.openapi()["components"]["schemas"]
-    return schemas
+    return create_app(Settings(log_level="warning"))
 
 
 def _type(s: dict[str, Any]) -> str:
@@ -138,21 +132,14 @@ def schema(names: str) -> str:
     """The fields of OpenAPI component schemas of the app, with their descriptions."""
     parts = []
     for name in names.split():
-        s = _openapi_schemas()[name]
-        required = set(s.get("required", ()))
-        rows = [
-            (
-                f"`{field}`",
-                _type(prop),
-                "required"
-                if field in required
-                else f"`{json.dumps(prop['default'])}`"
-                if "default" in prop
-                else "optional",
-                " ".join(prop.get("description", "").split()),
+        s = app().openapi()["components"]["schemas"][name]
+        rows = []
+        for field, prop in s.get("properties", {}).items():
+            default = f"`{json.dumps(prop['default'])}`" if "default" in prop else "optional"
+            default = "required" if field in s.get("required", ()) else default
+            rows.append(
+                (f"`{field}`", _type(prop), default, " ".join(prop.get("description", "").split()))
             )
-            for field, prop in s.get("properties", {}).items()
-        ]
         doc = " ".join(s.get("description", "").split())
         parts.append(f"`{name}`: {doc}\n\n" + _table(("field", "type", "default", "what"), rows))
     return "\n".join(parts)
@@ -183,15 +170,14 @@ def _flat(value: dict[str, Any], prefix: str = "") -> Iterator[tuple[str, Any]]:
         elif isinstance(v, dict):
             yield (
                 f"{prefix}{key}",
-                ", ".join(f"{k} {x}" for k, x in v.items() if not isinstance(x, dict | list)),
+                _joined({k: x for k, x in v.items() if not isinstance(x, dict | list)}),
             )
         elif not isinstance(v, list):
             yield f"{prefix}{key}", v
 
 
 def json_table(arg: str) -> str:
-    """`FILE[#KEY]` of a JSON artifact: a list of flat objects as a table, an object as one row
-    per (nested) scalar."""
+    """`FILE[#KEY]` of a JSON artifact: a list of objects as a table, an object a row a scalar."""
     name, _, key = arg.partition("#")
     value = _load(name)
     value = value[key] if key else value
@@ -213,7 +199,7 @@ def missions(_: str) -> str:
         (task, case["missions"], *(f"{case['mean_m'][s]['mean']:.1f} m" for s in strategies))
         for task, case in cases
     ]
-    layout = ", ".join(f"{k} {v}" for k, v in details.get("run", {}).get("layout", {}).items())
+    layout = _joined(details.get("run", {}).get("layout", {}))
     note = f"\nLayout of the synthetic buildings: {layout}.\n" if layout else ""
     return _table(("task", "missions", *(f"`{s}`" for s in strategies)), rows) + note
 
@@ -222,7 +208,7 @@ def cards(_: str) -> str:
     """The shipped checkpoints, from their model cards."""
     rows = []
     for path in sorted((REPO_ROOT / "model" / "weights").glob("*.json")):
-        card = json.loads(path.read_text(encoding="utf-8"))
+        card = _load(path)
         rows.append(
             (
                 f"[`{path.stem}`](../model/weights/{path.name})",
@@ -239,23 +225,21 @@ def cards(_: str) -> str:
 
 def training(_: str) -> str:
     """The shipped model's data, training and calibration, from its card."""
-    card = json.loads(DEFAULT_CHECKPOINT.with_suffix(".json").read_text(encoding="utf-8"))
+    card = _load(DEFAULT_CHECKPOINT.with_suffix(".json"))
     data, train = card.get("data", {}), card.get("training", {})
-
-    def joined(values: dict[str, Any], sep: str = ", ") -> str:
-        return sep.join(f"{k} {v}" for k, v in values.items())
-
     labelled, nodes = data.get("labelled_nodes", {}), data.get("category_nodes", {})
     rows = [
-        ("scenes", joined(data.get("scenes", {}))),
-        ("graphs (with the augmented copies)", joined(data.get("graphs", {}))),
-        ("HM3D instances", joined(data.get("instances", {}))),
+        ("scenes", _joined(data.get("scenes", {}))),
+        ("graphs (with the augmented copies)", _joined(data.get("graphs", {}))),
+        ("HM3D instances", _joined(data.get("instances", {}))),
         (
             "labelled of all category nodes, train",
-            joined({c: f"{n} / {nodes['train'][c]}" for c, n in labelled.get("train", {}).items()}),
+            _joined(
+                {c: f"{n} / {nodes['train'][c]}" for c, n in labelled.get("train", {}).items()}
+            ),
         ),
-        ("network", joined(card.get("model_config", {}))),
-        ("training", joined(card.get("train_config", {}))),
+        ("network", _joined(card.get("model_config", {}))),
+        ("training", _joined(card.get("train_config", {}))),
         ("stopped", train.get("stopped", "–")),
         ("validation loss at the best epoch", f"{train.get('val_loss', math.nan):.4f}"),
     ]
@@ -301,17 +285,11 @@ def include(arg: str) -> str:
     """A section of a generated markdown file, `FILE#HEADING`, up to its next heading."""
     name, heading = arg.split("#", 1)
     lines = (REPO_ROOT / name).read_text(encoding="utf-8").split("\n")
-    start = next(
-        (
-            i
-            for i, line in enumerate(lines)
-            if line.lstrip("#").strip() == heading and line[:1] == "#"
-        ),
-        None,
-    )
+    heads = [i for i, line in enumerate(lines) if line[:1] == "#"] + [len(lines)]
+    start = next((i for i in heads[:-1] if lines[i].lstrip("#").strip() == heading), None)
     if start is None:
         raise ValueError(f"{name} has no heading {heading!r}")
-    end = next((i for i in range(start + 1, len(lines)) if lines[i][:1] == "#"), len(lines))
+    end = next(i for i in heads if i > start)
     base = Path(name).parent.as_posix()
     body = "\n".join(lines[start + 1 : end]).strip()
     body = re.sub(r"\]\((?!https?:|#|/)([^)]+)\)", rf"](../{base}/\1)", body)

@@ -1,6 +1,4 @@
-"""What our pure ASGI middleware share: one wrapper of `send` that watches the response, and
-sending an `ApiError` before the app has answered.
-"""
+"""What our pure ASGI middleware share: a watching `send`, and sending an `ApiError` first."""
 
 from __future__ import annotations
 
@@ -12,11 +10,8 @@ from service.api.errors import ApiError
 
 
 class ResponseWatch:
-    """A `send` that records the response's status and end, and can set headers or mute it.
-
-    `set_headers` replace any same-named header on the response start. Once `muted` is set,
-    every later message is dropped (the client already has another answer).
-    """
+    """A `send` that records the response's status and end, can replace headers
+    (`set_headers`) and, once `muted`, drops every later message."""
 
     __slots__ = ("_send", "_set_headers", "_set_names", "complete", "muted", "status")
 

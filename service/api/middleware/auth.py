@@ -1,12 +1,5 @@
-"""Optional bearer-token authentication, on when CECI_API_TOKEN is set.
-
-Starlette's `AuthenticationMiddleware` (added by `service.api.app`) runs `BearerTokenBackend`,
-with `refuse` as its error handler, before anything else reads the
-request, so a missing or wrong token is refused ahead of load shedding and the body. Every HTTP
-route except the public ones (`/healthz`, and the viewer's page and static files when it is on) needs `Authorization: Bearer <token>` (parsed by
-FastAPI's `HTTPBearer`); a missing or wrong token gets 401 with `WWW-Authenticate: Bearer`.
-Tokens are compared with `hmac.compare_digest`, in time that does not depend on where they
-differ.
+"""Optional bearer-token authentication, on when CECI_API_TOKEN is set: every route but the
+public ones needs `Authorization: Bearer <token>` (401 otherwise), compared in constant time.
 """
 
 from __future__ import annotations

@@ -1,21 +1,7 @@
-"""Receive the whole request body before the request competes for anything (pure ASGI
-middleware).
-
-It runs outside the concurrency limit, so a request takes a slot only once its body is here:
-slow senders wait in this layer, where they hold no slot and no queue place. Bounds:
-
-- At most `max_receiving` requests receive a body at once; any beyond get 503 with
-  `Retry-After` at once, before a byte is read.
-- The body must arrive within `timeout_s` of the headers (`CECI_BODY_TIMEOUT_S`); otherwise
-  408 and the connection closes.
-- A body over `max_bytes` (`CECI_MAX_BODY_BYTES`, declared in Content-Length or counted as it
-  streams in) gets 413. Up to `max_bytes` more bytes are read and discarded first (within the
-  same deadline), so that a client that sends its whole body before reading the answer sees
-  the 413 instead of a reset connection; a longer body gets the 413 at once, and so does a
-  client that sent `Expect: 100-continue` (it waits for the answer before sending).
-
-The app then receives the body as a single message; the body's size is left in the scope
-(`errors.BODY_BYTES_KEY`), where it bounds the size of an error answer.
+"""Receive the whole request body before the request competes for anything (pure ASGI): at
+most `max_receiving` at once (else 503), within `timeout_s` (else 408), at most `max_bytes`
+(else 413, after discarding up to as much again). The body's size goes in the scope
+(`errors.BODY_BYTES_KEY`).
 """
 
 from __future__ import annotations

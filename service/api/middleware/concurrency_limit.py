@@ -1,10 +1,6 @@
-"""Load shedding (pure ASGI middleware): at most `max_concurrency` requests run at once and at
-most `max_queue` wait for a slot; any request beyond those gets 503 with `Retry-After` at once,
-instead of piling up until memory runs out. A request that waits longer than `queue_timeout_s`
-for a slot gets the same 503. `/healthz` is never limited. This layer runs once the body has
-arrived (`service.api.middleware.body`), so a slow sender never holds a slot or a queue place.
-The numbers running and waiting, and the sheds, are kept in a `LoadCounters` (read by the
-metrics).
+"""Load shedding (pure ASGI middleware): at most `max_concurrency` requests run and `max_queue`
+wait; any beyond, or waiting past `queue_timeout_s`, get 503 with `Retry-After`. `/healthz` is
+never limited; the counts go to a `LoadCounters`.
 """
 
 from __future__ import annotations

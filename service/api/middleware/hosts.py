@@ -1,10 +1,5 @@
-"""The `Host` policy, against DNS rebinding: Starlette's `TrustedHostMiddleware` does the
-parsing and matching, and a refused Host gets our JSON 400 instead of its plain text.
-
-A web page can make a browser send requests to a service on the loopback interface under its
-own host name (DNS rebinding); such requests carry that name in `Host`. So by default a service
-bound to a loopback address answers only the loopback names (`Settings.trusted_hosts`);
-`CECI_ALLOWED_HOSTS` sets the list.
+"""The `Host` policy against DNS rebinding (`Settings.trusted_hosts`): Starlette's
+`TrustedHostMiddleware` with our JSON 400.
 """
 
 from __future__ import annotations

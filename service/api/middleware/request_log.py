@@ -1,10 +1,4 @@
-"""Structured logs: one JSON line per request, and the request id.
-
-`RequestLogMiddleware` is the outermost layer of the app (outside Starlette's 500 handler, see
-`service.api.app.CeciApp`): it takes the client's `X-Request-ID` or makes one, holds it in a
-context variable for the request (`current_request_id`), echoes it on every response (the 500
-included) and logs one line per request once the response is sent.
-"""
+"""Structured logs: one JSON line per request, and its request id (`X-Request-ID`)."""
 
 from __future__ import annotations
 
@@ -80,14 +74,8 @@ def request_id_from(scope: Scope) -> str:
 class RequestLogMiddleware:
     """Set the request id, echo it in `X-Request-ID` and log one line per request.
 
-    An exception that escapes after the response was sent whole (Starlette's 500 handler sent it
-    and logged the traceback under the request id) ends here, so that the server neither logs it
-    a second time nor drops the keep-alive connection; any other exception propagates.
-
-    A request the server cancels before it has answered (uvicorn does so when the shutdown
-    grace is over) gets a JSON 503 with `Retry-After` and its request id here, instead of the
-    server's plain-text 500; its work was told to stop (`RequestTimeoutMiddleware`).
-    """
+    An exception escaping after a whole response (the 500 handler's) ends here; a request the
+    server cancels unanswered (shutdown) gets a JSON 503 with `Retry-After` and its request id."""
 
     def __init__(self, app: ASGIApp):
         self.app = app

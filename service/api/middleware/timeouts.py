@@ -1,14 +1,6 @@
 """The per-request time limit (pure ASGI middleware): a request not answered within
-`timeout_s` gets 504, and its work is told to stop.
-
-The body has arrived before this layer runs (`service.api.middleware.body`), so the limit is on
-computing the answer. Work in a worker thread cannot be interrupted; instead each request gets a
-`WorkBudget` (a deadline and a cancel event, `work_budget(request)`) that the planner checks in
-its loops, and the fault injector honours. On the 504 the event is set and the late response is
-dropped; the work ends within one of its batches, and only then does this middleware return
-(the request keeps its concurrency slot until its thread is free). When the server cancels the
-request (the shutdown grace is over), the event is set too and the cancellation goes on to
-`RequestLogMiddleware`, which answers 503.
+`timeout_s` gets 504, and its `WorkBudget` (`work_budget(request)`) is cancelled; the middleware
+returns once the work has stopped. A server cancellation (shutdown) cancels the budget too.
 """
 
 from __future__ import annotations

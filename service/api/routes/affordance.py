@@ -6,6 +6,7 @@ from typing import Any
 
 from fastapi import APIRouter, Request, Response
 
+from model.graph.types import GraphLimits
 from service.api.compute import run_job
 from service.api.deps import PredictorDep, SettingsDep
 from service.api.json_body import StrictJsonRoute
@@ -14,7 +15,7 @@ from service.api.metrics import record_graph_nodes
 from service.api.routes.responses import GRAPH_ERRORS
 from service.api.schemas.requests import AffordanceRequest
 from service.api.schemas.responses import AffordanceResponse
-from service.pipeline import affordance_body, graph_limits, parse_graph
+from service.pipeline import affordance_body, parse_graph
 
 router = APIRouter(tags=["estimation"], route_class=StrictJsonRoute)
 
@@ -31,7 +32,7 @@ async def post_affordance(
 ) -> Response:
     """Each object's affordance distribution and success probabilities (objects whose class has
     a category, in input order) and each room's probability of holding a suitable object."""
-    limits = graph_limits(settings)
+    limits = GraphLimits.from_settings(settings)
 
     def job() -> dict[str, Any]:
         graph = parse_graph(body.graph, limits)  # checked already, unless in another format

@@ -6,6 +6,7 @@ from typing import Any
 
 from fastapi import APIRouter, Request, Response
 
+from model.graph.types import GraphLimits
 from planner import PlanOptions, StartNode, StartPosition
 from service.api.compute import run_job
 from service.api.deps import PredictorDep, SettingsDep
@@ -16,7 +17,7 @@ from service.api.middleware.timeouts import work_budget
 from service.api.routes.responses import GRAPH_ERRORS
 from service.api.schemas.requests import PlanRequest
 from service.api.schemas.responses import PlanResponse, TaskErrorResponse
-from service.pipeline import graph_limits, parse_graph, plan_body
+from service.pipeline import parse_graph, plan_body
 
 router = APIRouter(tags=["planning"], route_class=StrictJsonRoute)
 
@@ -56,7 +57,7 @@ async def post_plan(
     else:
         start = StartNode(node_id=str(body.start.node))
     opts = body.options
-    limits = graph_limits(settings)
+    limits = GraphLimits.from_settings(settings)
     budget = work_budget(request)  # stops the planner on a 504 or at shutdown
 
     def job() -> dict[str, Any]:

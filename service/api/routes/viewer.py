@@ -1,12 +1,6 @@
-"""GET /viewer: a browser page to draw estimates and plans, served from package data.
-
-The page (`service/api/static/`: HTML, JS and CSS, no build step, nothing from a CDN) calls the
-API itself: `/taxonomy`, `/affordance`, `/plan`, `/viewer/examples` for the example graphs, and
-`POST /viewer/graph`, which reads a graph (ours or Spark-DSG) exactly as the API does and returns
-it in our shape, so that the page draws the nodes and ids the planner saw. Its own files
-are public, since a browser cannot send a bearer token when it navigates: they hold code, no
-data. When the service runs with CECI_API_TOKEN the page asks for the token and sends it as
-`Authorization: Bearer` on every fetch, so every answer with data stays behind the token.
+"""GET /viewer: a browser page (`service/api/static/`) that draws estimates and plans by calling
+the API; `POST /viewer/graph` reads a graph as the API does. The page's own files are public;
+with CECI_API_TOKEN it sends the token on every fetch.
 """
 
 from __future__ import annotations
@@ -20,6 +14,7 @@ from typing import Any
 from fastapi import APIRouter, FastAPI, HTTPException, Request, Response
 from starlette.staticfiles import StaticFiles
 
+from model.graph.types import GraphLimits
 from model.interop import formats
 from service.api.compute import run_job
 from service.api.deps import SettingsDep
@@ -27,7 +22,7 @@ from service.api.json_body import StrictJsonRoute
 from service.api.json_response import json_response
 from service.api.metrics import record_graph_nodes
 from service.api.schemas.requests import AffordanceRequest
-from service.pipeline import graph_limits, parse_graph
+from service.pipeline import parse_graph
 
 STATIC_DIR = Path(__file__).resolve().parent.parent / "static"
 PAGE_PATH = "/viewer"
@@ -52,11 +47,10 @@ graph_router = APIRouter(tags=["viewer"], include_in_schema=False, route_class=S
 
 
 def install(app: FastAPI, max_body_bytes: int) -> list[APIRouter]:
-    """Add the page, its static files, the examples and the graph reader to `app`; returns the
-    routers included."""
+    """Add the page, its static files, the examples and the graph reader; returns the routers."""
     app.include_router(router)
     app.include_router(graph_router, max_body_size=max_body_bytes)
-    app.mount(STATIC_PREFIX, static_files(), name="viewer-static")
+    app.mount(STATIC_PREFIX, StaticFiles(directory=STATIC_DIR), name="viewer-static")
     return [router, graph_router]
 
 
@@ -68,16 +62,6 @@ def _page(token_required: bool) -> bytes:
     """index.html; with a token, marked so that the page asks for it before any fetch."""
     page = (STATIC_DIR / "index.html").read_bytes()
     return page.replace(_TOKEN_MARK, b'data-token-required="true"') if token_required else page
-
-
-def static_files() -> StaticFiles:
-    """The page's JS, CSS and icon, for mounting at `STATIC_PREFIX`."""
-    return StaticFiles(directory=STATIC_DIR, check_dir=True)
-
-
-def _examples_dir(request: Request) -> Path:
-    path: Path = request.app.state.settings.viewer_examples_dir
-    return path
 
 
 def list_examples(folder: Path) -> list[dict[str, Any]]:
@@ -107,15 +91,15 @@ async def viewer_page(settings: SettingsDep) -> Response:
 
 
 @router.get(PAGE_PATH + "/examples")
-async def examples(request: Request) -> dict[str, Any]:
+async def examples(settings: SettingsDep) -> dict[str, Any]:
     """The example graphs the page can load (behind the token, like the API)."""
-    return {"examples": list_examples(_examples_dir(request))}
+    return {"examples": list_examples(settings.viewer_examples_dir)}
 
 
 @router.get(PAGE_PATH + "/examples/{name}")
-async def example(name: str, request: Request) -> Response:
+async def example(name: str, settings: SettingsDep) -> Response:
     """One example graph, as stored."""
-    path = _examples_dir(request) / f"{name}.json"
+    path = settings.viewer_examples_dir / f"{name}.json"
     if not _EXAMPLE_NAME.fullmatch(name) or not path.is_file():
         raise HTTPException(404, f"no example graph {name!r}; GET /viewer/examples lists them")
     return Response(path.read_bytes(), media_type="application/json")
@@ -124,7 +108,7 @@ async def example(name: str, request: Request) -> Response:
 @graph_router.post(PAGE_PATH + "/graph")
 async def read_graph(request: Request, body: AffordanceRequest, settings: SettingsDep) -> Response:
     """The graph as the API reads it (same limits and errors), in our JSON shape."""
-    limits = graph_limits(settings)
+    limits = GraphLimits.from_settings(settings)
 
     def job() -> dict[str, Any]:
         graph = parse_graph(body.graph, limits)

@@ -1,13 +1,7 @@
-"""Request bodies of the HTTP API (pydantic), with their OpenAPI examples
-(`service.api.schemas.examples`).
+"""Request bodies of the HTTP API (pydantic), with their OpenAPI examples.
 
-The request models compose the graph types of `model.graph`: the `graph` field's schema is
-generated from them (`model.graph.document.scene_graph_schema`, at the default limits) and from
-`SparkDsgGraph` below; `graph_format` offers the served formats of `model.interop.formats`.
-`service.api.json_body` decodes our graph shape from the request bytes in one pass (with the
-configured limits) and hands these models a `SceneGraph`; a document in another format stays a
-JSON object here, converted in the route. Validated with the context `{"limits": GraphLimits}`,
-the start position is held to the coordinate limit too.
+The `graph` field's schema comes from `model.graph` and `SparkDsgGraph`; validated with the
+context `{"limits": GraphLimits}`, positions are held to the coordinate limit too.
 """
 
 from __future__ import annotations
@@ -90,18 +84,16 @@ class SparkDsgGraph(BaseModel):
     metadata: dict[str, Any] | None = Field(default=None, description="Holds the labelspaces.")
 
 
-def _spark_dsg_schema() -> dict[str, Any]:
-    schema = SparkDsgGraph.model_json_schema(by_alias=True)
-    return inline_refs(schema)
-
-
 GRAPH_SCHEMA: dict[str, Any] = {
     "description": (
         "The scene graph: our own JSON shape, or a saved Spark-DSG (Hydra) document. "
         "`graph_format` says which; by default a document with a "
         f"`{SPARK_DSG_HEADER}` key is read as Spark-DSG."
     ),
-    "anyOf": [scene_graph_schema(DEFAULT_LIMITS), _spark_dsg_schema()],
+    "anyOf": [
+        scene_graph_schema(DEFAULT_LIMITS),
+        inline_refs(SparkDsgGraph.model_json_schema(by_alias=True)),
+    ],
 }
 
 
@@ -131,12 +123,7 @@ class Strict(BaseModel):
 # --------------------------------------------------------------------------- requests
 class GraphRequest(Strict):
     """A body with a `graph`, in our shape or another served format (`graph_format`, default:
-    `formats.detect`).
-
-    After validation `graph` is a `SceneGraph` (decoded from the body by `json_body`) or a JSON
-    object in which `formats.detect` finds the effective format: a graph forced to
-    `"scene_graph"` loses the top-level keys that mark other formats (which our shape ignores).
-    """
+    `formats.detect`); after validation a `SceneGraph` or a JSON object of another format."""
 
     # Declared before `graph` so that the `graph` validator sees it.
     graph_format: FormatName | None = Field(  # type: ignore[valid-type]

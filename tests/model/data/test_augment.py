@@ -10,7 +10,6 @@ from model.data.augment import (
     AugmentError,
     augment_graph,
     augmentation_rng,
-    delete_fraction_of_objects,
     delete_random_objects,
     delete_room_categories,
     delete_rooms,
@@ -224,7 +223,7 @@ def test_half_deletion_and_the_heavy_cycle_are_seeded(
     taxonomy: Taxonomy, mapping: RawMapping
 ) -> None:
     g = encoded(taxonomy, mapping, rooms=4, per_room=5)
-    half = delete_fraction_of_objects(g, taxonomy, 0.5, np.random.default_rng(0))
+    half = delete_random_objects(g, taxonomy, 0.5, np.random.default_rng(0), of_objects=True)
     assert g.num_nodes - half.num_nodes == 10
     a = heavy_augment_graph(g, taxonomy, 6, seed=2)
     b = heavy_augment_graph(g, taxonomy, 6, seed=2)

@@ -6,10 +6,15 @@ from pathlib import Path
 
 import pytest
 
-from model.data.mapping_coverage import TaxonomyReport, format_report, taxonomy_report
+from model.data.mapping_coverage import ClassCount, TaxonomyReport, format_report, taxonomy_report
 from model.taxonomy.raw_mapping import RawMapping
 from model.taxonomy.taxonomy import Taxonomy
 from tests.model.data.hm3d_zip import write_hm3d_zip
+
+
+def _class_count(report: TaxonomyReport, cls: str) -> ClassCount:
+    return next(c for c in report.classes if c.cls == cls)
+
 
 MAPPING_TSV = """raw_name\tclass\taffordances\tnote
 office chair\tchair\tdragged\t
@@ -48,7 +53,7 @@ def test_totals_split_instances_into_mapped_dropped_unknown(report: TaxonomyRepo
 
 
 def test_class_counts_merge_spellings_into_one_sub_category(report: TaxonomyReport) -> None:
-    chair = report.class_count("chair")
+    chair = _class_count(report, "chair")
     assert (chair.category, chair.instances, chair.labelled) == ("chair", 5, 4)
     subs = [(s.raw_name, s.instances, s.affordance) for s in chair.sub_categories]
     # `Office-Chairs` joins `office chair` (the more frequent spelling names it).
@@ -64,13 +69,13 @@ def test_class_counts_merge_spellings_into_one_sub_category(report: TaxonomyRepo
     [("fabric", 1, 1), ("container_solids", 2, 1), ("container_liquids", 2, 1), ("sofa", 1, 0)],
 )
 def test_class_counts(report: TaxonomyReport, cls: str, instances: int, labelled: int) -> None:
-    c = report.class_count(cls)
+    c = _class_count(report, cls)
     assert (c.instances, c.labelled) == (instances, labelled)
 
 
 def test_every_taxonomy_class_is_listed(report: TaxonomyReport, taxonomy: Taxonomy) -> None:
     assert tuple(c.cls for c in report.classes) == taxonomy.classes
-    assert report.class_count("bed").instances == 0
+    assert _class_count(report, "bed").instances == 0
     assert sum(c.instances for c in report.classes) == report.mapped
 
 
@@ -89,11 +94,6 @@ def test_category_coverage(
     cov = report.category(category)
     assert (cov.instances, cov.labelled) == (instances, labelled)
     assert cov.fraction == pytest.approx(fraction)
-
-
-def test_lookup_of_a_missing_class_names_it(report: TaxonomyReport) -> None:
-    with pytest.raises(KeyError, match="'spaceship'"):
-        report.class_count("spaceship")
 
 
 def test_format_report_shows_totals_categories_and_sub_categories(report: TaxonomyReport) -> None:

@@ -118,7 +118,7 @@ def test_outputs_cover_category_objects_and_rooms_see_unobserved_objects() -> No
     dist = category_softmax(out.distribution, cat, category_mask(cfg.category_sizes))
     assert out.distribution.shape == out.success.shape == (3, 12)  # c1, c2, t
     assert torch.allclose(dist.sum(1), torch.ones(3), atol=1e-6)
-    assert torch.equal(dist > 0, net.cat_mask_of(cat))
+    assert torch.equal(dist > 0, category_mask(cfg.category_sizes)[cat])
     assert out.room.shape == (2, 12)  # every room, fabric never observed there included
     assert (torch.sigmoid(out.room) > 0).all()
 

@@ -24,6 +24,14 @@ from model.taxonomy.taxonomy import load_taxonomy
 TOL = 1e-5
 
 
+def _dense(adj: Adjacency) -> torch.Tensor:
+    """float32 [N, N]: the normalized adjacency as a dense matrix."""
+    rows = torch.repeat_interleave(torch.arange(adj.num_nodes), adj.offsets.diff())
+    out = torch.zeros(adj.num_nodes, adj.num_nodes)
+    out[rows, adj.index] = adj.weight
+    return out
+
+
 def _random_net(config: ModelConfig, seed: int) -> CECINet:
     """Random weights and random, non-trivial BatchNorm running statistics and affine terms."""
     torch.manual_seed(seed)
@@ -145,11 +153,11 @@ def test_adjacency_is_symmetric_gcn_normalization() -> None:
         [[1, 1, 1, 0], [1, 1, 0, 0], [1, 0, 1, 0], [0, 0, 0, 1]], dtype=torch.float32
     )
     dinv = a_hat.sum(1).rsqrt()
-    assert torch.allclose(adj.dense(), dinv[:, None] * a_hat * dinv[None, :], atol=1e-7)
+    assert torch.allclose(_dense(adj), dinv[:, None] * a_hat * dinv[None, :], atol=1e-7)
     assert adj.offsets.tolist() == [0, 3, 5, 7, 8]  # CSR: row i's columns ascending
     assert adj.index.tolist() == [0, 1, 2, 0, 1, 0, 2, 3]
     y = torch.randn(4, 5)
-    assert torch.allclose(aggregate(y, adj), adj.dense() @ y, atol=1e-6)
+    assert torch.allclose(aggregate(y, adj), _dense(adj) @ y, atol=1e-6)
 
 
 def test_union_is_the_block_diagonal_adjacency() -> None:
@@ -157,7 +165,7 @@ def test_union_is_the_block_diagonal_adjacency() -> None:
     b = normalized_adjacency(np.array([[1], [0]]), 2)
     both = Adjacency.union([a, b])
     assert both.num_nodes == 5
-    assert torch.equal(both.dense(), torch.block_diag(a.dense(), b.dense()))
+    assert torch.equal(_dense(both), torch.block_diag(_dense(a), _dense(b)))
 
 
 def test_empty_graph_gives_no_rows() -> None:

@@ -51,8 +51,6 @@ def test_free_text_resolves_to_a_near_name(vocab: OpenVocabulary) -> None:
     res = vocab("white plastic bin")
     assert res is not None and res.cls == "container_solids"
     assert res.similarity is not None and res.similarity >= vocab.threshold
-    match = vocab.match("white plastic bin")
-    assert match is not None and match.describe().startswith("'white plastic bin' → ")
 
 
 @needs_embedding

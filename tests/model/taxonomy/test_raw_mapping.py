@@ -9,7 +9,7 @@ from pathlib import Path
 import pytest
 
 from model.data.hm3d import read_regions
-from model.paths import data_dir, hm3d_zip, mp3d_category_mapping
+from model.paths import data_dir, hm3d_zip
 from model.taxonomy.raw_mapping import (
     DROP,
     LabelSource,
@@ -51,7 +51,7 @@ def test_every_hm3d_raw_category_resolves(mapping: RawMapping) -> None:
 
 
 def test_every_matterport3d_raw_category_resolves(mapping: RawMapping) -> None:
-    tsv = _data_file(mp3d_category_mapping)
+    tsv = _data_file(lambda root: root / "matterport3d" / "category_mapping.tsv")
     with open(tsv, newline="", encoding="utf-8") as f:
         names = {row["raw_category"] for row in csv.DictReader(f, delimiter="\t")}
     assert len(names) > 1600

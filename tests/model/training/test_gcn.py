@@ -65,7 +65,7 @@ def test_early_stopping_stops_within_patience_of_best_epoch_and_says_so(
         tc,
         progress=True,
     )
-    assert result.epochs_run < 200 and result.stopped_early
+    assert result.epochs_run < result.max_epochs == 200
     assert result.epochs_run == result.best_epoch + tc.patience
     assert result.best_val_loss == min(r.val_loss for r in result.history)
     summary = f"early stop at epoch {result.epochs_run} (best {result.best_epoch}, patience 2)"
@@ -84,7 +84,7 @@ def test_a_run_to_the_epoch_limit_says_so() -> None:
     mapping = fx.raw_mapping(tax)
     mc, tc = fx.tiny_configs(epochs=2)
     result = train(fx.graphs(4, 1, tax, mapping), fx.graphs(2, 2, tax, mapping), tax, mc, tc)
-    assert not result.stopped_early
+    assert result.epochs_run == result.max_epochs == 2
     assert result.stop_summary() == f"ran all 2 epochs (best {result.best_epoch})"
 
 

@@ -441,10 +441,9 @@ def test_coordinates_at_the_cap_are_accepted_and_finite(client: TestClient, grap
 def test_limit_defaults_are_the_settings_defaults() -> None:
     from model.graph.types import GraphLimits
     from service.api.config import Settings
-    from service.pipeline import graph_limits
 
     defaults = {name: f.default for name, f in Settings.model_fields.items()}
-    assert graph_limits(Settings(**defaults)) == GraphLimits()
+    assert GraphLimits.from_settings(Settings(**defaults)) == GraphLimits()
 
 
 def test_configured_limits_are_enforced_by_the_body_decoder(graph: Json) -> None:

@@ -83,7 +83,7 @@ def test_dockerfile_copies_only_what_dockerignore_keeps() -> None:
     assert copied, "no COPY lines found"
     for src in copied:
         assert src not in ignored, f"{src} is copied but .dockerignore drops it"
-        assert (REPO_ROOT / src).exists(), f"{src} is missing"
+        assert any(REPO_ROOT.glob(src)), f"{src} is missing"  # a path or a glob
 
 
 def test_dockerfile_installs_the_hydra_extra() -> None:

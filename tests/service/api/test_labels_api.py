@@ -15,7 +15,6 @@ from service.pipeline import (
     merge_warnings,
     model_info,
     node_affordances,
-    room_estimates,
     room_list,
 )
 from tests.service.support import make_settings
@@ -40,10 +39,10 @@ def test_use_labels_false_is_the_context_only_response_byte_for_byte(
     resp = client.post("/affordance", json={"graph": graph, "use_labels": False})
     predictor = client.app.state.predictor  # type: ignore[attr-defined]
     g = SceneGraph.from_dict(graph)
-    prediction = predictor.predict(g)  # the paper's path, as before issue 13
+    prediction = predictor.predict(g)  # the paper's context-only path
     expected = {
         "nodes": node_affordances(g, prediction),
-        "rooms": room_list(g, room_estimates(prediction)),
+        "rooms": room_list(g, prediction.rooms),
         "model": model_info(predictor.info),
         "warnings": merge_warnings(prediction.warnings),
     }

@@ -16,8 +16,8 @@ from typing import Any
 import httpx
 import pytest
 
-from bench.browser import browser_missing, open_browser
 from bench.live_server import LiveServer
+from bench.viewer_bench import browser_missing, open_browser
 from tests.service.support import REPO_ROOT
 
 MISSING = browser_missing()

@@ -55,7 +55,7 @@ def test_plan_explain_prints_and_draws_the_reasons(
 
 
 def test_plan_reason_lines_come_from_the_explanations() -> None:
-    from service.cli.plan_reasons import reason_lines
+    from service.cli.affordance import reason_lines
 
     plan = {
         "task": {"category": "chair", "affordance": "dragged"},
