@@ -16,11 +16,10 @@ from bench.live_server import LiveServer
 NODES = 200
 ROUNDS = 80
 WARMUP = 5
-EXPLAIN_WHAT = f"/affordance explain vs plain request, {NODES} nodes"
-EXPLAIN_GOAL = "<= 10x"
-LABELS_WHAT = f"/affordance use_labels vs context only, {NODES} nodes"
-LABELS_GOAL = "report"
-ROWS = [(EXPLAIN_WHAT, EXPLAIN_GOAL), (LABELS_WHAT, LABELS_GOAL)]
+ROWS = [  # (what, goal): explain vs plain, labels vs context only
+    (f"/affordance explain vs plain request, {NODES} nodes", "<= 10x"),
+    (f"/affordance use_labels vs context only, {NODES} nodes", "report"),
+]
 
 
 def run(threads: int | None = 1) -> list[Row]:
@@ -51,15 +50,13 @@ def run(threads: int | None = 1) -> list[Row]:
     }
     return [
         Row(
-            EXPLAIN_WHAT,
-            EXPLAIN_GOAL,
+            *ROWS[0],
             f"{ratio:.1f}x ({med['explain']:.2f} ms vs {med['plain']:.2f} ms)",
             ratio <= 10.0,
             {**details, "ratio": ratio},
         ),
         Row(
-            LABELS_WHAT,
-            LABELS_GOAL,
+            *ROWS[1],
             f"{labels_ratio:.2f}x ({med['plain']:.2f} ms vs {med['context']:.2f} ms)",
             None,
             {**details, "ratio": labels_ratio},

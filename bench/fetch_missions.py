@@ -366,8 +366,7 @@ def run(
     tax = load_taxonomy()
     ds = build_dataset(root, DatasetConfig(augmentations=0), taxonomy=tax)
     model_file = model_path or DEFAULT_CHECKPOINT
-    v1 = V1_CHECKPOINT
-    prev_file = previous_path or (v1 if v1.is_file() else DEFAULT_CHECKPOINT)
+    prev_file = previous_path or (V1_CHECKPOINT if V1_CHECKPOINT.is_file() else DEFAULT_CHECKPOINT)
     model = checkpoint_estimator(Predictor.from_checkpoint(model_file, taxonomy=tax))
     previous = DistributionSuccess(Predictor.from_checkpoint(prev_file, taxonomy=tax))
     last_file = last_path or last_checkpoint(model_file)

@@ -267,15 +267,13 @@ def _run(work: Path, cold_starts: int, env: Mapping[str, str] | None) -> list[Ro
         s = _latency(load(srv, "/plan", plan_small, requests=300, warmup=20, budget_s=10))
         measured = f"p50 {s['p50_ms']:.2f} ms (p99 {s['p99_ms']:.2f} ms)"
         ok = s["p50_ms"] <= 6.0 and s["errors"] == 0
-        rows.append(
-            row("plan200", measured, ok, {**s, "room_order_len": len(resp.json()["room_order"])})
-        )
+        order_len = len(resp.json()["room_order"])
+        rows.append(row("plan200", measured, ok, {**s, "room_order_len": order_len}))
         s = _latency(load(srv, "/affordance", aff_big, requests=30, warmup=2, budget_s=15))
         measured = f"p50 {s['p50_ms']:.1f} ms (p99 {s['p99_ms']:.1f} ms)"
         size = {"nodes": len(big["nodes"]), "body_bytes": aff_big.stat().st_size}
-        rows.append(
-            row("aff10k", measured, s["p50_ms"] <= 60.0 and s["errors"] == 0, {**s, **size})
-        )
+        ok = s["p50_ms"] <= 60.0 and s["errors"] == 0
+        rows.append(row("aff10k", measured, ok, {**s, **size}))
         rows.append(_ratio_row("ratio200", srv, aff_small, small, rounds=6, n=50))
         rows.append(_ratio_row("ratio10k", srv, aff_big, big, rounds=3, n=6))
         r = load(srv, "/affordance", aff_small, requests=4000, concurrency=8, warmup=5, budget_s=8)

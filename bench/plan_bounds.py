@@ -17,6 +17,7 @@ import subprocess
 import sys
 import time
 from collections.abc import Sequence
+from functools import partial
 from pathlib import Path
 from typing import Any
 
@@ -124,29 +125,30 @@ def run_case(case: dict[str, Any], repeats: int) -> dict[str, Any]:
     }
 
 
+def plan_body(*case: Any) -> bytes:
+    """A /plan request body for a chair to drag from r0 in `building(*case)`."""
+    task = {"category": "chair", "affordance": "dragged"}
+    return json.dumps({"graph": building(*case), "task": task, "start": {"node": "r0"}}).encode()
+
+
 def _http_cases() -> list[tuple[str, str, Any, int]]:
     """Whole requests at the limits: (name, path, body builder, expected status)."""
-
-    def plan(graph: dict[str, Any]) -> bytes:
-        task = {"category": "chair", "affordance": "dragged"}
-        return json.dumps({"graph": graph, "task": task, "start": {"node": "r0"}}).encode()
-
     nodes = json.dumps(json.loads(EXAMPLE.read_text())["nodes"]).encode()
     bad_edges = b'{"graph": {"nodes": ' + nodes + b', "edges": [' + b",".join([b"1"] * 4_000_000)
     return [
         (
             "plan, 2,000 candidate rooms (the room limit)",
             "/plan",
-            lambda: plan(building(2000, True)),
+            partial(plan_body, 2000, True),
             200,
         ),
         (
             "plan, 700 rooms + 18,000 places (the path-work limit)",
             "/plan",
-            lambda: plan(building(700, True, 18_000)),
+            partial(plan_body, 700, True, 18_000),
             200,
         ),
-        ("plan, 9,999 rooms (refused)", "/plan", lambda: plan(building(9_999, True)), 413),
+        ("plan, 9,999 rooms (refused)", "/plan", partial(plan_body, 9_999, True), 413),
         ("affordance, 4,000,000 bad edges (8 MB)", "/affordance", lambda: bad_edges + b"]}}", 422),
     ]
 

@@ -102,10 +102,9 @@ def mission_rows(threads: int) -> list[Row]:
         return [skipped(what, goal, res["skipped"]) for what, goal in ROWS]
 
     found = [Row(*r) for r in rows(res)]
-    found[0].details["run"] = {k: res[k] for k in ("model", "estimator", "previous", "scenes")}
-    found[0].details["run"] |= {k: res[k] for k in ("fractions", "draws", "seed", "layout")}
-    found[0].details["tasks"] = res["tasks"]
-    found[0].details["left_out"] = res["left_out"]
+    keys = ("model", "estimator", "previous", "scenes", "fractions", "draws", "seed", "layout")
+    run = {k: res[k] for k in keys}
+    found[0].details |= {"run": run, "tasks": res["tasks"], "left_out": res["left_out"]}
     return found
 
 

@@ -83,18 +83,15 @@ def run(senders: int, requests: int, rounds: int) -> dict[str, Any]:
                 s.join(timeout=5)
             total_connections += sum(s.connections for s in pool)
             total_timeouts += sum(s.timeouts for s in pool)
-    p99 = {
-        name: round(statistics.median(r["p99"] for r in runs), 2) for name, runs in phases.items()
-    }
-    summary = {
+    summary: dict[str, dict[str, Any]] = {
         name: {
             "p50_ms": round(statistics.median(r["p50"] for r in runs), 2),
-            "p99_ms": p99[name],
+            "p99_ms": round(statistics.median(r["p99"] for r in runs), 2),
             "rounds": [{k: round(v, 2) for k, v in r.items()} for r in runs],
         }
         for name, runs in phases.items()
     }
-    ratio = p99["loaded"] / p99["unloaded"]
+    ratio = summary["loaded"]["p99_ms"] / summary["unloaded"]["p99_ms"]
     return {
         "config": {
             "senders": senders,

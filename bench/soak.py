@@ -25,7 +25,7 @@ import httpx
 
 from bench.common import EXAMPLE, REPO_ROOT, building_json, percentile
 from bench.live_server import LiveServer
-from bench.plan_bounds import building
+from bench.plan_bounds import plan_body
 from bench.slow_clients import SlowSender
 
 RESULTS = REPO_ROOT / "bench" / "soak_results.json"
@@ -79,12 +79,7 @@ def request_mix() -> list[Request]:
 
 def oversized_plan() -> Request:
     """A plan within every input limit that the planner's room limit refuses (413)."""
-    body = {
-        "graph": building(9_999, adjacent=True),
-        "task": {"category": "chair", "affordance": "dragged"},
-        "start": {"node": "r0"},
-    }
-    return Request("bad_plan_too_large", "/plan", json.dumps(body).encode(), 413, 1)
+    return Request("bad_plan_too_large", "/plan", plan_body(9_999, True), 413, 1)
 
 
 @dataclass

@@ -4,27 +4,16 @@ from planner.errors import (
     AffordanceError,
     OptionsError,
     PlannerError,
-    Problem,
     StartError,
     TaskParseError,
 )
-from planner.plan import Plan, PlanOptions, RoomVisit, Unreachable, make_plan
-from planner.ranking import DEFAULT_COST_WEIGHT, Target, score
-from planner.task import Task, parse_task, supported_tasks
+from planner.plan import Plan, PlanOptions, make_plan
+from planner.ranking import score
+from planner.task import Task, parse_task
 from planner.travel_cost import CostMode, StartNode, StartPosition, TravelCosts
-from planner.visit_order.exact import solve_exact
-from planner.visit_order.heuristic import solve_heuristic
-from planner.visit_order.problem import (
-    Objective,
-    SolveMethod,
-    VisitProblem,
-    expected_cost,
-    expected_cost_if_found,
-    order_cost,
-)
+from planner.visit_order.problem import Objective
 
 __all__ = [
-    "DEFAULT_COST_WEIGHT",
     "AffordanceError",
     "CostMode",
     "Objective",
@@ -32,25 +21,13 @@ __all__ = [
     "Plan",
     "PlanOptions",
     "PlannerError",
-    "Problem",
-    "RoomVisit",
-    "SolveMethod",
     "StartError",
     "StartNode",
     "StartPosition",
-    "Target",
     "Task",
     "TaskParseError",
     "TravelCosts",
-    "Unreachable",
-    "VisitProblem",
-    "expected_cost",
-    "expected_cost_if_found",
     "make_plan",
-    "order_cost",
     "parse_task",
     "score",
-    "solve_exact",
-    "solve_heuristic",
-    "supported_tasks",
 ]

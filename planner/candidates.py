@@ -2,14 +2,15 @@
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 
+from model.graph.errors import Problem
 from model.graph.scene_graph import Layer, SceneGraph
 from model.taxonomy.raw_mapping import RawMapping
 from model.taxonomy.taxonomy import Taxonomy
-from planner.errors import AffordanceError, Problem
+from planner.errors import AffordanceError
+from planner.room_probability import is_probability
 from planner.task import Task
 
 
@@ -48,24 +49,17 @@ def find_candidates(
         loc = ("affordances", node.id)
         entry = affordances.get(node.id)
         if entry is None:
-            problems.append(
-                Problem(
-                    loc,
-                    f"object {node.id!r} (class {cls}, category {cat.name}) has no affordance "
-                    f"estimate; expected {{affordance: probability}} over {list(cat.affordances)}",
-                )
+            why = (
+                f"object {node.id!r} (class {cls}, category {cat.name}) has no affordance "
+                f"estimate; expected {{affordance: probability}} over {list(cat.affordances)}"
             )
+            problems.append(Problem(loc, why))
             continue
         if not isinstance(entry, Mapping) or task.affordance not in entry:
             problems.append(Problem(loc, f"has no probability for affordance {task.affordance!r}"))
             continue
         p = entry[task.affordance]
-        if (
-            not isinstance(p, int | float)
-            or isinstance(p, bool)
-            or not math.isfinite(p)
-            or not 0.0 <= p <= 1.0
-        ):
+        if not is_probability(p):
             problems.append(
                 Problem((*loc, task.affordance), f"probability {p!r} is not a number in [0, 1]")
             )

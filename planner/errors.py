@@ -5,16 +5,7 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from typing import Any, Literal
 
-from model.graph.errors import Problem, ProblemsError
-
-__all__ = [
-    "AffordanceError",
-    "OptionsError",
-    "PlannerError",
-    "Problem",
-    "StartError",
-    "TaskParseError",
-]
+from model.graph.errors import ProblemsError
 
 
 class PlannerError(ValueError):

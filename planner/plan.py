@@ -12,18 +12,19 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 from typing import Annotated, Any
 
 import numpy as np
 from pydantic import Field, Strict, TypeAdapter, ValidationError
 from typing_extensions import TypedDict
 
+from model.graph.errors import Problem
 from model.graph.scene_graph import Layer, SceneGraph
 from model.taxonomy.raw_mapping import RawMapping, load_raw_mapping
 from model.taxonomy.taxonomy import Taxonomy
 from planner.candidates import Candidate, find_candidates
-from planner.errors import OptionsError, PlannerError, Problem, StartError
+from planner.errors import OptionsError, PlannerError, StartError
 from planner.limits import WorkBudget, check_order_rooms, check_path_work
 from planner.ranking import DEFAULT_COST_WEIGHT, Target, rank_targets
 from planner.room_probability import (
@@ -125,13 +126,9 @@ class PlanOptions:
             for i in sorted(ids):
                 if i not in graph:
                     problems.append(Problem(("options", name, i), "node is not in the graph"))
-                elif name == "visited" and graph.node(i).layer is not Layer.ROOM:
-                    problems.append(
-                        Problem(
-                            ("options", name, i),
-                            f"is in the {graph.node(i).layer.value} layer; visited must list room ids",
-                        )
-                    )
+                elif name == "visited" and (layer := graph.node(i).layer) is not Layer.ROOM:
+                    why = f"is in the {layer.value} layer; visited must list room ids"
+                    problems.append(Problem(("options", name, i), why))
         if problems:
             raise OptionsError(problems)
 
@@ -148,13 +145,7 @@ class RoomVisit:
     observed_candidates: int = 0
 
     def to_dict(self) -> dict[str, Any]:
-        return {
-            "room": self.room,
-            "probability": self.probability,
-            "arrival_cost": self.arrival_cost,
-            "path": list(self.path),
-            "observed_candidates": self.observed_candidates,
-        }
+        return {**asdict(self), "path": list(self.path)}
 
 
 @dataclass(frozen=True, slots=True)
@@ -166,7 +157,7 @@ class Unreachable:
     reason: str
 
     def to_dict(self) -> dict[str, Any]:
-        return {"id": self.id, "room": self.room, "reason": self.reason}
+        return asdict(self)
 
 
 @dataclass(frozen=True, slots=True)

@@ -5,7 +5,7 @@ Scores and costs equal to 12 significant digits count as tied.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 
 DEFAULT_COST_WEIGHT = 0.1
 
@@ -26,13 +26,7 @@ class Target:
     score: float
 
     def to_dict(self) -> dict[str, object]:
-        return {
-            "id": self.id,
-            "room": self.room,
-            "probability": self.probability,
-            "travel_cost": self.travel_cost,
-            "score": self.score,
-        }
+        return asdict(self)
 
 
 def rank_targets(

@@ -8,12 +8,12 @@ largest remaining p_i and at 0.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Iterable, Mapping
 from enum import StrEnum
 
+from model.graph.errors import Problem
 from model.graph.scene_graph import Layer, SceneGraph
-from planner.errors import AffordanceError, Problem
+from planner.errors import AffordanceError
 
 
 class RoomSource(StrEnum):
@@ -36,22 +36,20 @@ def check_room_probabilities(graph: SceneGraph, rooms: Mapping[str, float]) -> d
         loc = ("room_probabilities", str(rid))
         if rid not in graph:
             problems.append(Problem(loc, "node is not in the graph"))
-        elif graph.node(rid).layer is not Layer.ROOM:
-            problems.append(
-                Problem(loc, f"is in the {graph.node(rid).layer.value} layer, not a room")
-            )
-        elif (
-            not isinstance(p, int | float)
-            or isinstance(p, bool)
-            or not math.isfinite(p)
-            or not 0.0 <= p <= 1.0
-        ):
+        elif (layer := graph.node(rid).layer) is not Layer.ROOM:
+            problems.append(Problem(loc, f"is in the {layer.value} layer, not a room"))
+        elif not is_probability(p):
             problems.append(Problem(loc, f"probability {p!r} is not a number in [0, 1]"))
         else:
             out[rid] = float(p)
     if problems:
         raise AffordanceError(problems)
     return out
+
+
+def is_probability(p: object) -> bool:
+    """Whether `p` is a real number (not a bool) in [0, 1]."""
+    return isinstance(p, int | float) and not isinstance(p, bool) and 0.0 <= p <= 1.0
 
 
 def independence_product(probabilities: Iterable[float]) -> float:

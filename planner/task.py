@@ -100,10 +100,7 @@ def inflections(word: str) -> frozenset[str]:
         forms |= {word + "s", word + "d", word[:-2] + "ying"}
     elif word.endswith("e"):
         forms |= {word + "s", word + "d"}
-        if not word.endswith("ee"):
-            forms.add(word[:-1] + "ing")
-        else:
-            forms.add(word + "ing")
+        forms.add(word + "ing" if word.endswith("ee") else word[:-1] + "ing")
     else:
         forms |= {word + "s", word + "ed", word + "ing"}
         if _short_cvc(word):
@@ -246,11 +243,6 @@ def _negations(tokens: tuple[str, ...], taken: list[bool]) -> list[str]:
     return found
 
 
-def _foreign_words(text: str) -> list[str]:
-    """Words of `text` holding letters outside a-z (other languages, other scripts)."""
-    return [w for w in text.split() if any(c.isalpha() and not c.isascii() for c in w)]
-
-
 def _parse_text(text: str, taxonomy: Taxonomy) -> Task:
     supported = supported_tasks(taxonomy)
     tokens = tokenize(text)
@@ -292,7 +284,8 @@ def _parse_text(text: str, taxonomy: Taxonomy) -> Task:
 
     if not text.strip():
         raise reject("task text is empty")
-    foreign = _foreign_words(text)
+    # words holding letters outside a-z (other languages, other scripts)
+    foreign = [w for w in text.split() if any(c.isalpha() and not c.isascii() for c in w)]
     if foreign:
         understood["not_understood"] = foreign[:20]
         raise reject(

@@ -75,12 +75,6 @@ def _norms(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return out
 
 
-def _centroid(points: list[Position]) -> Position:
-    arr = np.asarray(points, dtype=np.float64)  # [k, 3]
-    c = arr.mean(axis=0)
-    return (float(c[0]), float(c[1]), float(c[2]))
-
-
 def _few(ids: list[str], k: int = 8) -> str:
     shown = ", ".join(repr(i) for i in ids[:k])
     return shown + (f" and {len(ids) - k} more" if len(ids) > k else "")
@@ -155,7 +149,8 @@ class TravelCosts:
                     objs = [c for c in g.children(node.id) if g.node(c).layer is Layer.OBJECT]
                 pts = [self.positions[o] for o in objs if o in self.positions]
                 if pts:
-                    self.positions[node.id] = _centroid(pts)
+                    c = np.asarray(pts, dtype=np.float64).mean(axis=0)  # [3]: the centroid
+                    self.positions[node.id] = (float(c[0]), float(c[1]), float(c[2]))
                     self.warnings.append(
                         f"{layer.value} {node.id!r} has no position: using the centroid of its "
                         f"{len(pts)} positioned object(s)"

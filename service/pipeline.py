@@ -1,7 +1,6 @@
 """The jobs behind the HTTP routes and the CLI: parse a graph, estimate affordances, plan.
 
-Everything here raises typed domain errors; the routes and commands map them to HTTP errors or
-exit codes.
+They raise typed domain errors; the routes and commands map them to HTTP errors or exit codes.
 """
 
 from __future__ import annotations
@@ -42,37 +41,28 @@ def node_affordances(
 ) -> list[dict[str, Any]]:
     """`[{"id", "label", "category", "affordances", "success"}]` in input order (optionally of
     one category), plus `source` and `explanation` where the prediction has them."""
-    success = prediction.success
-    nodes = [
-        {
+    success, sources, explanations = prediction.success, prediction.sources, prediction.explanations
+    nodes = []
+    for nid, dist in prediction.affordances.items():
+        if category is not None and prediction.categories[nid] != category:
+            continue
+        item = {
             "id": nid,
             "label": graph.node(nid).label,
             "category": prediction.categories[nid],
             "affordances": dict(dist),
             "success": success[nid],  # read-only from here on: no copy
         }
-        for nid, dist in prediction.affordances.items()
-        if category is None or prediction.categories[nid] == category
-    ]
-    if prediction.sources or prediction.explanations:
-        add_label_fields(nodes, prediction)
-    return nodes
-
-
-def add_label_fields(nodes: list[dict[str, Any]], prediction: Prediction) -> None:
-    """Add each node's `source` and `explanation` (in place), where the prediction has them."""
-    sources, explanations = prediction.sources, prediction.explanations
-    for item in nodes:
-        nid = item["id"]
         if nid in sources:
             item["source"] = sources[nid]
         if nid in explanations:
             item["explanation"] = explanations[nid].to_dict()
+        nodes.append(item)
+    return nodes
 
 
 def configure_labels(predictor: Predictor, settings: Any) -> str | None:
-    """Apply the label and explain settings and load the open vocabulary; returns why it is
-    unavailable, or None."""
+    """Apply the label and explain settings and load the open vocabulary; None, or why not."""
     from model.nn.explain import ExplainConfig
     from model.taxonomy.label_evidence import LabelConfig
 

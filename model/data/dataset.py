@@ -63,9 +63,6 @@ class DatasetConfig:
             raise DatasetError("invalid DatasetConfig: " + "; ".join(problems))
 
 
-_OPTIONAL_SUMMARY_KEYS = ("heavy_augmentations", "keep_unresolved")  # absent before format 2
-
-
 @dataclass
 class DatasetSummary:
     """Counts and provenance of a built dataset. Per-split dicts are keyed train/val/test."""
@@ -98,7 +95,7 @@ class DatasetSummary:
     def from_dict(cls, data: Mapping[str, Any]) -> DatasetSummary:
         """Inverse of `to_dict`; DatasetError names missing or unexpected keys."""
         names = {f.name for f in fields(cls)}
-        missing = sorted(names - set(data) - {"skipped_scenes", *_OPTIONAL_SUMMARY_KEYS})
+        missing = sorted(names - set(data) - {"skipped_scenes"})
         extra = sorted(set(data) - names)
         if missing or extra:
             raise DatasetError(f"dataset summary: missing keys {missing}, unexpected keys {extra}")
@@ -310,7 +307,7 @@ def summarize(
     scenes: dict[str, int],
     taxonomy: Taxonomy,
     config: DatasetConfig,
-    provenance: Mapping[str, str],
+    provenance: Mapping[str, Any],
     instances: dict[str, int],
     skipped_scenes: list[str],
 ) -> DatasetSummary:
@@ -340,16 +337,8 @@ def summarize(
         category_nodes=category_nodes,
         labelled_nodes=labelled,
         scenes=dict(scenes),
-        augmentations=config.augmentations,
-        drop_fraction=config.drop_fraction,
-        val_fraction=config.val_fraction,
-        seed=config.seed,
-        source_sha256=provenance["source_sha256"],
-        metadata_sha256=provenance["metadata_sha256"],
-        taxonomy_sha256=provenance["taxonomy_sha256"],
-        raw_mapping_sha256=provenance["raw_mapping_sha256"],
         instances=dict(instances),
         skipped_scenes=list(skipped_scenes),
-        heavy_augmentations=config.heavy_augmentations,
-        keep_unresolved=config.keep_unresolved,
+        **asdict(config),
+        **provenance,
     )

@@ -49,33 +49,21 @@ def _pack_split(graphs: list[EncodedGraph], width: int) -> dict[str, np.ndarray]
     def cat(parts: list[np.ndarray], dtype: Any, shape: tuple[int, ...]) -> np.ndarray:
         return np.concatenate(parts).astype(dtype) if parts else np.zeros(shape, dtype=dtype)
 
-    targets = [
-        g.target if g.target is not None else np.zeros((g.num_nodes, width), np.float32)
-        for g in graphs
-    ]
-    has = [
-        g.has_target if g.has_target is not None else np.zeros(g.num_nodes, bool) for g in graphs
-    ]
-    room_types = [t for g in graphs for t in (g.room_type or [""] * g.num_nodes)]
-    room_labels = [
-        g.room_label if g.room_label is not None else np.full(g.num_nodes, -1, np.int64)
-        for g in graphs
-    ]
+    def filled(name: str, fill: Any, dtype: Any, *tail: int) -> list[np.ndarray]:
+        """Each graph's array `name`, or `fill` [N, *tail] where it has none."""
+        return [
+            v if (v := getattr(g, name)) is not None else np.full((g.num_nodes, *tail), fill, dtype)
+            for g in graphs
+        ]
+
     extra_width = MAX_TYPES_PER_ROOM - 1
-    room_extra = [
-        g.room_label_extra
-        if g.room_label_extra is not None
-        else np.full((g.num_nodes, extra_width), -1, np.int64)
-        for g in graphs
-    ]
-    room_targets = [
-        g.room_target if g.room_target is not None else np.zeros((g.num_nodes, width), np.float32)
-        for g in graphs
-    ]
-    has_room = [
-        g.has_room_target if g.has_room_target is not None else np.zeros(g.num_nodes, bool)
-        for g in graphs
-    ]
+    targets = filled("target", 0.0, np.float32, width)
+    has = filled("has_target", False, bool)
+    room_types = [t for g in graphs for t in (g.room_type or [""] * g.num_nodes)]
+    room_labels = filled("room_label", -1, np.int64)
+    room_extra = filled("room_label_extra", -1, np.int64, extra_width)
+    room_targets = filled("room_target", 0.0, np.float32, width)
+    has_room = filled("has_room_target", False, bool)
     return {
         "node_ptr": np.concatenate([[0], np.cumsum(n_counts, dtype=np.int64)]).astype(np.int64),
         "edge_ptr": np.concatenate([[0], np.cumsum(e_counts, dtype=np.int64)]).astype(np.int64),

@@ -165,11 +165,10 @@ def hidden_name_evidence(
     cats = [rows["cat"][i] for i in has]
     out: dict[str, Any] = {"labelled_nodes": len(has), "with_evidence": sum(found), "grid": []}
     for w in weights:
-        pred = []
-        for c, a, f in zip(ctx, ann, found, strict=True):
-            pred.append(
-                pool(np.asarray(c), np.asarray(a), np.asarray(w), 1e-3).tolist() if f else c
-            )
+        pred = [
+            pool(np.asarray(c), np.asarray(a), np.asarray(w), 1e-3).tolist() if f else c
+            for c, a, f in zip(ctx, ann, found, strict=True)
+        ]
         met = _metrics(pred, truth, cats)
         out["grid"].append({"weight": w, "w_a": met["w_a"], "brier": met["brier"]})
     return out

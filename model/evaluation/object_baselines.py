@@ -10,7 +10,7 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 import torch
-from scipy.special import expit
+from scipy.special import expit, softmax
 
 from model.data.encoding import EncodedGraph
 from model.taxonomy.taxonomy import Taxonomy
@@ -56,12 +56,42 @@ def _binary(target: np.ndarray) -> np.ndarray:
     return (target > 0).astype(np.float64)
 
 
+def _group_rates(
+    graphs: Sequence[EncodedGraph], num_outputs: int, keys: Callable[[EncodedGraph], list]
+) -> tuple[dict, dict]:
+    """Per key of the labelled nodes: the mean target [A] and the affordance frequencies [A]."""
+    sums: dict = {}
+    hits: dict = {}
+    counts: dict = defaultdict(int)
+    for g in graphs:
+        assert g.target is not None
+        node_keys = keys(g)
+        for i in _labelled(g).tolist():
+            k = node_keys[i]
+            sums[k] = sums.get(k, np.zeros(num_outputs)) + g.target[i]
+            hits[k] = hits.get(k, np.zeros(num_outputs)) + _binary(g.target[i])
+            counts[k] += 1
+    return {k: v / counts[k] for k, v in sums.items()}, {k: v / counts[k] for k, v in hits.items()}
+
+
+def _fill(out: np.ndarray, enc: EncodedGraph, keys: list, table: dict) -> np.ndarray:
+    """`out` with each category row whose key is in `table` replaced by its entry."""
+    for i, k in enumerate(keys):
+        if enc.category[i] >= 0 and k in table:
+            out[i] = table[k]
+    return out
+
+
+def column_categories(taxonomy: Taxonomy) -> np.ndarray:
+    """int64 [A]: the category index of each output column."""
+    sizes = [s.stop - s.start for s in taxonomy.output_slices.values()]
+    return np.repeat(np.arange(len(sizes), dtype=np.int64), sizes)
+
+
 def _category_rates(enc: EncodedGraph, taxonomy: Taxonomy, rates: np.ndarray) -> np.ndarray:
     """float64 [N, A]: each category row gets its category's slice of `rates` [A]."""
-    mask = np.zeros((enc.num_nodes, taxonomy.num_outputs))
-    for c, s in enumerate(taxonomy.output_slices.values()):
-        mask[enc.category == c, s] = 1.0
-    return mask * rates[None, :]
+    own = enc.category[:, None] == column_categories(taxonomy)[None, :]  # [N, A]
+    return np.where(own, rates[None, :].astype(np.float64), 0.0)
 
 
 class ClassPrior:
@@ -82,45 +112,27 @@ class ClassPrior:
 
     @classmethod
     def fit(cls, graphs: Sequence[EncodedGraph], taxonomy: Taxonomy) -> ClassPrior:
-        sums: dict[int, np.ndarray] = {}
-        hits: dict[int, np.ndarray] = {}
-        counts: dict[int, int] = defaultdict(int)
-        slices = list(taxonomy.output_slices.values())
+        means, rates = _group_rates(graphs, taxonomy.num_outputs, lambda g: g.labels.tolist())
         total_hits = np.zeros(taxonomy.num_outputs)  # [A]
         per_column = np.zeros(taxonomy.num_outputs)  # [A]: labelled nodes of the column's category
         for g in graphs:
             assert g.target is not None
-            for i in _labelled(g).tolist():
-                lab = int(g.labels[i])
-                sums[lab] = sums.get(lab, np.zeros(taxonomy.num_outputs)) + g.target[i]
-                hits[lab] = hits.get(lab, np.zeros(taxonomy.num_outputs)) + _binary(g.target[i])
-                counts[lab] += 1
-                total_hits += _binary(g.target[i])
-                per_column[slices[int(g.category[i])]] += 1
+            rows = _labelled(g)
+            total_hits += _binary(g.target[rows]).sum(axis=0)
+            per_column += _category_rates(g, taxonomy, np.ones(taxonomy.num_outputs))[rows].sum(0)
         base = np.divide(
             total_hits, per_column, out=np.zeros_like(total_hits), where=per_column > 0
         )
-        return cls(
-            taxonomy,
-            {lab: s / counts[lab] for lab, s in sums.items()},
-            {lab: h / counts[lab] for lab, h in hits.items()},
-            base,
-        )
+        return cls(taxonomy, means, rates, base)
 
     def predict_graph(self, enc: EncodedGraph) -> np.ndarray:
         out = uniform_rows(enc, self.taxonomy)  # fallback for classes never labelled in training
-        for i, lab in enumerate(enc.labels.tolist()):
-            if enc.category[i] >= 0 and lab in self.means:
-                out[i] = self.means[lab]
-        return out
+        return _fill(out, enc, enc.labels.tolist(), self.means)
 
     def success_graph(self, enc: EncodedGraph) -> np.ndarray:
         """float64 [N, A]: P(affords a | class); the overall rate for unseen classes."""
         out = _category_rates(enc, self.taxonomy, self.base)
-        for i, lab in enumerate(enc.labels.tolist()):
-            if enc.category[i] >= 0 and lab in self.rates:
-                out[i] = self.rates[lab]
-        return out
+        return _fill(out, enc, enc.labels.tolist(), self.rates)
 
 
 def _fit_linear(
@@ -226,10 +238,7 @@ class RoomContext:
         for c, w in self.models.items():
             rows = np.flatnonzero(enc.category == c)
             if rows.size:
-                z = f[rows] @ w  # [R, k]
-                z -= z.max(axis=1, keepdims=True)
-                p = np.exp(z)
-                out[rows, slices[c]] = p / p.sum(axis=1, keepdims=True)
+                out[rows, slices[c]] = softmax(f[rows] @ w, axis=1)  # [R, k]
         return out
 
     def success_graph(self, enc: EncodedGraph) -> np.ndarray:
@@ -251,46 +260,28 @@ class RoomTypeReference:
         self,
         prior: ClassPrior,
         means: dict[tuple[int, str], np.ndarray],
-        min_count: int = 1,
         rates: dict[tuple[int, str], np.ndarray] | None = None,
     ):
         self.prior = prior
         self.means = means  # (label index, room type) → float64 [A]
-        self.min_count = min_count
         self.rates = rates or {}  # (label index, room type) → float64 [A]: P(affords a)
+
+    @staticmethod
+    def _keys(enc: EncodedGraph) -> list[tuple[int, str]]:
+        return list(zip(enc.labels.tolist(), room_types_of(enc), strict=True))
 
     @classmethod
     def fit(cls, graphs: Sequence[EncodedGraph], taxonomy: Taxonomy) -> RoomTypeReference:
-        sums: dict[tuple[int, str], np.ndarray] = {}
-        hits: dict[tuple[int, str], np.ndarray] = {}
-        counts: dict[tuple[int, str], int] = defaultdict(int)
-        for g in graphs:
-            assert g.target is not None
-            types = room_types_of(g)
-            for i in _labelled(g).tolist():
-                key = (int(g.labels[i]), types[i])
-                sums[key] = sums.get(key, np.zeros(taxonomy.num_outputs)) + g.target[i]
-                hits[key] = hits.get(key, np.zeros(taxonomy.num_outputs)) + _binary(g.target[i])
-                counts[key] += 1
-        means = {k: s / counts[k] for k, s in sums.items() if k[1]}
-        rates = {k: h / counts[k] for k, h in hits.items() if k[1]}
-        return cls(ClassPrior.fit(graphs, taxonomy), means, rates=rates)
+        means, rates = _group_rates(graphs, taxonomy.num_outputs, cls._keys)
+        return cls(
+            ClassPrior.fit(graphs, taxonomy),
+            {k: m for k, m in means.items() if k[1]},
+            {k: r for k, r in rates.items() if k[1]},
+        )
 
     def predict_graph(self, enc: EncodedGraph) -> np.ndarray:
-        out = self.prior.predict_graph(enc)
-        types = room_types_of(enc)
-        for i, lab in enumerate(enc.labels.tolist()):
-            key = (lab, types[i])
-            if enc.category[i] >= 0 and key in self.means:
-                out[i] = self.means[key]
-        return out
+        return _fill(self.prior.predict_graph(enc), enc, self._keys(enc), self.means)
 
     def success_graph(self, enc: EncodedGraph) -> np.ndarray:
         """float64 [N, A]: P(affords a | class, room type); the class prior where unseen."""
-        out = self.prior.success_graph(enc)
-        types = room_types_of(enc)
-        for i, lab in enumerate(enc.labels.tolist()):
-            key = (lab, types[i])
-            if enc.category[i] >= 0 and key in self.rates:
-                out[i] = self.rates[key]
-        return out
+        return _fill(self.prior.success_graph(enc), enc, self._keys(enc), self.rates)

@@ -10,7 +10,7 @@ import numpy as np
 from scipy.special import expit
 
 from model.data.encoding import EncodedGraph
-from model.evaluation.object_baselines import fit_logistic
+from model.evaluation.object_baselines import column_categories, fit_logistic
 from model.evaluation.truth import has_candidate, observed, room_rows, room_truth, rows_by_id
 from model.taxonomy.taxonomy import Taxonomy
 
@@ -47,10 +47,7 @@ class BaseRate:
 def candidate_mask(enc: EncodedGraph, taxonomy: Taxonomy) -> np.ndarray:
     """bool [R, A]: per room row, whether an object of the column's category is in the room."""
     has = has_candidate(enc, taxonomy)  # [N, C]
-    column_cat = np.zeros(taxonomy.num_outputs, dtype=np.int64)  # [A]
-    for c, sl in enumerate(taxonomy.output_slices.values()):
-        column_cat[sl] = c
-    return has[room_rows(enc, taxonomy)][:, column_cat]
+    return has[room_rows(enc, taxonomy)][:, column_categories(taxonomy)]
 
 
 def partial_training_rooms(

@@ -14,6 +14,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from model.data.encoding import EncodedGraph
+from model.nn.predictor import independence_product
 
 
 class ObjectSuccess(Protocol):
@@ -30,15 +31,7 @@ class RoomSuccess(Protocol):
 
 def independence_rooms(enc: EncodedGraph, success: np.ndarray) -> np.ndarray:
     """float64 [N, A]: per room row, 1 − Π(1 − p_i) over the objects in it (0 with none)."""
-    log_fail = np.zeros((enc.num_nodes, success.shape[1]))  # [N, A]: Σ log(1 − p) per room
-    obj = np.flatnonzero((enc.room >= 0) & (enc.category >= 0))
-    with np.errstate(divide="ignore"):
-        np.add.at(log_fail, enc.room[obj], np.log1p(-np.clip(success[obj], 0.0, 1.0)))
-    out = 1.0 - np.exp(log_fail)
-    is_room = np.zeros(enc.num_nodes, dtype=bool)
-    is_room[enc.room[enc.room >= 0]] = True
-    out[~is_room] = 0.0
-    return out
+    return independence_product(enc, np.where((enc.category >= 0)[:, None], success, 0.0))
 
 
 class IndependenceRooms:

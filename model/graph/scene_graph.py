@@ -133,9 +133,7 @@ class SceneGraph:
 
     def objects_in_room(self, room_id: str) -> list[str]:
         """Object ids whose room ancestor is `room_id`, in input order."""
-        return [
-            n.id for n in self.nodes if n.layer is Layer.OBJECT and self.room_of(n.id) == room_id
-        ]
+        return self.objects_by_room().get(room_id, [])
 
     def objects_by_room(self) -> dict[str | None, list[str]]:
         """Object ids grouped by room ancestor (None: no room), in input order."""

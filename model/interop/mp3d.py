@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import os
 from collections import Counter
 from collections.abc import Mapping, Sequence
@@ -282,15 +283,11 @@ def _adjacent_rooms(
 ) -> list[tuple[int, int]]:
     """Region index pairs (a < b) on one level whose x-y boxes overlap or are within `tolerance`."""
     out: list[tuple[int, int]] = []
-    keys = sorted(boxes)
-    for i, a in enumerate(keys):
-        lo_a, hi_a, level_a = boxes[a]
-        for b in keys[i + 1 :]:
-            lo_b, hi_b, level_b = boxes[b]
-            if level_a != level_b:
-                continue
-            if all(
-                lo_a[k] - tolerance <= hi_b[k] and lo_b[k] - tolerance <= hi_a[k] for k in (0, 1)
-            ):
-                out.append((a, b))
+    for a, b in itertools.combinations(sorted(boxes), 2):
+        (lo_a, hi_a, level_a), (lo_b, hi_b, level_b) = boxes[a], boxes[b]
+        near = all(
+            lo_a[k] - tolerance <= hi_b[k] and lo_b[k] - tolerance <= hi_a[k] for k in (0, 1)
+        )
+        if level_a == level_b and near:
+            out.append((a, b))
     return out

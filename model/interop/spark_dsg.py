@@ -220,7 +220,7 @@ def from_spark_dsg(
         )
 
     metadata: dict[str, Any] = {"source_format": "spark_dsg"}
-    graph_ceci = graph_metadata(dsg).get(CECI_KEY)
+    graph_ceci = json_metadata(dsg).get(CECI_KEY)
     if isinstance(graph_ceci, Mapping) and isinstance(graph_ceci.get("graph"), Mapping):
         restored = {k: v for k, v in graph_ceci["graph"].items() if k != "import_warnings"}
         metadata = {**restored, **metadata}
@@ -263,10 +263,6 @@ def json_metadata(attrs: Any) -> dict[str, Any]:
         return dict(attrs.metadata.get())
     except (AttributeError, ValueError):
         return {}
-
-
-def graph_metadata(dsg: Any) -> dict[str, Any]:
-    return json_metadata(dsg)
 
 
 def _raw_name(

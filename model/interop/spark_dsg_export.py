@@ -14,7 +14,6 @@ from model.interop.spark_dsg import (
     CECI_KEY,
     FLAGS,
     SparkDsgInput,
-    graph_metadata,
     json_metadata,
 )
 from model.interop.spark_dsg_io import SparkDsgError, import_spark_dsg, save_spark_dsg
@@ -135,7 +134,7 @@ def annotate_spark_dsg(
         except (TypeError, ValueError) as exc:
             problems.append(f"affordances[{nid!r}]: metadata not JSON-serializable ({exc})")
     if plan is not None:
-        meta = graph_metadata(out)
+        meta = json_metadata(out)
         meta[PLAN_KEY] = plan
         try:
             out.metadata.set(meta)

@@ -29,11 +29,9 @@ from model.taxonomy.room_types import RoomTypes, load_room_types
 from model.taxonomy.taxonomy import Taxonomy, TaxonomyError, load_taxonomy, parse_taxonomy
 
 FORMAT_VERSION = 3
-READABLE_VERSIONS = (1, 2, 3)
 GCN, CONTEXT = "gcn", "context"
 ARCHITECTURES = (GCN, CONTEXT)
-# Keys of every format-3 checkpoint; a `context` one adds CONTEXT_KEYS. Formats 1 and 2 hold
-# `labels` and `taxonomy_sha256` where format 3 holds `taxonomy`.
+# Keys of every checkpoint; a `context` one adds CONTEXT_KEYS.
 REQUIRED_KEYS = (
     "format_version",
     "architecture",
@@ -46,7 +44,6 @@ REQUIRED_KEYS = (
     "name",
     "version",
 )
-LEGACY_KEYS = ("labels", "taxonomy_sha256")
 CONTEXT_KEYS = ("room_types", "calibration")
 
 
@@ -238,8 +235,8 @@ def fit_problems(state: dict[str, Tensor], net: nn.Module) -> list[str]:
     return problems
 
 
-def _read(p: Path, where: str) -> tuple[dict[str, Any], int, str]:
-    """The checkpoint's dict, format version and architecture, with every required key."""
+def _read(p: Path, where: str) -> tuple[dict[str, Any], str]:
+    """The checkpoint's dict and architecture, with every required key."""
     if not p.is_file():
         raise CheckpointError(f"{where} not found (expected a .pt file)")
     try:
@@ -251,39 +248,24 @@ def _read(p: Path, where: str) -> tuple[dict[str, Any], int, str]:
     if not isinstance(raw, dict):
         raise CheckpointError(f"{where}: expected a dict, got {type(raw).__name__}")
     version = raw.get("format_version")
-    if version not in READABLE_VERSIONS:
+    if version != FORMAT_VERSION:
         raise CheckpointError(
-            f"{where}: format_version {version!r}; this code reads {list(READABLE_VERSIONS)}"
+            f"{where}: format_version {version!r}; this code reads [{FORMAT_VERSION}]"
         )
-    architecture = GCN if version == 1 else raw.get("architecture")
-    required = [k for k in REQUIRED_KEYS if version == 3 or k != "taxonomy"]
-    required += [k for k in LEGACY_KEYS if version != 3]
-    required += [k for k in CONTEXT_KEYS if architecture == CONTEXT]
-    missing = [k for k in required if k not in raw and (version != 1 or k != "architecture")]
+    architecture = raw.get("architecture")
+    required = [*REQUIRED_KEYS, *(CONTEXT_KEYS if architecture == CONTEXT else ())]
+    missing = [k for k in required if k not in raw]
     if missing:
         raise CheckpointError(f"{where}: missing key(s) {missing}")
     if architecture not in ARCHITECTURES:
         raise CheckpointError(
             f"{where}: architecture {architecture!r}; expected one of {list(ARCHITECTURES)}"
         )
-    return raw, int(version), str(architecture)
+    return raw, str(architecture)
 
 
-def _taxonomy(
-    raw: dict[str, Any], version: int, where: str, reference: Taxonomy
-) -> tuple[Taxonomy, Comparison]:
+def _taxonomy(raw: dict[str, Any], where: str, reference: Taxonomy) -> tuple[Taxonomy, Comparison]:
     """The taxonomy the checkpoint was trained with, and how `reference` compares with it."""
-    if version < 3:  # a hash and the label list only: `reference` must be that taxonomy
-        if raw["taxonomy_sha256"] != reference.sha256:
-            raise TaxonomyMismatchError(
-                f"{where} was trained for taxonomy {str(raw['taxonomy_sha256'])[:12]}…, "
-                f"but the loaded taxonomy ({reference.source}) is {reference.sha256[:12]}…; "
-                "retrain with `ceci train` or load the matching taxonomy"
-            )
-        labels = raw["labels"]
-        if not isinstance(labels, list | tuple) or list(labels) != list(reference.input_labels):
-            raise CheckpointError(f"{where}: label vocabulary differs from the taxonomy")
-        return reference, Comparison([])
     record = raw["taxonomy"]
     try:  # the record's shape and names
         parse_taxonomy(record, source=where)
@@ -345,9 +327,9 @@ def load_checkpoint_state(
     Raises CheckpointError when it is missing, corrupt, malformed or has a bad weight."""
     p = Path(path)
     where = f"checkpoint {str(p)!r}"
-    raw, version, architecture = _read(p, where)
+    raw, architecture = _read(p, where)
     reference = taxonomy if taxonomy is not None else load_taxonomy()
-    served, found = _taxonomy(raw, version, where, reference)
+    served, found = _taxonomy(raw, where, reference)
     context = architecture == CONTEXT
     config_cls: type = ContextConfig if context else ModelConfig
     config = _dataclass_from(config_cls, raw["config"], f"{where} config")

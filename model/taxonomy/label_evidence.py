@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 from enum import StrEnum
 
 import numpy as np
+from scipy.special import expit, softmax
 
 from model.taxonomy.raw_mapping import LabelSource, RawMapping
 
@@ -114,11 +115,8 @@ def pool(
     ann = np.asarray(annotation, dtype=np.float64)
     q = (ann + floor) / (1.0 + ann.shape[-1] * floor)  # [..., A], sums to 1
     w = np.asarray(weight, dtype=np.float64)[..., None]  # [..., 1]
-    z = (1.0 - w) * np.log(ctx) + w * np.log(q)  # [..., A]
-    z -= z.max(axis=-1, keepdims=True)
-    np.exp(z, out=z)
-    z /= z.sum(axis=-1, keepdims=True)
-    return z
+    out: np.ndarray = softmax((1.0 - w) * np.log(ctx) + w * np.log(q), axis=-1)  # [..., A]
+    return out
 
 
 def pool_bernoulli(
@@ -130,7 +128,8 @@ def pool_bernoulli(
     b = np.where(np.asarray(afforded, dtype=bool), 1.0 - floor, floor)  # [..., A]
     w = np.asarray(weight, dtype=np.float64)[..., None]
     logit = (1.0 - w) * np.log(s / (1.0 - s)) + w * np.log(b / (1.0 - b))
-    return 1.0 / (1.0 + np.exp(-logit))
+    out: np.ndarray = expit(logit)
+    return out
 
 
 @dataclass

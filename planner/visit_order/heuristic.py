@@ -28,7 +28,6 @@ _HEAD_MARGIN = 8
 _REL_TOL = 1e-10
 # Forward moves of a run whose survival is below this are skipped (their delta divides by it).
 _MIN_FORWARD_SURVIVAL = 1e-3
-# E_found is defined (and minimized) only where the chance that a room succeeds is at least this.
 
 
 @dataclass(frozen=True, slots=True)
@@ -224,17 +223,9 @@ class _Search:
         picked = moves[:, good]
         first = seq[picked[0]]
         gap = np.where(picked[3] < movable, st.pad[np.minimum(picked[3], len(seq))], -1)
-        is_rev = good >= n_runs
-        for i in range(len(good)):
-            mv = self._relocate(
-                st,
-                movable,
-                bool(is_rev[i]),
-                int(first[i]),
-                int(picked[1, i]),
-                int(picked[2, i]),
-                int(gap[i]),
-            )
+        found = np.vstack((good >= n_runs, first, picked[1:3], gap)).T.tolist()  # [count, 5]
+        for is_rev, *where in found:
+            mv = self._relocate(st, movable, bool(is_rev), *where)
             if mv is None:
                 continue
             d, lo, hi = self.move_delta(st, flat, mv)
@@ -301,14 +292,7 @@ class _Search:
         is_rev, a, length, rev, g = mv
         seq, w, c, e, dxz = st.seq, st.w, st.c, st.e, self.dxz
         if is_rev:
-            pa, xb, sa, sb = st.ext[a], st.pad[g + 1], seq[a], seq[g]
-            d = (
-                w[a] * (dxz[pa, sb] - e[a])
-                + w[g + 1] * (dxz[sa, xb] - e[g + 1])
-                + w[a] * w[g + 1] * (st.u[g + 1] - st.u[a + 1])
-                - (c[g + 1] - c[a + 1])
-            )
-            return float(d), a, g + 1
+            return float(self._rev_deltas(st, np.array([[a], [g]]))[0]), a, g + 1
         run = seq[a : a + length].tolist()
         f, in_f, in_r = float(q[run[0]]), 0.0, 0.0
         for prev_, nxt in itertools.pairwise(run):

@@ -1,6 +1,4 @@
-"""Where a request's work runs: on the event loop for a body of at most `CECI_INLINE_MAX_BYTES`,
-else in a worker thread.
-"""
+"""Where a request's work runs: on the event loop up to `CECI_INLINE_MAX_BYTES`, else a thread."""
 
 from __future__ import annotations
 

@@ -42,8 +42,7 @@ class Settings(BaseSettings):
     max_body_bytes: int = Field(
         default=8 * 1024 * 1024,
         ge=1,
-        description="Larger bodies get 413 as they stream in (after reading and discarding up "
-        "to as many bytes again, so that a client that sends before it reads sees the 413).",
+        description="Larger bodies get 413 as they stream in.",
     )
     max_nodes: int = Field(
         default=20_000, ge=1, description="Graphs with more nodes get 413 before validation."
@@ -69,8 +68,7 @@ class Settings(BaseSettings):
     torch_threads: int | None = Field(
         default=1,
         ge=1,
-        description="torch intra-op threads for inference; unset: torch's default (one per "
-        "core), which on a loaded machine costs more than it gains (`bench/model_forward.py`).",
+        description="torch intra-op threads for inference; unset: torch's default (one per core).",
     )
     max_concurrency: int = Field(
         default=8,
@@ -93,7 +91,7 @@ class Settings(BaseSettings):
         default=64 * 1024,
         ge=0,
         description="Bodies up to this size are computed on the event loop, larger ones in a "
-        "worker thread (so the loop keeps answering). 0: always a thread.",
+        "worker thread (0: always).",
     )
     body_timeout_s: float = Field(
         default=10.0,
@@ -150,8 +148,7 @@ class Settings(BaseSettings):
     )
     viewer_examples_dir: Path = Field(
         default=REPO_ROOT / "examples",
-        description="The example graphs (`*.json`) the viewer offers, if the folder exists (the "
-        "Docker image: `/opt/ceci/examples`).",
+        description="The example graphs (`*.json`) the viewer offers, if the folder exists.",
     )
     metrics: bool = Field(
         default=True,
@@ -171,8 +168,7 @@ class Settings(BaseSettings):
         default=0.7,
         ge=0.0,
         le=1.0,
-        description="Cosine similarity from which an unknown label takes its nearest raw name's "
-        "class.",
+        description="Cosine similarity from which an unknown label takes its nearest's class.",
     )
     explain_top_k: int = Field(
         default=5, ge=1, le=100, description='Reasons per estimate with `"explain": true`.'
@@ -182,8 +178,7 @@ class Settings(BaseSettings):
     )
     fault_injection: str | None = Field(
         default=None,
-        description="Test only: `delay=<s>`, `error` (`service/api/faults.py`). Never in "
-        "production.",
+        description="Test only: `delay=<s>`, `error` (`service/api/faults.py`).",
     )
 
     @property

@@ -1,6 +1,4 @@
-"""FastAPI dependencies (async, so they run on the loop): the settings, the predictor, and
-the Content-Length check.
-"""
+"""FastAPI dependencies (async: on the loop), the settings and predictor, and header checks."""
 
 from __future__ import annotations
 
@@ -32,6 +30,14 @@ def check_content_length(request: Request) -> None:
     declared = request.headers.get("content-length")
     if declared is not None and not declared.strip().isdigit():
         raise bad_content_length(declared.strip())
+
+
+def is_json(request: Request) -> bool:
+    """Whether the request's Content-Type is JSON (`application/json` or `application/*+json`)."""
+    media = request.headers.get("content-type", "").split(";")[0].strip().lower()
+    return media == "application/json" or (
+        media.startswith("application/") and media.endswith("+json")
+    )
 
 
 SettingsDep = Annotated[Settings, Depends(get_settings)]

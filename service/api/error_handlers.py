@@ -1,6 +1,4 @@
-"""The app's exception handlers: domain exceptions to their `ApiError`, FastAPI's errors in the
-same shape, anything else a 500 with the request id. `install` registers them.
-"""
+"""The app's exception handlers: domain and FastAPI errors as `ApiError` bodies, others a 500."""
 
 from __future__ import annotations
 
@@ -17,38 +15,23 @@ from model.graph.errors import GraphTooLargeError, SceneGraphError
 from model.interop.extras import MissingExtraError
 from planner import AffordanceError, OptionsError, PlannerError, StartError, TaskParseError
 from planner.limits import PlanTooLargeError, WorkCancelled
-from service.api.errors import (
-    ApiError,
-    body_too_large,
-    error_item,
-    error_response,
-    graph_too_large,
-    internal_error,
-    invalid_body,
-    invalid_graph,
-    invalid_options,
-    invalid_start,
-    missing_extra,
-    plan_failed,
-    plan_too_large,
-    task_not_understood,
-    validation_error,
-    work_stopped,
-)
+from service.api import errors
+from service.api.deps import is_json
+from service.api.errors import ApiError, error_item, error_response
 from service.api.middleware.request_log import current_request_id
 
 INTERNAL_ERROR_LOGGER = "ceci.error"
 
 DOMAIN_ERRORS: dict[type[Exception], Callable[[Any], ApiError]] = {
-    SceneGraphError: invalid_graph,
-    GraphTooLargeError: graph_too_large,
-    TaskParseError: task_not_understood,
-    StartError: invalid_start,
-    OptionsError: invalid_options,
-    PlannerError: plan_failed,  # any other planner input error (AffordanceError excepted)
-    MissingExtraError: missing_extra,
-    PlanTooLargeError: plan_too_large,
-    WorkCancelled: work_stopped,
+    SceneGraphError: errors.invalid_graph,
+    GraphTooLargeError: errors.graph_too_large,
+    TaskParseError: errors.task_not_understood,
+    StartError: errors.invalid_start,
+    OptionsError: errors.invalid_options,
+    PlannerError: errors.plan_failed,  # any other planner input error (AffordanceError excepted)
+    MissingExtraError: errors.missing_extra,
+    PlanTooLargeError: errors.plan_too_large,
+    WorkCancelled: errors.work_stopped,
 }
 
 
@@ -59,11 +42,6 @@ def _domain_handler(
         return error_response(mapping(exc), request=request)
 
     return handle
-
-
-async def _handle_api_error(request: Request, exc: Exception) -> Response:
-    assert isinstance(exc, ApiError)
-    return error_response(exc, request=request)
 
 
 async def _handle_internal_error(request: Request, exc: Exception) -> Response:
@@ -78,19 +56,14 @@ async def _handle_internal_error(request: Request, exc: Exception) -> Response:
     logging.getLogger(INTERNAL_ERROR_LOGGER).error(
         "unhandled exception", exc_info=exc, extra={"fields": fields}
     )
-    return error_response(internal_error(request_id))
-
-
-def _is_json(request: Request) -> bool:
-    media = request.headers.get("content-type", "").split(";")[0].strip().lower()
-    return media == "application/json" or media.endswith("+json")
+    return error_response(errors.internal_error(request_id))
 
 
 async def _handle_validation_error(request: Request, exc: Exception) -> Response:
     assert isinstance(exc, RequestValidationError)
-    error = validation_error(exc.errors())
+    error = errors.validation_error(exc.errors())
     items = error.items
-    if not _is_json(request) and any(i["loc"] == ["body"] for i in items):
+    if not is_json(request) and any(i["loc"] == ["body"] for i in items):
         media = request.headers.get("content-type") or "none"
         items = [
             error_item(
@@ -111,11 +84,11 @@ async def _handle_http_error(request: Request, exc: Exception) -> Response:
         # The route's body limit refused the body. Its limiter replaces any response it sees
         # to a request declaring too long a body with a plain-text 413, so this one is raised
         # past it, for the ApiError handler outside the route to send.
-        raise body_too_large(limit) from exc
+        raise errors.body_too_large(limit) from exc
     if exc.status_code == 400 and isinstance(exc.__cause__, UnicodeDecodeError):
         # FastAPI's "There was an error parsing the body": the bytes are not UTF-8 text.
         msg = f"malformed JSON: the body is not UTF-8 text (byte {exc.__cause__.start})"
-        return error_response(invalid_body([error_item(("body",), msg, "json_invalid")]))
+        return error_response(errors.invalid_body([error_item(("body",), msg, "json_invalid")]))
     items = [error_item((), str(exc.detail), "http_error")]
     return error_response(ApiError(exc.status_code, items, headers=exc.headers), request=request)
 
@@ -127,6 +100,6 @@ def install(app: FastAPI) -> None:
     # The model and the planner disagree: a server fault, not bad input.
     app.add_exception_handler(AffordanceError, _handle_internal_error)
     app.add_exception_handler(Exception, _handle_internal_error)  # Starlette's 500 handler
-    app.add_exception_handler(ApiError, _handle_api_error)
+    app.add_exception_handler(ApiError, _domain_handler(lambda exc: exc))
     app.add_exception_handler(HTTPException, _handle_http_error)
     app.add_exception_handler(RequestValidationError, _handle_validation_error)

@@ -124,55 +124,61 @@ def error_response(exc: ApiError, close: bool = False, request: Request | None =
 
 
 # ------------------------------------------------------------------------- the errors
+_CLOSE = {"Connection": "close"}
+
+
+def _one(
+    status: int,
+    loc: Loc,
+    msg: str,
+    kind: str,
+    extra: Mapping[str, Any] | None = None,
+    headers: Mapping[str, str] | None = None,
+) -> ApiError:
+    """An ApiError of one problem."""
+    return ApiError(status, [error_item(loc, msg, kind)], extra, headers)
+
+
 def invalid_graph(exc: SceneGraphError) -> ApiError:
     """422 listing the scene-graph problems under `body.graph` (and counting the rest)."""
-    return ApiError(
-        422,
-        [
-            error_item(("body", "graph", *p.loc), p.msg, p.kind or "graph_invalid")
-            for p in exc.problems
-        ],
-        omitted=exc.omitted,
-    )
+    items = [
+        error_item(("body", "graph", *p.loc), p.msg, p.kind or "graph_invalid")
+        for p in exc.problems
+    ]
+    return ApiError(422, items, omitted=exc.omitted)
 
 
 def graph_too_large(exc: GraphTooLargeError) -> ApiError:
     """413: the graph has more nodes than `CECI_MAX_NODES`."""
-    return ApiError(413, [error_item(("body", "graph", "nodes"), str(exc), "graph_too_large")])
+    return _one(413, ("body", "graph", "nodes"), str(exc), "graph_too_large")
 
 
 def task_not_understood(exc: TaskParseError) -> ApiError:
     """422 for a task the parser cannot map, with what it understood and what is supported."""
     msg = f"{exc.reason}; `supported` lists the categories, affordances and example phrases"
-    return ApiError(
-        422,
-        [error_item(("body", "task"), msg, "task_not_understood")],
-        {"understood": dict(exc.understood), "supported": exc.supported},
-    )
+    extra = {"understood": dict(exc.understood), "supported": exc.supported}
+    return _one(422, ("body", "task"), msg, "task_not_understood", extra)
 
 
 def invalid_start(exc: StartError) -> ApiError:
     """422 at `body.start.<node|position>` (an unknown node is a bad field, not a 404)."""
-    return ApiError(422, [error_item(("body", "start", exc.field), str(exc), "start_invalid")])
+    return _one(422, ("body", "start", exc.field), str(exc), "start_invalid")
 
 
 def invalid_options(exc: OptionsError) -> ApiError:
     """422 per problem, e.g. `body.options.visited.<id>` for a node not in the graph."""
-    return ApiError(
-        422,
-        [error_item(("body", *p.loc), p.msg, "options_invalid") for p in exc.problems],
-        omitted=exc.omitted,
-    )
+    items = [error_item(("body", *p.loc), p.msg, "options_invalid") for p in exc.problems]
+    return ApiError(422, items, omitted=exc.omitted)
 
 
 def plan_failed(exc: PlannerError) -> ApiError:
     """422 for any other planner input error."""
-    return ApiError(422, [error_item(("body",), str(exc), "plan_invalid")])
+    return _one(422, ("body",), str(exc), "plan_invalid")
 
 
 def missing_extra(exc: MissingExtraError) -> ApiError:
     """422 at `body.graph`: the graph needs an optional package that is not installed."""
-    return ApiError(422, [error_item(("body", "graph"), str(exc), "missing_extra")])
+    return _one(422, ("body", "graph"), str(exc), "missing_extra")
 
 
 def invalid_body(items: list[dict[str, Any]], omitted: int = 0) -> ApiError:
@@ -181,61 +187,48 @@ def invalid_body(items: list[dict[str, Any]], omitted: int = 0) -> ApiError:
 
 
 def plan_too_large(exc: PlanTooLargeError) -> ApiError:
-    """413: planning this request would exceed a documented work limit (`planner.limits`)."""
-    return ApiError(413, [error_item(("body", "graph"), str(exc), "plan_too_large")])
+    """413: planning this request would exceed a work limit (`planner.limits`)."""
+    return _one(413, ("body", "graph"), str(exc), "plan_too_large")
 
 
 def work_stopped(exc: WorkCancelled) -> ApiError:
     """504 for work stopped by its time limit (its client usually has the 504 already)."""
-    msg = f"the request was stopped before it finished ({exc})"
-    return ApiError(504, [error_item((), msg, "timeout")])
+    return _one(504, (), f"the request was stopped before it finished ({exc})", "timeout")
 
 
 def not_ready() -> ApiError:
     """503 while the model is not loaded."""
-    return ApiError(503, [error_item((), "the model is not loaded yet", "not_ready")])
+    return _one(503, (), "the model is not loaded yet", "not_ready")
 
 
 def unauthorized(reason: str, challenge: str) -> ApiError:
     """401 for a missing or wrong bearer token (CECI_API_TOKEN), with its `WWW-Authenticate`."""
-    return ApiError(
-        401,
-        [error_item(("header", "authorization"), reason, "unauthorized")],
-        headers={"WWW-Authenticate": challenge},
-    )
+    headers = {"WWW-Authenticate": challenge}
+    return _one(401, ("header", "authorization"), reason, "unauthorized", headers=headers)
 
 
 def overloaded(msg: str, retry_after_s: int) -> ApiError:
     """503 for a request shed by the concurrency limit, with `Retry-After`."""
-    return ApiError(
-        503,
-        [error_item((), f"{msg}; retry after {retry_after_s} s", "overloaded")],
-        headers={"Retry-After": str(retry_after_s)},
-    )
+    msg = f"{msg}; retry after {retry_after_s} s"
+    return _one(503, (), msg, "overloaded", headers={"Retry-After": str(retry_after_s)})
 
 
 def timed_out(limit_s: float) -> ApiError:
     """504 for a request that ran past CECI_REQUEST_TIMEOUT_S."""
     msg = f"the request took longer than {limit_s:g} s (CECI_REQUEST_TIMEOUT_S) and was abandoned"
-    return ApiError(504, [error_item((), msg, "timeout")])
+    return _one(504, (), msg, "timeout")
 
 
 def body_too_large(limit: int) -> ApiError:
     """413 for a body over CECI_MAX_BODY_BYTES; the connection closes."""
     msg = f"request body is larger than {limit} bytes (CECI_MAX_BODY_BYTES)"
-    return ApiError(
-        413, [error_item(("body",), msg, "body_too_large")], headers={"Connection": "close"}
-    )
+    return _one(413, ("body",), msg, "body_too_large", headers=_CLOSE)
 
 
 def bad_content_length(value: str) -> ApiError:
     """400 for a Content-Length that is not a non-negative integer; the connection closes."""
     msg = f"Content-Length header {value!r} is not a non-negative integer"
-    return ApiError(
-        400,
-        [error_item(("header", "content-length"), msg, "bad_header")],
-        headers={"Connection": "close"},
-    )
+    return _one(400, ("header", "content-length"), msg, "bad_header", headers=_CLOSE)
 
 
 def shutting_down(request_id: str | None, retry_after_s: int) -> ApiError:
@@ -244,12 +237,8 @@ def shutting_down(request_id: str | None, retry_after_s: int) -> ApiError:
         f"the server is shutting down and stopped this request (request id {request_id}); "
         f"retry after {retry_after_s} s, on this server once it is back or on another"
     )
-    return ApiError(
-        503,
-        [error_item((), msg, "shutting_down")],
-        {"request_id": request_id},
-        headers={"Retry-After": str(retry_after_s)},
-    )
+    headers = {"Retry-After": str(retry_after_s)}
+    return _one(503, (), msg, "shutting_down", {"request_id": request_id}, headers)
 
 
 def body_timeout(limit_s: float) -> ApiError:
@@ -258,9 +247,7 @@ def body_timeout(limit_s: float) -> ApiError:
         f"the request body did not arrive within {limit_s:g} s (CECI_BODY_TIMEOUT_S); "
         "send it at once, after the headers"
     )
-    return ApiError(
-        408, [error_item(("body",), msg, "body_timeout")], headers={"Connection": "close"}
-    )
+    return _one(408, ("body",), msg, "body_timeout", headers=_CLOSE)
 
 
 def bad_host(host: str | None, allowed: Sequence[str]) -> ApiError:
@@ -270,7 +257,7 @@ def bad_host(host: str | None, allowed: Sequence[str]) -> ApiError:
         f"Host header {shown} is not one this service answers to (CECI_ALLOWED_HOSTS: "
         f"{', '.join(allowed)})"
     )
-    return ApiError(400, [error_item(("header", "host"), msg, "bad_host")])
+    return _one(400, ("header", "host"), msg, "bad_host")
 
 
 def internal_error(request_id: str | None) -> ApiError:
@@ -279,7 +266,7 @@ def internal_error(request_id: str | None) -> ApiError:
         f"internal server error (request id {request_id}); the traceback is in the service log "
         "under this id"
     )
-    return ApiError(500, [error_item((), msg, "internal_error")], {"request_id": request_id})
+    return _one(500, (), msg, "internal_error", {"request_id": request_id})
 
 
 def _validation_item(err: dict[str, Any]) -> dict[str, Any]:

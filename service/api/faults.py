@@ -1,6 +1,4 @@
-"""Test-only fault injection (`CECI_FAULT_INJECTION`): a predictor wrapper that sleeps
-(`delay=<seconds>`) and/or raises (`error`) before inference.
-"""
+"""Test-only fault injection (`CECI_FAULT_INJECTION`): a predictor that sleeps and/or raises."""
 
 from __future__ import annotations
 

@@ -16,14 +16,8 @@ PROTOCOL_PATH = "service.api.http_protocol:GuardedHttpToolsProtocol"
 
 def _raw_error(status: bytes, kind: str, msg: str) -> bytes:
     body = orjson.dumps({"detail": [{"loc": ["header"], "msg": msg, "type": kind}]})
-    return (
-        b"HTTP/1.1 "
-        + status
-        + b"\r\ncontent-type: application/json\r\ncontent-length: "
-        + str(len(body)).encode()
-        + b"\r\nconnection: close\r\n\r\n"
-        + body
-    )
+    head = b"HTTP/1.1 %s\r\ncontent-type: application/json\r\ncontent-length: %d\r\n"
+    return head % (status, len(body)) + b"connection: close\r\n\r\n" + body
 
 
 class GuardedHttpToolsProtocol(HttpToolsProtocol):

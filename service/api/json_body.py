@@ -1,9 +1,6 @@
-"""Strict JSON request bodies, and graph bodies validated from their bytes in one pass.
-
-Bodies are decoded with orjson (RFC 8259 only, nested at most MAX_JSON_DEPTH levels); a refused
-non-finite number, too deep a nesting or non-UTF-8 bytes become a 422 naming the problem.
-A `GraphRequest` body is validated here, before FastAPI's handler: a msgspec fast path, else
-the full path (orjson, the pydantic model, `SceneGraph.from_dict`), which names every problem.
+"""Strict JSON request bodies (orjson, nested at most MAX_JSON_DEPTH levels; refusals are 422s),
+and `GraphRequest` bodies validated from their bytes before FastAPI's handler: a msgspec fast
+path, else the full path (orjson, the pydantic model, `SceneGraph.from_dict`) naming every problem.
 """
 
 from __future__ import annotations
@@ -29,7 +26,7 @@ from model.graph.types import GraphLimits
 from model.interop import formats
 from service.api import errors
 from service.api.compute import mark_body_size
-from service.api.deps import check_content_length
+from service.api.deps import check_content_length, is_json
 from service.api.schemas.requests import GraphRequest
 
 MAX_JSON_DEPTH = 1024  # orjson's nesting limit
@@ -182,13 +179,6 @@ def parse_graph_body(raw: bytes, model: type[GraphRequest], limits: GraphLimits)
     return _fast(raw, model, limits) or _full(raw, model, limits)
 
 
-def _is_json(request: Request) -> bool:
-    media = request.headers.get("content-type", "").split(";")[0].strip().lower()
-    return media == "application/json" or (
-        media.startswith("application/") and media.endswith("+json")
-    )
-
-
 class StrictJsonRequest(Request):
     """A request whose `json()` is `decode_json` of its body."""
 
@@ -209,7 +199,7 @@ class StrictJsonRoute(APIRoute):
         async def strict_handler(request: Request) -> Response:
             strict = StrictJsonRequest(request.scope, request.receive)
             check_content_length(strict)  # before any byte of the body is read
-            if graph_model is not None and _is_json(strict):
+            if graph_model is not None and is_json(strict):
                 raw = await strict.body()
                 if raw:
                     settings = request.app.state.settings

@@ -1,6 +1,4 @@
-"""Route results encoded once with orjson, not validated again against `response_model`
-(the schema tests and the fuzzing check the shape).
-"""
+"""Route results encoded once with orjson, not validated again against `response_model`."""
 
 from __future__ import annotations
 

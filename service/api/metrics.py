@@ -1,7 +1,6 @@
 """Prometheus metrics of one app, in its own registry, scraped at GET /metrics.
 
-The metric names and what they count are listed in docs/operations.md; `route` is the route's
-template (`<unmatched>` for none), a non-standard method `OTHER`.
+`route` is the route's template (`<unmatched>` for none), a non-standard method `OTHER`.
 """
 
 from __future__ import annotations
@@ -40,10 +39,7 @@ class _LoadCollector:
         self._counters = counters
 
     def collect(self) -> Iterable[Metric]:
-        return self._families(self._counters)
-
-    @staticmethod
-    def _families(c: LoadCounters) -> list[Metric]:
+        c = self._counters
         shed = CounterMetricFamily(
             "ceci_requests_shed",
             "Requests answered 503 by load shedding (CECI_MAX_CONCURRENCY, CECI_MAX_QUEUE), by "

@@ -297,16 +297,7 @@ def include(arg: str) -> str:
 
 
 FILLERS: dict[str, Callable[[str], str]] = {
-    "bench": bench,
-    "cards": cards,
-    "cli": cli,
-    "config": config,
-    "formats": formats,
-    "include": include,
     "json": json_table,
-    "limits": limits,
-    "missions": missions,
-    "packages": packages,
-    "schema": schema,
-    "training": training,
+    **{f.__name__: f for f in (bench, cards, cli, config, formats, include, limits, missions)},
+    **{f.__name__: f for f in (packages, schema, training)},
 }

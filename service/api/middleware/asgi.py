@@ -40,13 +40,9 @@ class ResponseWatch:
                     if k.lower() not in self._set_names
                 ]
                 message = {**message, "headers": [*kept, *self._set_headers]}
-            await self._send(message)
-        elif kind == "http.response.body":
-            await self._send(message)
-            if not message.get("more_body", False):
-                self.complete = True
-        else:
-            await self._send(message)
+        await self._send(message)
+        if kind == "http.response.body" and not message.get("more_body", False):
+            self.complete = True
 
 
 async def send_error(send: Send, error: ApiError, close: bool = True) -> None:

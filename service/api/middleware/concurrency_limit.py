@@ -42,10 +42,6 @@ class ConcurrencyLimitMiddleware:
         self._loop: asyncio.AbstractEventLoop | None = None
 
     @property
-    def running(self) -> int:
-        return self.counters.running
-
-    @property
     def admitted(self) -> int:
         """Requests running or waiting."""
         return self.counters.running + self.counters.waiting
@@ -65,8 +61,8 @@ class ConcurrencyLimitMiddleware:
             counters.shed_queue_full += 1
             await self._shed(
                 send,
-                f"server busy: {self.running} requests running and "
-                f"{self.admitted - self.running} waiting, the most it holds "
+                f"server busy: {counters.running} requests running and "
+                f"{counters.waiting} waiting, the most it holds "
                 "(CECI_MAX_CONCURRENCY, CECI_MAX_QUEUE)",
             )
             return

@@ -1,6 +1,4 @@
-"""The `Host` policy against DNS rebinding (`Settings.trusted_hosts`): Starlette's
-`TrustedHostMiddleware` with our JSON 400.
-"""
+"""The `Host` policy against DNS rebinding: Starlette's `TrustedHostMiddleware`, JSON 400."""
 
 from __future__ import annotations
 

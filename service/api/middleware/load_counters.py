@@ -1,6 +1,4 @@
-"""What the load-shedding and time-limit middleware count, for the metrics to read (plain
-integers: only the one event loop writes them).
-"""
+"""What the load-shedding and time-limit middleware count (plain ints: one loop writes)."""
 
 from __future__ import annotations
 

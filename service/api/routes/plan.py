@@ -25,14 +25,9 @@ PLAN_ERRORS: dict[int | str, dict[str, Any]] = {
     **GRAPH_ERRORS,
     422: {
         "model": TaskErrorResponse,
-        "description": (
-            "Invalid request. Items name the field, node id or edge. An unknown start node is "
-            "422 at `body.start.node` (it is a field of the body, not a missing resource). A "
-            "task that cannot be parsed is 422 at `body.task` and the body also carries "
-            "`understood` and `supported`. Values over the input limits (NaN or Infinity, "
-            "over-long or control-character ids and labels, coordinates beyond "
-            "±CECI_MAX_COORDINATE_M, also at `body.start.position`) are 422 at their field."
-        ),
+        "description": "Invalid request: items name the field, node id or edge (an unknown start "
+        "node is at `body.start.node`; an unparsed task at `body.task`, with `understood` and "
+        "`supported`).",
     },
 }
 
@@ -61,15 +56,8 @@ async def post_plan(
     budget = work_budget(request)  # stops the planner on a 504 or at shutdown
 
     def job() -> dict[str, Any]:
-        options = PlanOptions(
-            max_targets=opts.max_targets,
-            min_probability=opts.min_probability,
-            cost_weight=opts.cost_weight,
-            visited=frozenset(opts.visited),
-            excluded=frozenset(opts.excluded),
-            include_unobserved=opts.include_unobserved,
-            objective=opts.objective,
-        )
+        fields = opts.model_dump() | {"visited": frozenset(opts.visited)}
+        options = PlanOptions(**fields | {"excluded": frozenset(opts.excluded)})
         graph = parse_graph(body.graph, limits)  # checked already, unless in another format
         record_graph_nodes(request, len(graph.nodes))
         return plan_body(

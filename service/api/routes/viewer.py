@@ -1,7 +1,5 @@
 """GET /viewer: a browser page (`service/api/static/`) that draws estimates and plans by calling
-the API; `POST /viewer/graph` reads a graph as the API does. The page's own files are public;
-with CECI_API_TOKEN it sends the token on every fetch.
-"""
+the API; `POST /viewer/graph` reads a graph as the API does. The page's own files are public."""
 
 from __future__ import annotations
 

@@ -1,6 +1,4 @@
-"""The OpenAPI examples: the example graphs, package data of `service.api` (`examples/*.json`),
-the same in an installed wheel as in a checkout (whose top-level `examples/` links to them).
-"""
+"""The OpenAPI examples: the example graphs, package data of `service.api` (`examples/*.json`)."""
 
 from __future__ import annotations
 

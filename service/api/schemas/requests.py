@@ -1,8 +1,4 @@
-"""Request bodies of the HTTP API (pydantic), with their OpenAPI examples.
-
-The `graph` field's schema comes from `model.graph` and `SparkDsgGraph`; validated with the
-context `{"limits": GraphLimits}`, positions are held to the coordinate limit too.
-"""
+"""Request bodies of the HTTP API (pydantic), with their OpenAPI examples."""
 
 from __future__ import annotations
 
@@ -52,18 +48,9 @@ class SparkDsgNode(BaseModel):
 
 
 _SPARK_DSG_DESCRIPTION = (
-    "A Spark-DSG (Hydra) scene graph exactly as `spark_dsg.DynamicSceneGraph.save(path)` writes "
-    f"a `.json` file. Recognised by its `{SPARK_DSG_HEADER}` key, or forced with "
-    '`"graph_format": "spark_dsg"`. Layers OBJECTS, PLACES, ROOMS and BUILDINGS (partition 0) '
-    "become object, place, room and building nodes; other layers (agents, mesh places, ...) "
-    "are skipped with a warning, and a building is added when there is none. Node ids in the "
-    'response are NodeSymbol strings such as `"O(12)"`. A node\'s label is its `name`, else '
-    "its `semantic_label` through the layer's labelspace, mapped to a class like a detector's "
-    "raw label. Parent links become `contains` edges (object → place → room, or room → "
-    "object); edges within the room or place layer become `adjacent`. Conversion warnings "
-    "appear in the response `warnings`. A document Spark-DSG cannot read is 422 at "
-    "`body.graph`. Needs the server's optional extra "
-    f"`{HYDRA_EXTRA}`; without it the request is 422 with type `missing_extra`."
+    f"A Spark-DSG (Hydra) scene graph as `DynamicSceneGraph.save` writes it, with its "
+    f'`{SPARK_DSG_HEADER}` key (node ids become NodeSymbol strings such as `"O(12)"`); needs '
+    f"the server's extra `{HYDRA_EXTRA}`."
 )
 
 
@@ -122,16 +109,12 @@ class Strict(BaseModel):
 
 # --------------------------------------------------------------------------- requests
 class GraphRequest(Strict):
-    """A body with a `graph`, in our shape or another served format (`graph_format`, default:
-    `formats.detect`); after validation a `SceneGraph` or a JSON object of another format."""
+    """A body with a `graph`: after validation a `SceneGraph` or a JSON object of its format."""
 
     # Declared before `graph` so that the `graph` validator sees it.
     graph_format: FormatName | None = Field(  # type: ignore[valid-type]
         default=None,
-        description=(
-            "How to read `graph`: `scene_graph` (our shape) or `spark_dsg` (a saved Spark-DSG "
-            f"document). Omitted: `spark_dsg` when the graph has a `{SPARK_DSG_HEADER}` key."
-        ),
+        description=f"How to read `graph`; omitted: `spark_dsg` if it has `{SPARK_DSG_HEADER}`.",
         examples=[f.name for f in formats.served()],
     )
     graph: GraphJson
@@ -168,21 +151,11 @@ class GraphRequest(Strict):
 
 _USE_LABELS = Field(
     default=True,
-    description=(
-        "Read each object's `label` and `raw_label` beyond its class: a label that names an "
-        "annotated sub-category (`office chair` → dragged, `stool` → carried or stepped) is "
-        "evidence pooled with the context estimate, and a label the raw mapping does not know "
-        "goes through the open vocabulary (nearest raw name by a shipped word embedding, "
-        "named in `warnings`). `false`: the paper's context-only estimate, exactly as before."
-    ),
+    description="Pool each object's `label` with the context estimate (`false`: context only).",
 )
 _EXPLAIN = Field(
     default=False,
-    description=(
-        "Add to each estimate its `explanation`: the context nodes whose deletion would change "
-        "it most (leave-one-out, `effect` = estimate with the node − without it), and what the "
-        "label itself changed. Graphs over CECI_EXPLAIN_MAX_NODES nodes get 422."
-    ),
+    description="Add each estimate's `explanation` (422 over CECI_EXPLAIN_MAX_NODES nodes).",
 )
 
 
@@ -209,18 +182,14 @@ TaskText = Annotated[
     Field(
         min_length=1,
         max_length=500,
-        description="Free text, matched against the taxonomy's task phrases, or "
-        "`name:affordance` (a category, class or noun, then one of its affordances).",
+        description="Free text matched against the task phrases, or `name:affordance`.",
         examples=["fetch a chair to drag", "towel:wet_surface"],
     ),
 ]
 
 
 class StartIn(Strict):
-    """Where the robot starts: exactly one of `node` (a room or place id) or `position`.
-
-    From a position, the planner attaches the start to the nearest room or place.
-    """
+    """Where the robot starts: a room or place `node`, or a `position` (nearest one)."""
 
     model_config = ConfigDict(
         json_schema_extra={"oneOf": [{"required": ["node"]}, {"required": ["position"]}]}
@@ -282,19 +251,16 @@ class PlanOptionsIn(Strict):
     excluded: list[NodeId] = Field(
         default_factory=list,
         max_length=10_000,
-        description="Objects already tried: never targets; their rooms' probabilities are "
-        "conditioned on their failure.",
+        description="Objects already tried: never targets, and their failure conditions rooms.",
     )
     include_unobserved: StrictBool = Field(
         default=_PLANNER_DEFAULTS.include_unobserved,
-        description="Also order rooms where no candidate object has been observed, by the "
-        "model's room-level expectation (such rooms have `observed_candidates` 0).",
+        description="Also order rooms with no observed candidate, by the room-level expectation.",
     )
     objective: Objective = Field(
         default=_PLANNER_DEFAULTS.objective,
-        description="What the room order minimizes: `if_found`, the expected travel until "
-        "success given that a room holds a suitable object; `expected`, the unconditional "
-        "expected travel, which also prices the whole tour walked when none does.",
+        description="Minimize the expected travel given a room succeeds (`if_found`) or overall "
+        "(`expected`).",
     )
 
 

@@ -23,8 +23,7 @@ class ReasonOut(BaseModel):
     node: str = Field(examples=["desk_1"])
     label: str = Field(examples=["desk"])
     effect: dict[str, float] = Field(
-        description="Per affordance: the estimate with the node minus the estimate without it "
-        "(positive: the node raised it).",
+        description="Per affordance: the estimate with the node − without it.",
         examples=[{"dragged": 0.12, "carried": -0.1, "stepped": -0.02}],
     )
     same: int | None = Field(
@@ -37,8 +36,7 @@ class ExplanationOut(BaseModel):
     """Why an estimate is what it is (leave-one-out deletion of context nodes)."""
 
     reasons: list[ReasonOut] = Field(
-        description="The largest effects first (CECI_EXPLAIN_TOP_K of them); in /plan ranked "
-        "by the effect on the task's affordance."
+        description="The CECI_EXPLAIN_TOP_K largest effects (in /plan on the task's affordance)."
     )
     context_nodes: int = Field(description="Object nodes whose deletion was tried.")
     label_effect: dict[str, float] | None = Field(
@@ -54,21 +52,16 @@ class NodeAffordance(BaseModel):
     label: str = Field(description="The node's label as sent.", examples=["chair"])
     category: str = Field(examples=["chair"])
     affordances: dict[str, float] = Field(
-        description="The paper's per-category distribution over the category's affordances "
-        "(sums to 1): how the object's use divides among them.",
+        description="The distribution over the category's affordances (sums to 1).",
         examples=[{"dragged": 0.62, "carried": 0.27, "stepped": 0.11}],
     )
     success: dict[str, float] = Field(
-        description="Per affordance, P(this object affords it): independent probabilities, "
-        "not a distribution (a stool can be both carried and stepped on). The planner ranks "
-        "targets by these.",
+        description="Per affordance, P(the object affords it); independent, not a distribution.",
         examples=[{"dragged": 0.71, "carried": 0.24, "stepped": 0.05}],
     )
     source: Literal["label", "context", "label+context"] | None = Field(
         default=None,
-        description="Where the estimate came from, with `use_labels` (absent without): "
-        "`label` (an annotated label naming one affordance), `label+context` (an annotation "
-        "naming several, or an open-vocabulary match, pooled with the context), `context`.",
+        description="With `use_labels`: whether the label, the context or both gave the estimate.",
     )
     explanation: ExplanationOut | None = Field(
         default=None, description="With `explain`: the reasons for this estimate."
@@ -81,9 +74,7 @@ class RoomEstimate(BaseModel):
     id: str = Field(examples=["office"])
     label: str = Field(examples=["room"])
     success: dict[str, dict[str, float]] = Field(
-        description="{category: {affordance: P(the room holds at least one object of the "
-        "category that affords it)}}, also where no such object has been observed. The "
-        "planner orders rooms by these.",
+        description="{category: {affordance: P(the room holds an object that affords it)}}.",
         examples=[{"chair": {"dragged": 0.83, "carried": 0.41, "stepped": 0.12}}],
     )
 
@@ -122,22 +113,17 @@ class RoomVisitOut(BaseModel):
 
     room: str = Field(examples=["office"])
     probability: float = Field(
-        description="P(the room holds an object that affords the task): the model's room-level "
-        "expectation, conditioned on the excluded objects that lie in it."
+        description="P(the room holds an object that affords the task), given the excluded ones."
     )
     arrival_cost: float = Field(description="Cumulative travel cost on arrival.")
     path: list[str] = Field(
         default_factory=list,
-        description="The rooms and places travelled through from the previous stop (the node "
-        "the start attached to, or the previous room) to this room, both ends included: the "
-        "shortest path over `adjacent` edges that the cost measures (hops through the "
-        "containment tree without positions; just `[previous, room]` without `adjacent` edges, "
-        "and `[room]` for the first room from a start position then).",
+        description="The nodes travelled from the previous stop to this room, both ends "
+        "included: the path the cost measures.",
         examples=[["corridor", "office"]],
     )
     observed_candidates: int = Field(
-        description="Candidate objects observed in the room (reachable, not excluded); 0 for a "
-        "room ordered on the expectation of unseen objects.",
+        description="Reachable, not excluded candidate objects observed in the room.",
         examples=[2],
     )
 
@@ -157,12 +143,10 @@ class PlanResponse(BaseModel):
     targets: list[TargetOut]
     room_order: list[RoomVisitOut]
     expected_cost: float = Field(
-        description="Expected travel until success over the room order (travel-cost units), "
-        "the whole tour counted when no room succeeds."
+        description="Expected travel until success, the whole tour when none succeeds."
     )
     expected_cost_if_found: float | None = Field(
-        description="Expected travel until success over the room order, given that a room "
-        "succeeds (null where none can).",
+        description="Expected travel until success, given a room succeeds (null if none can).",
         examples=[12.5],
     )
     objective: Objective = Field(
@@ -172,8 +156,7 @@ class PlanResponse(BaseModel):
     success_probability: float = Field(description="P(at least one visited object affords it).")
     method: str = Field(description="Room-order solver: exact or heuristic.", examples=["exact"])
     room_probabilities: Literal["model", "independence_product"] = Field(
-        description="Where the rooms' probabilities came from: the model's room-level "
-        "expectation, or the independence product 1 − Π(1 − p_i) of each room's candidates.",
+        description="The model's room-level expectation, or 1 − Π(1 − p_i) of the candidates.",
         examples=["model"],
     )
     warnings: list[str]

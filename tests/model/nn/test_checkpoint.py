@@ -218,19 +218,6 @@ def test_a_taxonomy_that_only_adds_is_served_as_trained_with_notes(tmp_path: Pat
     ]
 
 
-def test_format_2_files_are_read_against_the_taxonomy_of_their_hash(tmp_path: Path) -> None:
-    path, net = _saved(tmp_path)
-    raw = torch.load(path, weights_only=True)
-    tax = load_taxonomy()
-    raw |= {"format_version": 2, "labels": list(tax.input_labels), "taxonomy_sha256": tax.sha256}
-    del raw["taxonomy"]
-    torch.save(raw, path)
-    assert load_checkpoint(path, tax).config == net.config
-    other = _edited(tax, lighting={"classes": ["lamp"], "affordances": ["on", "off"]})
-    with pytest.raises(CheckpointError, match=f"{other.sha256[:12]}.*ceci train"):
-        load_checkpoint_state(path, other)
-
-
 @pytest.mark.parametrize("loader", LOADERS)
 @pytest.mark.parametrize("key", ["taxonomy", "config", "model"])
 def test_missing_key_raises(tmp_path: Path, key: str, loader: Any) -> None:
@@ -343,7 +330,7 @@ def test_saving_a_context_network_needs_room_types(tmp_path: Path) -> None:
         (lambda raw: raw.update(room_types=["a"]), "lists 1 room types"),
         (
             lambda raw: raw.update(format_version=4),
-            r"format_version 4; this code reads \[1, 2, 3\]",
+            r"format_version 4; this code reads \[3\]",
         ),
         (lambda raw: raw["config"].update(category_sizes=[6, 6]), "categories of"),
     ],
@@ -357,15 +344,3 @@ def test_malformed_context_checkpoints_are_refused(
     torch.save(raw, path)
     with pytest.raises(CheckpointError, match=needle):
         load_checkpoint_state(path, load_taxonomy())
-
-
-def test_format_1_files_are_read_as_the_gcn(tmp_path: Path) -> None:
-    path, net = _saved(tmp_path)
-    raw = torch.load(path, weights_only=True)
-    tax = load_taxonomy()
-    raw |= {"format_version": 1, "labels": list(tax.input_labels), "taxonomy_sha256": tax.sha256}
-    del raw["architecture"], raw["taxonomy"]
-    torch.save(raw, path)
-    ckpt = load_checkpoint(path, load_taxonomy())
-    assert ckpt.architecture == "gcn" and isinstance(ckpt.model, CECINet)
-    assert ckpt.config == net.config

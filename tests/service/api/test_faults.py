@@ -177,7 +177,7 @@ def test_500_under_uvicorn_keeps_the_connection_and_logs_the_traceback_once(
             assert resp.getheader("x-request-id") == "req-500"
             assert resp.getheader("connection") is None
         conn.close()
-        server.wait_for('"status":500', timeout_s=30)
+        server.wait_for('"status":500', timeout_s=30, count=2)
         log = list(server.lines)
     assert statuses == [500, 500] and local_ports[0] == local_ports[1]
     assert payload["request_id"] == "req-500"
