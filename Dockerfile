@@ -39,10 +39,8 @@ ENV PATH=/opt/venv/bin:$PATH \
     CECI_LOG_LEVEL=info
 RUN useradd --create-home --uid 10001 --shell /usr/sbin/nologin ceci
 COPY --from=builder /opt/venv /opt/venv
-# The example graphs the viewer offers (GET /viewer: off here unless CECI_VIEWER=true, since
-# the container binds 0.0.0.0; the page and these graphs are package data, in the venv too).
-COPY service/api/examples/*.json /opt/ceci/examples/
-ENV CECI_VIEWER_EXAMPLES_DIR=/opt/ceci/examples
+# GET /viewer is off here unless CECI_VIEWER=true, since the container binds 0.0.0.0; its page
+# and example graphs are package data, in the venv.
 USER ceci
 WORKDIR /home/ceci
 EXPOSE 8000

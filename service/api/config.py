@@ -9,7 +9,7 @@ from typing import Annotated, Literal
 from pydantic import Field, SecretStr, field_validator
 from pydantic_settings import BaseSettings, NoDecode, SettingsConfigDict
 
-from model.paths import DEFAULT_CHECKPOINT, REPO_ROOT
+from model.paths import DEFAULT_CHECKPOINT
 from service.api.faults import parse_faults
 
 LogLevel = Literal["critical", "error", "warning", "info", "debug"]
@@ -147,8 +147,9 @@ class Settings(BaseSettings):
         description="Serve the viewer at `GET /viewer`. Unset: on when `host` is loopback.",
     )
     viewer_examples_dir: Path = Field(
-        default=REPO_ROOT / "examples",
-        description="The example graphs (`*.json`) the viewer offers, if the folder exists.",
+        default=Path(__file__).parent / "examples",
+        description="The example graphs (`*.json`) the viewer offers, if the folder exists "
+        "(default: the package's own, the same in a wheel as in a checkout).",
     )
     metrics: bool = Field(
         default=True,
