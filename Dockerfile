@@ -1,6 +1,8 @@
 # syntax=docker/dockerfile:1
-# ceci-planner: the HTTP sidecar (CPU torch build, one worker, non-root).
+# ceci-planner: the HTTP sidecar (CPU torch build, one worker, non-root), for linux/amd64 and
+# linux/arm64 (docs/operations.md):
 #   docker build -t ceci-planner .
+#   docker buildx build --platform linux/amd64,linux/arm64 -t ceci-planner .
 #   docker run --rm -p 127.0.0.1:8000:8000 ceci-planner
 #   curl -s localhost:8000/readyz
 
@@ -9,6 +11,14 @@ FROM python:3.11-slim AS builder
 ENV PIP_NO_CACHE_DIR=1 \
     PIP_DISABLE_PIP_VERSION_CHECK=1 \
     PYTHONDONTWRITEBYTECODE=1
+# wordllama (the open vocabulary) has no arm64 wheel: pip builds it from its sdist, which needs
+# a C and C++ compiler. They stay in this stage; the runtime stage copies only the venv.
+ARG TARGETARCH
+RUN if [ "$TARGETARCH" = "arm64" ]; then \
+        apt-get update \
+     && apt-get install -y --no-install-recommends gcc g++ \
+     && rm -rf /var/lib/apt/lists/*; \
+    fi
 RUN python -m venv /opt/venv
 ENV PATH=/opt/venv/bin:$PATH
 WORKDIR /src
@@ -22,7 +32,8 @@ COPY planner ./planner
 COPY service ./service
 # A regular (non-editable) install with the Spark-DSG extra (Hydra graphs, Matterport3D import):
 # the code, the taxonomy/mapping data and the shipped weights and card (package data) all land in
-# site-packages. torch==2.13.0 in the constraints matches 2.13.0+cpu.
+# site-packages. torch==2.13.0 in the constraints matches 2.13.0+cpu. On arm64, wordllama is
+# built from its sdist here (tests/test_packaging.py lists what aarch64 builds from source).
 RUN pip install -c constraints.txt '.[hydra]' \
  && python -c "from model.paths import DEFAULT_CHECKPOINT as p; assert p.is_file(), p"
 

@@ -311,20 +311,28 @@ def _means(d: np.ndarray, scene: np.ndarray, weights: np.ndarray) -> np.ndarray:
 
 
 def summarize(
-    missions: Missions, scenes: int, tasks: Sequence[str] | None = None, seed: int = SEED
+    missions: Missions,
+    scenes: int,
+    tasks: Sequence[str] | None = None,
+    seed: int = SEED,
+    strategies: Sequence[str] = STRATEGIES,
 ) -> dict[str, Any]:
     """Mean metres per strategy and ratios to nearest-first, previous and last, with 95%
     scene-bootstrap intervals, over the missions of `tasks` (default: all) pooled."""
     from model.evaluation.scores import bootstrap_weights, interval
 
-    keys = list(tasks) if tasks is not None else list(missions.distance)
+    keys = [k for k in (tasks if tasks is not None else missions.distance) if k in missions.scene]
     weights = bootstrap_weights(scenes, BOOTSTRAP, seed)
-    scene = np.concatenate([np.asarray(missions.scene[k], dtype=np.int64) for k in keys])
-    d = {s: np.concatenate([np.asarray(missions.distance[k][s]) for k in keys]) for s in STRATEGIES}
+    none = [np.zeros(0)]
+    scene = np.concatenate([np.asarray(missions.scene[k]) for k in keys] or none).astype(np.int64)
+    d = {
+        s: np.concatenate([np.asarray(missions.distance[k].get(s, [])) for k in keys] or none)
+        for s in strategies
+    }
     out: dict[str, Any] = {"missions": int(scene.size), "mean_m": {}, "ratio": {}}
     if scene.size == 0:
         return out
-    run = [s for s in STRATEGIES if d[s].size == scene.size]  # `last` only when it ran
+    run = [s for s in strategies if d[s].size == scene.size]  # `last` only when it ran
     draws = {s: _means(d[s], scene, weights) for s in run}
     for s in run:
         lo, hi = interval(draws[s])

@@ -24,10 +24,12 @@ from bench.live_server import LiveServer, LiveServerError
 from model.paths import DEFAULT_CHECKPOINT
 
 PLAN_ROOMS = 8
+OBSERVED = 20  # observations in the "obs200" body
 PLAN_CATEGORY = ("chair", "dragged")
 FILLER_CLASS = "table"  # a class with no affordance category
 GOALS = {
     "aff200": "p50 <= 4 ms, p99 <= 10 ms",
+    "obs200": "<= 1.2x",
     "plan200": "p50 <= 6 ms",
     "aff10k": "p50 <= 60 ms",
     "ratio200": "<= 1.0x",
@@ -38,6 +40,7 @@ GOALS = {
 }
 WHAT = {
     "aff200": "/affordance over HTTP, 200 nodes",
+    "obs200": f"/affordance over HTTP, 200 nodes, p50 with {OBSERVED} observations vs none",
     "plan200": f"/plan over HTTP, 200 nodes, {PLAN_ROOMS} candidate rooms",
     "aff10k": "/affordance over HTTP, 10,000 nodes",
     "ratio200": "/affordance p50 vs one 9-layer GCNConv forward (width 128), 200 nodes",
@@ -168,6 +171,35 @@ def plan_graph(nodes: int = 200, rooms_with_targets: int = PLAN_ROOMS) -> dict[s
     return graph
 
 
+def observations(graph: Mapping[str, Any], count: int = OBSERVED) -> list[dict[str, Any]]:
+    """`count` observations of the graph's objects of an affordance category (the first
+    affordance afforded, the others not), in graph order."""
+    from model.taxonomy.taxonomy import load_taxonomy
+
+    tax = load_taxonomy()
+    out: list[dict[str, Any]] = []
+    for n in graph["nodes"]:
+        cat = tax.category_of(n["label"]) if n["layer"] == "object" else None
+        if cat is not None and len(out) < count:
+            affords = {a: i == 0 for i, a in enumerate(cat.affordances)}
+            out.append({"node": n["id"], "affords": affords})
+    return out
+
+
+def _observation_row(
+    srv: LiveServer, plain: Path, observed: Path, rounds: int = 3
+) -> dict[str, Any]:
+    """p50 of the body with observations over that of the plain one, alternating `rounds`
+    times: the median ratio and each round's p50s (ms)."""
+    pairs = []
+    for _ in range(rounds):
+        a = _latency(load(srv, "/affordance", plain, requests=150, warmup=10, budget_s=6))
+        b = _latency(load(srv, "/affordance", observed, requests=150, warmup=10, budget_s=6))
+        pairs.append((a["p50_ms"], b["p50_ms"]))
+    ratios = sorted(b / a for a, b in pairs)
+    return {"ratio": ratios[len(ratios) // 2], "p50_ms_pairs": pairs}
+
+
 def _latency(result: Mapping[str, Any]) -> dict[str, Any]:
     """p50 and p99 in ms of a load run, with its counts (none ok: BenchServerError)."""
     lat = [x * 1e3 for x in result["latencies_s"]]
@@ -238,10 +270,12 @@ def _run(work: Path, cold_starts: int, env: Mapping[str, str] | None) -> list[Ro
         "task": {"category": PLAN_CATEGORY[0], "affordance": PLAN_CATEGORY[1]},
         "start": {"node": "room_0"},
     }
-    files = {"aff200": {"graph": small}, "aff10k": {"graph": big}, "plan200": plan}
+    files: dict[str, dict[str, Any]] = {"aff200": {"graph": small}, "aff10k": {"graph": big}}
+    files["plan200"] = plan
+    files["obs200"] = {"graph": small, "observations": observations(small)}
     for name, body in files.items():
         (work / f"{name}.json").write_text(json.dumps(body), encoding="utf-8")
-    aff_small, aff_big, plan_small = (work / f"{n}.json" for n in files)
+    aff_small, aff_big, plan_small, obs_small = (work / f"{n}.json" for n in files)
     common = {"weights": DEFAULT_CHECKPOINT.name, "env": dict(env or {})}
     args = ["--model-path", str(DEFAULT_CHECKPOINT)]
 
@@ -256,6 +290,9 @@ def _run(work: Path, cold_starts: int, env: Mapping[str, str] | None) -> list[Ro
         ok = s["p50_ms"] <= 4.0 and s["p99_ms"] <= 10.0 and s["errors"] == 0
         measured = f"p50 {s['p50_ms']:.2f} ms, p99 {s['p99_ms']:.2f} ms"
         rows.append(row("aff200", measured, ok, {**s, "nodes": len(small["nodes"])}))
+        o = _observation_row(srv, aff_small, obs_small)
+        measured = f"{o['ratio']:.2f}x (median of {len(o['p50_ms_pairs'])} alternating rounds)"
+        rows.append(row("obs200", measured, o["ratio"] <= 1.2, o))
         resp = httpx.post(
             f"{srv.base_url}/plan",
             content=plan_small.read_bytes(),

@@ -52,8 +52,10 @@ class LiveServer:
         env: Mapping[str, str] | None = None,
         args: Sequence[str] = (),
         start_timeout_s: float = 90.0,
+        cwd: str | os.PathLike[str] | None = None,
     ):
         self.env = {**os.environ, **(env or {})}
+        self.cwd = cwd if cwd is not None else REPO_ROOT  # another checkout's code: its root
         self.args = list(args)
         self.start_timeout_s = start_timeout_s
         self.lines: list[str] = []
@@ -74,7 +76,7 @@ class LiveServer:
         t0 = time.perf_counter()
         self.proc = subprocess.Popen(
             cmd,
-            cwd=REPO_ROOT,
+            cwd=self.cwd,
             env=self.env,
             stdin=subprocess.DEVNULL,
             stdout=subprocess.PIPE,

@@ -24,7 +24,18 @@ import torch
 
 from bench.common import REPO_ROOT, RESULTS_PATH, Row, skipped
 
-PARTS = ("model", "http", "planner", "missions", "training", "viewer", "metrics", "explain")
+PARTS = (
+    "model",
+    "http",
+    "planner",
+    "missions",
+    "inspection",
+    "training",
+    "viewer",
+    "metrics",
+    "explain",
+    "event_loop",
+)
 DEFAULT_THREADS = 1
 
 MODEL_ROWS = [
@@ -108,6 +119,26 @@ def mission_rows(threads: int) -> list[Row]:
     return found
 
 
+INSPECTION_TIMEOUT_S = 900.0
+INSPECTION_SNIPPET = MISSIONS_SNIPPET.replace("fetch_missions", "fetch_inspection")
+
+
+def inspection_rows(threads: int) -> list[Row]:
+    """`bench.fetch_inspection.run()` in a subprocess, bounded by INSPECTION_TIMEOUT_S."""
+    from bench.fetch_inspection import ROWS, rows
+
+    res = _in_subprocess(INSPECTION_SNIPPET, INSPECTION_TIMEOUT_S)
+    if res is None:
+        why = f"fetch_inspection.run() took over {INSPECTION_TIMEOUT_S:.0f} s"
+        return [skipped(what, goal, why) for what, goal in ROWS]
+    if "skipped" in res:
+        return [skipped(what, goal, res["skipped"]) for what, goal in ROWS]
+    found = [Row(*r) for r in rows(res)]
+    keys = ("model", "last", "named_share", "fractions", "draws", "inspection_draws", "seconds")
+    found[0].details |= {"run": {k: res[k] for k in keys}}
+    return found
+
+
 def training_rows(threads: int) -> list[Row]:
     from model.data.dataset import DatasetConfig, build_dataset
     from model.data.dataset_cache import load_dataset
@@ -160,17 +191,27 @@ def training_rows(threads: int) -> list[Row]:
 
 def _expected(part: str) -> list[tuple[str, str]]:
     """The rows a part produces, for marking them skipped when it fails."""
-    from bench import explain_bench, fetch_missions, http_latency, metrics_bench, viewer_bench
+    from bench import (
+        event_loop_probe,
+        explain_bench,
+        fetch_inspection,
+        fetch_missions,
+        http_latency,
+        metrics_bench,
+        viewer_bench,
+    )
 
     return {
         "model": MODEL_ROWS,
         "http": [(http_latency.WHAT[k], g) for k, g in http_latency.GOALS.items()],
         "planner": [(what, f"<= {ms:g} ms") for _, what, ms in PLANNER_ROWS],
         "missions": fetch_missions.ROWS,
+        "inspection": fetch_inspection.ROWS,
         "training": [(TRAINING_WHAT, "report")],
         "viewer": [(what, f"<= {ms:g} ms") for what, ms in viewer_bench.CASES.values()],
         "metrics": [(metrics_bench.WHAT, metrics_bench.GOAL)],
         "explain": explain_bench.ROWS,
+        "event_loop": list(event_loop_probe.GOALS.items()),
     }[part]
 
 
@@ -220,7 +261,14 @@ def main(argv: list[str] | None = None) -> int:
     torch.set_num_threads(args.threads)
     started = time.perf_counter()
     threads = torch.get_num_threads()
-    from bench import explain_bench, http_latency, metrics_bench, model_forward, viewer_bench
+    from bench import (
+        event_loop_probe,
+        explain_bench,
+        http_latency,
+        metrics_bench,
+        model_forward,
+        viewer_bench,
+    )
 
     env = {"CECI_TORCH_THREADS": str(args.threads)}
     runners: dict[str, Callable[[int], list[Row]]] = {
@@ -228,10 +276,12 @@ def main(argv: list[str] | None = None) -> int:
         "http": lambda _: http_latency.run(env=env),
         "planner": planner_rows,
         "missions": mission_rows,
+        "inspection": inspection_rows,
         "training": training_rows,
         "viewer": lambda _: viewer_bench.run(),
         "metrics": lambda _: metrics_bench.run(),
         "explain": explain_bench.run,
+        "event_loop": lambda _: event_loop_probe.rows(event_loop_probe.run()),
     }
     rows: list[Row] = []
     timings: dict[str, float] = {}

@@ -3,19 +3,24 @@
     ceci = CeciClient("http://127.0.0.1:8000", token=None)
     plan = ceci.plan(graph, "fetch a chair to drag", "corridor", max_targets=3)
 
-From the shell: `python examples/client.py GRAPH.json TASK --start ROOM [--url URL]` prints the
-plan, or exits 1 with a one-line reason. See docs/clients.md.
+A 503 (the service sheds load, or is starting) is retried after its `Retry-After`, with
+jittered exponential back-off, within a bounded total wait (`RetryPolicy`); other errors are
+not retried. From the shell: `python examples/client.py GRAPH.json TASK --start ROOM [--url URL]`
+prints the plan, or exits 1 with a one-line reason. See docs/clients.md.
 """
 
 from __future__ import annotations
 
 import argparse
+import email.utils
 import json
 import os
+import random
 import sys
+import time
 import urllib.error
 import urllib.request
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
@@ -137,9 +142,58 @@ class RequestRejected(CeciError):
         self.body = body
         self.request_id = request_id
         self.supported: dict[str, dict[str, list[str]]] | None = body.get("supported")
+        self.retry_after_s: float | None = None  # the answer's `Retry-After`, in seconds
         self.understood: JsonObject | None = body.get("understood")
         detail = "; ".join(str(p) for p in problems) or "no detail"
         super().__init__(f"HTTP {status}: {detail}")
+
+
+class ServiceBusy(RequestRejected):
+    """The service kept answering 503 until the retry policy's total wait ran out."""
+
+    def __init__(self, last: RequestRejected, attempts: int, waited_s: float):
+        self.attempts = attempts
+        self.waited_s = waited_s
+        super().__init__(last.status, last.problems, last.body, last.request_id)
+        self.args = (f"gave up after {attempts} attempts and {waited_s:.1f} s of waiting: {last}",)
+
+
+@dataclass(frozen=True)
+class RetryPolicy:
+    """How 503 answers are retried: after `Retry-After` (at least) and an exponential back-off
+    from `base_delay_s` up to `max_delay_s`, both stretched by up to `jitter` at random, for at
+    most `max_attempts` attempts and `max_wait_s` seconds of waiting in all. Other statuses are
+    never retried (a 4xx will not change)."""
+
+    max_attempts: int = 5
+    max_wait_s: float = 10.0
+    base_delay_s: float = 0.25
+    max_delay_s: float = 4.0
+    jitter: float = 0.25
+    retry_statuses: frozenset[int] = frozenset({503})
+
+    def delay(self, retry: int, retry_after_s: float | None, rng: random.Random) -> float:
+        """Seconds to wait before retry number `retry` (1, 2, ...)."""
+        backoff = min(self.max_delay_s, self.base_delay_s * 2 ** (retry - 1))
+        return max(backoff, retry_after_s or 0.0) * (1.0 + self.jitter * rng.random())
+
+
+NO_RETRY = RetryPolicy(max_attempts=1)
+
+
+def retry_after_s(value: str | None) -> float | None:
+    """`Retry-After` in seconds: a number of seconds, or an HTTP date; None if absent or bad."""
+    if not value:
+        return None
+    try:
+        return max(0.0, float(value))
+    except ValueError:
+        pass
+    try:
+        when = email.utils.parsedate_to_datetime(value)
+    except (TypeError, ValueError):
+        return None
+    return max(0.0, when.timestamp() - time.time())
 
 
 def _record(cls: Any, d: Mapping[str, Any]) -> Any:
@@ -183,11 +237,18 @@ class CeciClient:
         token: str | None = None,
         timeout_s: float = 30.0,
         request_id: str | None = None,
+        retry: RetryPolicy | None = None,
+        on_retry: Callable[[int, float, RequestRejected], None] | None = None,
     ):
+        """`retry`: how 503s are retried (default `RetryPolicy()`; `NO_RETRY` for none);
+        `on_retry(retry, delay_s, error)` is called before each wait."""
         self.base_url = base_url.rstrip("/")
         self.token = token
         self.timeout_s = timeout_s
         self.request_id = request_id
+        self.retry = retry if retry is not None else RetryPolicy()
+        self.on_retry = on_retry
+        self._rng = random.Random()
 
     def health(self) -> Health:
         """GET /healthz: the process is alive."""
@@ -223,6 +284,24 @@ class CeciClient:
         return _record(Plan, body | parsed | {"task": _record(TaskInfo, body["task"]), "raw": body})
 
     def _call(self, method: str, path: str, body: JsonObject | None = None) -> JsonObject:
+        """One call, with 503s retried by `self.retry`. Raises ServiceBusy once it gives up."""
+        policy, waited, attempt = self.retry, 0.0, 1
+        while True:
+            try:
+                return self._call_once(method, path, body)
+            except RequestRejected as exc:
+                if exc.status not in policy.retry_statuses:
+                    raise  # a 4xx, or a 500: retrying would not change it
+                wait = policy.delay(attempt, exc.retry_after_s, self._rng)
+                if attempt >= policy.max_attempts or waited + wait > policy.max_wait_s:
+                    raise ServiceBusy(exc, attempt, waited) from None
+                if self.on_retry is not None:
+                    self.on_retry(attempt, wait, exc)
+                time.sleep(wait)
+                waited += wait
+                attempt += 1
+
+    def _call_once(self, method: str, path: str, body: JsonObject | None = None) -> JsonObject:
         url = self.base_url + path
         headers = {"Accept": "application/json"}
         headers |= {} if body is None else {"Content-Type": "application/json"}
@@ -247,9 +326,9 @@ class CeciClient:
             ]
             if not problems:
                 problems = [Problem([], payload.decode("utf-8", "replace")[:200] or exc.reason, "")]
-            raise RequestRejected(
-                exc.code, problems, err, exc.headers.get("X-Request-ID")
-            ) from None
+            rejected = RequestRejected(exc.code, problems, err, exc.headers.get("X-Request-ID"))
+            rejected.retry_after_s = retry_after_s(exc.headers.get("Retry-After"))
+            raise rejected from None
         except (urllib.error.URLError, ConnectionError, TimeoutError) as exc:
             reason = getattr(exc, "reason", exc)
             raise ServiceUnavailable(
@@ -314,6 +393,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     )
     token = os.environ.get("CECI_API_TOKEN")
     parser.add_argument("--token", default=token, help="bearer token (default: $CECI_API_TOKEN)")
+    parser.add_argument(
+        "--max-wait",
+        type=float,
+        default=RetryPolicy.max_wait_s,
+        metavar="S",
+        help="most seconds to wait in all for a busy service (503) (default: %(default)s)",
+    )
     args = parser.parse_args(argv)
 
     try:
@@ -321,7 +407,17 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (OSError, ValueError) as exc:
         print(f"error: cannot read {args.graph}: {exc}", file=sys.stderr)
         return 1
-    client = CeciClient(args.url, token=args.token, request_id="example-client")
+
+    def say_retry(retry: int, delay_s: float, exc: RequestRejected) -> None:
+        print(f"busy ({exc}); retry {retry} in {delay_s:.1f} s", file=sys.stderr)
+
+    client = CeciClient(
+        args.url,
+        token=args.token,
+        request_id="example-client",
+        retry=RetryPolicy(max_wait_s=args.max_wait),
+        on_retry=say_retry,
+    )
     options = {} if args.max_targets is None else {"max_targets": args.max_targets}
     try:
         plan = client.plan(graph, parse_task(args.task), args.start, **options)

@@ -2,16 +2,24 @@
 
 A plan is refused (`PlanTooLargeError`, before any work) when its visit order would hold more
 than `MAX_ORDER_ROOMS` rooms or its shortest paths n · (V + 2E) exceed `MAX_PATH_WORK`.
-`WorkBudget.check()` raises `WorkCancelled` once its deadline passes or its event is set.
+`WorkBudget.check()` raises `WorkCancelled` once its deadline passes or its event is set (both
+defined in `model.work_budget`, one type for every layer).
 """
 
 from __future__ import annotations
 
-import threading
-import time
-from dataclasses import dataclass, field
-
+from model.work_budget import WorkBudget, WorkCancelled
 from planner.errors import PlannerError
+
+__all__ = [
+    "MAX_ORDER_ROOMS",
+    "MAX_PATH_WORK",
+    "PlanTooLargeError",
+    "WorkBudget",
+    "WorkCancelled",
+    "check_order_rooms",
+    "check_path_work",
+]
 
 MAX_ORDER_ROOMS = 2_000
 MAX_PATH_WORK = 100_000_000
@@ -25,27 +33,6 @@ class PlanTooLargeError(PlannerError):
         self.value = value
         self.limit = limit
         super().__init__(f"{what} is {value:,}; at most {limit:,} are planned ({hint})")
-
-
-class WorkCancelled(Exception):
-    """The caller stopped the work: its deadline passed or its cancel event was set."""
-
-
-@dataclass(slots=True)
-class WorkBudget:
-    """A deadline (a `time.monotonic()` value) and/or an event that stop the work when set."""
-
-    deadline: float | None = None
-    cancel: threading.Event | None = None
-    checks: int = field(default=0)
-
-    def check(self) -> None:
-        """Raise WorkCancelled if the work must stop."""
-        self.checks += 1
-        if self.cancel is not None and self.cancel.is_set():
-            raise WorkCancelled("the work was cancelled")
-        if self.deadline is not None and time.monotonic() >= self.deadline:
-            raise WorkCancelled("the work ran past its deadline")
 
 
 def check_order_rooms(rooms: int) -> None:

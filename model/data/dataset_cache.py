@@ -20,7 +20,7 @@ from model.taxonomy.room_types import MAX_TYPES_PER_ROOM
 from model.taxonomy.taxonomy import Taxonomy
 
 FORMAT_NAME = "ceci-hm3d-dataset"
-FORMAT_VERSION = 3  # 2: room labels and room-level truth; 3: composite room types
+FORMAT_VERSION = 4  # 2: room truth; 3: composite room types; 4: room truth mask [N, A]
 
 _NODE_KEYS = (
     "node_ids",
@@ -63,7 +63,7 @@ def _pack_split(graphs: list[EncodedGraph], width: int) -> dict[str, np.ndarray]
     room_labels = filled("room_label", -1, np.int64)
     room_extra = filled("room_label_extra", -1, np.int64, extra_width)
     room_targets = filled("room_target", 0.0, np.float32, width)
-    has_room = filled("has_room_target", False, bool)
+    has_room = filled("has_room_target", False, bool, width)
     return {
         "node_ptr": np.concatenate([[0], np.cumsum(n_counts, dtype=np.int64)]).astype(np.int64),
         "edge_ptr": np.concatenate([[0], np.cumsum(e_counts, dtype=np.int64)]).astype(np.int64),
@@ -82,7 +82,7 @@ def _pack_split(graphs: list[EncodedGraph], width: int) -> dict[str, np.ndarray]
         "room_label": cat(room_labels, np.int64, (0,)),
         "room_label_extra": cat(room_extra, np.int64, (0, extra_width)).reshape(total, extra_width),
         "room_target": cat(room_targets, np.float32, (0, width)).reshape(total, width),
-        "has_room_target": cat(has_room, np.bool_, (0,)),
+        "has_room_target": cat(has_room, np.bool_, (0, width)).reshape(total, width),
         "scene_id": np.asarray([g.scene_id for g in graphs], dtype=np.str_),
         # [G, 4]: whether the graph had target arrays / room_type / room_label / room targets
         # (else None on load)
@@ -210,7 +210,7 @@ def _unpack_split(
     for k in _NODE_KEYS:
         if len(a[k]) != total:
             problems.append(f"{s}.{k} has {len(a[k])} rows, expected {total}")
-    for k in ("target", "room_target"):
+    for k in ("target", "room_target", "has_room_target"):
         if a[k].ndim != 2 or a[k].shape[1:] != (width,):
             problems.append(f"{s}.{k} has shape {a[k].shape}, expected [N, {width}]")
     extra_shape = (total, MAX_TYPES_PER_ROOM - 1)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import cast
 
@@ -35,7 +36,9 @@ class EncodedGraph:
     room_label_extra: np.ndarray | None = None
     # float32 [N, A]: room rows' truth (1: an object of the category affords it); 0 elsewhere
     room_target: np.ndarray | None = None
-    has_room_target: np.ndarray | None = None  # bool [N]: the room rows, when with targets
+    # bool [N, A]: where the room truth is known: room rows, less (room, output) pairs that are 0
+    # but hold an object of the output's category whose sub-category is not annotated
+    has_room_target: np.ndarray | None = None
 
     @property
     def num_nodes(self) -> int:
@@ -187,18 +190,40 @@ def encode_graph(
                 target[i, slices[hit[1]]] = hit[3]
                 has[i] = True
         enc.target, enc.has_target = target, has
-        enc.room_target, enc.has_room_target = room_truth(target, has, room, is_room)
+        enc.room_target, enc.has_room_target = room_truth(
+            target, has, room, is_room, category, list(taxonomy.output_slices.values())
+        )
     return enc
 
 
 def room_truth(
-    target: np.ndarray, has_target: np.ndarray, room: np.ndarray, is_room: np.ndarray
+    target: np.ndarray,
+    has_target: np.ndarray,
+    room: np.ndarray,
+    is_room: np.ndarray,
+    category: np.ndarray,
+    slices: Sequence[slice],
 ) -> tuple[np.ndarray, np.ndarray]:
-    """float32 [N, A] room truth (1 where a labelled object in the room affords (category,
-    affordance)) and bool [N] is_room, from target [N, A], has_target [N] and room [N]."""
+    """Room truth from target [N, A], has_target [N], room [N] and category [N]: float32 [N, A]
+    (1 where a labelled object in the room affords (category, affordance)) and bool [N, A], where
+    that truth is known: not on a (room, category) pair with no positive that holds an object of
+    the category with no annotated sub-category (it may afford it: no false negatives)."""
     out = np.zeros(target.shape, dtype=np.float32)  # [N, A]
     src = np.flatnonzero(has_target & (room >= 0))  # [M] labelled objects in a room
     if src.size:
         np.maximum.at(out, room[src], (target[src] > 0).astype(np.float32))
     out[~is_room] = 0.0
-    return out, is_room.copy()
+    cat_of_output = np.zeros(target.shape[1], dtype=np.int64)  # [A]
+    for c, sl in enumerate(slices):
+        cat_of_output[sl] = c
+    unlabelled = np.flatnonzero(~has_target & (room >= 0) & (category >= 0))  # [U]
+    holds = np.zeros(target.shape, dtype=bool)  # [N, A]: room holds an unlabelled one
+    if unlabelled.size:
+        per_cat = np.zeros((target.shape[0], int(cat_of_output.max()) + 1), dtype=bool)  # [N, C]
+        per_cat[room[unlabelled], category[unlabelled]] = True
+        holds = per_cat[:, cat_of_output]
+    positive = np.zeros(target.shape, dtype=bool)  # [N, A]: any positive in the category
+    for sl in slices:
+        positive[:, sl] = (out[:, sl] > 0).any(axis=1, keepdims=True)
+    known = is_room[:, None] & ~(holds & ~positive)  # [N, A]
+    return out, known

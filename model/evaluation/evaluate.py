@@ -21,6 +21,12 @@ from model.evaluation.paper_tables import (
     targets,
 )
 from model.evaluation.proper_scores import proper_scores
+from model.evaluation.revealed import (
+    KnowingEstimator,
+    NeighbourRate,
+    revealed_goals,
+    revealed_scores,
+)
 from model.evaluation.room_baselines import (
     BaseRate,
     ObservedBaseRate,
@@ -72,6 +78,18 @@ GAMING_NAMES = {
 
 
 LAST_NAME = "last shipped model (version {})"
+REVEALED_NAMES = {
+    "ceci": "CECI (evaluated checkpoint), reading the revealed objects",
+    "last": "last shipped model (reads no other object's truth)",
+    "class_prior": "class prior",
+    "neighbour_rate": "revealed same-category rate, room → building → class prior",
+}
+
+
+def knowing(predictor: Any) -> KnowingEstimator:
+    """A checkpoint's success estimate knowing revealed outcomes (ignored by a network that does
+    not read them)."""
+    return lambda g, outcomes: predictor.forward_all(g, rooms=False, outcomes=outcomes).success
 
 
 def _names(names: dict[str, str], typed: bool, last: dict[str, str]) -> dict[str, str]:
@@ -160,6 +178,12 @@ def evaluate_all(
         draws=draws,
         seed=seed,
     )
+    knowers: dict[str, KnowingEstimator] = {"ceci": knowing(predictor)}
+    if last is not None:
+        knowers["last"] = knowing(last)
+    knowers["class_prior"] = lambda g, _: class_prior.success_graph(g)
+    knowers["neighbour_rate"] = NeighbourRate(class_prior)
+    revealed = revealed_scores(knowers, test_graphs, taxonomy, draws=draws, seed=seed)
     last_name = {"last": LAST_NAME.format(last.info.version)} if last is not None else {}
     return {
         "checkpoint": _checkpoint(predictor.info),
@@ -173,7 +197,9 @@ def evaluate_all(
         "room_names": _names(ROOM_NAMES, typed, last_name),
         "gaming_names": dict(GAMING_NAMES),
         "proper_scores": proper,
-        "goals": proper_goals(proper),
+        "goals": proper_goals(proper) | revealed_goals(revealed),
+        "revealed": revealed,
+        "revealed_names": dict(REVEALED_NAMES),
         "readings": dict(READINGS),
         "results": results,
         "gaming": gaming,
@@ -189,7 +215,6 @@ def evaluate_all(
 def proper_goals(proper: Mapping[str, Any]) -> dict[str, Any]:
     """The goals on the proper scores, each with the figures it was judged on."""
     obj = proper["objects"]["scores"]
-    floor = proper["objects"]["ece_if_calibrated"]
     cats = [c for c in obj["ceci"] if c != "mean"]
     goals: dict[str, Any] = {
         "object_brier": {
@@ -197,13 +222,6 @@ def proper_goals(proper: Mapping[str, Any]) -> dict[str, Any]:
             "ceci": obj["ceci"]["mean"]["brier"],
             "reference": obj["previous"]["mean"]["brier"],
             "met": obj["ceci"]["mean"]["brier"] <= 0.85 * obj["previous"]["mean"]["brier"],
-        },
-        "object_ece": {
-            "rule": "object ECE <= 0.03 in every category (reference: the median ECE of a "
-            "perfectly calibrated predictor with the same p, from sampling alone)",
-            "ceci": {c: obj["ceci"][c]["ece"] for c in cats},
-            "reference": {c: floor[c]["median"] for c in cats},
-            "met": all(obj["ceci"][c]["ece"] <= 0.03 for c in cats),
         },
         "object_vs_room_type": {
             "rule": "object Brier no worse than the room-type reference in any category",

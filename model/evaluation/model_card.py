@@ -8,7 +8,7 @@ from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
-from model.files import file_sha256
+from model.files import file_sha256, write_atomic
 from model.nn.checkpoint import CheckpointState, load_checkpoint_state, stop_summary
 from model.nn.config import ContextConfig, ModelConfig
 from model.taxonomy.taxonomy import Taxonomy
@@ -48,6 +48,13 @@ def architecture(config: ModelConfig | ContextConfig) -> str:
         )
         if config.composite_room_types:
             term += "; a composite room label (a tie of types) reads as the mean of its types"
+        if config.evidence:
+            term += (
+                "; reads the known outcomes (named sub-categories, inspections) of the other "
+                "objects of its category in its room and building, never its own, and a known "
+                "afforder makes its room certain (trained with a random share of each graph's "
+                "labelled objects revealed)"
+            )
 
         return (
             f"hierarchical message passing (v2): log1p class counts of each room and building "
@@ -63,6 +70,16 @@ def architecture(config: ModelConfig | ContextConfig) -> str:
         f"{config.layers} x GCNConv (one-hot over {config.num_labels} input labels, undirected "
         "contains edges + self-loops), BatchNorm1d+ReLU+dropout between; per-category softmax"
     )
+
+
+def _train_config(config: Any, tc: Any) -> dict[str, Any] | None:
+    """The training settings that applied (the reveal share only to a network reading evidence)."""
+    if tc is None:
+        return None
+    out = asdict(tc)
+    if not getattr(config, "evidence", False):
+        out.pop("reveal_none", None)
+    return out
 
 
 OUTPUTS = {
@@ -121,7 +138,7 @@ def model_card(
         "network": ckpt.architecture,
         "outputs": OUTPUTS[ckpt.architecture],
         "model_config": asdict(ckpt.config),
-        "train_config": asdict(tc) if tc is not None else None,
+        "train_config": _train_config(ckpt.config, tc),
         "training": training,
         "taxonomy_sha256": ckpt.taxonomy_sha256,
         "data": ckpt.data_summary,
@@ -172,5 +189,5 @@ def write_model_card(
     """Write the card of `checkpoint` to `out` (default: `card_path(checkpoint)`)."""
     target = Path(out) if out is not None else card_path(checkpoint)
     target.parent.mkdir(parents=True, exist_ok=True)
-    target.write_text(card_json(model_card(checkpoint, taxonomy, report)), encoding="utf-8")
+    write_atomic(target, card_json(model_card(checkpoint, taxonomy, report)))
     return target

@@ -162,13 +162,26 @@ def _fit_linear(
 
 
 def fit_logistic(
-    x: np.ndarray, y: np.ndarray, l2: float = 1e-3, steps: int = 300, seed: int = 0
+    x: np.ndarray,
+    y: np.ndarray,
+    l2: float = 1e-3,
+    steps: int = 300,
+    seed: int = 0,
+    masked: bool = False,
 ) -> np.ndarray:
-    """Independent logistic regressions, one per column of y [M, K] in {0, 1}, on x [M, F]
-    (last column the constant 1, not penalized): weights float64 [F, K] (BCE + L2, LBFGS)."""
+    """Independent logistic regressions, one per column of y [M, K] in {0, 1} (with `masked`,
+    NaN entries are unknown and left out), on x [M, F] (last column the constant 1, not
+    penalized): weights float64 [F, K] (BCE + L2, LBFGS)."""
     bce = torch.nn.BCEWithLogitsLoss(reduction="sum")
     gen = torch.Generator().manual_seed(seed)
-    return _fit_linear(x, y, lambda z, t: bce(z, t) / z.shape[0], l2, steps, gen)
+
+    def loss(z: torch.Tensor, t: torch.Tensor) -> torch.Tensor:
+        if masked:
+            known = ~torch.isnan(t)
+            return bce(z[known], t[known]) / z.shape[0]
+        return bce(z, t) / z.shape[0]
+
+    return _fit_linear(x, y, loss, l2, steps, gen)
 
 
 def _soft_cross_entropy(z: torch.Tensor, t: torch.Tensor) -> torch.Tensor:

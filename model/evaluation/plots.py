@@ -8,6 +8,7 @@ from typing import Any
 
 import numpy as np
 
+from model.files import atomic_output
 from model.taxonomy.taxonomy import Taxonomy
 
 DPI = 100
@@ -58,7 +59,8 @@ def save_heatmaps(
         assert im is not None
         fig.colorbar(im, ax=axes, shrink=0.8, label="Pearson r")
         p = out_dir / f"{prefix}_{name}.png"
-        fig.savefig(p, dpi=90)
+        with atomic_output(p) as f:
+            fig.savefig(f, format="png", dpi=90)
         plt.close(fig)
         paths.append(p)
     return paths
@@ -121,6 +123,7 @@ def save_reliability(
     fig.legend(handles, names, loc="outside lower center", ncol=3, fontsize=10)
     fig.suptitle(title, fontsize=13)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=DPI)
+    with atomic_output(path) as f:
+        fig.savefig(f, format=path.suffix.lstrip(".") or "png", dpi=DPI)
     plt.close(fig)
     return path

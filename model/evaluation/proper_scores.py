@@ -24,6 +24,7 @@ from model.evaluation.truth import (
     labelled_rows,
     object_truth,
     observed,
+    room_known,
     room_rows,
     room_truth,
     rows_by_id,
@@ -45,7 +46,8 @@ class Records:
     observed: np.ndarray
 
 
-def _stack(parts: list[Records], k: int) -> Records:
+def stack(parts: list[Records], k: int) -> Records:
+    """The parts' rows as one set of records (k columns)."""
     if not parts:
         z = np.zeros((0, k))
         return Records(z, z.copy(), np.zeros(0, np.int64), np.zeros(0, bool))
@@ -72,7 +74,7 @@ def object_records(
                 ones = np.ones(r.size, bool)
                 parts[c].append(Records(p[r, sl], y[r, sl], np.full(r.size, s), ones))
     return {
-        name: _stack(parts[c], slices[c].stop - slices[c].start)
+        name: stack(parts[c], slices[c].stop - slices[c].start)
         for c, name in enumerate(taxonomy.categories)
     }
 
@@ -85,6 +87,7 @@ class Observation:
     part: EncodedGraph
     truth: np.ndarray  # float64 [N_part, A]: the full graph's room truth on the copy's rows
     has_candidate: np.ndarray  # bool [N_part, C]: an object of category c observed in the room
+    known: np.ndarray  # bool [N_part, C]: the room truth of category c is known (scored)
 
 
 def observations(
@@ -94,8 +97,9 @@ def observations(
     out = []
     for s, g in enumerate(tests):
         part = observed(g, taxonomy, fraction, seed)
-        truth = room_truth(g)[rows_by_id(g, part)]
-        out.append(Observation(s, part, truth, has_candidate(part, taxonomy)))
+        rows = rows_by_id(g, part)
+        truth, known = room_truth(g)[rows], room_known(g, taxonomy)[rows]
+        out.append(Observation(s, part, truth, has_candidate(part, taxonomy), known))
     return out
 
 
@@ -107,8 +111,9 @@ def room_records(
     parts: dict[int, list[Records]] = {c: [] for c in range(len(slices))}
     for o in obs:
         p = est.room_graph(o.part)  # [N, A]
-        rows = room_rows(o.part, taxonomy)
+        all_rows = room_rows(o.part, taxonomy)
         for c, sl in enumerate(slices):
+            rows = all_rows[o.known[all_rows, c]]
             parts[c].append(
                 Records(
                     p[rows, sl],
@@ -118,7 +123,7 @@ def room_records(
                 )
             )
     return {
-        name: _stack(parts[c], slices[c].stop - slices[c].start)
+        name: stack(parts[c], slices[c].stop - slices[c].start)
         for c, name in enumerate(taxonomy.categories)
     }
 
@@ -128,7 +133,7 @@ def _defined(records: Mapping[str, Records]) -> list[str]:
     return [c for c, r in records.items() if r.p.shape[0] > 0]
 
 
-def _score_table(records: Mapping[str, Records]) -> dict[str, Any]:
+def score_table(records: Mapping[str, Records]) -> dict[str, Any]:
     """Scores per category and their mean over the categories that have items."""
     out: dict[str, Any] = {c: scores(r.p, r.y).to_dict() for c, r in records.items()}
     cats = _defined(records)
@@ -138,7 +143,7 @@ def _score_table(records: Mapping[str, Records]) -> dict[str, Any]:
     return out
 
 
-def _differences(
+def differences(
     ref: Mapping[str, Records],
     other: Mapping[str, Records],
     weights: np.ndarray,
@@ -183,12 +188,12 @@ def _level(
 ) -> dict[str, Any]:
     """Scores, reliability data and differences to `reference` for one set of records."""
     return {
-        "scores": {e: _score_table(r) for e, r in records.items()},
+        "scores": {e: score_table(r) for e, r in records.items()},
         "reliability": {
             e: {c: reliability(x.p, x.y) for c, x in r.items()} for e, r in records.items()
         },
         "differences": {
-            e: _differences(records[reference], r, weights)
+            e: differences(records[reference], r, weights)
             for e, r in records.items()
             if e != reference
         },
@@ -218,7 +223,7 @@ def proper_scores(
         rooms[f"{f:g}"] = {
             "deleted_fraction": f,
             "all": _level(recs, reference, weights),
-            "observed": {"scores": {e: _score_table(r) for e, r in observed_only.items()}},
+            "observed": {"scores": {e: score_table(r) for e, r in observed_only.items()}},
         }
     objects_level = _level(objects, reference, weights)
     objects_level["ece_if_calibrated"] = {

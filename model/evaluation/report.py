@@ -13,7 +13,9 @@ from model.evaluation.plots import save_heatmaps, save_reliability
 from model.evaluation.report_format import jsonable
 from model.evaluation.report_paper import paper_markdown
 from model.evaluation.report_proper import ROOM_DIAGRAM_LEVEL, proper_markdown
+from model.evaluation.report_revealed import revealed_markdown
 from model.evaluation.robustness import robustness_markdown
+from model.files import write_atomic
 from model.taxonomy.taxonomy import Taxonomy
 
 # Estimators drawn in the reliability diagrams.
@@ -52,7 +54,7 @@ def report_markdown(report: Mapping[str, Any], taxonomy: Taxonomy) -> str:
         "",
     ]
     lines += [f"- {note}" for note in report.get("notes", [])]
-    lines += ["", *proper_markdown(report, taxonomy)]
+    lines += ["", *proper_markdown(report, taxonomy), *revealed_markdown(report, taxonomy)]
     if "robustness" in report:
         lines += robustness_markdown(report["robustness"])
     lines += paper_markdown(report, taxonomy)
@@ -93,6 +95,6 @@ def write_report(report: Mapping[str, Any], taxonomy: Taxonomy, out_dir: str | P
     figures = save_figures(report, taxonomy, out)
     full = {**report, "figures": [p.name for p in figures]}
     full["heatmaps"] = [p.name for p in figures if p.name.startswith("fig2_")]
-    (out / "report.json").write_text(report_json(full), encoding="utf-8")
-    (out / "report.md").write_text(report_markdown(full, taxonomy), encoding="utf-8")
+    write_atomic(out / "report.json", report_json(full))
+    write_atomic(out / "report.md", report_markdown(full, taxonomy))
     return [out / "report.json", out / "report.md", *figures]

@@ -28,12 +28,19 @@ def score_table(
     return lines
 
 
+METRIC_LABELS = {"brier": "Brier", "log_loss": "log loss", "ece": "ECE"}
+
+
 def difference_tables(
-    differences: Mapping[str, Mapping[str, Any]], names: Mapping[str, str], cats: list[str]
+    differences: Mapping[str, Mapping[str, Any]],
+    names: Mapping[str, str],
+    cats: list[str],
+    metrics: tuple[str, ...] = tuple(METRIC_LABELS),
 ) -> list[str]:
     """Per metric: CECI − each other estimator, with its 95% scene-bootstrap interval."""
     lines: list[str] = []
-    for metric, label in (("brier", "Brier"), ("log_loss", "log loss"), ("ece", "ECE")):
+    for metric in metrics:
+        label = METRIC_LABELS[metric]
         lines += [f"{label}, CECI − estimator [95% interval]:", ""]
         lines += header(["estimator", *cats, "mean"])
         for key, per in differences.items():
@@ -49,7 +56,12 @@ def difference_tables(
 def _goal_lines(goals: Mapping[str, Any]) -> list[str]:
     lines = header(["goal", "measured", "met"])
     for g in goals.values():
-        if "levels" in g:
+        if "misses" in g:
+            measured = "; ".join(
+                f"{float(lvl):.0%} revealed: " + ("; ".join(m) if m else "all hold")
+                for lvl, m in g["misses"].items()
+            )
+        elif "levels" in g:
             measured = "; ".join(
                 f"{float(lvl):.0%} deleted: "
                 + (
@@ -126,8 +138,9 @@ def proper_markdown(report: Mapping[str, Any], taxonomy: Taxonomy) -> list[str]:
         "",
         "P(room holds at least one object of the category that affords a | the graph), for every "
         "room, scored against the full graph's truth (a room holds a suitable object when one of "
-        "its objects' annotations has the affordance; objects without an annotated sub-category "
-        "count as not suitable). The graph the estimators see has a share of its nodes' worth "
+        "its objects' annotations has the affordance; a room's category is left out where it "
+        "holds an object of the category without an annotated sub-category and no positive, "
+        "since that object may afford it). The graph the estimators see has a share of its nodes' worth "
         "of objects deleted at random (seeded per scene, as in training augmentation), so some "
         "rooms hold suitable objects that were not observed. The independence product "
         "1 − Π(1 − p_i) over a room's observed objects is 0 for a room with none. Room-level "

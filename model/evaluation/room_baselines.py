@@ -11,7 +11,14 @@ from scipy.special import expit
 
 from model.data.encoding import EncodedGraph
 from model.evaluation.object_baselines import column_categories, fit_logistic
-from model.evaluation.truth import has_candidate, observed, room_rows, room_truth, rows_by_id
+from model.evaluation.truth import (
+    has_candidate,
+    observed,
+    room_known,
+    room_rows,
+    room_truth,
+    rows_by_id,
+)
 from model.taxonomy.taxonomy import Taxonomy
 
 # Deletion fractions of the partial training copies `RoomContextRooms` is fitted on.
@@ -34,14 +41,22 @@ class BaseRate:
 
     @classmethod
     def fit(cls, full: Sequence[EncodedGraph], taxonomy: Taxonomy) -> BaseRate:
-        truth = [room_truth(g)[room_rows(g, taxonomy)] for g in full]  # [R_g, A] each
-        stacked = np.vstack(truth) if truth else np.zeros((0, taxonomy.num_outputs))
-        rate = stacked.mean(axis=0) if len(stacked) else np.zeros(taxonomy.num_outputs)
-        return cls(taxonomy, rate)
+        hits, counts = np.zeros(taxonomy.num_outputs), np.zeros(taxonomy.num_outputs)
+        for g in full:
+            rows = room_rows(g, taxonomy)
+            known = known_outputs(g, taxonomy)[rows]  # [R_g, A]
+            hits += np.where(known, room_truth(g)[rows], 0.0).sum(axis=0)
+            counts += known.sum(axis=0)
+        return cls(taxonomy, np.divide(hits, counts, out=np.zeros_like(hits), where=counts > 0))
 
     def room_graph(self, enc: EncodedGraph) -> np.ndarray:
         rooms = room_rows(enc, self.taxonomy)
         return _on_rooms(enc, self.taxonomy, np.tile(self.rate, (rooms.size, 1)))
+
+
+def known_outputs(full: EncodedGraph, taxonomy: Taxonomy) -> np.ndarray:
+    """bool [N, A]: `room_known` per output column."""
+    return room_known(full, taxonomy)[:, column_categories(taxonomy)]
 
 
 def candidate_mask(enc: EncodedGraph, taxonomy: Taxonomy) -> np.ndarray:
@@ -57,6 +72,8 @@ def partial_training_rooms(
     out = []
     for g in full:
         truth = room_truth(g)  # [N, A]
+        # unknown truth (`room_known`) as NaN: the fits count known entries only
+        truth = np.where(known_outputs(g, taxonomy), truth, np.nan)
         for k, f in enumerate(fractions):
             part = observed(g, taxonomy, f, seed, k)
             out.append((part, truth[rows_by_id(g, part)[room_rows(part, taxonomy)]]))
@@ -83,7 +100,7 @@ class ObservedBaseRate:
         for part, truth in partial_training_rooms(full, taxonomy, fractions, seed):
             has = candidate_mask(part, taxonomy)  # [R, A]
             for flag in (0, 1):
-                sel = has == bool(flag)
+                sel = (has == bool(flag)) & ~np.isnan(truth)
                 hits[flag] += np.where(sel, truth, 0.0).sum(axis=0)
                 counts[flag] += sel.sum(axis=0)
         rate = np.divide(hits, counts, out=np.zeros_like(hits), where=counts > 0)
@@ -108,15 +125,15 @@ class RoomTypeRate:
     ) -> RoomTypeRate:
         base = BaseRate.fit(full, taxonomy)
         hits: dict[str, np.ndarray] = defaultdict(lambda: np.zeros(taxonomy.num_outputs))
-        counts: dict[str, int] = defaultdict(int)
+        counts: dict[str, np.ndarray] = defaultdict(lambda: np.zeros(taxonomy.num_outputs))
         for g in full:
             rows = room_rows(g, taxonomy)
-            truth = room_truth(g)
+            truth, known = room_truth(g), known_outputs(g, taxonomy)
             for r in rows.tolist():
                 kind = g.room_type[r] if g.room_type is not None else ""
                 if kind:
-                    hits[kind] += truth[r]
-                    counts[kind] += 1
+                    hits[kind] += np.where(known[r], truth[r], 0.0)
+                    counts[kind] += known[r]
         rates = {k: (hits[k] + prior_rooms * base.rate) / (counts[k] + prior_rooms) for k in counts}
         return cls(base, rates)
 
@@ -163,7 +180,7 @@ class RoomContextRooms:
         width = len(taxonomy.classes) + 1
         x = np.vstack(xs) if xs else np.zeros((0, width))
         y = np.vstack(ys) if ys else np.zeros((0, taxonomy.num_outputs))
-        return cls(taxonomy, fit_logistic(x, y, l2=l2, seed=seed))
+        return cls(taxonomy, fit_logistic(x, y, l2=l2, seed=seed, masked=True))
 
     def room_graph(self, enc: EncodedGraph) -> np.ndarray:
         z = room_features(enc, self.taxonomy) @ self.weight  # [R, A]

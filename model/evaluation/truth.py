@@ -42,6 +42,18 @@ def room_truth(full: EncodedGraph) -> np.ndarray:
     return out
 
 
+def room_known(full: EncodedGraph, taxonomy: Taxonomy) -> np.ndarray:
+    """bool [N, C] on the room rows of a full graph: whether its truth for category c is known
+    (`model.data.encoding.room_truth`: no pair of a room holding unannotated objects of c and
+    no positive); every room row of a graph encoded without that mask."""
+    rooms = np.zeros(full.num_nodes, dtype=bool)
+    rooms[room_rows(full, taxonomy)] = True
+    starts = [s.start for s in taxonomy.output_slices.values()]
+    if full.has_room_target is None or full.has_room_target.ndim != 2:
+        return np.repeat(rooms[:, None], len(starts), axis=1)
+    return full.has_room_target[:, starts] & rooms[:, None]
+
+
 def has_candidate(enc: EncodedGraph, taxonomy: Taxonomy) -> np.ndarray:
     """bool [N, C]: per room row, whether an object of category c is observed in the room."""
     has = np.zeros((enc.num_nodes, len(taxonomy.categories)), dtype=bool)

@@ -7,7 +7,7 @@ from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field, fields
 from functools import lru_cache
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol
 
 import msgspec
 import orjson
@@ -16,6 +16,7 @@ from model.graph.document import document_type
 from model.graph.scene_graph import Layer, SceneGraph
 from model.graph.types import GraphLimits
 from model.interop import mp3d, node_link, spark_dsg, spark_dsg_export, spark_dsg_io
+from model.taxonomy.label_space import LabelSpace
 from model.taxonomy.raw_mapping import RawMapping
 
 
@@ -30,10 +31,20 @@ class ReadGraph:
 @dataclass(frozen=True, slots=True)
 class ImportOptions:
     """What `ceci import` gives each format's `load`: the raw-label mapping (None: the shipped
-    one) and options by name."""
+    one), the label space of semantic-label ids, and options by name."""
 
     mapping: RawMapping | None = None
     options: Mapping[str, Any] = field(default_factory=dict)
+    label_space: LabelSpace | None = None
+
+
+class Reader(Protocol):
+    """A served format's reader: a request's graph under the limits; `label_space` names
+    semantic-label ids where the format has them."""
+
+    def __call__(
+        self, source: Any, limits: GraphLimits | None, label_space: LabelSpace | None = None, /
+    ) -> ReadGraph: ...
 
 
 Annotate = Callable[[Any, Path, Sequence[Mapping[str, Any]], Mapping[str, Any] | None], Path]
@@ -53,7 +64,7 @@ class GraphFormat:
     name: str  # as the API spells it; the CLI writes "_" as "-" (`cli_name`)
     title: str  # in messages: "a usable {title} graph"
     # A request's graph (parsed JSON, or a path where not `reads_json`) under the limits.
-    read: Callable[[Any, GraphLimits | None], ReadGraph] | None = None
+    read: Reader | None = None
     # `ceci import`: the input (parsed JSON, or a path where not `reads_json`) as our graph.
     load: Callable[[Any, ImportOptions], SceneGraph] | None = None
     reads_json: bool = True  # the CLI hands the readers parsed JSON, else the file's path
@@ -72,17 +83,21 @@ class GraphFormat:
 
 
 # ------------------------------------------------------------------------------ the entries
-def _read_ours(data: Any, limits: GraphLimits | None) -> ReadGraph:
-    return ReadGraph(SceneGraph.from_dict(data, limits))
+def _read_ours(
+    data: Any, limits: GraphLimits | None, label_space: LabelSpace | None = None
+) -> ReadGraph:
+    return ReadGraph(SceneGraph.from_dict(data, limits))  # labels are names: no label space
 
 
-def _read_spark_dsg(source: Any, limits: GraphLimits | None) -> ReadGraph:
-    read = spark_dsg.read_spark_dsg_input(source, limits)
+def _read_spark_dsg(
+    source: Any, limits: GraphLimits | None, label_space: LabelSpace | None = None
+) -> ReadGraph:
+    read = spark_dsg.read_spark_dsg_input(source, limits, label_space)
     return ReadGraph(read.converted.graph, read)
 
 
 def _load_spark_dsg(path: Any, options: ImportOptions) -> SceneGraph:
-    return spark_dsg.load_spark_dsg_json(path, options.mapping).graph
+    return spark_dsg.load_spark_dsg_json(path, options.mapping, options.label_space).graph
 
 
 def _load_house(path: Any, options: ImportOptions) -> SceneGraph:

@@ -25,6 +25,7 @@ from model.graph.scene_graph import (
 )
 from model.graph.types import GraphLimits
 from model.interop.spark_dsg_io import SparkDsgError, import_spark_dsg, load_spark_dsg
+from model.taxonomy.label_space import LabelSpace
 from model.taxonomy.raw_mapping import RawMapping, load_raw_mapping
 
 CECI_KEY = "ceci"  # reserved key in node and graph metadata written by `to_spark_dsg`
@@ -38,6 +39,11 @@ DSG_LAYER_NAMES: dict[str, Layer] = {
     "PLACES": Layer.PLACE,
     "OBJECTS": Layer.OBJECT,
 }
+# Where a warning about unnamed semantic labels points.
+LABELSPACE_HINT = (
+    "give the run's Hydra label space: the request's `labelspace` field, the CECI_LABELSPACE "
+    "setting or `--labelspace FILE`"
+)
 # What a malformed document can make spark_dsg's loader or the converter raise besides
 # SparkDsgError (e.g. TypeError for a graph `metadata` that is not an object).
 _UNREADABLE = (RuntimeError, TypeError, ValueError, KeyError, AttributeError, OverflowError)
@@ -53,12 +59,14 @@ class ConvertedGraph:
 
 
 def load_spark_dsg_json(
-    source: str | os.PathLike[str] | Mapping[str, Any], mapping: RawMapping | None = None
+    source: str | os.PathLike[str] | Mapping[str, Any],
+    mapping: RawMapping | None = None,
+    label_space: LabelSpace | None = None,
 ) -> ConvertedGraph:
     """Read a saved Spark-DSG graph (path, JSON text or parsed document) into our graph.
     Raises SparkDsgError, MissingExtraError or SceneGraphError."""
     loaded = load_spark_dsg(source)
-    return from_spark_dsg(loaded.dsg, mapping, load_warnings=loaded.warnings)
+    return from_spark_dsg(loaded.dsg, mapping, loaded.warnings, label_space)
 
 
 @dataclass(frozen=True, slots=True)
@@ -70,10 +78,13 @@ class SparkDsgInput:
 
 
 def read_spark_dsg_input(
-    source: Mapping[str, Any] | str | os.PathLike[str], limits: GraphLimits | None = None
+    source: Mapping[str, Any] | str | os.PathLike[str],
+    limits: GraphLimits | None = None,
+    label_space: LabelSpace | None = None,
 ) -> SparkDsgInput:
     """Read a request's Spark-DSG graph (parsed JSON, or a `.json`/`.sparkdsg` file) and convert
-    it, `nodes` held to `limits.max_nodes` before it is read. Raises SceneGraphError,
+    it (objects' semantic labels named by the graph's own labelspace, else `label_space`),
+    `nodes` held to `limits.max_nodes` before it is read. Raises SceneGraphError,
     GraphTooLargeError or MissingExtraError."""
     if limits is not None and isinstance(source, Mapping):
         nodes = source.get("nodes")
@@ -82,7 +93,7 @@ def read_spark_dsg_input(
     try:
         loaded = load_spark_dsg(source)
         dsg = loaded.dsg
-        converted = from_spark_dsg(dsg, load_warnings=loaded.warnings)
+        converted = from_spark_dsg(dsg, None, loaded.warnings, label_space)
     except SceneGraphError:
         raise
     except SparkDsgError as exc:
@@ -110,10 +121,14 @@ class _Imported:
 
 
 def from_spark_dsg(
-    dsg: Any, mapping: RawMapping | None = None, load_warnings: Sequence[str] = ()
+    dsg: Any,
+    mapping: RawMapping | None = None,
+    load_warnings: Sequence[str] = (),
+    label_space: LabelSpace | None = None,
 ) -> ConvertedGraph:
     """Convert a `DynamicSceneGraph` into our graph (rules: docs/formats.md), `load_warnings`
-    first. Raises SparkDsgError when no node is in a layer this model reads."""
+    first. An object's semantic label is named by the graph's own labelspace for its layer,
+    else by `label_space`. Raises SparkDsgError when no node is in a layer this model reads."""
     sd = import_spark_dsg("Spark-DSG conversion")
     raw_mapping = mapping or load_raw_mapping()
     layer_of = _layer_table(sd, dsg)
@@ -122,6 +137,7 @@ def from_spark_dsg(
     warnings: list[str] = list(load_warnings)
     skipped: Counter[str] = Counter()
     unnamed_labels: Counter[str] = Counter()
+    unnamed_objects: dict[int, int] = {}  # semantic label → objects it leaves unnamed
     bad_positions: list[str] = []
 
     imported: list[_Imported] = []
@@ -139,7 +155,14 @@ def from_spark_dsg(
         for flag in FLAGS:
             if bool(getattr(attrs, flag, False)):
                 meta[flag] = True
-        raw = _raw_name(sd, dsg, dnode, key, symbol, labelspaces, unnamed_labels)
+        given = label_space if layer is Layer.OBJECT else None
+        raw = _raw_name(sd, dsg, dnode, key, symbol, labelspaces, given)
+        if isinstance(raw, int):  # the graph's labelspace lacks it, or there is none
+            if layer is Layer.OBJECT and not labelspaces.get(key):
+                unnamed_objects[raw] = unnamed_objects.get(raw, 0) + 1
+            else:
+                unnamed_labels[f"layer {key[0]}"] += 1
+            raw = None
         label, raw_label = _label(raw, layer, raw_mapping)
         if "label" in ceci and isinstance(ceci["label"], str) and ceci["label"].strip():
             label = ceci["label"]
@@ -214,6 +237,8 @@ def from_spark_dsg(
         warnings.append(
             f"{count} node(s) in {where} have a semantic_label with no name in the labelspace"
         )
+    if unnamed_objects:
+        warnings.append(_unnamed_warning(unnamed_objects, label_space))
     if bad_positions:
         warnings.append(
             f"{len(bad_positions)} node(s) have no finite position: {sorted(bad_positions)[:10]}"
@@ -272,9 +297,10 @@ def _raw_name(
     key: tuple[int, int],
     symbol: str,
     labelspaces: dict[tuple[int, int], Any],
-    unnamed: Counter[str],
-) -> str | None:
-    """The node's name, else its semantic label's name in the labelspace, else None."""
+    given: LabelSpace | None,
+) -> str | int | None:
+    """The node's name, else its semantic label's name in the graph's labelspace for the layer
+    (else in `given`); the semantic label itself when nothing names it; None without one."""
     attrs = dnode.attributes
     name = str(getattr(attrs, "name", "") or "").strip()
     if name and name != symbol:
@@ -285,11 +311,27 @@ def _raw_name(
     if key not in labelspaces:
         labelspaces[key] = _labelspace(dsg, key)
     space = labelspaces[key]
-    category = space.get_category(int(semantic)) if space else None
-    if not category:
-        unnamed[f"layer {key[0]}"] += 1
-        return None
-    return str(category)
+    if space:
+        category = space.get_category(int(semantic))
+    else:
+        category = given.names.get(int(semantic)) if given is not None else None
+    return str(category) if category else int(semantic)
+
+
+def _unnamed_warning(unnamed: Mapping[int, int], given: LabelSpace | None) -> str:
+    """One warning for the objects whose semantic labels nothing names."""
+    count = sum(unnamed.values())
+    ids = sorted(unnamed)
+    shown = ", ".join(map(str, ids[:20])) + (f" and {len(ids) - 20} more" if len(ids) > 20 else "")
+    if given is None:
+        return (
+            f"{count} object(s) have a semantic_label but no name (labels {shown}) and the graph "
+            f"carries no labelspace for them: they are 'unknown'; {LABELSPACE_HINT}"
+        )
+    return (
+        f"{count} object(s) have a semantic_label that label space {given.name!r} does not name "
+        f"(labels {shown}): they are 'unknown'"
+    )
 
 
 def _labelspace(dsg: Any, key: tuple[int, int]) -> Any:
@@ -339,9 +381,12 @@ def _resolve_id_collisions(imported: list[_Imported], warnings: list[str]) -> No
 
 
 def _building_edges(nodes: list[Node], contains: list[Edge], warnings: list[str]) -> list[Edge]:
-    """`contains` edges putting parentless rooms in a building; synthesizes one if none exists."""
+    """`contains` edges putting parentless rooms and places (a place Hydra left in no room) in a
+    building; synthesizes one if none exists."""
     has_parent = {e.target for e in contains}
-    orphans = [n.id for n in nodes if n.layer is Layer.ROOM and n.id not in has_parent]
+    orphans = [
+        n.id for n in nodes if n.layer in (Layer.ROOM, Layer.PLACE) and n.id not in has_parent
+    ]
     buildings = [n for n in nodes if n.layer is Layer.BUILDING]
     if not buildings:
         taken = {n.id for n in nodes}
@@ -355,7 +400,7 @@ def _building_edges(nodes: list[Node], contains: list[Edge], warnings: list[str]
         return [Edge(buildings[0].id, rid) for rid in orphans]
     if orphans:
         warnings.append(
-            f"{len(orphans)} room(s) have no building parent and the graph has "
+            f"{len(orphans)} room(s) or place(s) have no building parent and the graph has "
             f"{len(buildings)} buildings; they are left without one"
         )
     return []

@@ -17,6 +17,8 @@ from model.interop.spark_dsg import (
     json_metadata,
 )
 from model.interop.spark_dsg_io import SparkDsgError, import_spark_dsg, save_spark_dsg
+from model.work_budget import WorkBudget
+from model.work_budget import check as check_budget
 
 AFFORDANCE_KEY = "affordance"
 PLAN_KEY = "plan"
@@ -28,16 +30,20 @@ _EXPORT: dict[Layer, tuple[str, str, str]] = {
     Layer.PLACE: ("PLACES", "PlaceNodeAttributes", "p"),
     Layer.OBJECT: ("OBJECTS", "ObjectNodeAttributes", "O"),
 }
+BUDGET_EVERY = 1000  # nodes converted between two checks of the caller's WorkBudget
 _SYMBOL = re.compile(r"^([A-Za-z])\((\d+)\)$")
 
 
-def to_spark_dsg(graph: SceneGraph) -> tuple[Any, dict[str, int]]:
-    """Our graph as a `DynamicSceneGraph`, with the map from our ids to Spark-DSG integer ids."""
+def to_spark_dsg(graph: SceneGraph, budget: WorkBudget | None = None) -> tuple[Any, dict[str, int]]:
+    """Our graph as a `DynamicSceneGraph`, with the map from our ids to Spark-DSG integer ids.
+    Raises WorkCancelled when `budget` stops it (checked every `BUDGET_EVERY` nodes)."""
     sd = import_spark_dsg("Spark-DSG export")
     dsg = sd.DynamicSceneGraph()
     symbols = _assign_symbols(sd, graph)
     problems: list[str] = []
-    for node in graph.nodes:
+    for i, node in enumerate(graph.nodes):
+        if i % BUDGET_EVERY == 0:
+            check_budget(budget)
         layer_name, attrs_cls, _ = _EXPORT[node.layer]
         attrs = getattr(sd, attrs_cls)()
         attrs.position = list(node.position) if node.position is not None else [0.0, 0.0, 0.0]
@@ -58,6 +64,7 @@ def to_spark_dsg(graph: SceneGraph) -> tuple[Any, dict[str, int]]:
             continue
         if not dsg.add_node(getattr(sd.DsgLayers, layer_name), symbols[node.id], attrs):
             problems.append(f"node {node.id!r}: Spark-DSG refused it as {symbols[node.id]}")
+    check_budget(budget)
     for e in graph.edges:
         dsg.insert_edge(symbols[e.source], symbols[e.target])
     if graph.metadata:

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import io
-import os
 import pickle
 import struct
 import zipfile
@@ -15,6 +14,7 @@ import torch
 from torch import Tensor, nn
 
 from model.files import file_sha256 as file_sha256  # re-exported: the one file hash
+from model.files import write_atomic
 from model.nn.config import ContextConfig, ContextTrainConfig, ModelConfig, TrainConfig
 from model.nn.context import ContextNet
 from model.nn.gcn import CECINet
@@ -153,13 +153,7 @@ def save_checkpoint(
     p.parent.mkdir(parents=True, exist_ok=True)
     buffer = io.BytesIO()  # a stream: the zip's folder is "archive/", not the file's name
     torch.save(payload, buffer)
-    tmp = p.with_name(f".{p.name}.{os.getpid()}.tmp")  # same folder: os.replace is atomic
-    try:
-        tmp.write_bytes(buffer.getbuffer())
-        os.replace(tmp, p)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
+    write_atomic(p, buffer.getvalue())  # OutputWriteError naming `p`; the old file stays
     return p
 
 
@@ -220,8 +214,11 @@ def build_network(config: ModelConfig | ContextConfig) -> CECINet | ContextNet:
 
 
 def fit_problems(state: dict[str, Tensor], net: nn.Module) -> list[str]:
-    """Every tensor of `state` that does not fit `net`: missing, unexpected or misshapen."""
-    expected = {k: tuple(v.shape) for k, v in net.state_dict().items()}
+    """Every tensor of `state` that does not fit `net`: missing, unexpected, misshapen, of
+    another dtype, or not a plain tensor over exactly its own bytes (an expanded view, or a view
+    into a larger storage). Reads shapes, strides and sizes only, never the values."""
+    reference = net.state_dict()
+    expected = {k: tuple(v.shape) for k, v in reference.items()}
     problems = [
         f"{k}: missing"
         for k in expected
@@ -232,6 +229,13 @@ def fit_problems(state: dict[str, Tensor], net: nn.Module) -> list[str]:
             problems.append(f"{k}: unexpected key")
         elif tuple(v.shape) != expected[k]:
             problems.append(f"{k}: shape {tuple(v.shape)}, expected {expected[k]}")
+        elif v.dtype != reference[k].dtype:
+            problems.append(f"{k}: dtype {v.dtype}, expected {reference[k].dtype}")
+        elif not v.is_contiguous() or v.untyped_storage().nbytes() != v.numel() * v.element_size():
+            problems.append(
+                f"{k}: stored as {v.untyped_storage().nbytes():,} bytes with strides "
+                f"{tuple(v.stride())}, expected {v.numel() * v.element_size():,} contiguous bytes"
+            )
     return problems
 
 
@@ -239,8 +243,8 @@ def _read(p: Path, where: str) -> tuple[dict[str, Any], str]:
     """The checkpoint's dict and architecture, with every required key."""
     if not p.is_file():
         raise CheckpointError(f"{where} not found (expected a .pt file)")
-    try:
-        raw = torch.load(p, map_location="cpu", weights_only=True)
+    try:  # mapped, not read: no tensor's bytes are touched before its shape and size pass
+        raw = torch.load(p, map_location="cpu", weights_only=True, mmap=True)
     except _LOAD_ERRORS as exc:
         raise CheckpointError(
             f"{where} is corrupt or not a checkpoint: {type(exc).__name__}: {exc}"

@@ -63,6 +63,8 @@ class ContextConfig:
     # composite room labels ("Tie: Bedroom & Office") read as the mean of their types; off: as
     # no type (as a network trained without it read them)
     composite_room_types: bool = False
+    # the known outcomes of other objects (named sub-categories, inspections) as input
+    evidence: bool = False
 
     def __post_init__(self) -> None:
         if min(self.num_labels, self.num_classes, self.num_outputs, self.hidden) < 1:
@@ -106,6 +108,9 @@ class ContextTrainConfig:
     room_weight: float = 1.0  # weight of the room-level loss
     folds: int = 5  # scene folds for the out-of-fold calibration data (0: no calibration)
     precision: str = "float64"  # training arithmetic; float64 keeps DDP runs equal
+    # with an evidence network: the chance a graph copy reveals no object's truth in an epoch
+    # (else a fraction uniform in [0, 1] of its labelled objects)
+    reveal_none: float = 0.25
 
     def __post_init__(self) -> None:
         if min(self.epochs, self.batch_size, self.patience, self.threads) < 1:
@@ -118,6 +123,8 @@ class ContextTrainConfig:
             )
         if not 0.0 <= self.room_type_dropout <= 1.0:
             raise ValueError("ContextTrainConfig.room_type_dropout must be within [0, 1]")
+        if not 0.0 <= self.reveal_none <= 1.0:
+            raise ValueError("ContextTrainConfig.reveal_none must be within [0, 1]")
         if self.precision not in ("float64", "float32"):
             raise ValueError("ContextTrainConfig.precision must be 'float64' or 'float32'")
         if self.folds == 1 or self.folds < 0:

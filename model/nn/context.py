@@ -4,11 +4,16 @@ Rooms and buildings read log(1 + count) of their objects' classes; states come b
 objects. Heads, all [*, A]: `distribution` (per-category softmax logits), `success` (one sigmoid
 per affordance) and `room`, a hazard model P = 1 - exp(-(w_a · H_observed + H_unseen)) with
 H_observed the sum of softplus(z_ia) over the room's objects and H_unseen = softplus(W_q h_room).
-Success and room logits pass through per-output calibration `scale * z + shift`.
+Success and room logits pass through per-output calibration `scale * z + shift`. With
+`config.evidence`, the known outcomes of other objects (`model.nn.evidence`) enter each object's
+state, its success logit and its room's unseen hazard, and a known outcome is certain in its
+room's observed hazard.
 """
 
 from __future__ import annotations
 
+import copy
+import functools
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -20,6 +25,7 @@ from torch import Tensor, nn
 from model.data.encoding import EncodedGraph
 from model.nn.categories import category_mask
 from model.nn.config import ContextConfig
+from model.nn.evidence import FEATURES_PER_OUTPUT, KnownOutcomes, evidence_features
 from model.taxonomy.room_types import MAX_TYPES_PER_ROOM
 from model.taxonomy.taxonomy import UNKNOWN_LABEL, Taxonomy
 
@@ -65,6 +71,30 @@ class ContextInputs:
     obj_room: np.ndarray  # int64 [M]: room position, -1 none
     obj_bld: np.ndarray  # int64 [M]: building position, -1 none
     obj_cat: np.ndarray  # int64 [M]: category index
+    # What is known of some objects (`model.nn.evidence`); all zero/False when nothing is
+    obj_known: np.ndarray | None = None  # bool [M, A]: outcomes known (own slice)
+    obj_afforded: np.ndarray | None = None  # bool [M, A]: known and afforded
+    obj_evidence: np.ndarray | None = None  # float32 [M, 6A]: others' outcomes, leave-one-out
+    room_evidence: np.ndarray | None = None  # float32 [R, 6A]: the room's and building's
+
+    def with_outcomes(
+        self, outcomes: KnownOutcomes, category_sizes: Sequence[int]
+    ) -> ContextInputs:
+        """A copy that knows `outcomes` (bool [M, A] each, rows of obj_rows)."""
+        own = _slice_mask(tuple(category_sizes))[self.obj_cat]  # [M, A]
+        obj_ev, room_ev = evidence_features(
+            outcomes,
+            self.obj_room,
+            self.obj_bld,
+            len(self.room_rows),
+            len(self.bldg_rows),
+            self.room_bld,
+            own,
+        )
+        out = copy.copy(self)
+        out.obj_known, out.obj_afforded = outcomes.known & own, outcomes.afforded & own
+        out.obj_evidence, out.room_evidence = obj_ev, room_ev
+        return out
 
 
 def _parents(enc: EncodedGraph) -> np.ndarray:
@@ -218,7 +248,33 @@ def collate(items: Sequence[ContextInputs]) -> ContextInputs:
         obj_room=cat("obj_room", r_off),
         obj_bld=cat("obj_bld", b_off),
         obj_cat=cat("obj_cat"),
+        **_collate_outcomes(items),
     )
+
+
+_OUTCOME_FIELDS = ("obj_known", "obj_afforded", "obj_evidence", "room_evidence")
+
+
+def _collate_outcomes(items: Sequence[ContextInputs]) -> dict[str, np.ndarray | None]:
+    """The outcome fields of `collate`: None where no item has any, else zeros fill the gaps."""
+    given = [x for x in items if x.obj_known is not None]
+    if not given:
+        return dict.fromkeys(_OUTCOME_FIELDS)
+    a = given[0].obj_known.shape[1]  # type: ignore[union-attr]
+    width = {"obj_known": a, "obj_afforded": a, "obj_evidence": FEATURES_PER_OUTPUT * a}
+    width["room_evidence"] = FEATURES_PER_OUTPUT * a
+    out: dict[str, np.ndarray | None] = {}
+    for name in _OUTCOME_FIELDS:
+        rows = "room_rows" if name == "room_evidence" else "obj_rows"
+        dtype = np.float32 if name.endswith("evidence") else bool
+        parts = [
+            v
+            if (v := getattr(x, name)) is not None
+            else np.zeros((len(getattr(x, rows)), width[name]), dtype)
+            for x in items
+        ]
+        out[name] = np.concatenate(parts)
+    return out
 
 
 @dataclass(slots=True)
@@ -245,10 +301,17 @@ DISTINCT_MIN_OBJECTS = 256
 
 
 def distinct_objects(x: ContextInputs) -> tuple[np.ndarray, np.ndarray]:
-    """Objects with the same (class, room, building) have the same inputs, hence outputs:
-    int64 [U] the first object of each distinct triple, and int64 [M] each object's triple."""
+    """Objects with the same (class, room, building, own known outcomes) have the same inputs,
+    hence outputs (others' outcomes are the room's and building's less their own): int64 [U]
+    the first object of each distinct key, and int64 [M] each object's key."""
     nr, nb = len(x.room_rows), len(x.bldg_rows)
     key = (x.obj_label * (nr + 1) + (x.obj_room + 1)) * (nb + 1) + (x.obj_bld + 1)  # [M]
+    if x.obj_known is not None and x.obj_afforded is not None and x.obj_known.any():
+        bits = np.concatenate([x.obj_known, x.obj_afforded], axis=1)  # [M, 2A]
+        code = bits.astype(np.int64) @ (np.int64(1) << np.arange(bits.shape[1], dtype=np.int64))
+        key = np.stack([key, code], axis=1)  # [M, 2]
+        _, first, inverse = np.unique(key, axis=0, return_index=True, return_inverse=True)
+        return first, inverse.reshape(-1)
     _, first, inverse = np.unique(key, return_index=True, return_inverse=True)
     return first, inverse.reshape(-1)
 
@@ -283,6 +346,13 @@ class ContextNet(nn.Module):
             # one success logit per (class, room type, output), added where the room has a type
             self.class_type = nn.Embedding(config.num_classes * max(config.num_room_types, 1), a)
             nn.init.zeros_(self.class_type.weight)
+        if config.evidence:  # others' known outcomes: into the object, its success, its room
+            width = FEATURES_PER_OUTPUT * a
+            self.object_evidence = nn.Linear(width, h, bias=False)
+            self.success_evidence = nn.Linear(width, a, bias=False)
+            self.room_evidence = nn.Linear(width, a, bias=False)
+            for layer in (self.success_evidence, self.room_evidence):
+                nn.init.zeros_(layer.weight)
         # softplus(0.5413) = 1: observed objects start as independent (the product rule)
         self.room_observed = nn.Parameter(torch.full((a,), OBSERVED_INIT))
         for name in ("success", "room"):
@@ -316,9 +386,20 @@ class ContextNet(nn.Module):
         room_term = self.object_from_room(_pad(hr))  # [R + 1, H]: per room; row R, none: bias
         o = o + room_term.index_select(0, _rows(x.obj_room[first], nr))
         o = o + self.object_from_building(hb_pad).index_select(0, _rows(x.obj_bld[first], nb))
+        evidence = self.config.evidence  # the layers run even on no evidence (as DDP needs)
+        if evidence:
+            width = self.object_evidence.in_features
+            obj_ev = (
+                t(x.obj_evidence[first]).to(dtype)
+                if x.obj_evidence is not None
+                else o.new_zeros(len(label), width)
+            )  # [U, 6A]
+            o = o + self.object_evidence(obj_ev)
         ho = drop(F.relu(o), "object1")  # [U, H]
         ho = drop(F.relu(self.object_hidden(ho)), "object2")  # [U, H]
         distribution, raw_success = self.distribution_head(ho), self.success_head(ho)  # [U, A]
+        if evidence:
+            raw_success = raw_success + self.success_evidence(obj_ev)
         if self.config.class_type_term:
             obj_types, obj_weights = object_room_mix(x, types, weights)  # [M, K + 1] each
             num_types = max(self.config.num_room_types, 1)
@@ -331,15 +412,30 @@ class ContextNet(nn.Module):
         success = raw_success * self.success_scale + self.success_shift  # [M, A]
         # Observed hazard per room: sum over its objects of softplus(raw logit), own slice only.
         own = self._slices.index_select(0, t(x.obj_cat)) & t(x.obj_room >= 0)[:, None]  # [M, A]
-        contrib = F.softplus(raw_success.detach()) * own  # [M, A]
+        contrib = F.softplus(raw_success.detach())  # [M, A]
+        if evidence and x.obj_known is not None and x.obj_afforded is not None:
+            # a known outcome is certain: a hazard of KNOWN_HAZARD for yes, 0 for no
+            known = t(x.obj_known)  # [M, A]
+            sure = t(x.obj_afforded).to(contrib.dtype) * KNOWN_HAZARD  # [M, A]
+            contrib = torch.where(known, sure, contrib)
+        contrib = contrib * own
         observed = hr.new_zeros(nr + 1, contrib.shape[1])  # [R + 1, A]; row R: the roomless
         observed = observed.index_add(0, _rows(x.obj_room, nr), contrib)[:nr]  # [R, A]
-        hazard = F.softplus(self.room_observed) * observed + F.softplus(self.room_head(hr))
+        unseen = self.room_head(hr)  # [R, A]
+        if evidence:
+            room_ev = (
+                t(x.room_evidence).to(dtype)
+                if x.room_evidence is not None
+                else hr.new_zeros(nr, self.room_evidence.in_features)
+            )  # [R, 6A]
+            unseen = unseen + self.room_evidence(room_ev)
+        hazard = F.softplus(self.room_observed) * observed + F.softplus(unseen)
         room = hazard_logit(hazard) * self.room_scale + self.room_shift  # [R, A]
         return ContextOutputs(distribution, success, room)
 
 
 OBSERVED_INIT = 0.5413248546129181  # softplus^-1(1)
+KNOWN_HAZARD = 30.0  # a known afforder's hazard: its room holds one with P = 1 - e^-30
 HAZARD_MIN = 1e-6  # hazards below this are read as this (P ~ 1e-6), keeping the logit finite
 
 
@@ -347,3 +443,11 @@ def hazard_logit(hazard: Tensor) -> Tensor:
     """logit(1 - exp(-h)) = h + log(1 - exp(-h)), stably, for h >= 0 (clamped at HAZARD_MIN)."""
     h = hazard.clamp(min=HAZARD_MIN)
     return h + torch.log(-torch.expm1(-h))
+
+
+@functools.lru_cache(maxsize=8)
+def _slice_mask(category_sizes: tuple[int, ...]) -> np.ndarray:
+    """bool [C, A]: `category_mask` as a numpy array (read-only, shared)."""
+    mask = category_mask(category_sizes).numpy()
+    mask.flags.writeable = False
+    return mask

@@ -37,6 +37,8 @@ class Prediction:
     sources: dict[str, str] = field(default_factory=dict)
     # With `explain`: node id → its leave-one-out reasons (model.nn.explain)
     explanations: dict[str, Explanation] = field(default_factory=dict)
+    # The request's observations, checked: node id → {affordance: afforded}
+    observed: dict[str, dict[str, bool]] = field(default_factory=dict)
 
 
 @dataclass(frozen=True, slots=True)

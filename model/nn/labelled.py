@@ -1,7 +1,12 @@
-"""Label evidence, the open vocabulary and explanations, composed around a context estimate."""
+"""Label evidence, the open vocabulary and explanations, composed around a context estimate.
+
+A request's unknown labels are looked up in one batch before encoding (at most `MAX_LOOKUPS`
+distinct ones; the rest stay unknown, with a warning), and every stage checks its `WorkBudget`.
+"""
 
 from __future__ import annotations
 
+from collections.abc import Iterator, Sequence
 from typing import Any, Protocol
 
 from model.data.encoding import EncodedGraph
@@ -9,9 +14,14 @@ from model.graph.scene_graph import Layer, SceneGraph
 from model.nn.estimates import Prediction
 from model.nn.explain import ContextModel, ExplainConfig
 from model.nn.explain import explain as explain_graph
+from model.nn.observations import Observation
 from model.taxonomy.label_evidence import LabelConfig, apply_label_evidence
-from model.taxonomy.open_vocab import DEFAULT_THRESHOLD, LazyOpenVocabulary
-from model.taxonomy.raw_mapping import RawMapping
+from model.taxonomy.open_vocab import DEFAULT_THRESHOLD, Found, LazyOpenVocabulary
+from model.taxonomy.raw_mapping import LabelSource, RawMapping, Resolution
+from model.work_budget import WorkBudget
+from model.work_budget import check as check_budget
+
+MAX_LOOKUPS = 4096  # distinct labels one request may send to the open vocabulary
 
 
 class ContextPredictor(ContextModel, Protocol):
@@ -20,7 +30,12 @@ class ContextPredictor(ContextModel, Protocol):
     mapping: RawMapping
 
     def predict_with_encoding(
-        self, graph: SceneGraph, mapping: RawMapping | None = None
+        self,
+        graph: SceneGraph,
+        mapping: RawMapping | None = None,
+        *,
+        observations: Sequence[Observation] = (),
+        named: bool = False,
     ) -> tuple[Prediction, EncodedGraph]: ...
 
 
@@ -32,21 +47,52 @@ class LabelOptions:
         self.label_config: LabelConfig = LabelConfig()
         self.explain_config: ExplainConfig = ExplainConfig()
         self.open_vocab_threshold = DEFAULT_THRESHOLD
-        self._mapping: RawMapping | None = None
-        self._vocab: Any = None
+        self.max_lookups = MAX_LOOKUPS
+        self._vocab: LazyOpenVocabulary | None = None
 
-    def mapping(self, base: RawMapping) -> RawMapping:
-        """`base` with the (lazily loaded) open vocabulary as its fallback."""
-        if self._mapping is None:
+    def vocabulary(self, base: RawMapping) -> LazyOpenVocabulary:
+        """The open vocabulary over `base` (loaded on first use)."""
+        if self._vocab is None:
             self._vocab = LazyOpenVocabulary(base, self.open_vocab_threshold)
-            self._mapping = base.with_fallback(self._vocab)
-        return self._mapping
+        return self._vocab
 
     def warm(self, base: RawMapping) -> str | None:
         """Load the open vocabulary now; the reason it is unavailable, or None."""
-        self.mapping(base)
-        self._vocab.load()
-        return self._vocab.error
+        vocab = self.vocabulary(base)
+        vocab.load()
+        return vocab.error
+
+    def needs_lookups(self, base: RawMapping, graph: SceneGraph) -> bool:
+        """Whether reading `graph`'s labels would ask the open vocabulary for a label it has not
+        looked up yet (work that grows with the input)."""
+        vocab = self.vocabulary(base).load()
+        if vocab is None:
+            return False
+        return any(not vocab.cached(t) for t in _unknown_labels(base, graph))
+
+    def request_mapping(
+        self, base: RawMapping, graph: SceneGraph, budget: WorkBudget | None = None
+    ) -> tuple[RawMapping, dict[str, Found], list[str]]:
+        """`base` with a fallback holding the open vocabulary's answers for `graph`'s unknown
+        labels (looked up in one batch, at most `max_lookups`), those answers, and warnings."""
+        vocab = self.vocabulary(base).load()
+        if vocab is None:
+            return base, {}, []
+        unknown = list(_unknown_labels(base, graph))
+        notes = []
+        if len(unknown) > self.max_lookups:
+            notes.append(
+                f"{len(unknown) - self.max_lookups:,} label(s) stay unknown: the open vocabulary "
+                f"looks up at most {self.max_lookups:,} distinct labels per request"
+            )
+            unknown = unknown[: self.max_lookups]
+        found = vocab.lookup(unknown, budget)
+
+        def fallback(label: str) -> Resolution | None:
+            hit = found.get(label)
+            return hit[1] if hit is not None else None
+
+        return base.with_fallback(fallback), found, notes
 
     def predict(
         self,
@@ -55,14 +101,26 @@ class LabelOptions:
         use_labels: bool,
         explain: bool,
         focus: str | None = None,
+        budget: WorkBudget | None = None,
+        *,
+        observations: Sequence[Observation] = (),
     ) -> Prediction:
         """`predictor`'s estimate of `graph` with label evidence (`use_labels`) and reasons
-        (`explain`, ranked by affordance `focus` where a node's category has it)."""
-        mapping = self.mapping(predictor.mapping) if use_labels else predictor.mapping
-        prediction, enc = predictor.predict_with_encoding(graph, mapping)
+        (`explain`, ranked by affordance `focus` where a node's category has it). Raises
+        WorkCancelled when `budget` stops it (checked between stages and label batches)."""
+        check_budget(budget)
+        mapping, found, notes = predictor.mapping, dict[str, Found](), list[str]()
+        if use_labels:
+            mapping, found, notes = self.request_mapping(predictor.mapping, graph, budget)
+        check_budget(budget)
+        prediction, enc = predictor.predict_with_encoding(
+            graph, mapping, observations=observations, named=use_labels
+        )
+        check_budget(budget)
         evidence: dict[str, Any] = {}
         if use_labels:
-            prediction.warnings.extend(self._open_vocab_notes(graph, mapping, prediction))
+            prediction.warnings.extend(notes)
+            prediction.warnings.extend(self._open_vocab_notes(graph, mapping, found, prediction))
             node = graph.node
             labels = {
                 nid: (n.label, n.raw_label, prediction.classes[nid])
@@ -80,6 +138,7 @@ class LabelOptions:
             evidence = result.evidence
             _raise_rooms(graph, prediction)
         if explain:
+            check_budget(budget)
             prediction.explanations = explain_graph(
                 predictor,
                 graph,
@@ -89,10 +148,15 @@ class LabelOptions:
                 self.explain_config,
                 focus,
             )
+            check_budget(budget)
         return prediction
 
     def _open_vocab_notes(
-        self, graph: SceneGraph, mapping: RawMapping, prediction: Prediction
+        self,
+        graph: SceneGraph,
+        mapping: RawMapping,
+        found: dict[str, Found],
+        prediction: Prediction,
     ) -> list[str]:
         """What the open vocabulary resolved in this graph, and why it could not, if so."""
         vocab = self._vocab
@@ -103,9 +167,9 @@ class LabelOptions:
             if unknown:
                 return [f"open-vocabulary labels are off: {vocab.error}"]
             return []
-        if not vocab.used:
+        if not any(res is not None for _, res in found.values()):
             return []
-        found: dict[str, list[str]] = {}  # label text → the nodes it names, for matched labels
+        named: dict[str, list[str]] = {}  # label text → the nodes it names, for matched labels
         known: dict[str | None, bool] = {None: False}
         resolve = mapping.resolve
         for n in graph.nodes:
@@ -117,9 +181,9 @@ class LabelOptions:
                     assert text is not None
                     hit = known[text] = resolve(text).similarity is not None
                 if hit:
-                    found.setdefault(str(text), []).append(n.id)
+                    named.setdefault(str(text), []).append(n.id)
         notes = []
-        for text, nodes in found.items():
+        for text, nodes in named.items():
             res = resolve(text)
             what = res.cls if res.cls is not None else "not an object"
             shown = ", ".join(repr(i) for i in nodes[:3]) + (" ..." if len(nodes) > 3 else "")
@@ -128,6 +192,20 @@ class LabelOptions:
                 f"open vocabulary: node(s) {shown}"
             )
         return notes
+
+
+def _unknown_labels(base: RawMapping, graph: SceneGraph) -> Iterator[str]:
+    """The distinct labels and raw labels of `graph`'s objects that `base` does not know."""
+    seen: set[str] = set()
+    resolve, unknown = base.resolve, LabelSource.UNKNOWN
+    for n in graph.nodes:
+        if n.layer is not Layer.OBJECT:
+            continue
+        for text in (n.label, n.raw_label):
+            if text and text not in seen:
+                seen.add(text)
+                if resolve(text).source is unknown:
+                    yield text
 
 
 def _raise_rooms(graph: SceneGraph, prediction: Prediction) -> None:

@@ -19,13 +19,16 @@ from model.nn.checkpoint import (
 )
 from model.nn.context import ContextNet, LabelLayout, context_inputs
 from model.nn.estimates import Estimates, ModelInfo, Prediction
+from model.nn.evidence import KnownOutcomes
 from model.nn.gcn import CECINet, normalized_adjacency
 from model.nn.labelled import LabelOptions
+from model.nn.observations import Observation, apply_observations, known_outcomes, observed
 from model.nn.trained_taxonomy import compare, restricted_mapping, taxonomy_record
 from model.paths import DEFAULT_CHECKPOINT
 from model.taxonomy.raw_mapping import RawMapping, load_raw_mapping
 from model.taxonomy.room_types import RoomTypes, load_room_types
 from model.taxonomy.taxonomy import Taxonomy, load_taxonomy
+from model.work_budget import WorkBudget
 
 __all__ = [
     "DEFAULT_CHECKPOINT",
@@ -150,11 +153,14 @@ class Predictor:
         """float64 [N, A]: each room row's room-level estimates (other rows 0)."""
         return self.forward_all(enc).rooms
 
-    def forward_all(self, enc: EncodedGraph, rooms: bool = True) -> Estimates:
+    def forward_all(
+        self, enc: EncodedGraph, rooms: bool = True, outcomes: KnownOutcomes | None = None
+    ) -> Estimates:
         """All three estimates of one forward pass, as float64 [N, A] arrays (with `rooms`
-        False, the room-level estimates are left out: all 0)."""
+        False, the room-level estimates are left out: all 0), knowing `outcomes` (bool [N, A]
+        each) where the network reads them."""
         n, a = enc.num_nodes, self.taxonomy.num_outputs
-        dist, success, room = self._heads(enc, rooms)
+        dist, success, room = self._heads(enc, rooms, outcomes)
         est = Estimates(np.zeros((n, a)), np.zeros((n, a)), np.zeros((n, a)))
         rows = np.flatnonzero(enc.category >= 0)  # [K]
         est.distribution[rows], est.success[rows] = dist, success
@@ -162,11 +168,17 @@ class Predictor:
             est.rooms[enc.labels == self._layout.room] = room
         return est
 
+    @property
+    def reads_evidence(self) -> bool:
+        """Whether the network reads other objects' known outcomes."""
+        return isinstance(self.model, ContextNet) and self.model.config.evidence
+
     def _heads(
-        self, enc: EncodedGraph, rooms: bool = True
+        self, enc: EncodedGraph, rooms: bool = True, outcomes: KnownOutcomes | None = None
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """float64 [K, A] distributions and success of the category rows (in row order), and
-        [R, A] estimates of the room rows (in row order; empty without `rooms`)."""
+        [R, A] estimates of the room rows (in row order; empty without `rooms`), knowing
+        `outcomes` (bool [N, A] each) where the network reads them."""
         self._apply_threads()
         n, a = enc.num_nodes, self.taxonomy.num_outputs
         rows = np.flatnonzero(enc.category >= 0)  # [K]
@@ -180,6 +192,9 @@ class Predictor:
             room = independence_product(enc, probs)[room_rows] if rooms else np.zeros((0, a))
             return probs[rows], probs[rows], room
         x = context_inputs(enc, self._layout, self.model.config)  # x.obj_rows == rows
+        if outcomes is not None and self.model.config.evidence:
+            known = KnownOutcomes(outcomes.known[x.obj_rows], outcomes.afforded[x.obj_rows])
+            x = x.with_outcomes(known, self.model.config.category_sizes)
         with torch.inference_mode():
             out = self.model(x)
             cat = torch.from_numpy(x.obj_cat)  # [K]
@@ -218,20 +233,47 @@ class Predictor:
         use_labels: bool = False,
         explain: bool = False,
         focus: str | None = None,
+        *,
+        budget: WorkBudget | None = None,
+        observations: Sequence[Observation] = (),
     ) -> Prediction:
         """Distributions and success probabilities for every node whose class has an affordance
-        category, and room-level estimates for every room."""
+        category, and room-level estimates for every room. With `use_labels`, named objects'
+        annotations are input to the others' estimates; `observations` fix their objects'
+        success and, likewise, inform the others. Raises ObservationError for observations that
+        do not fit the graph, WorkCancelled when `budget` stops it."""
         if not (use_labels or explain):
-            return self.predict_with_encoding(graph)[0]
-        return self.labels.predict(self, graph, use_labels, explain, focus)
+            prediction = self.predict_with_encoding(graph, observations=observations)[0]
+        else:
+            prediction = self.labels.predict(
+                self, graph, use_labels, explain, focus, budget, observations=observations
+            )
+        apply_observations(graph, prediction, prediction.observed)
+        return prediction
 
     def predict_with_encoding(
-        self, graph: SceneGraph, mapping: RawMapping | None = None
+        self,
+        graph: SceneGraph,
+        mapping: RawMapping | None = None,
+        *,
+        observations: Sequence[Observation] = (),
+        named: bool = False,
     ) -> tuple[Prediction, EncodedGraph]:
         """The context estimate of `graph` encoded by `mapping` (default: `self.mapping`), and
-        that encoding."""
+        that encoding. A network that reads evidence also reads the `observations` and, with
+        `named`, the annotations that objects' names give through `mapping`."""
         enc = self.encode(graph, mapping)
+        seen = observed(graph, enc, observations, self.taxonomy)
+        outcomes = None
+        if self.reads_evidence and (seen or named):
+            by_name = (mapping or self.mapping) if named else None
+            outcomes = known_outcomes(graph, enc, self.taxonomy, seen, by_name)
         warnings = [*graph.warnings, *enc.warnings, *self._untrained_warnings(graph, enc)]
+        if seen and not self.reads_evidence:
+            warnings.append(
+                f"model {self.info.name} {self.info.version} reads no evidence: observations fix "
+                "their own objects' success only, and no other estimate moves"
+            )
         ids = _objects(enc.node_ids)  # [N] str
         # Input labels are the classes, then the structural labels: rows below n_classes are
         # exactly the object nodes that resolved to a class (buildings and rooms never do).
@@ -246,11 +288,11 @@ class Predictor:
         room_rows = np.flatnonzero(enc.labels == self._layout.room)  # [R]
         rows = np.flatnonzero(enc.category >= 0)  # [K] rows with a category, in input order
         cats = enc.category[rows]  # [K]
-        dist, succ, room_probs = self._heads(enc)
+        dist, succ, room_probs = self._heads(enc, outcomes=outcomes)
         rooms = self._room_dicts(ids, room_rows, room_probs)
         head = self.has_success_head
         if not rows.size:
-            return Prediction({}, {}, classes, warnings, {}, rooms, head), enc
+            return Prediction({}, {}, classes, warnings, {}, rooms, head, observed=seen), enc
         dist_lists = self._slices(dist, cats).tolist()  # [K, W]
         success_lists = self._slices(succ, cats).tolist() if head else dist_lists
         row_ids = ids[rows].tolist()
@@ -259,7 +301,9 @@ class Predictor:
         affordances = dict(zip(row_ids, map(dict, map(zip, affs, dist_lists)), strict=True))
         success = dict(zip(row_ids, map(dict, map(zip, affs, success_lists)), strict=True))
         categories = dict(zip(row_ids, self._cat_names[cats].tolist(), strict=True))
-        return Prediction(affordances, categories, classes, warnings, success, rooms, head), enc
+        prediction = Prediction(affordances, categories, classes, warnings, success, rooms, head)
+        prediction.observed = seen
+        return prediction, enc
 
     def _untrained_warnings(self, graph: SceneGraph, enc: EncodedGraph) -> list[str]:
         """A warning per object of a category today's taxonomy has and the model lacks."""

@@ -4,16 +4,18 @@ from __future__ import annotations
 
 import importlib.util
 import threading
-from collections.abc import Sequence
+from collections import OrderedDict
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
-from functools import lru_cache
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
 from model.taxonomy.raw_mapping import DROP, LabelSource, RawEntry, RawMapping, Resolution
 from model.taxonomy.taxonomy import label_key
+from model.work_budget import WorkBudget
+from model.work_budget import check as check_budget
 
 EMBEDDING_PACKAGE = "wordllama"
 # Files inside the installed `wordllama` package (pinned in constraints.txt).
@@ -23,6 +25,7 @@ WEIGHTS_KEY = "embedding.weight"
 HEAD_WEIGHT = 0.5  # weight of the last word's vector (leave-one-out: 0.73 → 0.79 class accuracy)
 DEFAULT_THRESHOLD = 0.70  # cosine similarity below which a label stays unknown
 DEFAULT_CACHE_SIZE = 4096  # distinct labels remembered (LRU)
+LOOKUP_BATCH = 256  # labels embedded and matched per matrix product, between budget checks
 
 
 class OpenVocabUnavailable(RuntimeError):
@@ -108,8 +111,23 @@ def package_root() -> Path:
     return Path(next(iter(spec.submodule_search_locations)))
 
 
+class CacheInfo(NamedTuple):
+    """The label cache's hits, misses, bound and size."""
+
+    hits: int
+    misses: int
+    maxsize: int
+    currsize: int
+
+
+Found = tuple[Match | None, Resolution | None]  # a label's match over the threshold, resolution
+
+
 class OpenVocabulary:
-    """Nearest raw name of the mapping by embedding similarity, with a threshold and a cache."""
+    """Nearest raw name of the mapping by embedding similarity, with a threshold and a cache.
+
+    `lookup(labels)` resolves many labels at once: the cache, then one embedding and one matrix
+    product per `LOOKUP_BATCH` of the rest, checking the `WorkBudget` between batches."""
 
     def __init__(
         self,
@@ -125,52 +143,92 @@ class OpenVocabulary:
         self.threshold = float(threshold)
         self.entries: list[RawEntry] = list(mapping.entries.values())
         self.vectors = embedding.embed([e.raw_name for e in self.entries])  # [M, d] unit rows
-        # Thread-safe and bounded: repeated labels cost a dict lookup.
-        self._cached = lru_cache(maxsize=cache_size)(self._resolve)
+        # Thread-safe and bounded (LRU): repeated labels cost a dict lookup.
+        self._cache: OrderedDict[str, Found] = OrderedDict()
+        self._cache_size = int(cache_size)
+        self._lock = threading.Lock()
+        self._hits = self._misses = 0
 
     @classmethod
     def load(cls, mapping: RawMapping, threshold: float = DEFAULT_THRESHOLD) -> OpenVocabulary:
         """Load the shipped embedding and index `mapping`. Raises OpenVocabUnavailable."""
         return cls(mapping, StaticEmbedding.load(), threshold)
 
-    def _nearest(self, label: str) -> tuple[int, float] | None:
-        """(entry index, cosine similarity) of the nearest raw name; None with no tokens."""
-        v = self.embedding.embed([label])[0]  # [d]
-        if not v.any():
-            return None
-        sims = self.vectors @ v  # [M]
-        best = int(np.argmax(sims))
-        return best, float(sims[best])
+    def _nearest(self, labels: Sequence[str]) -> tuple[np.ndarray, np.ndarray]:
+        """Entry index int64 [n] (-1: no tokens) and cosine similarity float32 [n] of each
+        label's nearest raw name: one embedding and one matrix product for all of them."""
+        v = self.embedding.embed(labels)  # [n, d]
+        sims = v @ self.vectors.T  # [n, M]
+        best = sims.argmax(axis=1)  # [n]
+        sim = sims[np.arange(len(labels)), best]  # [n]
+        return np.where(v.any(axis=1), best, -1), sim
 
     def nearest(self, label: str) -> Match | None:
         """The nearest raw name whatever its similarity; None for a label with no tokens."""
-        hit = self._nearest(label)
-        if hit is None:
+        best, sim = self._nearest([label])
+        if best[0] < 0:
             return None
-        e = self.entries[hit[0]]
-        return Match(label, e.raw_name, e.cls, e.affordances, hit[1])
+        e = self.entries[int(best[0])]
+        return Match(label, e.raw_name, e.cls, e.affordances, float(sim[0]))
 
     def match(self, label: str) -> Match | None:
         """`nearest(label)` when its similarity reaches the threshold, else None (cached)."""
-        return self._cached(label)[0]
+        return self.lookup([label])[label][0]
 
     def __call__(self, label: str) -> Resolution | None:
-        return self._cached(label)[1]
+        return self.lookup([label])[label][1]
 
-    def _resolve(self, label: str) -> tuple[Match | None, Resolution | None]:
-        hit = self._nearest(label)
-        if hit is None or hit[1] < self.threshold:
-            return None, None
-        e, sim = self.entries[hit[0]], hit[1]
-        m = Match(label, e.raw_name, e.cls, e.affordances, sim)
-        if e.cls == DROP:
-            return m, Resolution(None, LabelSource.DROPPED, None, e.raw_name, sim)
-        truth = self.mapping.ground_truth(e)
-        return m, Resolution(e.cls, LabelSource.OPEN_VOCAB, truth, e.raw_name, sim)
+    def cached(self, label: str) -> bool:
+        """Whether `label` is looked up already (its result is a dict lookup)."""
+        return label in self._cache
 
-    def cache_info(self) -> Any:
-        """The LRU cache's hits, misses, size and bound."""
-        return self._cached.cache_info()
+    def lookup(self, labels: Iterable[str], budget: WorkBudget | None = None) -> dict[str, Found]:
+        """Each distinct label's (match, resolution), both None below the threshold: cached
+        ones first, the rest `LOOKUP_BATCH` at a time. Raises WorkCancelled from `budget`."""
+        out: dict[str, Found] = {}
+        missing: list[str] = []
+        with self._lock:
+            for label in dict.fromkeys(labels):
+                hit = self._cache.get(label)
+                if hit is None:
+                    missing.append(label)
+                    continue
+                self._cache.move_to_end(label)
+                self._hits += 1
+                out[label] = hit
+        for start in range(0, len(missing), LOOKUP_BATCH):
+            check_budget(budget)
+            batch = missing[start : start + LOOKUP_BATCH]
+            found = self._resolve(batch)
+            with self._lock:
+                self._misses += len(batch)
+                for label, hit in zip(batch, found, strict=True):
+                    out[label] = self._cache[label] = hit
+                    self._cache.move_to_end(label)
+                while len(self._cache) > self._cache_size:
+                    self._cache.popitem(last=False)
+        return out
+
+    def _resolve(self, labels: Sequence[str]) -> list[Found]:
+        best, sims = self._nearest(labels)
+        out: list[Found] = []
+        for label, i, sim in zip(labels, best.tolist(), sims.tolist(), strict=True):
+            if i < 0 or sim < self.threshold:
+                out.append((None, None))
+                continue
+            e = self.entries[i]
+            m = Match(label, e.raw_name, e.cls, e.affordances, sim)
+            if e.cls == DROP:
+                out.append((m, Resolution(None, LabelSource.DROPPED, None, e.raw_name, sim)))
+                continue
+            truth = self.mapping.ground_truth(e)
+            out.append((m, Resolution(e.cls, LabelSource.OPEN_VOCAB, truth, e.raw_name, sim)))
+        return out
+
+    def cache_info(self) -> CacheInfo:
+        """The LRU cache's hits, misses, bound and size."""
+        with self._lock:
+            return CacheInfo(self._hits, self._misses, self._cache_size, len(self._cache))
 
 
 # --------------------------------------------------------------------------- evaluation

@@ -21,7 +21,7 @@ from model.training.calibration import (
     calibrate_head,
     scene_folds,
 )
-from model.training.context import GraphItem, make_batch, prepare, train_context
+from model.training.context import GraphItem, make_batch, prepare, reveals, train_context
 from model.training.distributed import Process
 from model.training.loop import TrainingError, TrainResult
 
@@ -67,33 +67,39 @@ def out_of_fold(
     fold: int,
 ) -> dict[str, OutOfFold]:
     """Raw success logits of `object_rows`' labelled objects and room logits of `room_rows`'
-    rooms, with room types shown and hidden (both kept)."""
+    rooms, with room types shown and hidden, at each validation reveal (objects whose truth is
+    shown are left out)."""
     net.eval()
     parts: dict[str, list[OutOfFold]] = {h: [] for h in HEADS}
-    for hide in (False, True):
-        if object_rows:
-            b = make_batch(items, list(object_rows), net.config.hidden, hide_room_types=hide)
-            z = net(b.inputs).success.double().numpy()
-            parts["success"].append(
-                OutOfFold(
-                    z,
-                    b.success_target.double().numpy(),
-                    b.success_mask.numpy(),
-                    np.full(len(z), fold, np.int64),
+    for shown in reveals(net.config):
+        for hide in (False, True):
+            if object_rows:
+                b = make_batch(
+                    items, list(object_rows), net.config.hidden, hide_room_types=hide, reveal=shown
                 )
-            )
-        if room_rows:
-            b = make_batch(items, list(room_rows), net.config.hidden, hide_room_types=hide)
-            z = net(b.inputs).room.double().numpy()
-            keep = b.room_mask.numpy()
-            parts["room"].append(
-                OutOfFold(
-                    z[keep],
-                    b.room_target.double().numpy()[keep],
-                    np.ones(z[keep].shape, dtype=bool),
-                    np.full(int(keep.sum()), fold, np.int64),
+                z = net(b.inputs).success.double().numpy()
+                mask = b.success_mask.numpy()
+                if b.inputs.obj_known is not None:
+                    mask = mask & ~b.inputs.obj_known.any(axis=1, keepdims=True)
+                parts["success"].append(
+                    OutOfFold(
+                        z,
+                        b.success_target.double().numpy(),
+                        mask,
+                        np.full(len(z), fold, np.int64),
+                    )
                 )
-            )
+            if room_rows:
+                b = make_batch(
+                    items, list(room_rows), net.config.hidden, hide_room_types=hide, reveal=shown
+                )
+                z = net(b.inputs).room.double().numpy()
+                keep = b.room_mask.numpy()  # [R, A]
+                parts["room"].append(
+                    OutOfFold(
+                        z, b.room_target.double().numpy(), keep, np.full(len(z), fold, np.int64)
+                    )
+                )
     width = net.config.num_outputs
     return {h: OutOfFold.concat(p, width) for h, p in parts.items()}
 

@@ -24,6 +24,7 @@ from model.nn.context import (
     collate,
     context_inputs,
 )
+from model.nn.evidence import KnownOutcomes, reveal_truth
 from model.taxonomy.taxonomy import Taxonomy
 from model.training.distributed import Process
 from model.training.loop import TrainingError, TrainResult, train_loop
@@ -42,15 +43,17 @@ class GraphItem:
     success_target: np.ndarray  # float32 [M, A]: 1 where the object affords it
     success_mask: np.ndarray  # bool [M, A]: a labelled object's category slice
     room_target: np.ndarray  # float32 [R, A]
-    room_mask: np.ndarray  # bool [R]: rooms with a room-level truth
+    room_mask: np.ndarray  # bool [R, A]: where the room-level truth is known
     labelled: np.ndarray  # bool [M]: objects with ground truth
 
     @property
     def counts(self) -> tuple[int, int, int]:
         """Loss terms this graph adds: (objects, object-affordance pairs, room outputs)."""
-        a = self.room_target.shape[1]
-        rooms = int(self.room_mask.sum()) * a
-        return int(self.labelled.sum()), int(self.success_mask.sum()), rooms
+        return int(self.labelled.sum()), int(self.success_mask.sum()), int(self.room_mask.sum())
+
+    def revealed(self, fraction: float, rng: np.random.Generator) -> KnownOutcomes:
+        """Each labelled object's truth made known with probability `fraction`."""
+        return reveal_truth(self.labelled, self.success_target, self.success_mask, fraction, rng)
 
 
 def prepare(
@@ -71,10 +74,10 @@ def prepare(
         mask = cat_mask[x.obj_cat] & labelled[:, None]  # [M, A]
         if g.room_target is not None and g.has_room_target is not None:
             room_t = g.room_target[x.room_rows].astype(np.float32)  # [R, A]
-            room_m = g.has_room_target[x.room_rows].astype(bool)  # [R]
+            room_m = g.has_room_target[x.room_rows].astype(bool)  # [R, A]
         else:
             room_t = np.zeros((len(x.room_rows), taxonomy.num_outputs), np.float32)
-            room_m = np.zeros(len(x.room_rows), dtype=bool)
+            room_m = np.zeros(room_t.shape, dtype=bool)
         success = (dist > 0).astype(np.float32)
         items.append(GraphItem(x, dist, success, mask, room_t, room_m, labelled))
     if not items:
@@ -102,6 +105,28 @@ def graph_rng(seed: int, epoch: int, graph: int) -> np.random.Generator:
     return np.random.default_rng(np.random.SeedSequence([seed, epoch, graph]))
 
 
+@dataclass(frozen=True, slots=True)
+class Reveal:
+    """Which labelled objects' truth a batch shows as known outcomes. In training (`epoch`
+    given): per graph, none with probability `none`, else a fraction drawn uniformly from
+    [0, 1]; otherwise each object with probability `fraction`, seeded by `seed` and the graph."""
+
+    category_sizes: tuple[int, ...]
+    none: float = 0.25
+    fraction: float = 0.0
+    seed: int = 0
+
+    def outcomes(
+        self, item: GraphItem, index: int, rng: np.random.Generator | None
+    ) -> KnownOutcomes:
+        if rng is not None:
+            fraction = 0.0 if rng.random() < self.none else float(rng.random())
+        else:
+            fraction = self.fraction
+            rng = np.random.default_rng(np.random.SeedSequence([self.seed, index, 7]))
+        return item.revealed(fraction, rng)
+
+
 def make_batch(
     items: Sequence[GraphItem],
     indices: Sequence[int],
@@ -112,18 +137,20 @@ def make_batch(
     dropout: float = 0.0,
     room_type_dropout: float = 0.0,
     hide_room_types: bool = False,
+    reveal: Reveal | None = None,
 ) -> Batch:
-    """Collate `items[indices]`. With `epoch`, draw each graph's dropout masks and hidden room
-    types from `graph_rng(seed, epoch, index)`; `hide_room_types` hides all of them."""
+    """Collate `items[indices]`. With `epoch`, draw each graph's dropout masks, hidden room
+    types and revealed objects from `graph_rng(seed, epoch, index)`; `hide_room_types` hides
+    all room types; without `reveal`, no object's outcome is known."""
     inputs_list: list[ContextInputs] = []
     masks: dict[str, list[np.ndarray]] = {s: [] for s in DROPOUT_SITES}
     for i in indices:
         x = items[i].inputs
         room_type = x.room_type
+        rng = graph_rng(seed, epoch, i) if epoch is not None else None
         if hide_room_types:
             room_type = np.full_like(room_type, -1)
-        elif epoch is not None and (room_type_dropout > 0 or dropout > 0):
-            rng = graph_rng(seed, epoch, i)
+        elif rng is not None and (room_type_dropout > 0 or dropout > 0):
             hide = rng.random(len(room_type)) < room_type_dropout  # [R]
             room_type = np.where(hide, -1, room_type)
             if dropout > 0:
@@ -134,6 +161,8 @@ def make_batch(
                 for site in DROPOUT_SITES:
                     draw = rng.random((rows[site], hidden)) < keep
                     masks[site].append(draw.astype(np.float32) / np.float32(keep))
+        if reveal is not None:
+            x = x.with_outcomes(reveal.outcomes(items[i], i, rng), reveal.category_sizes)
         if room_type is not x.room_type:
             x = copy.copy(x)
             x.room_type = room_type
@@ -154,7 +183,7 @@ def make_batch(
         success_target=cat("success_target", a),
         success_mask=cat("success_mask", a).bool(),
         room_target=cat("room_target", a),
-        room_mask=cat("room_mask").bool(),
+        room_mask=cat("room_mask", a).bool(),
         masks={s: torch.as_tensor(np.concatenate(m)) for s, m in masks.items()}
         if use_masks and inputs_list
         else None,
@@ -180,7 +209,7 @@ def loss_sums(out: ContextOutputs, batch: Batch, cat_mask: Tensor) -> dict[str, 
     bce = F.binary_cross_entropy_with_logits(out.success, success_t, reduction="none")
     success = (bce * batch.success_mask).sum()
     room_bce = F.binary_cross_entropy_with_logits(out.room, room_t, reduction="none")
-    room = (room_bce * batch.room_mask[:, None]).sum()
+    room = (room_bce * batch.room_mask).sum()
     return {"distribution": dist, "success": success, "room": room}
 
 
@@ -202,20 +231,34 @@ def batch_counts(items: Sequence[GraphItem], indices: Sequence[int]) -> tuple[in
     return int(c[0]), int(c[1]), int(c[2])
 
 
+# Validation reveals these fractions of the labelled objects (a network without evidence: none).
+VAL_REVEALED = (0.0, 0.3)
+
+
+def reveals(
+    config: ContextConfig, fractions: Sequence[float] = VAL_REVEALED
+) -> list[Reveal | None]:
+    """The fixed reveals a network is validated (and calibrated) with."""
+    if not config.evidence:
+        return [None]
+    return [Reveal(config.category_sizes, fraction=f) for f in fractions]
+
+
 @torch.no_grad()
 def evaluate_loss(
     net: ContextNet, items: Sequence[GraphItem], cat_mask: Tensor, room_weight: float
 ) -> float:
-    """Validation loss in eval mode: the mean of the loss with room types and without."""
+    """Validation loss in eval mode: the mean of the loss with room types and without, at each
+    of `VAL_REVEALED` (revealed objects scored too: their own truth is not their input)."""
     net.eval()
     idx = list(range(len(items)))
     counts = batch_counts(items, idx)
     losses = []
-    for hide in (False, True):
-        batch = make_batch(items, idx, net.config.hidden, hide_room_types=hide)
-        losses.append(
-            float(combine(loss_sums(net(batch.inputs), batch, cat_mask), counts, room_weight))
-        )
+    for shown in reveals(net.config):
+        for hide in (False, True):
+            batch = make_batch(items, idx, net.config.hidden, hide_room_types=hide, reveal=shown)
+            out = net(batch.inputs)
+            losses.append(float(combine(loss_sums(out, batch, cat_mask), counts, room_weight)))
     return float(np.mean(losses))
 
 
@@ -254,6 +297,9 @@ class ContextRecipe:
             seed=tc.seed,
             dropout=self.config.dropout,
             room_type_dropout=tc.room_type_dropout,
+            reveal=Reveal(self.config.category_sizes, none=tc.reveal_none)
+            if self.config.evidence
+            else None,
         )
         out = model(b.inputs, b.masks)
         counts = batch_counts(self.train, batch)  # the whole batch's: every rank knows them

@@ -8,6 +8,7 @@ from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
 from importlib import metadata
 
+import anyio
 from fastapi import FastAPI
 from starlette.concurrency import run_in_threadpool
 from starlette.middleware.authentication import AuthenticationMiddleware
@@ -26,10 +27,11 @@ from service.api.middleware.concurrency_limit import UNLIMITED_PATHS, Concurrenc
 from service.api.middleware.hosts import HostPolicyMiddleware
 from service.api.middleware.load_counters import LoadCounters
 from service.api.middleware.request_log import RequestLogMiddleware, configure_logging
+from service.api.middleware.security_headers import SecurityHeadersMiddleware
 from service.api.middleware.timeouts import RequestTimeoutMiddleware
 from service.api.routes import affordance, meta, plan, viewer
 from service.api.routes import metrics as metrics_route
-from service.pipeline import configure_labels
+from service.pipeline import configure_labels, open_vocabulary_status
 
 DESCRIPTION = (
     "Commonsense affordance estimation (CECI) and task planning on 3D scene graphs. "
@@ -50,11 +52,11 @@ class StartupError(RuntimeError):
 
 
 class CeciApp(FastAPI):
-    """FastAPI with the request log, then the metrics, outside Starlette's 500 handler (so the
-    500 is logged, counted and carries `X-Request-ID`)."""
+    """FastAPI with the request log, then the metrics, then the header policy, outside
+    Starlette's 500 handler (so the 500 is logged, counted and carries `X-Request-ID`)."""
 
     def build_middleware_stack(self) -> ASGIApp:
-        stack = super().build_middleware_stack()
+        stack: ASGIApp = SecurityHeadersMiddleware(super().build_middleware_stack())
         metrics: Metrics | None = getattr(self.state, "metrics", None)
         if metrics is not None:
             stack = MetricsMiddleware(stack, metrics)
@@ -89,10 +91,17 @@ def load_predictor(settings: Settings) -> Predictor:
         ) from exc
     # Label evidence, open vocabulary (loaded now, not on the first unknown label), explanations.
     unavailable = configure_labels(predictor, settings)
-    if unavailable is not None:
-        logging.getLogger("ceci.labels").warning(unavailable)
+    if unavailable is not None:  # said once here and in GET /readyz; the service still serves
+        logging.getLogger("ceci.labels").warning(
+            "open vocabulary unavailable, labels outside the raw mapping stay 'unknown': %s",
+            unavailable,
+        )
     for note in predictor.notes:  # what today's taxonomy adds that the model does not know
         logging.getLogger("ceci.model").warning(note)
+    if settings.blas_threads is not None:  # every BLAS loaded by now (numpy, scipy): process-wide
+        from threadpoolctl import threadpool_limits
+
+        threadpool_limits(limits=settings.blas_threads, user_api="blas")
     return predictor
 
 
@@ -108,6 +117,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         except StartupError as exc:
             logger.error("startup failed", extra={"fields": {"error": str(exc)}})
             raise
+        app.state.open_vocabulary_error = open_vocabulary_status(app.state.predictor)
         if cfg.fault_injection is not None:  # test-only, see service/api/faults.py
             faults = parse_faults(cfg.fault_injection)
             app.state.predictor = FaultInjectingPredictor(app.state.predictor, faults)
@@ -119,6 +129,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         # collections over it otherwise cost ~60 ms per 10,000-node request.
         gc.collect()
         gc.freeze()
+        app.state.work_limiter = anyio.CapacityLimiter(cfg.work_threads)  # see compute.py
         info, path = app.state.predictor.info, str(cfg.model_path)
         fields = {"model": info.name, "version": info.version, "sha256": info.sha256, "path": path}
         logger.info("model loaded", extra={"fields": fields})
@@ -166,9 +177,10 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             *(r for router in routers for r in router.routes),
             *(r for r in app.router.routes if isinstance(r, Route | Mount)),
         ]
-    # Added last = outermost. Outside in: request id and log, metrics (`CeciApp`; 503 on
-    # shutdown) → Starlette's 500 handler → Host policy (400) → 401 → the body, received whole
-    # (408, 413) → 503 shedding → 504 limit → routes.
+    # Added last = outermost. Outside in: request id and log, metrics, header policy
+    # (`CeciApp`; 503 on shutdown) → Starlette's 500 handler → Host policy (400) → 401 → the
+    # body, received whole (408, 413; 499 when the client hangs up) → 503 shedding → 504 limit
+    # → routes.
     app.add_middleware(RequestTimeoutMiddleware, timeout_s=cfg.request_timeout_s, counters=counters)
     app.add_middleware(
         ConcurrencyLimitMiddleware,

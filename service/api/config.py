@@ -6,10 +6,11 @@ import ipaddress
 from pathlib import Path
 from typing import Annotated, Literal
 
-from pydantic import Field, SecretStr, field_validator
+from pydantic import Field, PrivateAttr, SecretStr, field_validator, model_validator
 from pydantic_settings import BaseSettings, NoDecode, SettingsConfigDict
 
 from model.paths import DEFAULT_CHECKPOINT
+from model.taxonomy.label_space import LabelSpaces, load_label_spaces
 from service.api.faults import parse_faults
 
 LogLevel = Literal["critical", "error", "warning", "info", "debug"]
@@ -70,6 +71,12 @@ class Settings(BaseSettings):
         ge=1,
         description="torch intra-op threads for inference; unset: torch's default (one per core).",
     )
+    blas_threads: int | None = Field(
+        default=1,
+        ge=1,
+        description="numpy/scipy BLAS threads (threadpoolctl), as torch's are capped; unset: "
+        "the library's default (one per core).",
+    )
     max_concurrency: int = Field(
         default=8,
         ge=1,
@@ -90,8 +97,15 @@ class Settings(BaseSettings):
     inline_max_bytes: int = Field(
         default=64 * 1024,
         ge=0,
-        description="Bodies up to this size are computed on the event loop, larger ones in a "
-        "worker thread (0: always).",
+        description="Bodies up to this size, of our own graph format, with no explanation "
+        "asked and no label new to the open vocabulary, are computed on the event loop; the "
+        "rest in a worker thread (0: always).",
+    )
+    work_threads: int = Field(
+        default=2,
+        ge=1,
+        description="Worker threads computing answers at once; fewer keep the event loop (and "
+        "`/healthz`) prompt while label work runs, more use more cores.",
     )
     body_timeout_s: float = Field(
         default=10.0,
@@ -171,6 +185,21 @@ class Settings(BaseSettings):
         le=1.0,
         description="Cosine similarity from which an unknown label takes its nearest's class.",
     )
+    open_vocab_max_labels: int = Field(
+        default=4096,
+        ge=0,
+        description="Distinct unknown labels one request may look up in the open vocabulary "
+        "(batched, checking the time limit between batches); the rest stay unknown, with a "
+        "warning.",
+    )
+    labelspace: Path | None = Field(
+        default=None,
+        description="Hydra label space naming Spark-DSG objects' `semantic_label` ids: a YAML "
+        "file (`label_names: [{label, name}]`), or a folder of them that a request's "
+        "`labelspace` picks by name. A graph's own labelspaces come first, then the request's. "
+        "A bad file stops start-up.",
+    )
+    _label_spaces: LabelSpaces | None = PrivateAttr(default=None)
     explain_top_k: int = Field(
         default=5, ge=1, le=100, description='Reasons per estimate with `"explain": true`.'
     )
@@ -228,6 +257,24 @@ class Settings(BaseSettings):
         if is_loopback(self.host):
             return list(LOOPBACK_HOSTS)
         return ["*"]
+
+    @field_validator("labelspace")
+    @classmethod
+    def _label_spaces_valid(cls, value: Path | None) -> Path | None:
+        if value is not None:
+            load_label_spaces(value)  # LabelSpaceError (a ValueError) names the file and line
+        return value
+
+    @model_validator(mode="after")
+    def _read_label_spaces(self) -> Settings:
+        if self.labelspace is not None:
+            self._label_spaces = load_label_spaces(self.labelspace)
+        return self
+
+    @property
+    def label_spaces(self) -> LabelSpaces | None:
+        """The label spaces of `labelspace`, read when the settings were."""
+        return self._label_spaces
 
     @field_validator("fault_injection")
     @classmethod

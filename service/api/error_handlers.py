@@ -13,6 +13,8 @@ from starlette.middleware.body_limit import MAX_BODY_SIZE_SCOPE_KEY
 
 from model.graph.errors import GraphTooLargeError, SceneGraphError
 from model.interop.extras import MissingExtraError
+from model.nn.observations import ObservationError
+from model.taxonomy.label_space import LabelSpaceError
 from planner import AffordanceError, OptionsError, PlannerError, StartError, TaskParseError
 from planner.limits import PlanTooLargeError, WorkCancelled
 from service.api import errors
@@ -24,12 +26,14 @@ INTERNAL_ERROR_LOGGER = "ceci.error"
 
 DOMAIN_ERRORS: dict[type[Exception], Callable[[Any], ApiError]] = {
     SceneGraphError: errors.invalid_graph,
+    ObservationError: errors.invalid_observations,
     GraphTooLargeError: errors.graph_too_large,
     TaskParseError: errors.task_not_understood,
     StartError: errors.invalid_start,
     OptionsError: errors.invalid_options,
     PlannerError: errors.plan_failed,  # any other planner input error (AffordanceError excepted)
     MissingExtraError: errors.missing_extra,
+    LabelSpaceError: errors.invalid_labelspace,
     PlanTooLargeError: errors.plan_too_large,
     WorkCancelled: errors.work_stopped,
 }

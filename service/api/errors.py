@@ -15,6 +15,8 @@ from starlette.exceptions import HTTPException
 
 from model.graph.errors import GraphTooLargeError, SceneGraphError
 from model.interop.extras import MissingExtraError
+from model.nn.observations import ObservationError
+from model.taxonomy.label_space import LabelSpaceError
 from planner import OptionsError, PlannerError, StartError, TaskParseError
 from planner.limits import PlanTooLargeError, WorkCancelled
 
@@ -148,6 +150,12 @@ def invalid_graph(exc: SceneGraphError) -> ApiError:
     return ApiError(422, items, omitted=exc.omitted)
 
 
+def invalid_observations(exc: ObservationError) -> ApiError:
+    """422 per problem at `body.observations.<i>...`, e.g. an unknown node or affordance."""
+    items = [error_item(("body", *p.loc), p.msg, "observation_invalid") for p in exc.problems]
+    return ApiError(422, items, omitted=exc.omitted)
+
+
 def graph_too_large(exc: GraphTooLargeError) -> ApiError:
     """413: the graph has more nodes than `CECI_MAX_NODES`."""
     return _one(413, ("body", "graph", "nodes"), str(exc), "graph_too_large")
@@ -179,6 +187,11 @@ def plan_failed(exc: PlannerError) -> ApiError:
 def missing_extra(exc: MissingExtraError) -> ApiError:
     """422 at `body.graph`: the graph needs an optional package that is not installed."""
     return _one(422, ("body", "graph"), str(exc), "missing_extra")
+
+
+def invalid_labelspace(exc: LabelSpaceError) -> ApiError:
+    """422 at `body.labelspace`: a label space name that is not configured."""
+    return _one(422, ("body", "labelspace"), str(exc), "labelspace_invalid")
 
 
 def invalid_body(items: list[dict[str, Any]], omitted: int = 0) -> ApiError:

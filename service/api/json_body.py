@@ -18,14 +18,13 @@ from fastapi import Request, Response
 from fastapi.exceptions import RequestValidationError
 from fastapi.routing import APIRoute
 from pydantic import ValidationError
-from starlette.concurrency import run_in_threadpool
 
 from model.graph.errors import SceneGraphError
 from model.graph.scene_graph import SceneGraph
 from model.graph.types import GraphLimits
 from model.interop import formats
 from service.api import errors
-from service.api.compute import mark_body_size
+from service.api.compute import in_worker, mark_body_size
 from service.api.deps import check_content_length, is_json
 from service.api.schemas.requests import GraphRequest
 
@@ -207,8 +206,8 @@ class StrictJsonRoute(APIRoute):
                     if mark_body_size(strict, len(raw), settings.inline_max_bytes):
                         strict._json = parse_graph_body(raw, graph_model, limits)
                     else:
-                        strict._json = await run_in_threadpool(
-                            parse_graph_body, raw, graph_model, limits
+                        strict._json = await in_worker(
+                            strict, parse_graph_body, raw, graph_model, limits
                         )
             return await handler(strict)
 

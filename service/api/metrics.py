@@ -22,6 +22,7 @@ from starlette.routing import BaseRoute, Match
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
 from model.nn.predictor import ModelInfo
+from service.api.middleware.asgi import final_status
 from service.api.middleware.load_counters import LoadCounters
 
 UNMATCHED_ROUTE = "<unmatched>"
@@ -156,7 +157,8 @@ def route_template(scope: Scope, routes: Sequence[BaseRoute]) -> str:
 
 
 class MetricsMiddleware:
-    """Count and time every HTTP request until its response is sent (the 500s included)."""
+    """Count and time every HTTP request until its response is sent (the 500s included; a
+    client that hung up before any answer is a 499, not a 5xx)."""
 
     def __init__(self, app: ASGIApp, metrics: Metrics):
         self.app = app
@@ -167,7 +169,7 @@ class MetricsMiddleware:
             await self.app(scope, receive, send)
             return
         started = time.perf_counter()
-        status = 500
+        status: int | None = None
 
         async def watched_send(message: Message) -> None:
             nonlocal status
@@ -182,7 +184,7 @@ class MetricsMiddleware:
             self.metrics.observe_request(
                 method if method in METHODS else "OTHER",
                 route_template(scope, self.metrics.routes),
-                status,
+                final_status(scope, status),  # 500 for no answer, 499 if the client hung up
                 time.perf_counter() - started,
             )
 

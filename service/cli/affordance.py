@@ -142,7 +142,7 @@ def run(args: argparse.Namespace) -> int:
     from model.graph.errors import SceneGraphError
     from service.pipeline import affordance_body
 
-    source = read_graph_input(args.graph, args.format)
+    source = read_graph_input(args.graph, args.format, args.labelspace)
     check_out(source, args.out)
     predictor = load_predictor(args.model_path)
     graph = source.graph

@@ -8,6 +8,7 @@ import time
 from pathlib import Path
 from typing import Any
 
+from model.files import write_atomic
 from model.graph.document import limit_problems
 from model.graph.errors import GraphTooLargeError
 from model.graph.scene_graph import SceneGraph, SceneGraphError
@@ -27,7 +28,7 @@ from service.cli.common import (
     read_json,
     terminal_safe,
 )
-from service.cli.graph_input import cli_limits, problem_lines
+from service.cli.graph_input import add_labelspace_arg, cli_label_space, cli_limits, problem_lines
 
 EXAMPLE = (
     "Example:\n"
@@ -57,6 +58,7 @@ def register(subparsers: Any) -> None:
     help_out = "where to write the graph JSON"
     parser.add_argument("--out", type=Path, required=True, metavar="JSON", help=help_out)
     add_mapping(parser)
+    add_labelspace_arg(parser)
     tolerance = Mp3dImportConfig().adjacency_tolerance_m
     text = "mp3d: largest gap between adjacent room boxes"
     add_options(parser, ("--adjacency-tolerance", NON_NEGATIVE_FLOAT, tolerance, "METRES", text))
@@ -80,7 +82,7 @@ def run(args: argparse.Namespace) -> int:
     _check_limits(args.input, graph)
     summary = source_format.summary(graph)
     started = time.time()
-    out.write_text(json.dumps(graph.to_dict(), indent=2) + "\n", encoding="utf-8")
+    write_atomic(out, json.dumps(graph.to_dict(), indent=2) + "\n")  # old file or new, whole
     check_written(out, started)
     print(terminal_safe(f"wrote {out}: " + ", ".join(f"{k} {v}" for k, v in summary.items())))
     for warning in graph.metadata.get("import_warnings", []):
@@ -109,6 +111,7 @@ def _convert(
     options = formats.ImportOptions(
         mapping,
         {"adjacency_tolerance_m": args.adjacency_tolerance, "room_labels": args.room_labels},
+        cli_label_space(args.labelspace),
     )
     source = read_json(args.input) if source_format.reads_json else args.input
     return source_format.load(source, options)

@@ -197,7 +197,7 @@ def run(args: argparse.Namespace) -> int:
     from service.pipeline import plan_body
 
     start_arg = parse_start(args.start, cli_limits())
-    source = read_graph_input(args.graph, args.format)
+    source = read_graph_input(args.graph, args.format, args.labelspace)
     check_out(source, args.out)
     png = prepare_output(args.png) if args.png else None
     graph = source.graph

@@ -313,7 +313,12 @@ def _pixel_boxes(ax: Axes, artists: list[Any]) -> list[Bbox]:
 def draw_plan(
     graph: SceneGraph, plan: Mapping[str, Any], start: Sequence[float] | str, path: str | Path
 ) -> Path:
-    """Write `render_plan` as a PNG."""
+    """Write `render_plan` as a PNG (atomically: the previous file or the whole new one).
+    Raises OutputWriteError naming `path`."""
+    from model.files import atomic_output
+
     out = Path(path)
-    render_plan(graph, plan, start).savefig(out, format="png", bbox_inches="tight")
+    figure = render_plan(graph, plan, start)
+    with atomic_output(out) as f:
+        figure.savefig(f, format="png", bbox_inches="tight")
     return out

@@ -40,7 +40,7 @@ DEFAULT_SWEEP_OUT = Path("runs") / "sweep.json"
 ARCHITECTURES = ("context", "gcn")
 EXAMPLE = """\
 Examples:
-  ceci train --data ../shared/data --out runs/ceci.pt --name ceci-hm3d --version 2.2
+  ceci train --data ../shared/data --out runs/ceci.pt --name ceci-hm3d --version 3.0
   torchrun --standalone --nproc-per-node 2 -m service.cli.main train --dataset \\
       artifacts/hm3d_dataset.npz --out runs/ceci.pt
   ceci train --architecture gcn --out runs/ceci_1.pt --version 1
@@ -131,6 +131,19 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
     add("--class-type-term", **on_off, help=help_term)
     help_composite = "context: a composite room label is its types' mean (default: %(default)s)"
     add("--composite-room-types", **on_off, help=help_composite)
+    help_evidence = (
+        "context: other objects' known outcomes (named sub-categories, inspections) are input, "
+        "trained by revealing a random share of each graph's labelled objects (default: %(default)s)"
+    )
+    add("--evidence", **(on_off | {"default": "off"}), help=help_evidence)
+    add(
+        "--reveal-none",
+        type=PROBABILITY,
+        default=_CT.reveal_none,
+        metavar="P",
+        help="context with --evidence: chance a graph copy reveals nothing in an epoch "
+        "(default: %(default)s)",
+    )
     add("--name", default="ceci-hm3d", help="model name in the checkpoint (default: %(default)s)")
     context, gcn = DEFAULTS["version"]
     add("--version", help=f"model version in the checkpoint (default: {context}; gcn: {gcn})")
@@ -172,6 +185,7 @@ def _configs(args: argparse.Namespace, taxonomy: Any, room_types: Any) -> tuple[
             category_sizes=tuple(len(c.affordances) for c in taxonomy.categories.values()),
             class_type_term=args.class_type_term == "on",
             composite_room_types=args.composite_room_types == "on",
+            evidence=args.evidence == "on",
         )
         return model, _from_args(ContextTrainConfig, args)
     except ValueError as exc:
@@ -196,6 +210,7 @@ def run(args: argparse.Namespace) -> int:
 
 def _run(args: argparse.Namespace, process: Any, taxonomy: Any, room_types: Any) -> int:
     from model.evaluation.model_card import card_path, write_model_card
+    from model.files import write_atomic
     from model.nn.checkpoint import save_checkpoint
     from model.training.loop import TrainingError
 
@@ -223,7 +238,7 @@ def _run(args: argparse.Namespace, process: Any, taxonomy: Any, room_types: Any)
             if not context:
                 doc["layers"] = args.layers
             args.sweep_out.parent.mkdir(parents=True, exist_ok=True)
-            args.sweep_out.write_text(json.dumps(doc, indent=2) + "\n", encoding="utf-8")
+            write_atomic(args.sweep_out, json.dumps(doc, indent=2) + "\n")
             for r in rows:
                 print(json.dumps(r))
             print(f"wrote {args.sweep_out}")

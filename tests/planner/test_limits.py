@@ -196,3 +196,17 @@ def test_input_order_never_decides_ties() -> None:
     ]
     assert plans[0] == plans[1]
     assert [t["id"] for t in plans[0]["targets"]] == ["ca", "cz"]
+
+
+def test_one_budget_type_for_the_planner_and_the_model() -> None:
+    """The planner's budget is the model's: one object stops label work and paths alike."""
+    import model.work_budget as model_budget
+
+    assert WorkBudget is model_budget.WorkBudget and WorkCancelled is model_budget.WorkCancelled
+    budget = WorkBudget(cancel=threading.Event())
+    budget.check()
+    budget.cancel.set()  # type: ignore[union-attr]
+    with pytest.raises(WorkCancelled, match="cancelled"):
+        budget.check()
+    with pytest.raises(WorkCancelled, match="deadline"):
+        WorkBudget(deadline=time.monotonic() - 1.0).check()

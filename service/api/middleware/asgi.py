@@ -1,12 +1,17 @@
-"""What our pure ASGI middleware share: a watching `send`, and sending an `ApiError` first."""
+"""What our pure ASGI middleware share: a watching `send`, sending an `ApiError` first, headers,
+and the status of a request whose client hung up (499)."""
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 
 from starlette.types import Message, Scope, Send
 
 from service.api.errors import ApiError
+
+# nginx's status for a client that closed the connection before the answer: never a 5xx.
+CLIENT_CLOSED_REQUEST = 499
+DISCONNECTED_KEY = "ceci.client_disconnected"
 
 
 class ResponseWatch:
@@ -65,7 +70,25 @@ async def send_error(send: Send, error: ApiError, close: bool = True) -> None:
 
 def header(scope: Scope, name: bytes) -> str | None:
     """The first value of request header `name` (lower-case bytes), stripped; None if absent."""
-    for key, value in scope.get("headers", ()):
+    return header_value(scope.get("headers", ()), name)
+
+
+def header_value(headers: Iterable[tuple[bytes, bytes]], name: bytes) -> str | None:
+    """The first value of header `name` (lower-case bytes) in `headers`, stripped; None if absent."""
+    for key, value in headers:
         if key.lower() == name:
             return bytes(value).decode("latin-1").strip()
     return None
+
+
+def client_disconnected(scope: Scope) -> None:
+    """Mark the request as given up by its client before any answer (counted as 499)."""
+    scope[DISCONNECTED_KEY] = True
+
+
+def final_status(scope: Scope, status: int | None) -> int:
+    """The status a request is counted and logged with: its response's, else 499 when the
+    client hung up first, else 500."""
+    if status is not None:
+        return status
+    return CLIENT_CLOSED_REQUEST if scope.get(DISCONNECTED_KEY) else 500

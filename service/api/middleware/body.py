@@ -12,7 +12,7 @@ from collections.abc import Iterable
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
 from service.api import errors
-from service.api.middleware.asgi import header, send_error
+from service.api.middleware.asgi import client_disconnected, header, send_error
 
 UNBUFFERED_PATHS = frozenset({"/healthz"})
 RETRY_AFTER_S = 1
@@ -78,7 +78,8 @@ class ReceiveBodyMiddleware:
         except _TooLarge:
             await send_error(send, errors.body_too_large(self.max_bytes))
             return
-        if reader.disconnected:
+        if reader.disconnected:  # the client hung up mid-upload: nobody to answer (499)
+            client_disconnected(scope)
             return
         body = reader.body()
         scope[errors.BODY_BYTES_KEY] = len(body)

@@ -15,7 +15,13 @@ import orjson
 from starlette.types import ASGIApp, Receive, Scope, Send
 
 from service.api import errors
-from service.api.middleware.asgi import ResponseWatch, header, send_error
+from service.api.middleware.asgi import (
+    CLIENT_CLOSED_REQUEST,
+    ResponseWatch,
+    final_status,
+    header,
+    send_error,
+)
 
 LOGGER_NAME = "ceci"
 REQUEST_LOGGER_NAME = "ceci.request"
@@ -99,7 +105,7 @@ class RequestLogMiddleware:
             if not watch.complete:
                 raise
         finally:
-            status = watch.status if watch.status is not None else 500
+            status = final_status(scope, watch.status)
             route = scope.get("route")
             fields = {
                 "request_id": request_id,
@@ -109,6 +115,8 @@ class RequestLogMiddleware:
                 "status": status,
                 "duration_ms": round((time.perf_counter() - started) * 1000.0, 2),
             }
+            if status == CLIENT_CLOSED_REQUEST:  # not our fault: logged at info
+                fields["reason"] = "client_disconnected"
             level = logging.ERROR if status >= 500 else logging.INFO
             self.logger.log(level, "request", extra={"fields": fields})
             _REQUEST_ID.reset(token)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from fastapi import APIRouter
+from fastapi import APIRouter, Request
 
 from service.api.deps import PredictorDep
 from service.api.json_body import StrictJsonRoute
@@ -36,9 +36,12 @@ router.add_api_route("/healthz", healthz, methods=["HEAD"], include_in_schema=Fa
     response_model=ReadyResponse,
     responses=META_ERRORS,
 )
-async def readyz(predictor: PredictorDep) -> dict[str, Any]:
-    """The model is loaded and serving; 503 before that."""
-    return {"status": "ready", "model": model_info(predictor.info)}
+async def readyz(request: Request, predictor: PredictorDep) -> dict[str, Any]:
+    """The model is loaded and serving; 503 before that. `open_vocabulary` says whether labels
+    outside the raw mapping are matched (the service serves either way)."""
+    reason = getattr(request.app.state, "open_vocabulary_error", None)
+    vocab = {"available": reason is None, "reason": reason}
+    return {"status": "ready", "model": model_info(predictor.info), "open_vocabulary": vocab}
 
 
 router.add_api_route("/readyz", readyz, methods=["HEAD"], include_in_schema=False)

@@ -7,15 +7,16 @@ from typing import Any
 from fastapi import APIRouter, Request, Response
 
 from model.graph.types import GraphLimits
+from model.work_budget import check as check_budget
 from planner import PlanOptions, StartNode, StartPosition
-from service.api.compute import run_job
+from service.api.compute import mark_work, run_job
 from service.api.deps import PredictorDep, SettingsDep
 from service.api.json_body import StrictJsonRoute
 from service.api.json_response import json_response
 from service.api.metrics import record_graph_nodes
 from service.api.middleware.timeouts import work_budget
 from service.api.routes.responses import GRAPH_ERRORS
-from service.api.schemas.requests import PlanRequest
+from service.api.schemas.requests import PlanRequest, model_observations
 from service.api.schemas.responses import PlanResponse, TaskErrorResponse
 from service.pipeline import parse_graph, plan_body
 
@@ -58,10 +59,21 @@ async def post_plan(
     def job() -> dict[str, Any]:
         fields = opts.model_dump() | {"visited": frozenset(opts.visited)}
         options = PlanOptions(**fields | {"excluded": frozenset(opts.excluded)})
-        graph = parse_graph(body.graph, limits)  # checked already, unless in another format
+        check_budget(budget)
+        graph = parse_graph(body.graph, limits, body.labelspace, settings.label_spaces)
+        check_budget(budget)
         record_graph_nodes(request, len(graph.nodes))
         return plan_body(
-            graph, predictor, task, start, options, body.use_labels, body.explain, budget
+            graph,
+            predictor,
+            task,
+            start,
+            options,
+            body.use_labels,
+            body.explain,
+            budget,
+            model_observations(body.observations),
         )
 
+    mark_work(request, body, predictor)
     return json_response(await run_job(request, job))

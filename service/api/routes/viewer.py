@@ -4,7 +4,9 @@ the API; `POST /viewer/graph` reads a graph as the API does. The page's own file
 from __future__ import annotations
 
 import json
+import os
 import re
+import stat
 from functools import lru_cache
 from pathlib import Path
 from typing import Any
@@ -14,7 +16,7 @@ from starlette.staticfiles import StaticFiles
 
 from model.graph.types import GraphLimits
 from model.interop import formats
-from service.api.compute import run_job
+from service.api.compute import mark_work, run_job
 from service.api.deps import SettingsDep
 from service.api.json_body import StrictJsonRoute
 from service.api.json_response import json_response
@@ -28,16 +30,8 @@ STATIC_PREFIX = "/viewer/static"
 # Paths open without the token: the page and its static files (no data in them).
 PUBLIC_PATHS = frozenset({PAGE_PATH})
 PUBLIC_PREFIXES = (STATIC_PREFIX + "/",)
-# Everything the page loads comes from this origin; no inline scripts or styles.
-PAGE_HEADERS = {
-    "Content-Security-Policy": (
-        "default-src 'self'; img-src 'self' data:; object-src 'none'; base-uri 'none'; "
-        "frame-ancestors 'none'; form-action 'none'"
-    ),
-    "X-Content-Type-Options": "nosniff",
-    "Referrer-Policy": "no-referrer",
-    "Cache-Control": "no-cache",
-}
+# The CSP, nosniff and referrer policy of every HTML page: `middleware/security_headers.py`.
+PAGE_HEADERS = {"Cache-Control": "no-cache"}
 _EXAMPLE_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.\-]{0,99}")
 
 router = APIRouter(tags=["viewer"], include_in_schema=False)
@@ -62,17 +56,44 @@ def _page(token_required: bool) -> bytes:
     return page.replace(_TOKEN_MARK, b'data-token-required="true"') if token_required else page
 
 
+def read_example(folder: Path, name: str) -> bytes | None:
+    """The bytes of example `name` (`folder/name.json`), when it is a regular file that lies in
+    `folder` once links are resolved (a link out of the folder is refused); else None."""
+    if not _EXAMPLE_NAME.fullmatch(name):
+        return None
+    try:
+        root = folder.resolve(strict=True)
+        path = (folder / f"{name}.json").resolve(strict=True)
+        if path.parent != root:
+            return None
+        fd = os.open(
+            path, os.O_RDONLY | getattr(os, "O_NOFOLLOW", 0) | getattr(os, "O_NONBLOCK", 0)
+        )
+    except OSError:
+        return None
+    try:
+        if not stat.S_ISREG(os.fstat(fd).st_mode):  # no FIFO, device or folder
+            return None
+        with os.fdopen(fd, "rb", closefd=False) as f:
+            return f.read()
+    except OSError:
+        return None
+    finally:
+        os.close(fd)
+
+
 def list_examples(folder: Path) -> list[dict[str, Any]]:
     """`[{"name", "format", "nodes"}]` for each readable `*.json` graph in `folder`, by name."""
     out: list[dict[str, Any]] = []
     if not folder.is_dir():
         return out
     for path in sorted(folder.glob("*.json")):
-        if not _EXAMPLE_NAME.fullmatch(path.stem):
+        raw = read_example(folder, path.stem)
+        if raw is None:
             continue
         try:
-            data = json.loads(path.read_bytes())
-        except (OSError, ValueError):
+            data = json.loads(raw)
+        except ValueError:
             continue
         nodes = data.get("nodes") if isinstance(data, dict) else None
         if not isinstance(nodes, list):
@@ -97,10 +118,10 @@ async def examples(settings: SettingsDep) -> dict[str, Any]:
 @router.get(PAGE_PATH + "/examples/{name}")
 async def example(name: str, settings: SettingsDep) -> Response:
     """One example graph, as stored."""
-    path = settings.viewer_examples_dir / f"{name}.json"
-    if not _EXAMPLE_NAME.fullmatch(name) or not path.is_file():
+    raw = read_example(settings.viewer_examples_dir, name)
+    if raw is None:
         raise HTTPException(404, f"no example graph {name!r}; GET /viewer/examples lists them")
-    return Response(path.read_bytes(), media_type="application/json")
+    return Response(raw, media_type="application/json")
 
 
 @graph_router.post(PAGE_PATH + "/graph")
@@ -109,8 +130,9 @@ async def read_graph(request: Request, body: AffordanceRequest, settings: Settin
     limits = GraphLimits.from_settings(settings)
 
     def job() -> dict[str, Any]:
-        graph = parse_graph(body.graph, limits)
+        graph = parse_graph(body.graph, limits, body.labelspace, settings.label_spaces)
         record_graph_nodes(request, len(graph.nodes))
         return {"graph": graph.to_dict(), "warnings": list(graph.warnings)}
 
+    mark_work(request, body)
     return json_response(await run_job(request, job))

@@ -12,6 +12,7 @@ from pydantic import (
     PlainValidator,
     StrictBool,
     Tag,
+    ValidationError,
     ValidationInfo,
     WithJsonSchema,
     field_validator,
@@ -25,6 +26,14 @@ from model.graph.types import DEFAULT_LIMITS, GraphLimits
 from model.interop import formats
 from model.interop.extras import HYDRA_EXTRA, MissingExtraError, import_extra
 from model.interop.spark_dsg_io import SPARK_DSG_HEADER
+from model.nn.observations import Observation
+from model.taxonomy.label_space import (
+    MAX_LABELS,
+    MAX_NAME_CHARS,
+    LabelSpace,
+    LabelSpaceError,
+    label_space_from_mapping,
+)
 from planner import Objective, PlanOptions
 from planner.plan import CostWeight, MaxTargets, MinProbability
 from service.api.schemas.examples import with_graph_examples
@@ -61,9 +70,11 @@ class SparkDsgGraph(BaseModel):
         extra="allow", json_schema_extra={"description": _SPARK_DSG_DESCRIPTION}
     )
 
-    header: dict[str, Any] = Field(
+    header: dict[str, Any] | None = Field(
+        default=None,
         alias="SPARK_DSG_header",
-        description="Spark-DSG's file header: `project_name` and `version`.",
+        description="Spark-DSG's file header: `project_name` and `version` (absent in the "
+        "older encoding, before Spark-DSG 1.1, which has `layer_ids` instead).",
     )
     nodes: list[SparkDsgNode]
     edges: list[dict[str, Any]]
@@ -107,6 +118,57 @@ class Strict(BaseModel):
     model_config = ConfigDict(extra="forbid")
 
 
+MAX_LABELSPACE_NAME = 100
+
+
+def _label_space_value(value: Any) -> LabelSpace | str:
+    """An inline `{id: name}` mapping as a `LabelSpace`, or the name of a configured one."""
+    if isinstance(value, str):
+        if not value.strip() or len(value) > MAX_LABELSPACE_NAME:
+            raise PydanticCustomError(
+                "labelspace_invalid",
+                f"a label space name has 1 to {MAX_LABELSPACE_NAME} characters",
+            )
+        return value.strip()
+    if isinstance(value, dict):
+        try:
+            return label_space_from_mapping(value, "labelspace")
+        except LabelSpaceError as exc:
+            raise PydanticCustomError(
+                "labelspace_invalid", "{problems}", {"problems": str(exc)}
+            ) from exc
+    raise PydanticCustomError(
+        "labelspace_type",
+        "Input should be an object {semantic label id: name} or a configured label space's name",
+    )
+
+
+LABELSPACE_SCHEMA: dict[str, Any] = {
+    "description": (
+        "Names for the `semantic_label` ids of a Spark-DSG graph's objects: an object "
+        '`{"5": "chair", ...}`, or the name of a label space configured with CECI_LABELSPACE '
+        "(a file's name without `.yaml` and Hydra's `_label_space`). The graph's own "
+        "labelspaces come first; without either, the configured default applies."
+    ),
+    "anyOf": [
+        {
+            "type": "object",
+            "propertyNames": {"pattern": "^[0-9]+$"},
+            "additionalProperties": {"type": "string", "minLength": 1, "maxLength": MAX_NAME_CHARS},
+            "maxProperties": MAX_LABELS,
+            "examples": [{"7": "chair", "12": "table", "19": "lamp"}],
+        },
+        {
+            "type": "string",
+            "minLength": 1,
+            "maxLength": MAX_LABELSPACE_NAME,
+            "examples": ["mpcat40"],
+        },
+    ],
+}
+LabelSpaceIn = Annotated[Any, PlainValidator(_label_space_value), WithJsonSchema(LABELSPACE_SCHEMA)]
+
+
 # --------------------------------------------------------------------------- requests
 class GraphRequest(Strict):
     """A body with a `graph`: after validation a `SceneGraph` or a JSON object of its format."""
@@ -118,6 +180,7 @@ class GraphRequest(Strict):
         examples=[f.name for f in formats.served()],
     )
     graph: GraphJson
+    labelspace: LabelSpaceIn | None = None
 
     @field_validator("graph")
     @classmethod
@@ -146,7 +209,37 @@ class GraphRequest(Strict):
                 )
             except MissingExtraError as exc:
                 raise PydanticCustomError("missing_extra", str(exc)) from exc
+        if isinstance(graph, dict) and detected.name == SPARK_DSG_FORMAT:
+            _check_spark_dsg_shape(graph)
         return graph
+
+
+SPARK_DSG_FORMAT = "spark_dsg"
+
+
+def _where(loc: tuple[str | int, ...]) -> str:
+    """`nodes[0].id` for the location ("nodes", 0, "id")."""
+    out = ""
+    for part in loc:
+        out += f"[{part}]" if isinstance(part, int) else (f".{part}" if out else str(part))
+    return out or "graph"
+
+
+def _check_spark_dsg_shape(graph: dict[str, Any]) -> None:
+    """A 422 naming each field of a Spark-DSG document that breaks its documented schema
+    (`SparkDsgGraph`, strictly: `metadata` must be an object, ids integers), before the library
+    reads it."""
+    try:
+        SparkDsgGraph.model_validate(graph, strict=True)
+    except ValidationError as exc:
+        found = exc.errors(include_url=False, include_input=False)
+        shown = "; ".join(f"{_where(e['loc'])}: {e['msg']}" for e in found[:5])
+        more = f" (and {len(found) - 5} more)" if len(found) > 5 else ""
+        raise PydanticCustomError(
+            "spark_dsg_schema",
+            "not a Spark-DSG document as its schema describes: {problems}",
+            {"problems": shown + more},
+        ) from exc
 
 
 _USE_LABELS = Field(
@@ -159,6 +252,35 @@ _EXPLAIN = Field(
 )
 
 
+MAX_OBSERVATIONS = 10_000  # observations one request may carry
+
+
+class ObservationIn(Strict):
+    """What the robot found on inspecting one object."""
+
+    node: NodeId = Field(description="The object's node id.")
+    affords: dict[Annotated[str, Field(min_length=1, max_length=64)], StrictBool] = Field(
+        min_length=1,
+        max_length=16,
+        description="Affordance → whether the object affords it (affordances of its category).",
+        examples=[{"dragged": False, "carried": True}],
+    )
+
+
+def model_observations(items: list[ObservationIn]) -> list[Observation]:
+    """The request's observations as the model reads them."""
+    return [Observation(o.node, dict(o.affords)) for o in items]
+
+
+_OBSERVATIONS: Any = Field(
+    default_factory=list,
+    max_length=MAX_OBSERVATIONS,
+    description="Inspected objects: each fixes its object's success and informs the estimates "
+    "of the others and of the rooms (422 naming the item for an unknown node, a non-object or "
+    "an affordance outside its category).",
+)
+
+
 class AffordanceRequest(GraphRequest):
     """Body of POST /affordance."""
 
@@ -168,6 +290,7 @@ class AffordanceRequest(GraphRequest):
 
     use_labels: bool = _USE_LABELS
     explain: bool = _EXPLAIN
+    observations: list[ObservationIn] = _OBSERVATIONS
 
 
 class TaskSpec(Strict):
@@ -283,3 +406,4 @@ class PlanRequest(GraphRequest):
     options: PlanOptionsIn = Field(default_factory=PlanOptionsIn)
     use_labels: bool = _USE_LABELS
     explain: bool = _EXPLAIN
+    observations: list[ObservationIn] = _OBSERVATIONS

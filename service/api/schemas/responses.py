@@ -59,9 +59,11 @@ class NodeAffordance(BaseModel):
         description="Per affordance, P(the object affords it); independent, not a distribution.",
         examples=[{"dragged": 0.71, "carried": 0.24, "stepped": 0.05}],
     )
-    source: Literal["label", "context", "label+context"] | None = Field(
+    source: Literal["label", "context", "label+context", "observed"] | None = Field(
         default=None,
-        description="With `use_labels`: whether the label, the context or both gave the estimate.",
+        description="With `use_labels`: whether the label, the context or both gave the estimate; "
+        "`observed` for an object of the request's `observations` (its observed affordances are "
+        "0 or 1).",
     )
     explanation: ExplanationOut | None = Field(
         default=None, description="With `explain`: the reasons for this estimate."
@@ -174,11 +176,21 @@ class HealthResponse(BaseModel):
     status: Literal["ok"] = "ok"
 
 
+class OpenVocabularyOut(BaseModel):
+    """Whether labels outside the raw mapping are matched by the open vocabulary."""
+
+    available: bool
+    reason: str | None = Field(
+        default=None, description="Why it is unavailable; those labels then stay `unknown`."
+    )
+
+
 class ReadyResponse(BaseModel):
     """The model is loaded."""
 
     status: Literal["ready"] = "ready"
     model: ModelInfoOut
+    open_vocabulary: OpenVocabularyOut
 
 
 class CategoryOut(BaseModel):

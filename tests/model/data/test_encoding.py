@@ -198,10 +198,21 @@ def test_room_truth_is_any_labelled_object_of_the_room_affording_it(
     nodes += [
         Node("s", Layer.OBJECT, "chair", raw_label="step stool"),  # stepped + carried
         Node("o", Layer.OBJECT, "chair", raw_label="office chair"),  # dragged
-        Node("p", Layer.OBJECT, "chair"),  # no sub-category: no truth, counts for nothing
+        Node("p", Layer.OBJECT, "chair"),  # no sub-category: no truth; r2's chair 0s unknown
         Node("t", Layer.OBJECT, "fabric", raw_label="bath towel"),
+        Node("q", Layer.OBJECT, "chair"),  # unannotated too, beside r1's positives
+        Node("m", Layer.OBJECT, "fabric"),  # unannotated fabric beside r2's towel (a positive)
     ]
-    parent = {"r1": "b", "r2": "b", "s": "r1", "o": "r1", "p": "r2", "t": "r2"}
+    parent = {
+        "r1": "b",
+        "r2": "b",
+        "s": "r1",
+        "o": "r1",
+        "p": "r2",
+        "t": "r2",
+        "q": "r1",
+        "m": "r2",
+    }
     enc = encode_graph(
         SceneGraph(nodes, [Edge(p, c) for c, p in parent.items()]),
         taxonomy,
@@ -209,9 +220,16 @@ def test_room_truth_is_any_labelled_object_of_the_room_affording_it(
         with_targets=True,
     )
     assert enc.room_target is not None and enc.has_room_target is not None
-    assert enc.has_room_target.tolist() == [False, True, True, False, False, False, False]
     chair, fabric = taxonomy.output_slices["chair"], taxonomy.output_slices["fabric"]
+    known = enc.has_room_target
+    assert known.shape == enc.room_target.shape
+    assert not known[[0, 3, 4, 5, 6, 7, 8]].any()  # only room rows carry room truth
     assert enc.room_target[1, chair].tolist() == [1.0, 1.0, 1.0]
+    assert known[1, chair].all()  # positives stay known beside the unannotated chair q
     assert enc.room_target[2, chair].tolist() == [0.0, 0.0, 0.0]
+    # r2 holds chair p with no annotated sub-category: its chair 0s are not negatives
+    assert not known[2, chair].any()
     assert enc.room_target[2, fabric].tolist() == [0.0, 0.0, 1.0]
-    assert not enc.room_target[[0, 3, 4, 5, 6]].any()
+    # the pair (r2, fabric) has a positive: kept whole, unannotated fabric m beside it
+    assert known[2, fabric].all() and known[1, fabric].all()
+    assert not enc.room_target[[0, 3, 4, 5, 6, 7, 8]].any()

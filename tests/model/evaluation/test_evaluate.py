@@ -44,17 +44,23 @@ def test_report_files_and_targets(tmp_path: Path) -> None:
     assert vs_prior["high"] < 0 and vs_prior["low"] <= vs_prior["difference"] <= vs_prior["high"]
     assert set(doc["goals"]) == {
         "object_brier",
-        "object_ece",
         "object_vs_room_type",
         "room_brier",
         "room_vs_constant",
+        "hidden_at_0.3",
+        "hidden_at_0.5",
+        "calibration",  # "no_worse_at_0" needs a last shipped model
     }
+    revealed = doc["revealed"]
+    assert list(revealed["levels"]) == ["0", "0.1", "0.3", "0.5"]
+    assert set(revealed["levels"]["0.3"]["scores"]) == set(doc["revealed_names"]) - {"last"}
     md = (tmp_path / "rep" / "report.md").read_text()
     assert md.index("## Headline: proper scores") < md.index("## Comparison with the paper")
     assert "(a) support = affordance index" in md and "(b) probability vectors" in md
     assert "0.1517" in md and "0.2062" in md  # the paper's figures sit next to ours
     assert "### Why Tables I and II cannot be the headline" in md
     assert "![object reliability](reliability_objects.png)" in md
+    assert "## Hidden objects, with some objects' truth known" in md and "### 30% revealed" in md
 
 
 def _without_sweep_sections(md: str) -> str:

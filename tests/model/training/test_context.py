@@ -99,3 +99,43 @@ def test_torchrun_two_processes_equals_one(tmp_path: Path) -> None:
     b = json.loads((tmp_path / "two.json").read_text())["training"]
     assert (a["best_epoch"], a["epochs_run"]) == (b["best_epoch"], b["epochs_run"])
     assert np.isclose(a["val_loss"], b["val_loss"], rtol=1e-4)
+
+
+def test_training_reveals_labelled_objects_per_graph_and_epoch(data: tuple[list, list]) -> None:  # type: ignore[type-arg]
+    from dataclasses import replace
+
+    from model.training.context import Reveal, evaluate_loss, reveals
+
+    train, val = data
+    cfg, _ = fx.tiny_context_configs()
+    cfg = replace(cfg, evidence=True)
+    items = prepare(train, fx.taxonomy(), cfg, "train")
+    reveal = Reveal(cfg.category_sizes, none=0.0)
+    b = make_batch(items, list(range(len(items))), 16, epoch=3, seed=0, reveal=reveal)
+    known = b.inputs.obj_known
+    assert known is not None and b.inputs.obj_afforded is not None
+    labelled = np.concatenate([i.labelled for i in items])
+    assert known.any() and not known[~labelled].any()  # only labelled objects are revealed
+    assert np.array_equal(known, b.success_mask.numpy() & known)  # within their own slice
+    truth = b.success_target.numpy() > 0
+    assert np.array_equal(b.inputs.obj_afforded, truth & known)
+    again = make_batch(items, list(range(len(items))), 16, epoch=3, seed=0, reveal=reveal)
+    assert np.array_equal(again.inputs.obj_known, known)  # seeded by (seed, epoch, graph)
+    other = make_batch(items, list(range(len(items))), 16, epoch=4, seed=0, reveal=reveal)
+    assert not np.array_equal(other.inputs.obj_known, known)
+    never = make_batch(
+        items, [0, 1], 16, epoch=3, seed=0, reveal=Reveal(cfg.category_sizes, none=1.0)
+    )
+    assert never.inputs.obj_known is not None and not never.inputs.obj_known.any()
+    # validation reveals fixed shares; a network without evidence is validated without
+    assert [r.fraction for r in reveals(cfg) if r is not None] == [0.0, 0.3]
+    assert reveals(replace(cfg, evidence=False)) == [None]
+    from model.nn.context import ContextNet
+
+    net = ContextNet(cfg).double()
+    from model.nn.categories import category_mask
+
+    loss = evaluate_loss(
+        net, prepare(val, fx.taxonomy(), cfg, "val"), category_mask(cfg.category_sizes), 1.0
+    )
+    assert np.isfinite(loss)

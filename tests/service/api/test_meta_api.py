@@ -19,7 +19,10 @@ def test_readyz_reports_the_loaded_model(client: TestClient) -> None:
     resp = client.get("/readyz")
     assert resp.status_code == 200
     info = client.app.state.predictor.info  # type: ignore[attr-defined]
-    assert resp.json() == {
+    body = resp.json()
+    unavailable = client.app.state.open_vocabulary_error  # type: ignore[attr-defined]
+    assert body.pop("open_vocabulary") == {"available": unavailable is None, "reason": unavailable}
+    assert body == {
         "status": "ready",
         "model": {"name": info.name, "version": info.version, "sha256": info.sha256},
     }

@@ -136,7 +136,7 @@ def test_the_plan_route_hands_the_planner_its_budget(
     real = route.plan_body
 
     def spy(*args: Any) -> dict[str, Any]:
-        seen.append(args[-1])
+        seen.extend(a for a in args if isinstance(a, WorkBudget))
         return real(*args)
 
     monkeypatch.setattr(route, "plan_body", spy)

@@ -234,6 +234,10 @@ def _metadata_not_object(d: dict[str, Any]) -> None:
     d["metadata"] = 5
 
 
+def _metadata_string(d: dict[str, Any]) -> None:
+    d["metadata"] = "AAA"  # the library takes it; the schema says an object
+
+
 def _unknown_attributes(d: dict[str, Any]) -> None:
     d["nodes"][0]["attributes"]["type"] = "TeapotAttributes"
 
@@ -248,13 +252,14 @@ def _header_only(d: dict[str, Any]) -> None:
 @pytest.mark.parametrize(
     ("breaks", "needle"),
     [
-        (_drop_edges, "'edges' not found"),
-        (_string_id, "nodes[0].id is 'O(0)'; expected an integer"),
+        (_drop_edges, "edges: Field required"),
+        (_string_id, "nodes[0].id: Input should be a valid integer"),
         (_short_position, "[3, 1] from 2 values"),
         (_dangling_edge, "12345"),
-        (_metadata_not_object, "TypeError"),
+        (_metadata_not_object, "metadata: Input should be a valid dictionary"),
+        (_metadata_string, "metadata: Input should be a valid dictionary"),
         (_unknown_attributes, "invalid attributes"),
-        (_header_only, "not found"),
+        (_header_only, "nodes: Field required"),
     ],
 )
 @pytest.mark.parametrize("path", ["/affordance", "/plan"])

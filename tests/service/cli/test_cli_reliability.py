@@ -115,7 +115,8 @@ def test_out_that_the_library_does_not_write_is_a_failure(
     code, _, err = run(capsys, *args)
     assert code == 1
     one_error_line(err, "affordance")
-    assert "was not written" in err and "wrote" not in err
+    assert "cannot write '/proc/ceci-test.json': it was not written" in err
+    assert "wrote" not in err
 
 
 def test_out_in_missing_folders_is_written_and_checked(
