@@ -47,12 +47,12 @@ train: $(STAMP)
 
 # Regenerates the committed report of the shipped model, then its model card.
 evaluate: $(STAMP)
-	$(VENV)/bin/ceci evaluate --model-path model/weights/ceci_2.2.pt --out reports
+	$(VENV)/bin/ceci evaluate --model-path model/weights/ceci_3.0.pt --out reports
 	$(MAKE) model-card
 
 # The shipped model's card, generated from the checkpoint and its report (never edited by hand).
 model-card: $(STAMP)
-	$(VENV)/bin/ceci model-card model/weights/ceci_2.2.pt --report reports/report.json
+	$(VENV)/bin/ceci model-card model/weights/ceci_3.0.pt --report reports/report.json
 
 # Refreshes the generated blocks of README.md and docs/*.md (settings, CLI help, example replies
 # of the app, reports/, bench/results.json, model cards) and writes no other file.

@@ -357,7 +357,7 @@ def run(
     last_path: Path | None = None,
 ) -> dict[str, Any]:
     """Every mission on the observed test buildings, summarized; FileNotFoundError without the
-    HM3D data. `last_path` defaults to `ceci_2.1.pt` when it is not the evaluated file."""
+    HM3D data. `last_path` defaults to the last shipped v2 when it is not the evaluated file."""
     from model.data.dataset import DatasetConfig, build_dataset
     from model.evaluation.object_baselines import ClassPrior
     from model.evaluation.room_baselines import RoomContextRooms

@@ -93,50 +93,41 @@ def planner_rows(threads: int) -> list[Row]:
     return rows
 
 
-MISSIONS_TIMEOUT_S = 600.0
-MISSIONS_SNIPPET = (
-    "import json; from bench import fetch_missions as m\n"
-    "try:\n    r = m.run()\nexcept FileNotFoundError as e:\n    r = {'skipped': str(e)}\n"
+# The mission simulations, each `run()` in a subprocess under its own time limit (seconds).
+SIMULATION_TIMEOUT_S = {"fetch_missions": 600.0, "fetch_inspection": 900.0}
+SIMULATION_SNIPPET = (
+    "import json; from bench import {module} as m\n"
+    "try:\n    r = m.run()\nexcept FileNotFoundError as e:\n    r = {{'skipped': str(e)}}\n"
     "print(json.dumps(r))"
 )
 
 
-def mission_rows(threads: int) -> list[Row]:
-    """`bench.fetch_missions.run()` in a subprocess, bounded by MISSIONS_TIMEOUT_S."""
-    from bench.fetch_missions import ROWS, rows
+def simulation_rows(module: str, keys: tuple[str, ...], extra: tuple[str, ...] = ()) -> list[Row]:
+    """`bench.<module>.run()` in a subprocess, bounded by its SIMULATION_TIMEOUT_S; its rows, the
+    first with the run's `keys` (under "run") and its `extra` results."""
+    import importlib
 
-    res = _in_subprocess(MISSIONS_SNIPPET, MISSIONS_TIMEOUT_S)
+    sim = importlib.import_module(f"bench.{module}")
+    timeout = SIMULATION_TIMEOUT_S[module]
+    res = _in_subprocess(SIMULATION_SNIPPET.format(module=module), timeout)
     if res is None:
-        why = f"fetch_missions.run() took over {MISSIONS_TIMEOUT_S:.0f} s"
-        return [skipped(what, goal, why) for what, goal in ROWS]
+        why = f"{module}.run() took over {timeout:.0f} s"
+        return [skipped(what, goal, why) for what, goal in sim.ROWS]
     if "skipped" in res:
-        return [skipped(what, goal, res["skipped"]) for what, goal in ROWS]
-
-    found = [Row(*r) for r in rows(res)]
-    keys = ("model", "estimator", "previous", "scenes", "fractions", "draws", "seed", "layout")
-    run = {k: res[k] for k in keys}
-    found[0].details |= {"run": run, "tasks": res["tasks"], "left_out": res["left_out"]}
+        return [skipped(what, goal, res["skipped"]) for what, goal in sim.ROWS]
+    found = [Row(*r) for r in sim.rows(res)]
+    found[0].details |= {"run": {k: res[k] for k in keys}} | {k: res[k] for k in extra}
     return found
 
 
-INSPECTION_TIMEOUT_S = 900.0
-INSPECTION_SNIPPET = MISSIONS_SNIPPET.replace("fetch_missions", "fetch_inspection")
+def mission_rows(threads: int) -> list[Row]:
+    keys = ("model", "estimator", "previous", "scenes", "fractions", "draws", "seed", "layout")
+    return simulation_rows("fetch_missions", keys, ("tasks", "left_out"))
 
 
 def inspection_rows(threads: int) -> list[Row]:
-    """`bench.fetch_inspection.run()` in a subprocess, bounded by INSPECTION_TIMEOUT_S."""
-    from bench.fetch_inspection import ROWS, rows
-
-    res = _in_subprocess(INSPECTION_SNIPPET, INSPECTION_TIMEOUT_S)
-    if res is None:
-        why = f"fetch_inspection.run() took over {INSPECTION_TIMEOUT_S:.0f} s"
-        return [skipped(what, goal, why) for what, goal in ROWS]
-    if "skipped" in res:
-        return [skipped(what, goal, res["skipped"]) for what, goal in ROWS]
-    found = [Row(*r) for r in rows(res)]
     keys = ("model", "last", "named_share", "fractions", "draws", "inspection_draws", "seconds")
-    found[0].details |= {"run": {k: res[k] for k in keys}}
-    return found
+    return simulation_rows("fetch_inspection", keys)
 
 
 def training_rows(threads: int) -> list[Row]:

@@ -11,9 +11,9 @@ REPO_ROOT = Path(__file__).resolve().parent.parent
 WEIGHTS = Path(__file__).parent / "weights"  # package data, each checkpoint named by release
 # The shipped checkpoint, the previous shipped model (v1, the paper's GCN) and the v2 release
 # before the default (compared against in evaluation and the fetch missions).
-DEFAULT_CHECKPOINT = WEIGHTS / "ceci_2.2.pt"
+DEFAULT_CHECKPOINT = WEIGHTS / "ceci_3.0.pt"
 V1_CHECKPOINT = WEIGHTS / "ceci_1.pt"
-V2_CHECKPOINT = WEIGHTS / "ceci_2.1.pt"
+V2_CHECKPOINT = WEIGHTS / "ceci_2.2.pt"
 
 
 def last_checkpoint(evaluated: str | Path) -> Path | None:

@@ -29,7 +29,7 @@ class ModelCardError(ValueError):
 
 
 def card_path(checkpoint: str | Path) -> Path:
-    """Where the card of `checkpoint` goes: beside it, with `.json` (`ceci_2.2.json`)."""
+    """Where the card of `checkpoint` goes: beside it, with `.json` (`ceci_3.0.json`)."""
     return Path(checkpoint).with_suffix(".json")
 
 

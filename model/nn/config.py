@@ -110,7 +110,7 @@ class ContextTrainConfig:
     precision: str = "float64"  # training arithmetic; float64 keeps DDP runs equal
     # with an evidence network: the chance a graph copy reveals no object's truth in an epoch
     # (else a fraction uniform in [0, 1] of its labelled objects)
-    reveal_none: float = 0.25
+    reveal_none: float = 0.5
 
     def __post_init__(self) -> None:
         if min(self.epochs, self.batch_size, self.patience, self.threads) < 1:

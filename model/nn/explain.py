@@ -11,6 +11,7 @@ import numpy as np
 from model.data.encoding import EncodedGraph
 from model.graph.errors import Problem, SceneGraphError
 from model.graph.scene_graph import Layer, SceneGraph
+from model.nn.evidence import KnownOutcomes
 from model.taxonomy.label_evidence import Evidence, pool, pool_bernoulli
 from model.taxonomy.taxonomy import Taxonomy
 
@@ -18,6 +19,11 @@ DEFAULT_TOP_K = 5
 DEFAULT_MAX_NODES = 1000
 # Rows per batched forward: bounds the memory of one chunk of copies (~40 MB at width 32).
 CHUNK_ROWS = 200_000
+
+
+class _Success(Protocol):
+    @property
+    def success(self) -> np.ndarray: ...  # float64 [N, A]
 
 
 class ContextModel(Protocol):
@@ -28,7 +34,9 @@ class ContextModel(Protocol):
     @property
     def has_success_head(self) -> bool: ...
 
-    def forward_success(self, enc: EncodedGraph) -> np.ndarray: ...
+    def forward_all(
+        self, enc: EncodedGraph, rooms: bool = True, outcomes: KnownOutcomes | None = None
+    ) -> _Success: ...
 
 
 class ExplainLimitError(SceneGraphError):
@@ -158,15 +166,29 @@ def _union_graph(
 
 
 def _context_probs(
-    model: ContextModel, enc: EncodedGraph, deleted: np.ndarray, targets: np.ndarray
+    model: ContextModel,
+    enc: EncodedGraph,
+    deleted: np.ndarray,
+    targets: np.ndarray,
+    outcomes: KnownOutcomes | None,
 ) -> np.ndarray:
-    """float64 [C, K, A]: the target rows' success estimates in each copy (v1: distributions);
-    `targets` int64 [C, K] gives each target's row in each copy."""
+    """float64 [C, K, A]: the target rows' success estimates in each copy (v1: distributions),
+    each copy knowing the `outcomes` (bool [N, A] each) of the rows it keeps; `targets` int64
+    [C, K] gives each target's row in each copy."""
     labels, edges, row = _copies(enc, deleted)
     c = np.arange(len(deleted))[:, None]  # [C, 1]
     # A lone target deleted by its own copy has no row: read row 0, the caller drops it.
     at = np.maximum(row[c, targets], 0).ravel()  # [C·K]: rows of the union
-    success = model.forward_success(_union_graph(enc, labels, edges, row))  # [R', A]
+    known = None
+    if outcomes is not None:
+        keep = row >= 0  # [C, N]
+        shape = (len(deleted), *outcomes.known.shape)  # [C, N, A]
+        known = KnownOutcomes(
+            np.broadcast_to(outcomes.known, shape)[keep],
+            np.broadcast_to(outcomes.afforded, shape)[keep],
+        )  # [R', A] each
+    union = _union_graph(enc, labels, edges, row)
+    success = model.forward_all(union, rooms=False, outcomes=known).success  # [R', A]
     return success[at].reshape(*targets.shape, -1)  # [C, K, A]
 
 
@@ -178,9 +200,12 @@ def explain(
     floor: float,
     config: ExplainConfig,
     focus: str | None = None,
+    outcomes: KnownOutcomes | None = None,
 ) -> dict[str, Explanation]:
     """Leave-one-out reasons for every node with a category, ranked by total variation (or by
-    |effect| on `focus`). Raises ExplainLimitError over `config.max_nodes` nodes."""
+    |effect| on `focus`), each copy knowing the `outcomes` of the objects it keeps (bool [N, A]
+    each; deleting a known object deletes what it told the others). Raises ExplainLimitError
+    over `config.max_nodes` nodes."""
     n = enc.num_nodes
     if n > config.max_nodes:
         raise ExplainLimitError(
@@ -215,7 +240,7 @@ def explain(
             read[grp + 1, k] = members[1] if len(members) > 1 else t
     probs = np.concatenate(
         [
-            _context_probs(predictor, enc, deleted[s], read[s])
+            _context_probs(predictor, enc, deleted[s], read[s], outcomes)
             for s in _chunks(g + 1, max(1, CHUNK_ROWS // max(n, 1)))
         ]
     )  # [C, K, A]

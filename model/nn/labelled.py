@@ -14,7 +14,7 @@ from model.graph.scene_graph import Layer, SceneGraph
 from model.nn.estimates import Prediction
 from model.nn.explain import ContextModel, ExplainConfig
 from model.nn.explain import explain as explain_graph
-from model.nn.observations import Observation
+from model.nn.observations import Observation, known_outcomes
 from model.taxonomy.label_evidence import LabelConfig, apply_label_evidence
 from model.taxonomy.open_vocab import DEFAULT_THRESHOLD, Found, LazyOpenVocabulary
 from model.taxonomy.raw_mapping import LabelSource, RawMapping, Resolution
@@ -28,6 +28,9 @@ class ContextPredictor(ContextModel, Protocol):
     """What label evidence and explanations need of a predictor."""
 
     mapping: RawMapping
+
+    @property
+    def reads_evidence(self) -> bool: ...
 
     def predict_with_encoding(
         self,
@@ -139,6 +142,12 @@ class LabelOptions:
             _raise_rooms(graph, prediction)
         if explain:
             check_budget(budget)
+            outcomes = None
+            if predictor.reads_evidence:
+                by_name = mapping if use_labels else None
+                outcomes = known_outcomes(
+                    graph, enc, predictor.taxonomy, prediction.observed, by_name
+                )
             prediction.explanations = explain_graph(
                 predictor,
                 graph,
@@ -147,6 +156,7 @@ class LabelOptions:
                 self.label_config.floor,
                 self.explain_config,
                 focus,
+                outcomes,
             )
             check_budget(budget)
         return prediction

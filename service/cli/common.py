@@ -167,7 +167,7 @@ def comma_list(text: str) -> list[str]:
 
 
 def add_model_path(parser: argparse.ArgumentParser) -> None:
-    text = "CECI checkpoint (default: $CECI_MODEL_PATH, else model/weights/ceci_2.2.pt)"
+    text = "CECI checkpoint (default: $CECI_MODEL_PATH, else model/weights/ceci_3.0.pt)"
     parser.add_argument("--model-path", metavar="PT", default=None, help=text)
 
 

@@ -55,7 +55,7 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
     add = parser.add_argument
     for flag, text in (
         ("--previous-model-path", "the previous model (default: the shipped v1, else the default)"),
-        ("--last-model-path", "the last shipped v2 (default: 2.1 unless --model-path; 'none': no)"),
+        ("--last-model-path", "the last shipped v2 (default: 2.2 unless --model-path; 'none': no)"),
     ):
         add(flag, type=Path, default=None, metavar="PT", help=text)
     add_options(

@@ -10,7 +10,7 @@ from service.cli.common import CliError, add_command, input_errors
 
 EXAMPLE = """\
 Example:
-  ceci model-card model/weights/ceci_2.2.pt --report reports/report.json
+  ceci model-card model/weights/ceci_3.0.pt --report reports/report.json
 """
 
 

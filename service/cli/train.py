@@ -59,7 +59,7 @@ DEFAULTS: dict[str, tuple[Any, Any]] = {
     "threads": (_CT.threads, _T.threads),
     "hidden": (_C.hidden, _M.hidden),
     "dropout": (_C.dropout, _M.dropout),
-    "version": ("2.2", "1"),
+    "version": ("3.0", "1"),
 }
 
 
@@ -135,7 +135,7 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
         "context: other objects' known outcomes (named sub-categories, inspections) are input, "
         "trained by revealing a random share of each graph's labelled objects (default: %(default)s)"
     )
-    add("--evidence", **(on_off | {"default": "off"}), help=help_evidence)
+    add("--evidence", **on_off, help=help_evidence)
     add(
         "--reveal-none",
         type=PROBABILITY,

@@ -25,7 +25,7 @@ SHIPPED_REPORT = REPO_ROOT / "reports" / "report.json"
 
 
 def test_the_committed_card_is_what_the_generator_writes() -> None:
-    """Regenerate with `make model-card` (`ceci model-card model/weights/ceci_2.2.pt
+    """Regenerate with `make model-card` (`ceci model-card model/weights/ceci_3.0.pt
     --report reports/report.json`) when this fails."""
     report = json.loads(SHIPPED_REPORT.read_text(encoding="utf-8"))
     expected = card_json(model_card(DEFAULT_CHECKPOINT, fx.taxonomy(), report))
@@ -37,9 +37,11 @@ def test_the_shipped_card_names_the_file_sha_and_the_hm3d_terms() -> None:
     assert card["sha256"] == file_sha256(DEFAULT_CHECKPOINT)
     assert card["size_bytes"] == DEFAULT_CHECKPOINT.stat().st_size
     assert card["data_terms"] == HM3D_TERMS
-    assert card["training"]["stopped"] == "early stop at epoch 162 (best 137, patience 25)"
-    assert card["network"] == "context" and card["version"] == "2.2"
-    assert card["model_config"]["composite_room_types"] and card["model_config"]["class_type_term"]
+    assert card["training"]["stopped"] == "early stop at epoch 98 (best 73, patience 25)"
+    assert card["network"] == "context" and card["version"] == "3.0"
+    config = card["model_config"]
+    assert config["composite_room_types"] and config["class_type_term"] and config["evidence"]
+    assert card["train_config"]["reveal_none"] == 0.5
     assert all(c["adopted"] for c in card["calibration"].values())
     assert len(card["training"]["folds"]) == 5
     assert card["evaluation"]["targets_met"] == {
@@ -62,17 +64,18 @@ def test_the_previous_shipped_model_keeps_its_card() -> None:
 
 
 def test_the_last_v2_keeps_its_card() -> None:
-    """2.1 (`ceci_2.1.pt`, the v2 network that reads composite room labels as no type): its card
-    names its own file and sha and the test results of its own report, and is what the
-    generator writes."""
+    """2.2 (`ceci_2.2.pt`, the v2 network that reads no other object's outcome): its card names
+    its own file and sha and the test results of its own report, and is what the generator
+    writes."""
     v2 = V2_CHECKPOINT
     assert last_checkpoint(DEFAULT_CHECKPOINT) == v2 and last_checkpoint(v2) is None
     card = json.loads(card_path(v2).read_text(encoding="utf-8"))
-    assert card["sha256"] == file_sha256(v2) and card["file"] == "ceci_2.1.pt"
-    assert card["version"] == "2.1"
+    assert card["sha256"] == file_sha256(v2) and card["file"] == "ceci_2.2.pt"
+    assert card["version"] == "2.2"
     assert card["network"] == "context" and card["data_terms"] == HM3D_TERMS
     config = card["model_config"]
-    assert config["class_type_term"] and not config["composite_room_types"]
+    assert config["class_type_term"] and config["composite_room_types"] and not config["evidence"]
+    assert "reveal_none" not in card["train_config"]  # it never applied
     assert card == json.loads(card_json(model_card(v2, fx.taxonomy(), _v1_report(card))))
 
 

@@ -89,7 +89,9 @@ def test_with_labels_the_reasons_explain_the_pooled_estimate(
     predictor: Predictor, graph: SceneGraph
 ) -> None:
     pred = predictor.predict(graph, use_labels=True, explain=True)
-    ctx = predictor.predict(graph)
+    # the context estimate reads the other named objects; the label effect is the own label's
+    mapping = predictor.labels.request_mapping(predictor.mapping, graph)[0]
+    ctx = predictor.predict_with_encoding(graph, mapping, named=True)[0]
     expl = pred.explanations["stool_1"]  # a "bar stool": carried or stepped
     assert expl.label_effect is not None
     for a, d in expl.label_effect.items():

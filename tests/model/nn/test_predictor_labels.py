@@ -42,11 +42,18 @@ def test_an_office_chair_is_dragged_even_in_a_kitchen(predictor: Predictor) -> N
 
 
 def test_a_plain_chair_keeps_its_context_estimate(predictor: Predictor) -> None:
+    """A plain chair has no label to pool: its estimate is the context's, which (for a network
+    reading evidence) knows what the other named objects say."""
     g = example([{"id": "c", "layer": "object", "label": "chair"}])
-    ctx, lab = predictor.predict(g), predictor.predict(g, use_labels=True)
+    lab = predictor.predict(g, use_labels=True)
+    mapping = predictor.labels.request_mapping(predictor.mapping, g)[0]
+    ctx = predictor.predict_with_encoding(g, mapping, named=True)[0]
     assert lab.sources["c"] == "context"
     assert lab.affordances["c"] == ctx.affordances["c"]
+    assert lab.success["c"] == ctx.success["c"]
     assert set(lab.sources) == set(lab.affordances)
+    if predictor.reads_evidence:  # the named neighbours move it
+        assert lab.success["c"] != predictor.predict(g).success["c"]
 
 
 def test_a_stool_is_carried_or_stepped_as_annotated(predictor: Predictor) -> None:

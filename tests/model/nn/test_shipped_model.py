@@ -43,7 +43,7 @@ def test_shipped_checkpoint_is_small_and_carries_the_taxonomy() -> None:
     ckpt = load_checkpoint(DEFAULT_CHECKPOINT, tax)
     assert ckpt.taxonomy_sha256 == tax.sha256 and ckpt.notes == []
     assert DEFAULT_CHECKPOINT.name == f"ceci_{ckpt.version}.pt"  # named by release
-    assert ckpt.is_context and ckpt.version == "2.2"
+    assert ckpt.is_context and ckpt.version == "3.0" and ckpt.config.evidence  # type: ignore[union-attr]
     assert ckpt.calibration and set(ckpt.calibration) == {"success", "room"}
 
 
