@@ -5,7 +5,7 @@ whose objects all carry distinct made-up labels (fresh words every request, so n
 while one client GETs `/healthz` every `PROBE_INTERVAL_S`; `--busy` processes spin on the CPU
 to load the host. Goal: the `/healthz` p99 under 100 ms.
 
-Probe 2: `CECI_REQUEST_TIMEOUT_S=2`, `CECI_MAX_CONCURRENCY=1`, a body of `--timeout-labels`
+Probe 2: `CECI_REQUEST_TIMEOUT_S=TIMEOUT_S`, `CECI_MAX_CONCURRENCY=1`, a body of `--timeout-labels`
 distinct unknown labels (the open-vocabulary bound lifted to hold them all), then at once the
 office example; goal: the example answered (200) within 0.5 s of the 504. Also reported: the CPU
 seconds the server spends after the 504.
@@ -40,6 +40,9 @@ RESULTS = REPO_ROOT / "bench" / "event_loop_probe.json"
 PROBE_INTERVAL_S = 0.02
 HEALTHZ_P99_GOAL_MS = 100.0
 NEXT_AFTER_504_GOAL_S = 0.5
+# probe 2's time limit: well under the label work's own time (about 1.7 s on this host, with
+# batched lookups), so that the request surely runs past it
+TIMEOUT_S = 0.5
 INLINE_MAX_BYTES = 64 * 1024  # the default CECI_INLINE_MAX_BYTES: bodies the old code ran inline
 WHAT_HEALTHZ = "/healthz p99 under concurrent all-unknown-label /affordance requests"
 WHAT_504 = "next request after a 504 (label work past the time limit)"
@@ -167,7 +170,7 @@ def healthz_probe(
 
 
 def after_timeout_probe(server: LiveServer, labels: int) -> dict[str, Any]:
-    """Probe 2 on a server with a 2 s limit and one slot."""
+    """Probe 2 on a server with a `TIMEOUT_S` limit and one slot."""
     big = unknown_label_body(random.Random(7), labels)
     small = json.dumps({"graph": json.loads(EXAMPLE.read_text(encoding="utf-8"))}).encode()
     status_big, big_s = _post(server.port, "/affordance", big, 120.0)
@@ -203,7 +206,7 @@ def measure(
     loop["objects_per_body"] = objects
     limited = {
         **quiet,
-        "CECI_REQUEST_TIMEOUT_S": "2",
+        "CECI_REQUEST_TIMEOUT_S": str(TIMEOUT_S),
         "CECI_MAX_CONCURRENCY": "1",
         "CECI_OPEN_VOCAB_MAX_LABELS": str(timeout_labels),  # ignored by code without the bound
     }
