@@ -42,6 +42,8 @@ def observed(
 ) -> dict[str, dict[str, bool]]:
     """node id → {affordance: afforded}, the observations checked against the graph and merged.
     Raises ObservationError naming each bad item by its position."""
+    if not observations:  # the usual request: no per-node work
+        return {}
     row = {nid: i for i, nid in enumerate(enc.node_ids)}
     categories = list(taxonomy.categories.values())
     out: dict[str, dict[str, bool]] = {}
